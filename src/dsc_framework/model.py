@@ -1,0 +1,407 @@
+r"""The model layer: a Pinocchio model and data behind one small face.
+
+``RobotModel`` is built from a URDF (a path or the XML text). It gives the
+dynamics terms of
+
+.. math::  M(q) a + C(q, v) v + g(q) + B v = \tau + \sum_f J_f(q)^T w_f
+
+(the paper's eq. 8 with its friction ``d = B v`` and interaction term
+``J^T F``), frame placements and world-aligned Jacobians, and inverse and
+forward dynamics with external wrenches at named frames.
+
+Conventions
+-----------
+* Pinocchio's names and joint order: ``q`` [nq], ``v``, ``a``, ``tau`` [nv].
+* A *wrench* at a frame is the world-aligned force [N] (and optionally torque
+  [N m], about the frame's origin) that the environment applies **to** the
+  robot at that frame's origin: a 3-vector (force only) or a 6-vector
+  ``(fx, fy, fz, tx, ty, tz)``.
+* Joint viscous friction ``B = diag(model.damping)`` (URDF
+  ``<dynamics damping>``): Pinocchio reads it but never applies it; this layer
+  adds ``B v`` once, in :meth:`inverse_dynamics` and :meth:`forward_dynamics`
+  (SCENARIO.md, errata 3: friction is counted once).
+* The caller's ``pin.Model`` is copied, never mutated.
+"""
+
+from __future__ import annotations
+
+import os
+import xml.etree.ElementTree as ET
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import FrameNotFound, InputError, JointNotFound, ModelError, URDFNotFound
+
+__all__ = ["RobotModel", "Wrenches"]
+
+#: Wrenches keyed by frame name: world-aligned force (3) or force and torque (6).
+Wrenches = Mapping[str, Sequence[float] | np.ndarray]
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+def _read_urdf_text(urdf: str | os.PathLike[str]) -> tuple[str, str | None]:
+    """Return (xml_text, path or None) for a URDF path or XML string."""
+    if isinstance(urdf, str) and "<robot" in urdf:
+        return urdf, None
+    path = Path(urdf)
+    if not path.is_file():
+        raise URDFNotFound(str(path))
+    try:
+        return path.read_text(encoding="utf-8"), str(path)
+    except (OSError, UnicodeDecodeError) as err:
+        raise ModelError(f"cannot read URDF {str(path)!r}: {err}") from err
+
+
+class RobotModel:
+    """A robot's kinematics and dynamics, computed by Pinocchio.
+
+    Build it with :meth:`from_urdf`; or wrap an existing ``pin.Model`` (it is
+    copied). Each instance owns its ``pin.Data``: use one instance per thread.
+    """
+
+    def __init__(self, model: pin.Model, *, name: str | None = None, source: str | None = None) -> None:
+        if model.nv == 0:
+            raise ModelError(f"robot {model.name!r} has no moving joint (nv = 0)")
+        self.model = pin.Model(model)
+        self.data = self.model.createData()
+        self.name = name or self.model.name
+        #: Where the model came from: a URDF path, "<string>", or None.
+        self.source = source
+        self.damping = np.array(self.model.damping, dtype=float).copy()
+        self._frame_names = [f.name for f in self.model.frames]
+        self._frame_ids = {}
+        for i, n in enumerate(self._frame_names):
+            self._frame_ids.setdefault(n, i)  # first frame of a name wins (a link)
+        self._fext = pin.StdVec_Force()
+        for _ in range(self.model.njoints):
+            self._fext.append(pin.Force.Zero())
+
+    # ------------------------------------------------------------ building
+    @classmethod
+    def from_urdf(
+        cls,
+        urdf: str | os.PathLike[str],
+        *,
+        gravity: Sequence[float] | None = None,
+        root_joint: pin.JointModel | None = None,
+    ) -> RobotModel:
+        """Build from a URDF path or XML text.
+
+        Args:
+            urdf: a file path, or the URDF's XML text.
+            gravity: gravity vector [m/s^2] in the world frame; Pinocchio's
+                default (0, 0, -9.81) when omitted.
+            root_joint: optional root joint (e.g. ``pin.JointModelFreeFlyer()``).
+
+        Raises:
+            URDFNotFound: the path does not exist.
+            ModelError: malformed XML or a URDF Pinocchio rejects.
+        """
+        text, path = _read_urdf_text(urdf)
+        where = path or "<string>"
+        try:
+            root = ET.fromstring(text)
+        except ET.ParseError as err:
+            raise ModelError(f"malformed URDF XML in {where}: {err}") from err
+        if root.tag != "robot":
+            raise ModelError(f"{where} is not a URDF: root element is <{root.tag}>, expected <robot>")
+        try:
+            if root_joint is None:
+                model = pin.buildModelFromXML(text)
+            else:
+                model = pin.buildModelFromXML(text, root_joint)
+        except Exception as err:  # Pinocchio raises ValueError/RuntimeError/...
+            raise ModelError(f"Pinocchio rejected the URDF {where}: {err}") from err
+        if gravity is not None:
+            g = np.asarray(gravity, dtype=float)
+            if g.shape != (3,) or not np.all(np.isfinite(g)):
+                raise InputError(f"gravity must be 3 finite numbers [m/s^2], got {gravity!r}")
+            model.gravity.linear = g
+        return cls(model, name=root.get("name") or model.name, source=where)
+
+    def copy(self) -> RobotModel:
+        """An independent copy (its own ``pin.Data``)."""
+        return RobotModel(self.model, name=self.name, source=self.source)
+
+    # ------------------------------------------------------------ sizes and names
+    @property
+    def nq(self) -> int:
+        """Size of a configuration vector q."""
+        return int(self.model.nq)
+
+    @property
+    def nv(self) -> int:
+        """Size of a velocity, acceleration or torque vector."""
+        return int(self.model.nv)
+
+    @property
+    def gravity(self) -> np.ndarray:
+        """Gravity vector [m/s^2] in the world frame."""
+        return np.array(self.model.gravity.linear)
+
+    @property
+    def frame_names(self) -> list[str]:
+        return list(self._frame_names)
+
+    @property
+    def joint_names(self) -> list[str]:
+        """Names of the moving joints (Pinocchio's order, without "universe")."""
+        return list(self.model.names)[1:]
+
+    def frame_id(self, name: str) -> int:
+        """Index of a frame by name; :class:`FrameNotFound` lists the valid names."""
+        try:
+            return self._frame_ids[name]
+        except (KeyError, TypeError):
+            raise FrameNotFound(name, self._frame_names) from None
+
+    def joint_id(self, name: str) -> int:
+        """Pinocchio joint index by name; :class:`JointNotFound` lists the valid names."""
+        if name in self.model.names and name != "universe":
+            return int(self.model.getJointId(name))
+        raise JointNotFound(name, self.joint_names)
+
+    def joint_velocity_slice(self, name: str) -> slice:
+        """The slice of v (and tau) that belongs to a joint."""
+        j = self.model.joints[self.joint_id(name)]
+        return slice(j.idx_v, j.idx_v + j.nv)
+
+    @property
+    def lower_limits(self) -> np.ndarray:
+        return np.array(self.model.lowerPositionLimit)
+
+    @property
+    def upper_limits(self) -> np.ndarray:
+        return np.array(self.model.upperPositionLimit)
+
+    @property
+    def velocity_limits(self) -> np.ndarray:
+        return np.array(self.model.velocityLimit)
+
+    @property
+    def effort_limits(self) -> np.ndarray:
+        return np.array(self.model.effortLimit)
+
+    def link_masses(self) -> dict[str, float]:
+        """Mass [kg] carried by each moving joint's body (links merged by fixed joints)."""
+        return {self.model.names[i]: float(self.model.inertias[i].mass) for i in range(1, self.model.njoints)}
+
+    # ------------------------------------------------------------ validation
+    def check_q(self, q: object) -> np.ndarray:
+        """q as a float array of size nq, or :class:`InputError`."""
+        return self._check(q, self.nq, "q", "nq")
+
+    def check_v(self, v: object, name: str = "v") -> np.ndarray:
+        """A velocity-sized vector (v, a, tau) as a float array of size nv."""
+        return self._check(v, self.nv, name, "nv")
+
+    def _check(self, x: object, n: int, name: str, size_name: str) -> np.ndarray:
+        try:
+            arr = np.asarray(x, dtype=float)
+        except (TypeError, ValueError) as err:
+            raise InputError(f"{name} must be a vector of {n} numbers, got {x!r}") from err
+        if arr.shape != (n,):
+            raise InputError(
+                f"{name} has shape {arr.shape}, expected ({n},) = {size_name} of robot {self.name!r}"
+            )
+        if not np.all(np.isfinite(arr)):
+            bad = [i for i in range(n) if not np.isfinite(arr[i])]
+            raise InputError(f"{name} has non-finite entries at indices {bad}: {arr}")
+        return arr
+
+    # ------------------------------------------------------------ configuration space
+    def neutral(self) -> np.ndarray:
+        return np.array(pin.neutral(self.model))
+
+    def integrate(self, q: np.ndarray, dv: np.ndarray) -> np.ndarray:
+        """q (+) dv on the configuration manifold (works for nq != nv)."""
+        return np.array(pin.integrate(self.model, self.check_q(q), self.check_v(dv, "dv")))
+
+    def difference(self, q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
+        """The tangent vector dv with q0 (+) dv = q1."""
+        return np.array(pin.difference(self.model, self.check_q(q0), self.check_q(q1)))
+
+    def random_configuration(self, rng: np.random.Generator) -> np.ndarray:
+        """A random configuration, uniform within finite joint limits (seeded by ``rng``).
+
+        Unbounded or continuous joints take angles in [-pi, pi]; free-flyer
+        translations in [-1, 1] m.
+        """
+        q = self.neutral()
+        for j in self.model.joints[1:]:
+            lo = np.array(self.model.lowerPositionLimit[j.idx_q : j.idx_q + j.nq])
+            hi = np.array(self.model.upperPositionLimit[j.idx_q : j.idx_q + j.nq])
+            dv = np.zeros(self.nv)
+            if j.nq == j.nv and np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(hi - lo < 1e6):
+                q[j.idx_q : j.idx_q + j.nq] = rng.uniform(lo, hi)
+                continue
+            span = np.pi if j.nv <= 3 else 1.0
+            dv[j.idx_v : j.idx_v + j.nv] = rng.uniform(-span, span, j.nv)
+            q = np.array(pin.integrate(self.model, q, dv))
+        return q
+
+    # ------------------------------------------------------------ dynamics terms
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """The joint-space inertia matrix M(q) [nv x nv], symmetric."""
+        q = self.check_q(q)
+        M = pin.crba(self.model, self.data, q)
+        return np.triu(M) + np.triu(M, 1).T
+
+    def coriolis_matrix(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """C(q, v) [nv x nv] with C v the Coriolis and centrifugal torques and
+        dM/dt - 2 C skew-symmetric (Pinocchio's Christoffel factorisation)."""
+        return np.array(pin.computeCoriolisMatrix(self.model, self.data, self.check_q(q), self.check_v(v)))
+
+    def nle(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Nonlinear effects C(q, v) v + g(q) [N m] (without joint friction)."""
+        return np.array(pin.nonLinearEffects(self.model, self.data, self.check_q(q), self.check_v(v)))
+
+    def gravity_torque(self, q: np.ndarray) -> np.ndarray:
+        """g(q) [N m], the paper's G(q)."""
+        return np.array(pin.computeGeneralizedGravity(self.model, self.data, self.check_q(q)))
+
+    def friction_torque(self, v: np.ndarray) -> np.ndarray:
+        """Joint viscous friction B v [N m], the paper's d = b q'."""
+        return self.damping * self.check_v(v)
+
+    def minverse(self, q: np.ndarray) -> np.ndarray:
+        """M(q)^-1 [nv x nv], symmetric."""
+        Minv = pin.computeMinverse(self.model, self.data, self.check_q(q))
+        return np.triu(Minv) + np.triu(Minv, 1).T
+
+    def kinetic_energy(self, q: np.ndarray, v: np.ndarray) -> float:
+        """Kinetic energy v^T M v / 2 [J]."""
+        return float(pin.computeKineticEnergy(self.model, self.data, self.check_q(q), self.check_v(v)))
+
+    def potential_energy(self, q: np.ndarray) -> float:
+        """Gravitational potential energy [J]."""
+        return float(pin.computePotentialEnergy(self.model, self.data, self.check_q(q)))
+
+    # ------------------------------------------------------------ frames
+    def frame_placement(self, q: np.ndarray, frame: str) -> pin.SE3:
+        """World placement of a frame (a copy)."""
+        fid = self.frame_id(frame)
+        q = self.check_q(q)
+        pin.forwardKinematics(self.model, self.data, q)
+        return pin.SE3(pin.updateFramePlacement(self.model, self.data, fid))
+
+    def frame_position(self, q: np.ndarray, frame: str) -> np.ndarray:
+        """World position [m] of a frame's origin."""
+        return np.array(self.frame_placement(q, frame).translation)
+
+    def frame_jacobian(self, q: np.ndarray, frame: str) -> np.ndarray:
+        """World-aligned Jacobian [6 x nv] of a frame: (linear; angular) velocity
+        of the frame's origin in world axes is ``J v``."""
+        fid = self.frame_id(frame)
+        q = self.check_q(q)
+        return np.array(pin.computeFrameJacobian(self.model, self.data, q, fid, _LWA))
+
+    def frame_velocity(self, q: np.ndarray, v: np.ndarray, frame: str) -> np.ndarray:
+        """World-aligned (linear; angular) velocity [m/s; rad/s] of a frame's origin."""
+        fid = self.frame_id(frame)
+        pin.forwardKinematics(self.model, self.data, self.check_q(q), self.check_v(v))
+        return np.array(pin.getFrameVelocity(self.model, self.data, fid, _LWA).vector)
+
+    def frame_acceleration(self, q: np.ndarray, v: np.ndarray, a: np.ndarray, frame: str) -> np.ndarray:
+        """World-aligned classical acceleration (linear; angular) [m/s^2; rad/s^2]
+        of a frame's origin: ``J a + J' v``."""
+        fid = self.frame_id(frame)
+        pin.forwardKinematics(self.model, self.data, self.check_q(q), self.check_v(v), self.check_v(a, "a"))
+        return np.array(pin.getFrameClassicalAcceleration(self.model, self.data, fid, _LWA).vector)
+
+    def frame_drift(self, q: np.ndarray, v: np.ndarray, frame: str) -> np.ndarray:
+        """The drift term ``J'(q, v) v`` [6]: the frame's classical acceleration at a = 0."""
+        return self.frame_acceleration(q, v, np.zeros(self.nv), frame)
+
+    # ------------------------------------------------------------ wrenches
+    def _check_wrench(self, frame: str, w: object) -> np.ndarray:
+        try:
+            arr = np.asarray(w, dtype=float).reshape(-1)
+        except (TypeError, ValueError) as err:
+            raise InputError(f"wrench at frame {frame!r} must be 3 or 6 numbers, got {w!r}") from err
+        if arr.shape not in ((3,), (6,)):
+            raise InputError(
+                f"wrench at frame {frame!r} has {arr.size} entries; expected 3 (force [N]) "
+                "or 6 (force [N], torque [N m])"
+            )
+        if not np.all(np.isfinite(arr)):
+            raise InputError(f"wrench at frame {frame!r} is not finite: {arr}")
+        return arr
+
+    def external_forces(self, q: np.ndarray, wrenches: Wrenches | None) -> pin.StdVec_Force:
+        """Pinocchio's ``fext`` (one force per joint, in that joint's local frame)
+        for world-aligned wrenches at named frames.
+
+        The returned vector is owned by this model and reused between calls.
+        """
+        q = self.check_q(q)
+        for f in self._fext:
+            f.setZero()
+        if not wrenches:
+            return self._fext
+        items = [(self.frame_id(name), self._check_wrench(name, w)) for name, w in wrenches.items()]
+        pin.forwardKinematics(self.model, self.data, q)
+        return self._fill_fext(items)
+
+    def _fill_fext(self, items: Sequence[tuple[int, np.ndarray]]) -> pin.StdVec_Force:
+        """Add world-aligned wrenches (frame id, 3/6-vector) to ``self._fext``.
+
+        Requires ``self.data.oMi`` for the current q (forward kinematics done).
+        A force f and torque t, world-aligned at the frame origin p, act on the
+        parent joint i (placement R_i, p_i) as f_i = R_i^T f and
+        t_i = R_i^T (t + (p - p_i) x f).
+        """
+        for fid, w in items:
+            frame = self.model.frames[fid]
+            jid = frame.parentJoint
+            oMi = self.data.oMi[jid]
+            R = oMi.rotation
+            p = oMi.act(frame.placement.translation)
+            force = w[:3]
+            torque = np.cross(p - oMi.translation, force)
+            if w.size == 6:
+                torque = torque + w[3:]
+            fi = self._fext[jid]
+            fi.linear = fi.linear + R.T @ force
+            fi.angular = fi.angular + R.T @ torque
+        return self._fext
+
+    def wrench_torque(self, q: np.ndarray, wrenches: Wrenches) -> np.ndarray:
+        """The joint torque [N m] the wrenches produce, ``sum_f J_f^T w_f``,
+        computed by Pinocchio's RNEA from ``fext`` (not from Jacobians)."""
+        q = self.check_q(q)
+        zero = np.zeros(self.nv)
+        fext = self.external_forces(q, wrenches)
+        tau = pin.rnea(self.model, self.data, q, zero, zero, fext)
+        base = pin.computeGeneralizedGravity(self.model, self.data, q)
+        return np.array(base - tau)
+
+    def inverse_dynamics(
+        self, q: np.ndarray, v: np.ndarray, a: np.ndarray, wrenches: Wrenches | None = None
+    ) -> np.ndarray:
+        """Joint torque [N m] that gives acceleration ``a`` under ``wrenches``:
+        ``tau = M a + C v + g + B v - sum J^T w`` (eq. 8 solved for u, W = 0)."""
+        q = self.check_q(q)
+        v = self.check_v(v)
+        a = self.check_v(a, "a")
+        fext = self.external_forces(q, wrenches)
+        tau = pin.rnea(self.model, self.data, q, v, a, fext)
+        return np.array(tau) + self.damping * v
+
+    def forward_dynamics(
+        self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, wrenches: Wrenches | None = None
+    ) -> np.ndarray:
+        """Joint acceleration [rad/s^2] under torque ``tau`` and ``wrenches``:
+        ``a = M^-1 (tau - C v - g - B v + sum J^T w)`` (eq. 8), by Pinocchio's ABA."""
+        q = self.check_q(q)
+        v = self.check_v(v)
+        tau = self.check_v(tau, "tau")
+        fext = self.external_forces(q, wrenches)
+        return np.array(pin.aba(self.model, self.data, q, v, tau - self.damping * v, fext))
+
+    def __repr__(self) -> str:
+        return f"RobotModel({self.name!r}, nq={self.nq}, nv={self.nv}, source={self.source!r})"

@@ -1,0 +1,191 @@
+"""``SimulationResult``: every time series of one run, with save/load.
+
+A result is plain data: numpy arrays sampled at the control ticks plus a JSON
+``meta`` dictionary (the settings used, the robot, the controller). It saves
+to one ``.npz`` file (written atomically: temporary file, then rename) and
+exports CSV.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import InputError
+
+__all__ = ["SimulationResult", "FORMAT_VERSION"]
+
+#: Version of the saved-run file layout.
+FORMAT_VERSION = 1
+
+_ARRAYS = (
+    "t",
+    "q",
+    "v",
+    "q_ref",
+    "v_ref",
+    "a_ref",
+    "tau",
+    "disturbance",
+    "tip_positions",
+    "tip_references",
+    "load_position",
+    "load_reference",
+    "contact_forces",
+    "friction_use",
+    "grasp_active",
+    "lyapunov",
+)
+
+
+@dataclass
+class SimulationResult:
+    """Time series of one run, sampled at the control ticks (N samples).
+
+    Attributes:
+        t: tick times [s], shape (N,).
+        q, v: measured configuration [nq] and velocity [nv] at each tick.
+        q_ref, v_ref, a_ref: joint references [rad, rad/s, rad/s^2].
+        tau: torque [N m] the controller commanded at the tick (held until the next).
+        disturbance: W(t) [N m] at the tick, shape (N, nv).
+        tip_positions: world positions [m] of the tool frames, shape (N, F, 3),
+            frames named by ``meta["tool_frames"]``.
+        tip_references: reference positions of the tool frames, shape (N, F, 3)
+            (NaN where the reference is joint-space only).
+        load_position, load_reference: load centre [m], shape (N, 3) (NaN without a load).
+        contact_forces: force [N] the load applies to each tool frame, world
+            axes, shape (N, 2, 3) (zero while the load is not held).
+        friction_use: |tangential| / (mu normal) per contact, shape (N, 2).
+        grasp_active: whether the load was held, shape (N,).
+        lyapunov: V of eq. 21 for the dynamic surface controller (NaN otherwise).
+        meta: JSON-serialisable settings: controller, scenario, robot
+            (name, joint names, URDF text), tool frames, load size ...
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    q_ref: np.ndarray
+    v_ref: np.ndarray
+    a_ref: np.ndarray
+    tau: np.ndarray
+    disturbance: np.ndarray
+    tip_positions: np.ndarray
+    tip_references: np.ndarray
+    load_position: np.ndarray
+    load_reference: np.ndarray
+    contact_forces: np.ndarray
+    friction_use: np.ndarray
+    grasp_active: np.ndarray
+    lyapunov: np.ndarray
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    # ------------------------------------------------------------ derived series
+    @property
+    def controller(self) -> str:
+        return str(self.meta.get("controller", "?"))
+
+    @property
+    def tool_frames(self) -> list[str]:
+        return list(self.meta.get("tool_frames", []))
+
+    @property
+    def joint_error(self) -> np.ndarray:
+        """q - q_ref [rad] (vector difference; for nq != nv robots use the model's difference)."""
+        return self.q - self.q_ref
+
+    @property
+    def velocity_error(self) -> np.ndarray:
+        return self.v - self.v_ref
+
+    @property
+    def tip_error(self) -> np.ndarray:
+        """Distance [m] of each tool frame from its reference, shape (N, F)."""
+        return np.linalg.norm(self.tip_positions - self.tip_references, axis=-1)
+
+    @property
+    def dt(self) -> float:
+        """Control period [s]."""
+        return float(self.t[1] - self.t[0]) if self.t.size > 1 else float("nan")
+
+    # ------------------------------------------------------------ persistence
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Write the run to ``path`` (``.npz``), atomically."""
+        path = Path(path)
+        if path.suffix != ".npz":
+            path = path.with_suffix(path.suffix + ".npz") if path.suffix else path.with_suffix(".npz")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        arrays = {name: np.asarray(getattr(self, name)) for name in _ARRAYS}
+        meta = json.dumps({"format_version": FORMAT_VERSION, **self.meta})
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".npz", dir=path.parent)
+        os.close(fd)
+        try:
+            np.savez_compressed(tmp, meta=np.array(meta), **arrays)
+            os.replace(tmp, path)
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+        return path
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> SimulationResult:
+        """Read a run written by :meth:`save`; :class:`InputError` if the file
+        is missing, corrupt or not a saved run."""
+        path = Path(path)
+        if not path.is_file():
+            raise InputError(f"run file not found: {str(path)!r}")
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                missing = [n for n in (*_ARRAYS, "meta") if n not in z.files]
+                if missing:
+                    raise InputError(f"{str(path)!r} is not a saved run: missing {missing}")
+                arrays = {n: np.array(z[n]) for n in _ARRAYS}
+                meta = json.loads(str(z["meta"]))
+        except InputError:
+            raise
+        except (OSError, ValueError, zipfile.BadZipFile, EOFError, json.JSONDecodeError) as err:
+            raise InputError(f"cannot read run file {str(path)!r}: {err}") from err
+        version = meta.pop("format_version", None)
+        if version != FORMAT_VERSION:
+            raise InputError(f"{str(path)!r} has run format {version!r}; this version reads {FORMAT_VERSION}")
+        return cls(**arrays, meta=meta)
+
+    def to_csv(self, path: str | os.PathLike[str]) -> Path:
+        """Export the time series as CSV (one row per tick, one column per scalar), atomically."""
+        from .description import atomic_write_text
+
+        cols: list[tuple[str, np.ndarray]] = [("t", self.t)]
+        joint_names = self.meta.get("robot", {}).get("joint_names") or [str(i) for i in range(self.v.shape[1])]
+        nq_names = (
+            joint_names if self.q.shape[1] == len(joint_names) else [str(i) for i in range(self.q.shape[1])]
+        )
+        for name, arr, names in (
+            ("q", self.q, nq_names),
+            ("q_ref", self.q_ref, nq_names),
+            ("v", self.v, joint_names),
+            ("v_ref", self.v_ref, joint_names),
+            ("tau", self.tau, joint_names),
+            ("disturbance", self.disturbance, joint_names),
+        ):
+            cols += [(f"{name}[{n}]", arr[:, i]) for i, n in enumerate(names)]
+        for k, frame in enumerate(self.tool_frames):
+            for i, ax in enumerate("xyz"):
+                cols.append((f"{frame}.{ax}", self.tip_positions[:, k, i]))
+                cols.append((f"{frame}.ref_{ax}", self.tip_references[:, k, i]))
+        for i, ax in enumerate("xyz"):
+            cols.append((f"load.{ax}", self.load_position[:, i]))
+        for k in range(self.friction_use.shape[1]):
+            cols.append((f"friction_use[{k}]", self.friction_use[:, k]))
+        cols.append(("grasp_active", self.grasp_active.astype(float)))
+        cols.append(("lyapunov", self.lyapunov))
+        header = ",".join(c[0] for c in cols)
+        data = np.column_stack([c[1] for c in cols])
+        lines = [header] + [",".join(f"{x:.10g}" for x in row) for row in data]
+        return atomic_write_text(path, "\n".join(lines) + "\n")

@@ -39,7 +39,9 @@ class NameNotFound(DSCError, LookupError):
 
     kind = "name"
 
-    def __init__(self, name: str, valid: Iterable[str]) -> None:
+    def __init__(self, name: str, valid: Iterable[str], kind: str | None = None) -> None:
+        if kind is not None:
+            self.kind = kind
         self.name = name
         self.valid = list(valid)
         super().__init__(

@@ -1,0 +1,506 @@
+r"""Model identity checks for any :class:`~dsc_framework.model.RobotModel`.
+
+``dsc-sim check-model URDF`` prints :func:`model_summary` and the report of
+:func:`run_identity_checks`. Each check evaluates one identity of rigid-body
+dynamics at random states (seeded, so a run is reproducible):
+
+* ``mass_matrix_symmetric``: M built column by column from RNEA,
+  M e_i = RNEA(q, 0, e_i) - RNEA(q, 0, 0), is symmetric;
+* ``crba_equals_rnea_columns``: that M equals :meth:`RobotModel.mass_matrix` (CRBA);
+* ``mass_matrix_positive_definite``: the smallest eigenvalue of M(q) is
+  positive (a moving body without inertia makes it fail);
+* ``rnea_equals_M_a_plus_nle``: RNEA(q, v, a) = M a + nle(q, v);
+* ``coriolis_matrix_consistent``: C(q, v) v + g(q) = nle(q, v);
+* ``forward_inverts_inverse``: forward dynamics of the inverse dynamics'
+  torque, both under the same random wrenches, returns a;
+* ``wrench_torque_equals_JT_w``: :meth:`RobotModel.wrench_torque` (RNEA with
+  ``fext``) equals sum_f J_f^T w_f (frame Jacobians);
+* ``mdot_minus_2c_skew``: dM/dt - 2 C is skew-symmetric, dM/dt by central
+  differences along q(t) = q (+) t v;
+* ``jacobian_finite_difference``: every frame's world-aligned Jacobian
+  against central differences of its placement along q (+) t dv;
+* ``gravity_potential_gradient``: g(q)^T dv = d/dt potential energy;
+* ``kinetic_energy_equals_vMv``: kinetic energy = v^T M v / 2;
+* ``integrate_difference_round_trip``: difference(q, q (+) dv) = dv
+  (for nq != nv: continuous joints, free flyers);
+* ``energy_conservation``: with zero net joint torque (the torque B v cancels
+  the joint damping) a fine Runge-Kutta integration on the configuration
+  manifold keeps kinetic + potential energy constant.
+
+Errors are relative to the size of the terms compared (each check's
+``detail`` says to what); a check that raises, or meets non-finite numbers,
+fails with the reason instead of propagating the exception. Nothing here
+prints: :func:`format_report` returns text.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import InputError
+from .model import RobotModel
+
+__all__ = ["CHECK_NAMES", "CheckResult", "format_report", "model_summary", "run_identity_checks", "tool_frames"]
+
+_TINY = np.finfo(float).tiny
+
+
+@dataclass(frozen=True)
+class CheckResult:
+    """The outcome of one identity check.
+
+    Attributes:
+        name: the check's identifier (e.g. ``"mdot_minus_2c_skew"``).
+        passed: whether the identity held at every state tested.
+        worst_error: the worst value found over the states (a relative error,
+            unless ``detail`` says otherwise; NaN when the check could not run).
+        tolerance: the bound ``worst_error`` had to respect.
+        detail: what was compared, at how many states, and any failure reason.
+        bound: ``"max"`` when the check needs ``worst_error <= tolerance``,
+            ``"min"`` when it needs ``worst_error > tolerance`` (positive
+            definiteness, where the value is the smallest eigenvalue ratio).
+    """
+
+    name: str
+    passed: bool
+    worst_error: float
+    tolerance: float
+    detail: str
+    bound: str = "max"
+
+
+# ---------------------------------------------------------------- summary
+def tool_frames(robot: RobotModel) -> list[str]:
+    """Names of the tool-like frames: leaf frames (no other frame hangs off
+    them) of type BODY or OP_FRAME that move (their parent joint is not the
+    universe)."""
+    model = robot.model
+    parents = {int(f.parentFrame) for i, f in enumerate(model.frames) if int(f.parentFrame) != i}
+    return [
+        f.name
+        for i, f in enumerate(model.frames)
+        if i not in parents and f.type in (pin.FrameType.BODY, pin.FrameType.OP_FRAME) and f.parentJoint != 0
+    ]
+
+
+def _fmt(values: np.ndarray) -> str:
+    """Compact text for a few numbers (inf printed as inf)."""
+    return "[" + ", ".join(f"{x:.4g}" for x in np.asarray(values, dtype=float)) + "]"
+
+
+def model_summary(robot: RobotModel) -> str:
+    """A human-readable description of the model: sizes, joints (type, share
+    of q and v, limits [rad or m, rad/s or m/s, N m or N], damping
+    [N m s/rad]), frames, link masses [kg], total mass and gravity [m/s^2]."""
+    model = robot.model
+    lines = [f"robot {robot.name!r} (source: {robot.source})"]
+    relation = "nq == nv" if robot.nq == robot.nv else "nq != nv: use integrate/difference, not q + v dt"
+    lines.append(f"  nq = {robot.nq}, nv = {robot.nv} ({relation})")
+    lines.append(f"  gravity [m/s^2]: {_fmt(robot.gravity)}")
+    lines.append(f"  joints ({model.njoints - 1}):")
+    for jid in range(1, model.njoints):
+        j = model.joints[jid]
+        iq, nq, iv, nv = j.idx_q, j.nq, j.idx_v, j.nv
+        kind = j.shortname().replace("JointModel", "")
+        lines.append(
+            f"    {model.names[jid]}: {kind}, q[{iq}:{iq + nq}] (nq {nq}), v[{iv}:{iv + nv}] (nv {nv}), "
+            f"position {_fmt(robot.lower_limits[iq : iq + nq])}..{_fmt(robot.upper_limits[iq : iq + nq])}, "
+            f"velocity limit {_fmt(robot.velocity_limits[iv : iv + nv])}, "
+            f"effort limit {_fmt(robot.effort_limits[iv : iv + nv])}, "
+            f"damping {_fmt(robot.damping[iv : iv + nv])}"
+        )
+    names = robot.frame_names
+    lines.append(f"  frames ({len(names)}): {', '.join(names)}")
+    tools = tool_frames(robot)
+    lines.append(f"  tool-like leaf frames: {', '.join(tools) if tools else '(none)'}")
+    masses = robot.link_masses()
+    lines.append("  body masses per joint [kg]: " + ", ".join(f"{k} {m:.4g}" for k, m in masses.items()))
+    massless = [k for k, m in masses.items() if m <= 0.0]
+    if massless:
+        lines.append(f"  WARNING: massless moving bodies: {', '.join(massless)}")
+    lines.append(f"  total mass [kg]: {pin.computeTotalMass(model):.6g}")
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------- random states
+@dataclass(frozen=True)
+class _State:
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    dv: np.ndarray
+    wrenches: dict[str, np.ndarray]
+
+
+def _random_states(robot: RobotModel, n: int, seed: int) -> list[_State]:
+    """n random states: q within limits, v, a, dv uniform in [-1, 1] per
+    coordinate, and wrenches (3- or 6-vectors, up to 10 N / 10 N m) at up to
+    three distinct random frames."""
+    rng = np.random.default_rng(seed)
+    names = list(dict.fromkeys(robot.frame_names))
+    states = []
+    for _ in range(n):
+        q = robot.random_configuration(rng)
+        v, a, dv = (rng.uniform(-1.0, 1.0, robot.nv) for _ in range(3))
+        chosen = rng.choice(len(names), size=min(3, len(names)), replace=False)
+        wrenches = {names[i]: rng.uniform(-10.0, 10.0, 3 if rng.random() < 0.5 else 6) for i in chosen}
+        states.append(_State(q, v, a, dv, wrenches))
+    return states
+
+
+def _rel(err: float, scale: float) -> float:
+    return float(err / max(scale, _TINY))
+
+
+def _worst(values: list[float]) -> float:
+    """The largest value, NaN if any is NaN."""
+    arr = np.asarray(values, dtype=float)
+    return float("nan") if arr.size == 0 or np.any(np.isnan(arr)) else float(arr.max())
+
+
+def _result(name: str, errors: list[float], tol: float, detail: str) -> CheckResult:
+    worst = _worst(errors)
+    return CheckResult(name, bool(worst <= tol), worst, tol, detail)
+
+
+# ---------------------------------------------------------------- the checks
+def _mass_from_rnea(robot: RobotModel, q: np.ndarray) -> np.ndarray:
+    """M(q) column by column: M e_i = RNEA(q, 0, e_i) - RNEA(q, 0, 0)."""
+    zero = np.zeros(robot.nv)
+    bias = robot.inverse_dynamics(q, zero, zero)
+    M = np.empty((robot.nv, robot.nv))
+    for i in range(robot.nv):
+        e = np.zeros(robot.nv)
+        e[i] = 1.0
+        M[:, i] = robot.inverse_dynamics(q, zero, e) - bias
+    return M
+
+
+def _check_symmetric(robot: RobotModel, states: list[_State]) -> CheckResult:
+    errs = []
+    for s in states:
+        M = _mass_from_rnea(robot, s.q)
+        errs.append(_rel(np.abs(M - M.T).max(), np.abs(M).max()))
+    return _result(
+        "mass_matrix_symmetric", errs, 1e-10, f"max |M - M^T| / max |M|, M from RNEA columns, {len(states)} states"
+    )
+
+
+def _check_crba(robot: RobotModel, states: list[_State]) -> CheckResult:
+    errs = []
+    for s in states:
+        M = _mass_from_rnea(robot, s.q)
+        errs.append(_rel(np.abs(robot.mass_matrix(s.q) - M).max(), np.abs(M).max()))
+    return _result(
+        "crba_equals_rnea_columns", errs, 1e-10, f"max |M_crba - M_rnea| / max |M|, {len(states)} states"
+    )
+
+
+def _check_positive_definite(robot: RobotModel, states: list[_State]) -> CheckResult:
+    tol = 1e-12
+    ratios, smallest = [], math.inf
+    for s in states:
+        eig = np.linalg.eigvalsh(robot.mass_matrix(s.q))
+        smallest = min(smallest, float(eig[0]))
+        ratios.append(float(eig[0] / max(abs(eig[-1]), _TINY)))
+    worst = float(np.min(ratios))
+    passed = bool(worst > tol)
+    detail = (
+        f"min eigenvalue of M over {len(states)} states = {smallest:.3e} [kg m^2 or kg, by joint type]; "
+        f"value shown: min eigenvalue / max eigenvalue"
+    )
+    if not passed:
+        masses = robot.link_masses()
+        light = [k for k, m in masses.items() if m <= 0.0]
+        detail += "; M is singular or indefinite" + (f" (massless bodies: {', '.join(light)})" if light else "")
+    return CheckResult("mass_matrix_positive_definite", passed, worst, tol, detail, bound="min")
+
+
+def _check_rnea(robot: RobotModel, states: list[_State]) -> CheckResult:
+    errs = []
+    for s in states:
+        tau = robot.inverse_dynamics(s.q, s.v, s.a) - robot.damping * s.v
+        Ma = robot.mass_matrix(s.q) @ s.a
+        nle = robot.nle(s.q, s.v)
+        errs.append(_rel(np.linalg.norm(tau - Ma - nle), np.linalg.norm(Ma) + np.linalg.norm(nle)))
+    return _result(
+        "rnea_equals_M_a_plus_nle", errs, 1e-10, f"|RNEA - M a - nle| / (|M a| + |nle|), {len(states)} states"
+    )
+
+
+def _check_coriolis(robot: RobotModel, states: list[_State]) -> CheckResult:
+    errs = []
+    for s in states:
+        Cv = robot.coriolis_matrix(s.q, s.v) @ s.v
+        g = robot.gravity_torque(s.q)
+        nle = robot.nle(s.q, s.v)
+        errs.append(_rel(np.linalg.norm(Cv + g - nle), np.linalg.norm(Cv) + np.linalg.norm(g)))
+    return _result(
+        "coriolis_matrix_consistent", errs, 1e-10, f"|C v + g - nle| / (|C v| + |g|), {len(states)} states"
+    )
+
+
+def _check_forward_inverse(robot: RobotModel, states: list[_State]) -> CheckResult:
+    errs = []
+    for s in states:
+        tau = robot.inverse_dynamics(s.q, s.v, s.a, s.wrenches)
+        a = robot.forward_dynamics(s.q, s.v, tau, s.wrenches)
+        errs.append(_rel(np.linalg.norm(a - s.a), np.linalg.norm(s.a)))
+    return _result(
+        "forward_inverts_inverse",
+        errs,
+        1e-8,
+        f"|ABA(q, v, RNEA(q, v, a, w), w) - a| / |a| with wrenches at random frames, {len(states)} states",
+    )
+
+
+def _check_wrench(robot: RobotModel, states: list[_State]) -> CheckResult:
+    errs = []
+    for s in states:
+        tau = robot.wrench_torque(s.q, s.wrenches)
+        ref = np.zeros(robot.nv)
+        scale = 0.0
+        for name, w in s.wrenches.items():
+            J = robot.frame_jacobian(s.q, name)
+            w6 = np.concatenate([w, np.zeros(6 - w.size)])
+            ref += J.T @ w6
+            scale += np.linalg.norm(J) * np.linalg.norm(w6)
+        errs.append(_rel(np.linalg.norm(tau - ref), scale))
+    return _result(
+        "wrench_torque_equals_JT_w",
+        errs,
+        1e-10,
+        f"|wrench_torque - sum J^T w| / sum |J| |w|, {len(states)} states",
+    )
+
+
+def _mdot(robot: RobotModel, q: np.ndarray, v: np.ndarray, eps: float) -> np.ndarray:
+    """dM/dt along q(t) = q (+) t v by central differences with step eps [s]."""
+    return (robot.mass_matrix(robot.integrate(q, eps * v)) - robot.mass_matrix(robot.integrate(q, -eps * v))) / (
+        2.0 * eps
+    )
+
+
+def _check_skew(robot: RobotModel, states: list[_State]) -> CheckResult:
+    eps = 1e-6
+    errs = []
+    for s in states:
+        Md = _mdot(robot, s.q, s.v, eps)
+        C = robot.coriolis_matrix(s.q, s.v)
+        N = Md - 2.0 * C
+        scale = np.abs(Md).max() + 2.0 * np.abs(C).max() + 1e-9 * np.abs(robot.mass_matrix(s.q)).max()
+        errs.append(_rel(np.abs(N + N.T).max(), scale))
+    return _result(
+        "mdot_minus_2c_skew",
+        errs,
+        1e-6,
+        f"max |N + N^T| / (max |Mdot| + 2 max |C|), N = Mdot - 2C, Mdot by central differences "
+        f"(step {eps:g} s), {len(states)} states",
+    )
+
+
+def _check_jacobian(robot: RobotModel, states: list[_State]) -> CheckResult:
+    eps = 1e-6
+    names = list(dict.fromkeys(robot.frame_names))
+    errs = []
+    for s in states:
+        qp, qm = robot.integrate(s.q, eps * s.dv), robot.integrate(s.q, -eps * s.dv)
+        scale_v = np.linalg.norm(s.dv)
+        for name in names:
+            J = robot.frame_jacobian(s.q, name)
+            Pp, Pm = robot.frame_placement(qp, name), robot.frame_placement(qm, name)
+            lin = (Pp.translation - Pm.translation) / (2.0 * eps)
+            ang = pin.log3(Pp.rotation @ Pm.rotation.T) / (2.0 * eps)
+            fd = np.concatenate([lin, ang])
+            scale = (np.linalg.norm(J) + 1.0) * scale_v
+            errs.append(_rel(np.linalg.norm(J @ s.dv - fd), scale))
+    return _result(
+        "jacobian_finite_difference",
+        errs,
+        1e-6,
+        f"|J dv - finite difference of placement| / ((|J| + 1 m) |dv|), {len(names)} frames x {len(states)} states",
+    )
+
+
+def _check_gravity(robot: RobotModel, states: list[_State]) -> CheckResult:
+    eps = 1e-6
+    weight = pin.computeTotalMass(robot.model) * np.linalg.norm(robot.gravity)
+    errs = []
+    for s in states:
+        g = robot.gravity_torque(s.q)
+        dpe = (
+            robot.potential_energy(robot.integrate(s.q, eps * s.dv))
+            - robot.potential_energy(robot.integrate(s.q, -eps * s.dv))
+        ) / (2.0 * eps)
+        # 1e-3 m: floor of the lever arm, so a zero g(q) is compared to the weight's scale
+        scale = (np.linalg.norm(g) + 1e-3 * weight) * np.linalg.norm(s.dv)
+        errs.append(_rel(abs(g @ s.dv - dpe), scale))
+    return _result(
+        "gravity_potential_gradient",
+        errs,
+        1e-6,
+        f"|g(q)^T dv - d/dt PE(q (+) t dv)| / ((|g| + 1e-3 m * m_total |gravity|) |dv|), {len(states)} states",
+    )
+
+
+def _check_kinetic(robot: RobotModel, states: list[_State]) -> CheckResult:
+    errs = []
+    for s in states:
+        vMv = 0.5 * s.v @ robot.mass_matrix(s.q) @ s.v
+        errs.append(_rel(abs(robot.kinetic_energy(s.q, s.v) - vMv), abs(vMv)))
+    return _result(
+        "kinetic_energy_equals_vMv", errs, 1e-10, f"|KE - v^T M v / 2| / (v^T M v / 2), {len(states)} states"
+    )
+
+
+def _check_round_trip(robot: RobotModel, states: list[_State]) -> CheckResult:
+    errs = []
+    for s in states:
+        dv = 0.5 * s.dv  # |dv_i| <= 0.5 rad: inside every joint's injectivity radius
+        q1 = robot.integrate(s.q, dv)
+        back = robot.integrate(q1, -dv)
+        err = max(np.linalg.norm(robot.difference(s.q, q1) - dv), np.linalg.norm(robot.difference(s.q, back)))
+        errs.append(_rel(err, np.linalg.norm(dv)))
+    return _result(
+        "integrate_difference_round_trip",
+        errs,
+        1e-10,
+        f"|difference(q, q (+) dv) - dv| and |difference(q, q (+) dv (+) -dv)| over |dv| "
+        f"(nq = {robot.nq}, nv = {robot.nv}), {len(states)} states",
+    )
+
+
+def _energy(robot: RobotModel, q: np.ndarray, v: np.ndarray) -> tuple[float, float]:
+    return robot.kinetic_energy(q, v), robot.potential_energy(q)
+
+
+def _rk4_step(robot: RobotModel, q: np.ndarray, v: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    r"""One Runge-Kutta-Munthe-Kaas step of q' = v, v' = a(q, v) with zero net torque.
+
+    The configuration is written q = q0 (+) xi with xi in the tangent space at
+    q0; xi' = (d(q0 (+) xi)/d xi)^-1 v makes the classical RK4 coefficients
+    fourth-order on the manifold too (free flyers, spherical joints).
+    """
+
+    def accel(qs: np.ndarray, vs: np.ndarray) -> np.ndarray:
+        # tau = B v cancels the joint damping the model adds: zero net torque
+        return robot.forward_dynamics(qs, vs, robot.damping * vs)
+
+    def xi_dot(xi: np.ndarray, vs: np.ndarray) -> np.ndarray:
+        Jxi = pin.dIntegrate(robot.model, q, xi, pin.ArgumentPosition.ARG1)
+        return np.linalg.solve(Jxi, vs)
+
+    xi1 = np.zeros(robot.nv)
+    k1x, k1v = v, accel(q, v)
+    xi2, v2 = 0.5 * h * k1x, v + 0.5 * h * k1v
+    k2x, k2v = xi_dot(xi2, v2), accel(robot.integrate(q, xi2), v2)
+    xi3, v3 = 0.5 * h * k2x, v + 0.5 * h * k2v
+    k3x, k3v = xi_dot(xi3, v3), accel(robot.integrate(q, xi3), v3)
+    xi4, v4 = h * k3x, v + h * k3v
+    k4x, k4v = xi_dot(xi4, v4), accel(robot.integrate(q, xi4), v4)
+    xi = xi1 + h / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
+    return robot.integrate(q, xi), v + h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
+
+
+def _check_energy(
+    robot: RobotModel, states: list[_State], duration: float = 0.2, dt: float = 1e-3
+) -> CheckResult:
+    tol = 1e-7
+    steps = max(1, round(duration / dt))
+    errs = []
+    for s in states:
+        q, v = s.q, s.v
+        ke0, pe0 = _energy(robot, q, v)
+        drift, ke_max, pe_span = 0.0, ke0, 0.0
+        for _ in range(steps):
+            q, v = _rk4_step(robot, q, v, dt)
+            ke, pe = _energy(robot, q, v)
+            if not (math.isfinite(ke) and math.isfinite(pe)):
+                drift = math.nan
+                break
+            drift = max(drift, abs(ke + pe - ke0 - pe0))
+            ke_max, pe_span = max(ke_max, ke), max(pe_span, abs(pe - pe0))
+        errs.append(_rel(drift, ke_max + pe_span))
+    return _result(
+        "energy_conservation",
+        errs,
+        tol,
+        f"max |E(t) - E(0)| / (max KE + max |PE - PE(0)|), RK4 with dt = {dt:g} s over {steps * dt:g} s, "
+        f"zero net torque, {len(states)} states",
+    )
+
+
+_CHECKS: tuple[tuple[str, Callable[[RobotModel, list[_State]], CheckResult], bool], ...] = (
+    # (name, function, needs an invertible M)
+    ("mass_matrix_symmetric", _check_symmetric, False),
+    ("crba_equals_rnea_columns", _check_crba, False),
+    ("mass_matrix_positive_definite", _check_positive_definite, False),
+    ("rnea_equals_M_a_plus_nle", _check_rnea, False),
+    ("coriolis_matrix_consistent", _check_coriolis, False),
+    ("forward_inverts_inverse", _check_forward_inverse, True),
+    ("wrench_torque_equals_JT_w", _check_wrench, False),
+    ("mdot_minus_2c_skew", _check_skew, False),
+    ("jacobian_finite_difference", _check_jacobian, False),
+    ("gravity_potential_gradient", _check_gravity, False),
+    ("kinetic_energy_equals_vMv", _check_kinetic, False),
+    ("integrate_difference_round_trip", _check_round_trip, False),
+    ("energy_conservation", _check_energy, True),
+)
+
+#: Names of the checks :func:`run_identity_checks` runs, in order.
+CHECK_NAMES = tuple(name for name, _, _ in _CHECKS)
+
+
+def run_identity_checks(robot: RobotModel, n_states: int = 20, seed: int = 0) -> list[CheckResult]:
+    """Run every identity check at ``n_states`` random states (seeded by ``seed``).
+
+    Never raises for a bad model: a check that raises, or finds non-finite
+    numbers, is returned with ``passed=False`` and the reason in ``detail``.
+    The checks that need M(q)^-1 (forward dynamics, energy) are not run when M
+    is not positive definite; they are reported as failed, "not run".
+
+    Args:
+        robot: the model to check; it is not modified.
+        n_states: number of random states (>= 1).
+        seed: seed of the random states.
+    """
+    if n_states < 1:
+        raise InputError(f"n_states must be >= 1, got {n_states}")
+    states = _random_states(robot, n_states, seed)
+    results: list[CheckResult] = []
+    invertible = True
+    for name, check, needs_inverse in _CHECKS:
+        if needs_inverse and not invertible:
+            results.append(
+                CheckResult(name, False, math.nan, math.nan, "not run: M(q) is not positive definite")
+            )
+            continue
+        try:
+            with np.errstate(all="ignore"):
+                result = check(robot, states)
+        except Exception as err:  # report, never crash: the model may be broken
+            result = CheckResult(name, False, math.nan, math.nan, f"raised {type(err).__name__}: {err}")
+        if name == "mass_matrix_positive_definite":
+            invertible = result.passed
+        results.append(result)
+    return results
+
+
+def format_report(results: list[CheckResult]) -> str:
+    """The results as a text table, one line per check, and a verdict line."""
+    width = max((len(r.name) for r in results), default=10)
+    lines = []
+    for r in results:
+        status = "PASS" if r.passed else "FAIL"
+        op = "<=" if r.bound == "max" else ">"
+        lines.append(f"{status}  {r.name:<{width}}  {r.worst_error:10.3e} {op} {r.tolerance:<9.3g}  {r.detail}")
+    failed = sum(not r.passed for r in results)
+    lines.append(
+        f"{len(results) - failed} of {len(results)} checks passed" + (f"; {failed} FAILED" if failed else "")
+    )
+    return "\n".join(lines)

@@ -1,0 +1,97 @@
+r"""``DynamicSurface``: the paper's dynamic surface controller (sec. 3.2, eq. 18-23).
+
+Per tick, with the filter state x2d (SCENARIO.md's sampled form):
+
+* S1 = q - q_ref                                   (eq. 18)
+* x_bar2 = q_ref' - c1 S1                          (eq. 13 with erratum 6: x_1d')
+* tau_f x2d' + x2d = x_bar2, x2d(0) = x_bar2(0)    (eq. 14 / sec. 3.2 filter)
+* S2 = v - x2d                                     (eq. 20)
+* a_des = x2d' - S1 - c2 S2                        (eq. 23: u = -K - M (S1 + c2 S2 - x2d'))
+* V = (S1^T S1 + S2^T S2) / 2                      (eq. 21)
+
+The filter state then advances over one period: forward Euler
+``x2d <- x2d + dt x2d'`` (SCENARIO.md, our choice) or the exact
+discretisation of the first-order filter with x_bar2 held,
+``x2d <- x_bar2 + (x2d - x_bar2) exp(-dt / tau_f)`` (option).
+The reference acceleration is not used: the filter replaces differentiation.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, ClassVar
+
+import numpy as np
+
+from ..errors import InputError
+from ..model import RobotModel
+from .base import Controller, positive_gain
+
+__all__ = ["DynamicSurface"]
+
+
+class DynamicSurface(Controller):
+    """Dynamic surface control (eq. 18-23).
+
+    Args:
+        model: the controller's model.
+        dt: control period [s].
+        c1, c2: surface gains [1/s] (Table 1: diag(50)); a number or nv numbers.
+        tau_f: filter time constant [s] (our choice: 0.005; the paper gives none).
+        discretization: "euler" (SCENARIO.md's choice) or "exact".
+    """
+
+    name: ClassVar[str] = "dsc"
+    defaults: ClassVar[dict[str, Any]] = {"c1": 50.0, "c2": 50.0, "tau_f": 0.005, "discretization": "euler"}
+
+    def __init__(
+        self,
+        model: RobotModel,
+        dt: float,
+        c1: Any = 50.0,
+        c2: Any = 50.0,
+        tau_f: float = 0.005,
+        discretization: str = "euler",
+    ) -> None:
+        super().__init__(model, dt)
+        self.c1 = positive_gain("c1", c1, model.nv)
+        self.c2 = positive_gain("c2", c2, model.nv)
+        if not (isinstance(tau_f, (int, float)) and math.isfinite(tau_f) and tau_f > 0):
+            raise InputError(f"filter time constant tau_f must be a finite number > 0 [s], got {tau_f!r}")
+        if discretization not in ("euler", "exact"):
+            raise InputError(f"unknown discretization {discretization!r}; valid: 'euler', 'exact'")
+        if discretization == "euler" and self.dt >= 2.0 * tau_f:
+            raise InputError(
+                f"forward-Euler filter is unstable for dt = {self.dt} s >= 2 tau_f = {2 * tau_f} s; "
+                "use a smaller dt, a larger tau_f or discretization = 'exact'"
+            )
+        self.tau_f = float(tau_f)
+        self.discretization = discretization
+        self._decay = math.exp(-self.dt / self.tau_f)
+        self.reset()
+
+    def reset(self) -> None:
+        self.x2d: np.ndarray | None = None
+        self._V = math.nan
+
+    def outer_law(
+        self, q: np.ndarray, v: np.ndarray, q_ref: np.ndarray, v_ref: np.ndarray, a_ref: np.ndarray
+    ) -> np.ndarray:
+        S1 = self.error(q, q_ref)  # eq. 18
+        x_bar2 = v_ref - self.c1 * S1  # eq. 13 (erratum 6)
+        if self.x2d is None:
+            self.x2d = x_bar2.copy()  # x2d(0) = x_bar2(0), eq. 14
+        x2d = self.x2d
+        x2d_dot = (x_bar2 - x2d) / self.tau_f  # eq. 14
+        S2 = v - x2d  # eq. 20
+        self._V = 0.5 * (float(S1 @ S1) + float(S2 @ S2))  # eq. 21
+        a_des = x2d_dot - S1 - self.c2 * S2  # eq. 23
+        if self.discretization == "euler":
+            self.x2d = x2d + self.dt * x2d_dot
+        else:
+            self.x2d = x_bar2 + (x2d - x_bar2) * self._decay
+        return a_des
+
+    def lyapunov(self) -> float:
+        """V = (S1^T S1 + S2^T S2) / 2 at the last tick (eq. 21)."""
+        return self._V

@@ -1,0 +1,56 @@
+r"""``SlidingMode``: the paper's comparison controller (after Yagiz et al.).
+
+The paper prints no law; SCENARIO.md fixes this one (our choice):
+
+* e = q - q_ref, s = e' + lambda e
+* a_des = q_ref'' - lambda e' - k sat(s / phi)
+* u = M a_des + C q' + G + b q' - J^T F_hat
+
+with lambda = diag(10) and phi = sigma = 1e-10 (Table 1, which makes sat a
+sign function) and k = 20 rad/s^2 (SCENARIO.md). A larger phi is a boundary
+layer that removes the chattering.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, ClassVar
+
+import numpy as np
+
+from ..errors import InputError
+from ..model import RobotModel
+from .base import Controller, positive_gain
+
+__all__ = ["SlidingMode"]
+
+
+class SlidingMode(Controller):
+    """Sliding mode control with a boundary layer.
+
+    Args:
+        model: the controller's model.
+        dt: control period [s].
+        lam: surface slope lambda [1/s] (Table 1: 10).
+        k: switching gain [rad/s^2] (SCENARIO.md: 20).
+        phi: boundary layer width [rad/s] (Table 1's sigma = 1e-10: a sign function).
+    """
+
+    name: ClassVar[str] = "smc"
+    defaults: ClassVar[dict[str, Any]] = {"lam": 10.0, "k": 20.0, "phi": 1e-10}
+
+    def __init__(self, model: RobotModel, dt: float, lam: Any = 10.0, k: Any = 20.0, phi: float = 1e-10) -> None:
+        super().__init__(model, dt)
+        self.lam = positive_gain("lam", lam, model.nv)
+        self.k = positive_gain("k", k, model.nv)
+        if not (isinstance(phi, (int, float)) and math.isfinite(phi) and phi > 0):
+            raise InputError(f"boundary layer phi must be a finite number > 0 [rad/s], got {phi!r}")
+        self.phi = float(phi)
+
+    def outer_law(
+        self, q: np.ndarray, v: np.ndarray, q_ref: np.ndarray, v_ref: np.ndarray, a_ref: np.ndarray
+    ) -> np.ndarray:
+        e = self.error(q, q_ref)
+        ed = v - v_ref
+        s = ed + self.lam * e
+        return a_ref - self.lam * ed - self.k * np.clip(s / self.phi, -1.0, 1.0)

@@ -1,0 +1,204 @@
+r"""``FrictionGrasp``: a rigid load squeezed between two tool frames by Coulomb friction.
+
+The load (mass m) is carried without rotation (the paper's assumption, sec. 2)
+between contact 1 and contact 2. Its contact normal ``n`` is a fixed world
+direction pointing from contact 2 to contact 1 (in the paper: +x, from the left
+arm's tip to the right arm's tip). From the load's acceleration ``a`` the arms
+must supply the total force
+
+.. math::  f = m (a - g)            \qquad (eq. 3, with g the gravity vector)
+
+split into its normal part ``f_n = n . f`` and tangential part
+``f_t = f - f_n n``. Each contact carries half of the tangential load (no
+rotation, eq. 3: F_s1y = F_s2y, F_s1z = F_s2z); the minimal squeeze that keeps
+it inside the friction cone ``|f_t| / 2 <= mu N`` (eq. 4-5) is
+
+.. math::  N_{min} = s \, |f_t| / (2 \mu)
+
+with a safety factor ``s`` (our choice; s = 1 is the paper, on the cone's edge).
+The normal forces are ``N_1 = N_min + max(0, -f_n)``, ``N_2 = N_min + max(0, f_n)``
+(so N_2 - N_1 = f_n, eq. 3's first row). In the planar case
+(``g = (0, 0, -9.81)``, ``n = +x``) this is exactly eq. 6 (``x'' >= 0``) and
+eq. 7 (``x'' <= 0``): ``F_1 = N_1``, ``F_2 = N_2``, ``F_s1y = F_s2y = m y''/2``.
+
+The force the load applies **to** each tip is the opposite of what the tip
+applies to the load: on tip 1 ``N_1 n - f_t/2``, on tip 2 ``-N_2 n - f_t/2``
+(SCENARIO.md: arm 1's tip gets (+F1, -Fs1y), arm 2's (-F2, -Fs2y)). These
+reach the arms as world-aligned wrenches at the tool frames
+(:meth:`FrictionGrasp.wrenches`), through the model layer.
+
+"Actual" load acceleration (SCENARIO.md): the plant takes the load's
+acceleration as the mean of the two tips' actual accelerations, so the forces
+depend on q''. :meth:`FrictionGrasp.solve_coupled` solves that relation in
+closed form (a quadratic in N_min on each branch of ``sign(f_n)``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import InputError
+
+__all__ = ["FrictionGrasp", "ContactForces"]
+
+
+@dataclass(frozen=True)
+class ContactForces:
+    """Forces of one grasp state.
+
+    Attributes:
+        on_tips: force [N] the load applies to tip 1 and tip 2, world axes, shape (2, 3).
+        normal: normal forces N_1, N_2 [N] (the paper's F1, F2).
+        tangential: tangential force [N] each tip applies to the load (f_t / 2), shape (3,).
+        friction_use: |f_t / 2| / (mu N_i) per contact (1 = on the cone's edge).
+    """
+
+    on_tips: np.ndarray
+    normal: np.ndarray
+    tangential: np.ndarray
+    friction_use: np.ndarray
+
+
+def _as_vec3(x: object, what: str) -> np.ndarray:
+    arr = np.asarray(x, dtype=float).reshape(-1)
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+        raise InputError(f"{what} must be 3 finite numbers, got {x!r}")
+    return arr
+
+
+@dataclass(frozen=True)
+class FrictionGrasp:
+    """A rigid load of mass ``mass`` [kg] between two tool frames.
+
+    Args:
+        frames: (contact 1, contact 2) tool frame names; the normal points from 2 to 1.
+        mass: load mass m [kg] (Table 1: 1).
+        mu: Coulomb friction coefficient (Table 1: 0.35).
+        normal: world unit vector from contact 2 to contact 1 (paper: +x).
+        gravity: gravity vector [m/s^2] (paper: (0, 0, -9.81)).
+        safety: squeeze safety factor s >= 1 (our choice; 1 = the paper).
+        size: the load's box size [m] along (normal, second, third) axes, for
+            display; the paper gives its width d1 = 0.25 along the normal.
+    """
+
+    frames: tuple[str, str]
+    mass: float
+    mu: float
+    normal: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))
+    gravity: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -9.81]))
+    safety: float = 1.0
+    size: tuple[float, float, float] = (0.25, 0.1, 0.1)
+
+    def __post_init__(self) -> None:
+        if len(self.frames) != 2 or self.frames[0] == self.frames[1]:
+            raise InputError(f"a grasp needs two different tool frames, got {self.frames!r}")
+        for name, value, lo in (("mass", self.mass, 0.0), ("mu", self.mu, 0.0)):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > lo):
+                raise InputError(f"grasp {name} must be a finite number > 0, got {value!r}")
+        if not (math.isfinite(self.safety) and self.safety >= 1.0):
+            raise InputError(f"grasp safety factor must be >= 1 (1 = the paper), got {self.safety!r}")
+        n = _as_vec3(self.normal, "grasp normal")
+        norm = float(np.linalg.norm(n))
+        if norm < 1e-12:
+            raise InputError("grasp normal must be a non-zero vector")
+        object.__setattr__(self, "normal", n / norm)
+        object.__setattr__(self, "gravity", _as_vec3(self.gravity, "gravity"))
+        size = tuple(float(s) for s in self.size)
+        if len(size) != 3 or not all(math.isfinite(s) and s > 0 for s in size):
+            raise InputError(f"load size must be 3 positive numbers [m], got {self.size!r}")
+        object.__setattr__(self, "size", size)
+        object.__setattr__(self, "frames", tuple(self.frames))
+        # Projector onto the tangent plane and the cone's constant (used in the hot path).
+        object.__setattr__(self, "_P", np.eye(3) - np.outer(n / norm, n / norm))
+        object.__setattr__(self, "_c", self.safety / (2.0 * self.mu))
+
+    # ------------------------------------------------------------ the force law
+    def forces(self, a_load: np.ndarray) -> ContactForces:
+        """Contact forces for the load acceleration ``a_load`` [m/s^2] (eq. 3-7)."""
+        a = _as_vec3(a_load, "load acceleration")
+        return self._forces(a)
+
+    def _forces(self, a: np.ndarray) -> ContactForces:
+        n = self.normal
+        f = self.mass * (a - self.gravity)  # eq. 3: what the arms supply
+        f_n = float(n @ f)
+        f_t = self._P @ f  # type: ignore[attr-defined]
+        t_norm = float(np.linalg.norm(f_t))
+        n_min = self._c * t_norm  # type: ignore[attr-defined]  # eq. 4-5 on the cone's edge (x s)
+        N1 = n_min + max(0.0, -f_n)  # eq. 7 (x'' <= 0) / eq. 6 (x'' >= 0)
+        N2 = n_min + max(0.0, f_n)
+        half_t = 0.5 * f_t
+        on_tips = np.empty((2, 3))
+        on_tips[0] = N1 * n - half_t
+        on_tips[1] = -N2 * n - half_t
+        half = 0.5 * t_norm
+        use = np.array(
+            [half / (self.mu * N1) if N1 > 0 else (0.0 if half == 0 else math.inf),
+             half / (self.mu * N2) if N2 > 0 else (0.0 if half == 0 else math.inf)]
+        )
+        return ContactForces(on_tips=on_tips, normal=np.array([N1, N2]), tangential=half_t, friction_use=use)
+
+    def wrenches(self, forces: ContactForces) -> dict[str, np.ndarray]:
+        """The forces on the tips as world-aligned wrenches at the tool frames."""
+        return {self.frames[0]: forces.on_tips[0], self.frames[1]: forces.on_tips[1]}
+
+    def paper_forces(self, a_load: np.ndarray) -> np.ndarray:
+        """The paper's F = [F1, Fs1y, F2, Fs2y] (appendix) for the planar case:
+        normal forces and the y components of the friction forces on the load."""
+        c = self.forces(a_load)
+        return np.array([c.normal[0], c.tangential[1], c.normal[1], c.tangential[1]])
+
+    # ------------------------------------------------------------ coupled with the arms
+    def solve_coupled(
+        self, a0: np.ndarray, G1: np.ndarray, G2: np.ndarray
+    ) -> tuple[np.ndarray, ContactForces]:
+        r"""Solve ``a = a0 + G1 t1(a) + G2 t2(a)`` for the load acceleration.
+
+        ``a0`` [m/s^2] is the load acceleration (mean of the tips'
+        accelerations) without the grasp forces; ``G_i`` [3 x 3] maps a force
+        on tip i to the load acceleration,
+        ``G_i = (J_1 + J_2)/2 M^{-1} J_i^T`` (linear rows of the world-aligned
+        tip Jacobians). On each branch of sign(f_n) the tip forces are
+        ``t_1 = N n + L_1 m (a - g)``, ``t_2 = -N n + L_2 m (a - g)`` with
+        N = N_min, so ``a = alpha + beta N``, and ``N = c |P m (a - g)|``
+        becomes a quadratic in N with one non-negative root. The branch whose
+        sign of f_n agrees is taken (the two coincide at f_n = 0).
+
+        Returns the load acceleration and the contact forces. Raises
+        :class:`InputError` if the arms are so light that no bounded squeeze
+        exists (the quadratic's leading coefficient is not positive).
+        """
+        n, P, m, c = self.normal, self._P, self.mass, self._c  # type: ignore[attr-defined]
+        nn = np.outer(n, n)
+        best: tuple[float, np.ndarray] | None = None
+        for sign in (1.0, -1.0):
+            # f_n >= 0 (sign +): N1 = N, N2 = N + f_n; f_n <= 0 (sign -): N1 = N - f_n, N2 = N.
+            L1 = -0.5 * P - (nn if sign < 0 else 0.0)
+            L2 = -0.5 * P - (nn if sign > 0 else 0.0)
+            GL = m * (G1 @ L1 + G2 @ L2)
+            A = np.eye(3) - GL
+            alpha = np.linalg.solve(A, a0 - GL @ self.gravity)
+            beta = np.linalg.solve(A, (G1 - G2) @ n)
+            u = m * P @ (alpha - self.gravity)
+            w = m * P @ beta
+            qa = 1.0 - c * c * float(w @ w)
+            qb = -2.0 * c * c * float(u @ w)
+            qc = -c * c * float(u @ u)
+            if qa <= 0.0:
+                raise InputError(
+                    "grasp and arms admit no bounded squeeze force (the load is too heavy for the "
+                    f"arms' inertia with mu = {self.mu}, safety = {self.safety})"
+                )
+            N = (-qb + math.sqrt(max(qb * qb - 4.0 * qa * qc, 0.0))) / (2.0 * qa)
+            a = alpha + beta * N
+            f_n = m * float(n @ (a - self.gravity))
+            violation = max(0.0, -sign * f_n)
+            if violation == 0.0:
+                return a, self._forces(a)
+            if best is None or violation < best[0]:
+                best = (violation, a)
+        assert best is not None
+        return best[1], self._forces(best[1])

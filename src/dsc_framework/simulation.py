@@ -1,0 +1,317 @@
+r"""Sampled-data simulation: the controller at its own rate with zero-order
+hold, the plant integrated with RK4 between the ticks.
+
+* :class:`Plant` — its own :class:`RobotModel` (it may differ from the
+  controller's: model mismatch), an optional :class:`FrictionGrasp` and a
+  disturbance. Its acceleration is eq. 8:
+  ``M q'' + C q' + G + B q' = u + J^T F - W``.
+  Load acceleration "actual" (default, SCENARIO.md): the mean of the two tips'
+  actual accelerations, solved exactly at every evaluation; "reference": the
+  reference load acceleration of the current tick (our simple model).
+* :class:`RunReference` — everything the loop reads per tick, tabulated before
+  the run (joint references, the load's reference acceleration, grasp flags).
+* :func:`simulate` — the loop. The grasp begins at the first tick at or after
+  its start time, for the controller and the plant alike (SCENARIO.md).
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from .control import Controller
+from .disturbance import Disturbance, NoDisturbance
+from .errors import InputError, SimulationDiverged
+from .grasp import ContactForces, FrictionGrasp
+from .model import RobotModel
+from .result import SimulationResult
+
+__all__ = ["Plant", "RunReference", "simulate", "PLANT_LOAD_MODES"]
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+#: Valid values of the plant's load-acceleration mode.
+PLANT_LOAD_MODES = ("actual", "reference")
+
+
+class Plant:
+    """The simulated robot: eq. 8 with the grasp forces and the disturbance.
+
+    Args:
+        model: the plant's model (a perturbed copy for robustness studies).
+        grasp: the load held between two tool frames, or None.
+        disturbance: W(t) [N m] subtracted from the torque (eq. 8), or None.
+        load: "actual" or "reference" (see the module docstring).
+    """
+
+    def __init__(
+        self,
+        model: RobotModel,
+        grasp: FrictionGrasp | None = None,
+        disturbance: Disturbance | None = None,
+        load: str = "actual",
+    ) -> None:
+        if load not in PLANT_LOAD_MODES:
+            raise InputError(f"unknown plant load mode {load!r}; valid modes: {list(PLANT_LOAD_MODES)}")
+        self.model = model.copy()
+        self.grasp = grasp
+        self.disturbance = disturbance or NoDisturbance(model.nv)
+        if self.disturbance.nv != model.nv:
+            raise InputError(f"disturbance has {self.disturbance.nv} entries, the plant has nv = {model.nv}")
+        self.load = load
+        self._fids = [self.model.frame_id(f) for f in grasp.frames] if grasp else []
+        self._zero = np.zeros(model.nv)
+
+    def acceleration(
+        self,
+        t: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        tau: np.ndarray,
+        grasp_active: bool = False,
+        a_load_ref: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, ContactForces | None]:
+        """Joint acceleration [rad/s^2] and the contact forces (None when the load is not held)."""
+        tau_net = tau - self.disturbance(t)  # eq. 8: u - W
+        if self.grasp is None or not grasp_active:
+            return self.model.forward_dynamics(q, v, tau_net), None
+        if self.load == "reference":
+            if a_load_ref is None:
+                raise InputError("plant load mode 'reference' needs the reference load acceleration")
+            forces = self.grasp._forces(np.asarray(a_load_ref, dtype=float))
+        else:
+            forces = self._actual_forces(q, v, tau_net)
+        a = self.model.forward_dynamics(q, v, tau_net, self.grasp.wrenches(forces))
+        return a, forces
+
+    def _actual_forces(self, q: np.ndarray, v: np.ndarray, tau_net: np.ndarray) -> ContactForces:
+        """Solve the grasp with the load acceleration = mean of the tips' actual
+        accelerations (rigid grasp; SCENARIO.md), in closed form."""
+        pm, data = self.model.model, self.model.data
+        a0 = pin.aba(pm, data, q, v, tau_net - self.model.damping * v)  # no grasp forces
+        pin.forwardKinematics(pm, data, q, v, self._zero)
+        drift = sum(pin.getFrameClassicalAcceleration(pm, data, f, _LWA).linear for f in self._fids)
+        pin.computeJointJacobians(pm, data, q)
+        J1, J2 = (pin.getFrameJacobian(pm, data, f, _LWA)[:3] for f in self._fids)
+        Minv = pin.computeMinverse(pm, data, q)
+        Minv = np.triu(Minv) + np.triu(Minv, 1).T
+        Jm = 0.5 * (J1 + J2)
+        JmMinv = Jm @ Minv
+        a_load0 = Jm @ a0 + 0.5 * drift
+        assert self.grasp is not None
+        _, forces = self.grasp.solve_coupled(a_load0, JmMinv @ J1.T, JmMinv @ J2.T)
+        return forces
+
+
+@dataclass(frozen=True)
+class RunReference:
+    """Per-tick references for a run, tabulated before it.
+
+    Attributes:
+        t: tick times [s], shape (N,).
+        q, v, a: joint references, shapes (N, nq), (N, nv), (N, nv).
+        tips: reference positions of the tool frames [m], (N, F, 3) (NaN if joint-space).
+        load: reference load centre [m], (N, 3) (NaN without a load).
+        load_acc: reference load acceleration [m/s^2], (N, 3).
+        grasp: whether the load is held at each tick, (N,) bool.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    tips: np.ndarray
+    load: np.ndarray
+    load_acc: np.ndarray
+    grasp: np.ndarray
+
+
+def simulate(
+    plant: Plant,
+    controller: Controller,
+    reference: RunReference,
+    q0: np.ndarray,
+    v0: np.ndarray,
+    *,
+    tool_frames: list[str] | None = None,
+    substeps: int = 1,
+    max_velocity: float = 1.0e4,
+    on_divergence: str = "raise",
+    meta: dict[str, Any] | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> SimulationResult:
+    """Run the sampled-data loop over the ticks of ``reference``.
+
+    At each tick k the controller reads the measured q, v and the references
+    and commands a torque, held over [t_k, t_k+1) (zero-order hold); the plant
+    is integrated by ``substeps`` classical RK4 steps in that interval (on the
+    configuration manifold for nq != nv). The disturbance is evaluated at each
+    stage's time; the grasp flag and reference load acceleration are the tick's.
+
+    Args:
+        plant, controller: the two sides.
+        reference: per-tick references (their times are the ticks).
+        q0, v0: initial state.
+        tool_frames: frames whose positions are recorded (default: the grasp's).
+        substeps: RK4 steps per control period (>= 1).
+        max_velocity: |v| [rad/s or m/s] above which the run has diverged.
+        on_divergence: "raise" (:class:`SimulationDiverged`) or "return" (a
+            truncated result with ``meta["success"] = False`` and the message).
+        meta: extra settings stored in the result.
+        progress: called as ``progress(k, N)`` every few hundred ticks.
+    """
+    model = plant.model
+    q = model.check_q(q0).copy()
+    v = model.check_v(v0, "v0").copy()
+    if int(substeps) < 1:
+        raise InputError(f"substeps must be an integer >= 1, got {substeps!r}")
+    if on_divergence not in ("raise", "return"):
+        raise InputError(f"on_divergence must be 'raise' or 'return', got {on_divergence!r}")
+    grasp = plant.grasp
+    frames = list(tool_frames) if tool_frames is not None else (list(grasp.frames) if grasp else [])
+    fids = [model.frame_id(f) for f in frames]
+    t_ticks = reference.t
+    N = t_ticks.size
+    if N < 2:
+        raise InputError("a run needs at least two control ticks")
+    nq, nv, F = model.nq, model.nv, len(frames)
+    pm, data = model.model, model.data
+
+    # Expected load wrenches for the controller, from the reference load
+    # acceleration (SCENARIO.md: the controller knows it without measuring q'').
+    hat: list[dict[str, np.ndarray] | None] = [None] * N
+    if grasp is not None:
+        for k in np.flatnonzero(reference.grasp):
+            hat[k] = grasp.wrenches(grasp._forces(reference.load_acc[k]))
+
+    rec_q = np.zeros((N, nq))
+    rec_v = np.zeros((N, nv))
+    rec_tau = np.zeros((N, nv))
+    rec_w = np.zeros((N, nv))
+    rec_tips = np.full((N, F, 3), np.nan)
+    rec_load = np.full((N, 3), np.nan)
+    rec_fc = np.zeros((N, 2, 3))
+    rec_use = np.zeros((N, 2))
+    rec_V = np.full(N, np.nan)
+
+    controller.reset()
+    same_space = nq == nv
+    h = 0.0
+    message = ""
+    k_done = N
+    wall0 = _time.perf_counter()
+
+    def integrate(qx: np.ndarray, dv: np.ndarray) -> np.ndarray:
+        return qx + dv if same_space else np.array(pin.integrate(pm, qx, dv))
+
+    for k in range(N):
+        t = float(t_ticks[k])
+        active = bool(reference.grasp[k])
+        a_ref_load = reference.load_acc[k]
+        rec_q[k], rec_v[k] = q, v
+        pin.forwardKinematics(pm, data, q)
+        for i, f in enumerate(fids):
+            rec_tips[k, i] = pin.updateFramePlacement(pm, data, f).translation
+        if grasp is not None:
+            rec_load[k] = rec_tips[k].mean(axis=0) if active and F == 2 else reference.load[k]
+        tau = controller.torque(q, v, reference.q[k], reference.v[k], reference.a[k], hat[k])
+        rec_tau[k] = tau
+        rec_V[k] = controller.lyapunov()
+        rec_w[k] = plant.disturbance(t)
+        # RK4 over [t_k, t_k+1) with the torque held (zero-order hold).
+        if k + 1 < N:
+            h = (float(t_ticks[k + 1]) - t) / substeps
+        for s in range(substeps if k + 1 < N else 1):
+            ts = t + s * h
+            a1, forces = plant.acceleration(ts, q, v, tau, active, a_ref_load)
+            if s == 0 and forces is not None:
+                rec_fc[k] = forces.on_tips
+                rec_use[k] = forces.friction_use
+            if k + 1 == N:
+                break
+            q2, v2 = integrate(q, 0.5 * h * v), v + 0.5 * h * a1
+            a2, _ = plant.acceleration(ts + 0.5 * h, q2, v2, tau, active, a_ref_load)
+            q3, v3 = integrate(q, 0.5 * h * v2), v + 0.5 * h * a2
+            a3, _ = plant.acceleration(ts + 0.5 * h, q3, v3, tau, active, a_ref_load)
+            q4, v4 = integrate(q, h * v3), v + h * a3
+            a4, _ = plant.acceleration(ts + h, q4, v4, tau, active, a_ref_load)
+            q = integrate(q, (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4))
+            v = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        if k + 1 < N and not (np.all(np.isfinite(q)) and np.all(np.isfinite(v)) and np.max(np.abs(v)) < max_velocity):
+            t_next = float(t_ticks[k + 1])
+            reason = "non-finite state" if not np.all(np.isfinite(v)) else f"|v| > {max_velocity:g}"
+            if on_divergence == "raise":
+                raise SimulationDiverged(t_next, q, v, reason)
+            message = str(SimulationDiverged(t_next, q, v, reason))
+            k_done = k + 1
+            break
+        if progress is not None and k % 200 == 0:
+            progress(k, N)
+    wall = _time.perf_counter() - wall0
+    if progress is not None:
+        progress(k_done, N)
+
+    sl = slice(0, k_done)
+    info = dict(meta or {})
+    info.update(
+        {
+            "controller": controller.name,
+            "gains": controller.describe(),
+            "tool_frames": frames,
+            "substeps": int(substeps),
+            "plant_load": plant.load,
+            "success": not message,
+            "message": message,
+            "wall_time_s": wall,
+            "robot": {
+                "name": model.name,
+                "joint_names": model.joint_names,
+                "nq": nq,
+                "nv": nv,
+                **(info.get("robot") or {}),
+            },
+        }
+    )
+    if grasp is not None:
+        info.setdefault("load", {"size": list(grasp.size), "mass": grasp.mass, "mu": grasp.mu, "safety": grasp.safety})
+    return SimulationResult(
+        t=np.array(t_ticks[sl]),
+        q=rec_q[sl],
+        v=rec_v[sl],
+        q_ref=np.array(reference.q[sl]),
+        v_ref=np.array(reference.v[sl]),
+        a_ref=np.array(reference.a[sl]),
+        tau=rec_tau[sl],
+        disturbance=rec_w[sl],
+        tip_positions=rec_tips[sl],
+        tip_references=np.array(reference.tips[sl]),
+        load_position=rec_load[sl],
+        load_reference=np.array(reference.load[sl]),
+        contact_forces=rec_fc[sl],
+        friction_use=rec_use[sl],
+        grasp_active=np.array(reference.grasp[sl], dtype=bool),
+        lyapunov=rec_V[sl],
+        meta=info,
+    )
+
+
+def tick_times(duration: float, control_rate: float) -> np.ndarray:
+    """Tick times 0, T, ..., duration for a control rate [Hz]; :class:`InputError`
+    unless the period divides the duration (to 1e-9 relative)."""
+    for name, value in (("duration", duration), ("control rate", control_rate)):
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            raise InputError(f"{name} must be a finite number > 0, got {value!r}")
+    steps = duration * control_rate
+    n = round(steps)
+    if n < 1 or abs(steps - n) > 1e-9 * max(1.0, steps):
+        raise InputError(
+            f"the control period 1/{control_rate:g} s does not divide the duration {duration:g} s "
+            f"({steps:.6g} periods); choose a duration that is a multiple of the period"
+        )
+    return np.arange(n + 1) / float(control_rate)

@@ -126,11 +126,11 @@ class AppendixParameters:
         describe the same robot. Load and gravity values come from ``load``
         keywords (``d1``, ``m_load``, ``mu``, ``g``) or Table 1."""
         return cls(
-            m_link=params.link_mass,
-            I_link=params.link_inertia,
-            L=params.link_length,
-            k=params.com_distance,
-            b=params.damping,
+            m_link=(params.link_mass,) * 4,
+            I_link=(params.link_inertia,) * 4,
+            L=(params.link_length,) * 4,
+            k=(params.com_distance,) * 4,
+            b=(params.damping,) * 4,
             d2=params.base_distance,
             **load,
         )

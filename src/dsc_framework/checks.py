@@ -38,6 +38,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import SupportsFloat
 
 import numpy as np
 import pinocchio as pin
@@ -96,7 +97,8 @@ def _fmt(values: np.ndarray) -> str:
 def model_summary(robot: RobotModel) -> str:
     """A human-readable description of the model: sizes, joints (type, share
     of q and v, limits [rad or m, rad/s or m/s, N m or N], damping
-    [N m s/rad]), frames, link masses [kg], total mass and gravity [m/s^2]."""
+    [N m s/rad]), frames, link masses [kg], total mass (moving bodies, and
+    those welded to the world) and gravity [m/s^2]."""
     model = robot.model
     lines = [f"robot {robot.name!r} (source: {robot.source})"]
     relation = "nq == nv" if robot.nq == robot.nv else "nq != nv: use integrate/difference, not q + v dt"
@@ -123,7 +125,11 @@ def model_summary(robot: RobotModel) -> str:
     massless = [k for k, m in masses.items() if m <= 0.0]
     if massless:
         lines.append(f"  WARNING: massless moving bodies: {', '.join(massless)}")
-    lines.append(f"  total mass [kg]: {pin.computeTotalMass(model):.6g}")
+    fixed = float(model.inertias[0].mass)  # bodies welded to the world (Pinocchio's joint 0)
+    lines.append(
+        f"  total mass [kg]: {pin.computeTotalMass(model):.6g} moving"
+        + (f", plus {fixed:.6g} fixed to the world" if fixed > 0.0 else "")
+    )
     return "\n".join(lines)
 
 
@@ -153,8 +159,9 @@ def _random_states(robot: RobotModel, n: int, seed: int) -> list[_State]:
     return states
 
 
-def _rel(err: float, scale: float) -> float:
-    return float(err / max(scale, _TINY))
+def _rel(err: SupportsFloat, scale: SupportsFloat) -> float:
+    """err / scale, with a zero scale replaced by the smallest positive float."""
+    return float(err) / max(float(scale), _TINY)
 
 
 def _worst(values: list[float]) -> float:
@@ -196,9 +203,7 @@ def _check_crba(robot: RobotModel, states: list[_State]) -> CheckResult:
     for s in states:
         M = _mass_from_rnea(robot, s.q)
         errs.append(_rel(np.abs(robot.mass_matrix(s.q) - M).max(), np.abs(M).max()))
-    return _result(
-        "crba_equals_rnea_columns", errs, 1e-10, f"max |M_crba - M_rnea| / max |M|, {len(states)} states"
-    )
+    return _result("crba_equals_rnea_columns", errs, 1e-10, f"max |M_crba - M_rnea| / max |M|, {len(states)} states")
 
 
 def _check_positive_definite(robot: RobotModel, states: list[_State]) -> CheckResult:
@@ -240,9 +245,7 @@ def _check_coriolis(robot: RobotModel, states: list[_State]) -> CheckResult:
         g = robot.gravity_torque(s.q)
         nle = robot.nle(s.q, s.v)
         errs.append(_rel(np.linalg.norm(Cv + g - nle), np.linalg.norm(Cv) + np.linalg.norm(g)))
-    return _result(
-        "coriolis_matrix_consistent", errs, 1e-10, f"|C v + g - nle| / (|C v| + |g|), {len(states)} states"
-    )
+    return _result("coriolis_matrix_consistent", errs, 1e-10, f"|C v + g - nle| / (|C v| + |g|), {len(states)} states")
 
 
 def _check_forward_inverse(robot: RobotModel, states: list[_State]) -> CheckResult:
@@ -269,7 +272,7 @@ def _check_wrench(robot: RobotModel, states: list[_State]) -> CheckResult:
             J = robot.frame_jacobian(s.q, name)
             w6 = np.concatenate([w, np.zeros(6 - w.size)])
             ref += J.T @ w6
-            scale += np.linalg.norm(J) * np.linalg.norm(w6)
+            scale += float(np.linalg.norm(J) * np.linalg.norm(w6))
         errs.append(_rel(np.linalg.norm(tau - ref), scale))
     return _result(
         "wrench_torque_equals_JT_w",
@@ -407,9 +410,7 @@ def _rk4_step(robot: RobotModel, q: np.ndarray, v: np.ndarray, h: float) -> tupl
     return robot.integrate(q, xi), v + h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
 
 
-def _check_energy(
-    robot: RobotModel, states: list[_State], duration: float = 0.2, dt: float = 1e-3
-) -> CheckResult:
+def _check_energy(robot: RobotModel, states: list[_State], duration: float = 0.2, dt: float = 1e-3) -> CheckResult:
     tol = 1e-7
     steps = max(1, round(duration / dt))
     errs = []
@@ -476,9 +477,7 @@ def run_identity_checks(robot: RobotModel, n_states: int = 20, seed: int = 0) ->
     invertible = True
     for name, check, needs_inverse in _CHECKS:
         if needs_inverse and not invertible:
-            results.append(
-                CheckResult(name, False, math.nan, math.nan, "not run: M(q) is not positive definite")
-            )
+            results.append(CheckResult(name, False, math.nan, math.nan, "not run: M(q) is not positive definite"))
             continue
         try:
             with np.errstate(all="ignore"):
@@ -500,7 +499,5 @@ def format_report(results: list[CheckResult]) -> str:
         op = "<=" if r.bound == "max" else ">"
         lines.append(f"{status}  {r.name:<{width}}  {r.worst_error:10.3e} {op} {r.tolerance:<9.3g}  {r.detail}")
     failed = sum(not r.passed for r in results)
-    lines.append(
-        f"{len(results) - failed} of {len(results)} checks passed" + (f"; {failed} FAILED" if failed else "")
-    )
+    lines.append(f"{len(results) - failed} of {len(results)} checks passed" + (f"; {failed} FAILED" if failed else ""))
     return "\n".join(lines)

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -19,6 +18,7 @@ import numpy as np
 import yourdfpy
 
 from .errors import NameNotFound, URDFNotFound
+from .fileio import atomic_write_text
 
 __all__ = [
     "PaperRobotParameters",
@@ -189,23 +189,6 @@ def paper_robot_urdf(params: PaperRobotParameters | None = None) -> str:
     # positionally to lxml), so pretty-print the element tree here.
     text: bytes = etree.tostring(urdf.write_xml(), xml_declaration=True, encoding="utf-8", pretty_print=True)
     return text.decode("utf-8")
-
-
-def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
-    """Write ``text`` to ``path`` through a temporary file and a rename, so a
-    crash never leaves a half-written file."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
 
 
 def write_paper_robot(path: str | os.PathLike[str], params: PaperRobotParameters | None = None) -> Path:

@@ -189,8 +189,10 @@ class FrictionGrasp:
             qc = -c * c * float(u @ u)
             if qa <= 0.0:
                 raise InputError(
-                    "grasp and arms admit no bounded squeeze force (the load is too heavy for the "
-                    f"arms' inertia with mu = {self.mu}, safety = {self.safety})"
+                    "the grasp relation has no bounded squeeze force: the squeeze moves the tips' mean "
+                    f"acceleration sideways faster than friction can follow (loop gain {math.sqrt(1.0 - qa):.3g} "
+                    f">= 1 with mu = {self.mu}, safety = {self.safety}); use a smaller safety factor, a larger mu, "
+                    "or the plant load mode 'reference'"
                 )
             N = (-qb + math.sqrt(max(qb * qb - 4.0 * qa * qc, 0.0))) / (2.0 * qa)
             a = alpha + beta * N

@@ -26,6 +26,7 @@ Conventions
 from __future__ import annotations
 
 import os
+import sys
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -54,6 +55,64 @@ def _read_urdf_text(urdf: str | os.PathLike[str]) -> tuple[str, str | None]:
         return path.read_text(encoding="utf-8"), str(path)
     except (OSError, UnicodeDecodeError) as err:
         raise ModelError(f"cannot read URDF {str(path)!r}: {err}") from err
+
+
+class _StderrCapture:
+    """Capture what C++ code writes to file descriptor 2 (urdfdom's parse errors)."""
+
+    def __enter__(self) -> _StderrCapture:
+        import tempfile
+
+        self.text = ""
+        self._tmp = tempfile.TemporaryFile(mode="w+b")
+        try:
+            sys.stderr.flush()
+            self._saved = os.dup(2)
+            os.dup2(self._tmp.fileno(), 2)
+        except OSError:  # no usable fd 2: capture nothing
+            self._saved = -1
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._saved >= 0:
+            os.dup2(self._saved, 2)
+            os.close(self._saved)
+        self._tmp.seek(0)
+        self.text = self._tmp.read().decode("utf-8", "replace")
+        self._tmp.close()
+
+
+def _check_structure(root: ET.Element, where: str) -> None:
+    """The structural errors Pinocchio's URDF parser reports only on stderr:
+    joints naming links that do not exist, duplicate names, missing elements."""
+    links = [link.get("name") for link in root.findall("link")]
+    if not links:
+        raise ModelError(f"URDF {where} has no <link>")
+    seen: set[str | None] = set()
+    for name in links:
+        if name is None:
+            raise ModelError(f"URDF {where} has a <link> without a name")
+        if name in seen:
+            raise ModelError(f"URDF {where} has two links named {name!r}")
+        seen.add(name)
+    joint_names: set[str] = set()
+    for joint in root.findall("joint"):
+        jname = joint.get("name")
+        if not jname:
+            raise ModelError(f"URDF {where} has a <joint> without a name")
+        if jname in joint_names:
+            raise ModelError(f"URDF {where} has two joints named {jname!r}")
+        joint_names.add(jname)
+        for tag in ("parent", "child"):
+            el = joint.find(tag)
+            link = el.get("link") if el is not None else None
+            if link is None:
+                raise ModelError(f"joint {jname!r} in {where} has no <{tag} link=...>")
+            if link not in seen:
+                raise ModelError(
+                    f"joint {jname!r} in {where} names {tag} link {link!r}, which does not exist; "
+                    f"links: {', '.join(repr(n) for n in links)}"
+                )
 
 
 class RobotModel:
@@ -109,13 +168,20 @@ class RobotModel:
             raise ModelError(f"malformed URDF XML in {where}: {err}") from err
         if root.tag != "robot":
             raise ModelError(f"{where} is not a URDF: root element is <{root.tag}>, expected <robot>")
-        try:
-            if root_joint is None:
-                model = pin.buildModelFromXML(text)
-            else:
-                model = pin.buildModelFromXML(text, root_joint)
-        except Exception as err:  # Pinocchio raises ValueError/RuntimeError/...
-            raise ModelError(f"Pinocchio rejected the URDF {where}: {err}") from err
+        _check_structure(root, where)
+        with _StderrCapture() as captured:
+            try:
+                if root_joint is None:
+                    model = pin.buildModelFromXML(text)
+                else:
+                    model = pin.buildModelFromXML(text, root_joint)
+                error = None
+            except Exception as err:  # Pinocchio raises ValueError/RuntimeError/...
+                error = err
+        if error is not None:
+            # urdfdom writes its reason to the C stderr only: add the first lines of it.
+            reason = " ".join(line.strip() for line in captured.text.splitlines()[:4] if line.strip())
+            raise ModelError(f"Pinocchio rejected the URDF {where}: {error} {reason}".rstrip()) from error
         if gravity is not None:
             g = np.asarray(gravity, dtype=float)
             if g.shape != (3,) or not np.all(np.isfinite(g)):
@@ -320,13 +386,13 @@ class RobotModel:
     # ------------------------------------------------------------ wrenches
     def _check_wrench(self, frame: str, w: object) -> np.ndarray:
         try:
-            arr = np.asarray(w, dtype=float).reshape(-1)
+            arr = np.asarray(w, dtype=float)
         except (TypeError, ValueError) as err:
             raise InputError(f"wrench at frame {frame!r} must be 3 or 6 numbers, got {w!r}") from err
         if arr.shape not in ((3,), (6,)):
             raise InputError(
-                f"wrench at frame {frame!r} has {arr.size} entries; expected 3 (force [N]) "
-                "or 6 (force [N], torque [N m])"
+                f"wrench at frame {frame!r} has shape {arr.shape}; expected (3,) (force [N]) "
+                "or (6,) (force [N], torque [N m])"
             )
         if not np.all(np.isfinite(arr)):
             raise InputError(f"wrench at frame {frame!r} is not finite: {arr}")
@@ -343,7 +409,7 @@ class RobotModel:
             f.setZero()
         if not wrenches:
             return self._fext
-        items = [(self.frame_id(name), self._check_wrench(name, w)) for name, w in wrenches.items()]
+        items = self.wrench_items(wrenches)
         pin.forwardKinematics(self.model, self.data, q)
         return self._fill_fext(items)
 
@@ -402,6 +468,34 @@ class RobotModel:
         tau = self.check_v(tau, "tau")
         fext = self.external_forces(q, wrenches)
         return np.array(pin.aba(self.model, self.data, q, v, tau - self.damping * v, fext))
+
+    # ------------------------------------------------------------ unchecked fast paths
+    def wrench_items(self, wrenches: Wrenches) -> list[tuple[int, np.ndarray]]:
+        """Validate wrenches once: (frame id, 3/6-vector) pairs for the fast paths."""
+        return [(self.frame_id(name), self._check_wrench(name, w)) for name, w in wrenches.items()]
+
+    def forward_dynamics_unchecked(
+        self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, items: Sequence[tuple[int, np.ndarray]] = ()
+    ) -> np.ndarray:
+        """:meth:`forward_dynamics` without input checks, for the simulation's
+        inner loop: sizes are the caller's promise; wrenches as :meth:`wrench_items`."""
+        for f in self._fext:
+            f.setZero()
+        if items:
+            pin.forwardKinematics(self.model, self.data, q)
+            self._fill_fext(items)
+        return pin.aba(self.model, self.data, q, v, tau - self.damping * v, self._fext)
+
+    def inverse_dynamics_unchecked(
+        self, q: np.ndarray, v: np.ndarray, a: np.ndarray, items: Sequence[tuple[int, np.ndarray]] = ()
+    ) -> np.ndarray:
+        """:meth:`inverse_dynamics` without input checks (see :meth:`forward_dynamics_unchecked`)."""
+        for f in self._fext:
+            f.setZero()
+        if items:
+            pin.forwardKinematics(self.model, self.data, q)
+            self._fill_fext(items)
+        return pin.rnea(self.model, self.data, q, v, a, self._fext) + self.damping * v
 
     def __repr__(self) -> str:
         return f"RobotModel({self.name!r}, nq={self.nq}, nv={self.nv}, source={self.source!r})"

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from .errors import InputError
+from .fileio import atomic_path, atomic_write_text
 
 __all__ = ["SimulationResult", "FORMAT_VERSION"]
 
@@ -121,17 +121,10 @@ class SimulationResult:
         path = Path(path)
         if path.suffix != ".npz":
             path = path.with_suffix(path.suffix + ".npz") if path.suffix else path.with_suffix(".npz")
-        path.parent.mkdir(parents=True, exist_ok=True)
         arrays = {name: np.asarray(getattr(self, name)) for name in _ARRAYS}
         meta = json.dumps({"format_version": FORMAT_VERSION, **self.meta})
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".npz", dir=path.parent)
-        os.close(fd)
-        try:
+        with atomic_path(path, suffix=".npz") as tmp:
             np.savez_compressed(tmp, meta=np.array(meta), **arrays)
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
         return path
 
     @classmethod
@@ -159,8 +152,6 @@ class SimulationResult:
 
     def to_csv(self, path: str | os.PathLike[str]) -> Path:
         """Export the time series as CSV (one row per tick, one column per scalar), atomically."""
-        from .description import atomic_write_text
-
         cols: list[tuple[str, np.ndarray]] = [("t", self.t)]
         joint_names = self.meta.get("robot", {}).get("joint_names") or [str(i) for i in range(self.v.shape[1])]
         nq_names = (

@@ -172,24 +172,45 @@ _TOML_KEYS: dict[str, dict[str, str]] = {
 _TOP_LEVEL = {*_TOML_KEYS, "disturbance", "controllers"}
 
 
-def _line_of(source: str | None, key: str) -> int | None:
-    """1-based line of ``key =`` or ``[...key]`` in a TOML file, for messages."""
+def _toml_location(key: str) -> tuple[str | None, str | None]:
+    """(section, key) in the TOML file of a Scenario attribute or TOML key."""
+    for section, keys in _TOML_KEYS.items():
+        for tk, attr in keys.items():
+            if key in (attr, tk):
+                return section, tk
+    extra = {"controllers": ("controllers", "run"), "run": ("controllers", "run"), "kind": ("disturbance", "kind"),
+             "disturbance": ("disturbance", None)}
+    if key in extra:
+        return extra[key]
+    if key in CONTROLLERS:
+        return f"controllers.{key}", None
+    return None, key
+
+
+def _line_of(source: str | None, key: str | None, section: str | None = None) -> int | None:
+    """1-based line of a setting in a TOML file, for messages: ``key =`` inside
+    ``[section]`` (the section's header line when ``key`` is None or absent)."""
     if not source:
         return None
     try:
         lines = Path(source).read_text(encoding="utf-8").splitlines()
     except OSError:
         return None
-    toml_key = key
-    for section in _TOML_KEYS.values():
-        for tk, attr in section.items():
-            if attr == key:
-                toml_key = tk
-    pat = re.compile(rf"^\s*(\"?{re.escape(toml_key)}\"?\s*=|\[+[^\]]*\b{re.escape(toml_key)}\b[^\]]*\]+)")
+    if section is None and key is not None:
+        section, key = _toml_location(key)
+    current: str | None = None
+    header_line = None
+    key_pat = re.compile(rf"^\s*\"?{re.escape(key)}\"?\s*=") if key else None
     for i, line in enumerate(lines, start=1):
-        if pat.match(line):
+        m = re.match(r"^\s*\[+\s*([^\]]+?)\s*\]+", line)
+        if m:
+            current = m.group(1)
+            if section is not None and current == section and header_line is None:
+                header_line = i
+            continue
+        if key_pat is not None and key_pat.match(line) and (section is None or current == section):
             return i
-    return None
+    return header_line
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -208,12 +229,12 @@ def load_scenario(path: str | Path) -> Scenario:
         m = re.search(r"line (\d+)", str(e))
         raise ConfigError(f"malformed TOML: {e}", src, int(m.group(1)) if m else None) from None
 
-    def fail(key: str, msg: str) -> ConfigError:
-        return ConfigError(msg, src, _line_of(src, key))
+    def fail(key: str | None, msg: str, section: str | None = None) -> ConfigError:
+        return ConfigError(msg, src, _line_of(src, key, section))
 
     unknown = sorted(set(raw) - _TOP_LEVEL)
     if unknown:
-        raise fail(unknown[0], f"unknown section {unknown[0]!r}; valid sections: {sorted(_TOP_LEVEL)}")
+        raise fail(None, f"unknown section {unknown[0]!r}; valid sections: {sorted(_TOP_LEVEL)}", unknown[0])
     kwargs: dict[str, Any] = {"source": src}
     for section, keys in _TOML_KEYS.items():
         table = raw.get(section, {})
@@ -221,7 +242,7 @@ def load_scenario(path: str | Path) -> Scenario:
             raise fail(section, f"[{section}] must be a table")
         for key, value in table.items():
             if key not in keys:
-                raise fail(key, f"unknown key {key!r} in [{section}]; valid keys: {sorted(keys)}")
+                raise fail(key, f"unknown key {key!r} in [{section}]; valid keys: {sorted(keys)}", section)
             kwargs[keys[key]] = value
     if "robot" in kwargs:
         r = kwargs["robot"]
@@ -268,15 +289,19 @@ def _check_components(scn: Scenario) -> None:
     so bad gains or options fail before any run."""
     robot = RobotModel.from_urdf(scn.urdf_file())
     for name in scn.controllers:
+        gains = scn.gains.get(name, {})
         try:
-            make_controller(name, robot, 1.0 / scn.control_rate, **scn.gains.get(name, {}))
+            make_controller(name, robot, 1.0 / scn.control_rate, **gains)
         except DSCError as e:
-            raise ConfigError(f"controller {name!r}: {e}", scn.source, _line_of(scn.source, name)) from None
+            bad = next((g for g in gains if re.search(rf"\b{re.escape(g)}\b", str(e))), None)
+            line = _line_of(scn.source, bad, f"controllers.{name}")
+            raise ConfigError(f"controller {name!r}: {e}", scn.source, line) from None
     opts = {k: v for k, v in scn.disturbance.items() if k != "kind"}
     try:
         make_disturbance(scn.disturbance["kind"], robot.nv, **opts)
     except DSCError as e:
-        raise ConfigError(f"disturbance: {e}", scn.source, _line_of(scn.source, "disturbance")) from None
+        bad = next((o for o in opts if re.search(rf"\b{re.escape(o)}\b", str(e))), None)
+        raise ConfigError(f"disturbance: {e}", scn.source, _line_of(scn.source, bad, "disturbance")) from None
 
 
 # ---------------------------------------------------------------------- building and running

@@ -78,17 +78,26 @@ class Plant:
         a_load_ref: np.ndarray | None = None,
     ) -> tuple[np.ndarray, ContactForces | None]:
         """Joint acceleration [rad/s^2] and the contact forces (None when the load is not held)."""
+        q = self.model.check_q(q)
+        v = self.model.check_v(v)
+        tau = self.model.check_v(tau, "tau")
+        if self.load == "reference" and grasp_active and self.grasp is not None and a_load_ref is None:
+            raise InputError("plant load mode 'reference' needs the reference load acceleration")
+        return self._acceleration(t, q, v, tau, grasp_active, a_load_ref)
+
+    def _acceleration(
+        self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, grasp_active: bool, a_load_ref: Any
+    ) -> tuple[np.ndarray, ContactForces | None]:
+        """:meth:`acceleration` without input checks (the simulation's inner loop)."""
         tau_net = tau - self.disturbance(t)  # eq. 8: u - W
         if self.grasp is None or not grasp_active:
-            return self.model.forward_dynamics(q, v, tau_net), None
+            return self.model.forward_dynamics_unchecked(q, v, tau_net), None
         if self.load == "reference":
-            if a_load_ref is None:
-                raise InputError("plant load mode 'reference' needs the reference load acceleration")
-            forces = self.grasp._forces(np.asarray(a_load_ref, dtype=float))
+            forces = self.grasp._forces(a_load_ref)
         else:
             forces = self._actual_forces(q, v, tau_net)
-        a = self.model.forward_dynamics(q, v, tau_net, self.grasp.wrenches(forces))
-        return a, forces
+        items = ((self._fids[0], forces.on_tips[0]), (self._fids[1], forces.on_tips[1]))
+        return self.model.forward_dynamics_unchecked(q, v, tau_net, items), forces
 
     def _actual_forces(self, q: np.ndarray, v: np.ndarray, tau_net: np.ndarray) -> ContactForces:
         """Solve the grasp with the load acceleration = mean of the tips' actual
@@ -229,18 +238,18 @@ def simulate(
             h = (float(t_ticks[k + 1]) - t) / substeps
         for s in range(substeps if k + 1 < N else 1):
             ts = t + s * h
-            a1, forces = plant.acceleration(ts, q, v, tau, active, a_ref_load)
+            a1, forces = plant._acceleration(ts, q, v, tau, active, a_ref_load)
             if s == 0 and forces is not None:
                 rec_fc[k] = forces.on_tips
                 rec_use[k] = forces.friction_use
             if k + 1 == N:
                 break
             q2, v2 = integrate(q, 0.5 * h * v), v + 0.5 * h * a1
-            a2, _ = plant.acceleration(ts + 0.5 * h, q2, v2, tau, active, a_ref_load)
+            a2, _ = plant._acceleration(ts + 0.5 * h, q2, v2, tau, active, a_ref_load)
             q3, v3 = integrate(q, 0.5 * h * v2), v + 0.5 * h * a2
-            a3, _ = plant.acceleration(ts + 0.5 * h, q3, v3, tau, active, a_ref_load)
+            a3, _ = plant._acceleration(ts + 0.5 * h, q3, v3, tau, active, a_ref_load)
             q4, v4 = integrate(q, h * v3), v + h * a3
-            a4, _ = plant.acceleration(ts + h, q4, v4, tau, active, a_ref_load)
+            a4, _ = plant._acceleration(ts + h, q4, v4, tau, active, a_ref_load)
             q = integrate(q, (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4))
             v = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
         if k + 1 < N and not (np.all(np.isfinite(q)) and np.all(np.isfinite(v)) and np.max(np.abs(v)) < max_velocity):

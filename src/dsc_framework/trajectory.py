@@ -214,7 +214,7 @@ class TwoLinkIK:
             r = math.sqrt(r2)
             raise IKError(
                 f"target {np.round(target, 6)} is out of reach of the chain ending at {self.frame!r}: "
-                f"distance {r:.4g} m from the base, reach [{abs(self.L1 - self.L2):.4g}, {self.L1 + self.L2:.4g}] m"
+                f"distance {r:.4g} m from the base, reach [{round(abs(self.L1 - self.L2), 9):.4g}, {self.L1 + self.L2:.4g}] m"
             )
         c2 = min(1.0, max(-1.0, c2))
         q2 = self.elbow * math.acos(c2)

@@ -1,0 +1,231 @@
+"""``dsc-sim``: the command line.
+
+Subcommands:
+  run [FILE.toml]          the paper's scenario (or a scenario file): runs the
+                           controllers, prints a comparison table, writes runs,
+                           figures, metrics.json and the playback HTML
+  check-model URDF         summary of a URDF and the model identities at random states
+  export-html RUN FILE     a saved run's self-contained HTML playback
+  play RUN [RUN ...]       live meshcat playback of saved runs
+
+Errors print one line (``dsc-sim: error: ...``) and exit with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from . import __version__
+from .errors import DSCError
+
+__all__ = ["main"]
+
+
+class _Progress:
+    """A one-line progress bar on stderr, shown only on a terminal."""
+
+    def __init__(self, label: str, enabled: bool) -> None:
+        self.label = label
+        self.enabled = enabled and sys.stderr.isatty()
+        self.start = time.perf_counter()
+
+    def __call__(self, k: int, n: int) -> None:
+        if not self.enabled:
+            return
+        frac = k / max(n - 1, 1)
+        width = 30
+        bar = "#" * int(width * frac) + "-" * (width - int(width * frac))
+        elapsed = time.perf_counter() - self.start
+        eta = elapsed * (1 - frac) / frac if frac > 0 else float("nan")
+        sys.stderr.write(f"\r{self.label:>5} [{bar}] {100 * frac:5.1f}%  {elapsed:5.1f} s  eta {eta:4.1f} s")
+        if k >= n:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+
+def _table(metrics: dict[str, dict[str, Any]]) -> str:
+    head = (
+        f"{'ctrl':<5} {'max|e| [mrad]':>14} {'rms|e| [mrad]':>14} {'tip [mm]':>9} {'peak u [Nm]':>12} "
+        f"{'TV(u) [Nm]':>12} {'energy':>10} {'fric.use':>9} {'wall [s]':>9}"
+    )
+    lines = [head, "-" * len(head)]
+    for name, m in metrics.items():
+        lines.append(
+            f"{name:<5} {1e3 * max(m['max_joint_error_rad']):>14.3f} {1e3 * max(m['rms_joint_error_rad']):>14.3f} "
+            f"{1e3 * m['max_tip_error_m']:>9.3f} {max(m['peak_torque_Nm']):>12.1f} "
+            f"{sum(m['torque_total_variation_Nm']):>12.4g} {m['control_energy']:>10.4g} "
+            f"{m['max_friction_use']:>9.4f} {m['wall_time_s']:>9.2f}"
+        )
+    lines.append("(max/rms over joints and the whole run; TV(u) = torque total variation summed over joints)")
+    return "\n".join(lines)
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from . import metrics as mt
+    from .fileio import atomic_write_text
+    from .scenario import Scenario, load_scenario, prepare, run
+
+    scn = load_scenario(args.scenario) if args.scenario else Scenario()
+    changes: dict[str, Any] = {}
+    if args.controller:
+        changes["controllers"] = tuple(c for arg in args.controller for c in arg.split(",") if c)
+    for opt, key in (
+        ("path", "path"),
+        ("initial", "initial"),
+        ("duration", "duration"),
+        ("control_rate", "control_rate"),
+        ("plant_load", "plant_load"),
+        ("substeps", "substeps"),
+    ):
+        value = getattr(args, opt)
+        if value is not None:
+            changes[key] = value
+    if args.disturbance_scale is not None:
+        changes["disturbance"] = {**scn.disturbance, "scale": args.disturbance_scale}
+    if changes:
+        scn = scn.with_options(**changes)
+    out = Path(args.out)
+    prepared = prepare(scn)
+    results = []
+    report: dict[str, Any] = {}
+    for name in scn.controllers:
+        res = run(prepared, name, progress=_Progress(name, not args.quiet))
+        results.append(res)
+        res.save(out / f"{name}.npz")
+        res.to_csv(out / f"{name}.csv")
+        report[name] = mt.summary(res, scn.transient)
+    if not args.no_figures:
+        from .plots import write_figures
+
+        write_figures(results, out)
+    doc = {"scenario": scn.to_dict(), "controllers": report}
+    atomic_write_text(out / "metrics.json", json.dumps(doc, indent=2) + "\n")
+    html_note = ""
+    if not args.no_html:
+        html = Path(args.html) if args.html else out / "playback.html"
+        try:
+            from .visualization import export_html
+
+            export_html(results, html)
+            html_note = f", playback {html}"
+        except ImportError as err:  # pragma: no cover - visualization is part of the package
+            html_note = f" (no playback: {err})"
+    if not args.quiet:
+        print(f"scenario: {scn.source or 'the paper (built-in)'}; path {scn.path}, initial {scn.initial}, "
+              f"{scn.duration:g} s at {scn.control_rate:g} Hz, plant load {scn.plant_load}, "
+              f"disturbance {scn.disturbance}")
+        print(_table(report))
+        print(f"wrote {out}/ (runs .npz/.csv, figures .png, metrics.json{html_note})")
+    return 0
+
+
+def _cmd_check_model(args: argparse.Namespace) -> int:
+    from .checks import format_report, model_summary, run_identity_checks
+    from .model import RobotModel
+
+    robot = RobotModel.from_urdf(args.urdf)
+    print(model_summary(robot))
+    results = run_identity_checks(robot, n_states=args.states, seed=args.seed)
+    print(format_report(results))
+    ok = all(r.passed for r in results)
+    print("all model identities hold" if ok else "SOME MODEL IDENTITIES FAIL: do not trust a controller on this model")
+    return 0 if ok else 1
+
+
+def _cmd_export_html(args: argparse.Namespace) -> int:
+    from .result import SimulationResult
+    from .visualization import export_html
+
+    results = [SimulationResult.load(p) for p in args.run]
+    t0 = time.perf_counter()
+    path = export_html(results if len(results) > 1 else results[0], args.file, fps=args.fps,
+                       urdf=args.urdf)
+    size = Path(path).stat().st_size
+    print(f"wrote {path} ({size / 1e6:.2f} MB in {time.perf_counter() - t0:.1f} s)")
+    return 0
+
+
+def _cmd_play(args: argparse.Namespace) -> int:
+    from .result import SimulationResult
+    from .visualization import LivePlayer
+
+    results = [SimulationResult.load(p) for p in args.run]
+    with LivePlayer(zmq_url=args.zmq_url) as player:
+        print(f"meshcat viewer: {player.url}", flush=True)
+        player.show(results)
+        try:
+            player.play(loop=args.loop, speed=args.speed)
+            if args.wait:
+                input("press Enter to stop the viewer ")
+        except (KeyboardInterrupt, EOFError):
+            pass
+    return 0
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="dsc-sim", description="Dynamic surface control of robots on Pinocchio.")
+    p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    r = sub.add_parser("run", help="run the paper's scenario or a scenario file")
+    r.add_argument("scenario", nargs="?", help="scenario TOML file (default: the paper's scenario)")
+    r.add_argument("--controller", action="append", help="controller(s) to run: dsc, smc, ctc (repeat or comma list)")
+    r.add_argument("--path", choices=["line", "arc"], help="transport path")
+    r.add_argument("--initial", choices=["on-reference", "paper-literal"], help="initial state")
+    r.add_argument("--duration", type=float, help="duration [s]")
+    r.add_argument("--control-rate", type=float, help="control rate [Hz]")
+    r.add_argument("--substeps", type=int, help="RK4 steps per control period")
+    r.add_argument("--disturbance-scale", type=float, help="amplitude scale of the disturbance")
+    r.add_argument("--plant-load", choices=["actual", "reference"], help="load acceleration the plant uses")
+    r.add_argument("--out", default="results", help="output folder (default: results)")
+    r.add_argument("--html", help="playback HTML file (default: OUT/playback.html)")
+    r.add_argument("--no-html", action="store_true", help="do not write the playback HTML")
+    r.add_argument("--no-figures", action="store_true", help="do not draw the figures")
+    r.add_argument("--quiet", action="store_true", help="print nothing")
+    r.set_defaults(func=_cmd_run)
+
+    c = sub.add_parser("check-model", help="summarise a URDF and check the model identities")
+    c.add_argument("urdf", help="URDF file")
+    c.add_argument("--states", type=int, default=20, help="random states to check (default 20)")
+    c.add_argument("--seed", type=int, default=0, help="random seed")
+    c.set_defaults(func=_cmd_check_model)
+
+    e = sub.add_parser("export-html", help="write a saved run's self-contained HTML playback")
+    e.add_argument("run", nargs="+", help="saved run file(s) (.npz); several are shown side by side")
+    e.add_argument("file", help="HTML file to write")
+    e.add_argument("--fps", type=float, default=30.0, help="animation frames per second of motion")
+    e.add_argument("--urdf", help="URDF to draw (default: the one stored in the run)")
+    e.set_defaults(func=_cmd_export_html)
+
+    pl = sub.add_parser("play", help="live meshcat playback of saved runs")
+    pl.add_argument("run", nargs="+", help="saved run file(s) (.npz)")
+    pl.add_argument("--loop", action="store_true", help="loop the animation")
+    pl.add_argument("--speed", type=float, default=1.0, help="playback speed factor")
+    pl.add_argument("--zmq-url", help="connect to a running meshcat server instead of starting one")
+    pl.add_argument("--wait", action="store_true", help="keep the viewer open until Enter is pressed")
+    pl.set_defaults(func=_cmd_play)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``dsc-sim``; returns the exit status."""
+    parser = _parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except DSCError as err:
+        print(f"dsc-sim: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("dsc-sim: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,179 @@
+"""The sampled-data loop and the plant: convergence, the paper's claims
+measured, RK4's order, determinism, the grasp's timing and divergence."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from dsc_framework import InputError, RobotModel, SimulationDiverged, urdf_path
+from dsc_framework import metrics as mt
+from dsc_framework.control import Controller
+from dsc_framework.disturbance import MultiSine
+from dsc_framework.grasp import FrictionGrasp
+from dsc_framework.scenario import Scenario, prepare, run
+from dsc_framework.simulation import Plant, RunReference, simulate, tick_times
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return prepare(Scenario())
+
+
+@pytest.fixture(scope="module")
+def paper_runs(paper):
+    return {name: run(paper, name) for name in ("dsc", "smc", "ctc")}
+
+
+def test_dsc_converges_and_V_decreases_undisturbed() -> None:
+    prepared = prepare(Scenario(disturbance={"kind": "none"}, duration=1.0))
+    start = dataclasses.replace(prepared, q0=prepared.q0 + np.array([0.05, -0.05, 0.05, -0.05]))
+    r = run(start, "dsc")
+    V = r.lyapunov
+    # Eq. 21-22: V decreases while the initial error dominates the reference's motion.
+    assert np.all(np.diff(V[:100]) < 0)
+    assert V[100] < 1e-4 * V[0]
+    e = np.abs(r.q - r.q_ref)
+    assert e[0].max() == pytest.approx(0.05)
+    assert e[100:].max() < 3e-3  # measured: 2.2e-3 rad (the filter's lag on the moving reference)
+    assert e[-1].max() < 1e-5  # measured: 6e-6 rad once the reference rests
+
+
+def test_paper_claims_measured(paper_runs) -> None:
+    """Both track despite the disturbance; DSC's torque is smooth, SMC's chatters."""
+    dsc, smc = paper_runs["dsc"], paper_runs["smc"]
+    for r in (dsc, smc):
+        assert mt.max_joint_error(r).max() < 1e-2  # measured: DSC 4.6e-3, SMC 1.0e-3 rad
+        assert mt.max_tip_error(r) < 5e-3  # measured: DSC 3.4 mm, SMC 1.5 mm
+    tv_dsc = mt.torque_total_variation(dsc).sum()
+    tv_smc = mt.torque_total_variation(smc).sum()
+    assert tv_smc > 100 * tv_dsc  # measured: 9.3e5 vs 3.7e3 N m
+    # Friction use stays on the cone's edge with s = 1 (the paper), never beyond.
+    assert mt.max_friction_use(dsc) == pytest.approx(1.0, abs=1e-9)
+    assert mt.slip_ticks(dsc).size == 0
+
+
+def test_disturbed_errors_stay_bounded(paper_runs) -> None:
+    r = paper_runs["dsc"]
+    e = np.abs(r.q - r.q_ref)
+    # After the transient the error is set by the disturbance and the jump at 2 s.
+    assert e[r.t >= 0.2].max() < 6e-3
+    assert e[r.t >= 3.0].max() < 4e-3  # measured 2.9e-3 rad: the reference rests, W remains
+    undisturbed = run(prepare(Scenario(disturbance={"kind": "none"})), "dsc")
+    e0 = np.abs(undisturbed.q - undisturbed.q_ref)
+    assert e0[undisturbed.t >= 3.0].max() < 1e-2 * e[r.t >= 3.0].max()
+
+
+def test_grasp_starts_at_the_first_tick_at_or_after_2s(paper_runs) -> None:
+    r = paper_runs["dsc"]
+    k2 = int(np.flatnonzero(r.t >= 2.0)[0])
+    assert r.t[k2] == pytest.approx(2.0)
+    assert np.all(r.contact_forces[:k2] == 0) and not r.grasp_active[:k2].any()
+    assert r.grasp_active[k2:].all()
+    # Squeeze of eq. 6-7: at least m g / (2 mu) = 14.0 N on each tip.
+    assert np.all(np.abs(r.contact_forces[k2:, :, 0]) >= 9.81 / (2 * 0.35) - 1e-9)
+
+
+def test_actual_load_acceleration_is_the_mean_of_the_tips(paper) -> None:
+    """The 'actual' plant's forces are those of the tips' mean acceleration that they cause."""
+    model = paper.model
+    plant = Plant(model, paper.grasp, None, "actual")
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        q = paper.reference.q[2500] + rng.normal(size=4) * 0.05
+        v = rng.normal(size=4)
+        tau = rng.normal(size=4) * 100
+        a, forces = plant.acceleration(2.5, q, v, tau, True)
+        tips = [model.frame_acceleration(q, v, a, f)[:3] for f in paper.grasp.frames]
+        again = paper.grasp.forces(0.5 * (tips[0] + tips[1]))
+        assert forces.on_tips == pytest.approx(again.on_tips, rel=1e-9, abs=1e-9)
+
+
+def test_reference_plant_mode(paper) -> None:
+    scn = dataclasses.replace(paper.scenario, plant_load="reference", duration=2.5)
+    r = run(prepare(scn), "dsc")
+    assert r.meta["plant_load"] == "reference"
+    k = int(np.flatnonzero(r.t >= 2.2)[0])
+    expected = paper.grasp.forces(paper.reference.load_acc[k]).on_tips
+    assert r.contact_forces[k] == pytest.approx(expected)
+
+
+def test_runs_are_deterministic(paper) -> None:
+    scn = dataclasses.replace(paper.scenario, duration=0.3)
+    p = prepare(scn)
+    a, b = run(p, "smc"), run(p, "smc")
+    for name in ("q", "v", "tau", "contact_forces", "lyapunov"):
+        assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True)
+
+
+class HeldTorque(Controller):
+    """A test controller: a fixed torque (so only the integrator's error remains)."""
+
+    name = "held"
+
+    def __init__(self, model: RobotModel, dt: float, tau: np.ndarray) -> None:
+        super().__init__(model, dt)
+        self.tau = tau
+
+    def outer_law(self, q, v, q_ref, v_ref, a_ref):  # pragma: no cover - torque is overridden
+        raise AssertionError
+
+    def torque(self, q, v, q_ref, v_ref, a_ref, wrenches=None):
+        return self.tau
+
+
+def _open_loop(robot: RobotModel, substeps: int) -> np.ndarray:
+    t = tick_times(0.5, 100.0)
+    n = t.size
+    ref = RunReference(t, np.zeros((n, 4)), np.zeros((n, 4)), np.zeros((n, 4)), np.full((n, 2, 3), np.nan),
+                       np.full((n, 3), np.nan), np.zeros((n, 3)), np.zeros(n, dtype=bool))
+    plant = Plant(robot, None, MultiSine(4, 1.0))
+    ctrl = HeldTorque(robot, 0.01, np.array([3.0, -1.0, 2.0, 0.5]))
+    r = simulate(plant, ctrl, ref, np.array([0.3, 1.0, 2.5, -1.0]), np.array([1.0, -2.0, 0.5, 1.0]),
+                 substeps=substeps)
+    return np.concatenate([r.q[-1], r.v[-1]])
+
+
+def test_rk4_shows_fourth_order() -> None:
+    robot = RobotModel.from_urdf(urdf_path())
+    # Steps of 1.25, 0.625, 0.3125 ms against 0.039 ms (the damping's fastest rate is ~900 1/s).
+    exact = _open_loop(robot, 256)
+    errs = [np.abs(_open_loop(robot, s) - exact).max() for s in (8, 16, 32)]
+    orders = [math.log2(errs[i] / errs[i + 1]) for i in range(2)]
+    assert all(3.6 < p < 4.4 for p in orders), (errs, orders)
+
+
+def test_divergence_stops_with_time_and_state(paper) -> None:
+    robot = paper.model
+    t = tick_times(0.2, 1000.0)
+    n = t.size
+    ref = RunReference(t, np.zeros((n, 4)), np.zeros((n, 4)), np.zeros((n, 4)), np.full((n, 2, 3), np.nan),
+                       np.full((n, 3), np.nan), np.zeros((n, 3)), np.zeros(n, dtype=bool))
+    ctrl = HeldTorque(robot, 1e-3, np.array([1e9, 0, 0, 0]))
+    with pytest.raises(SimulationDiverged, match=r"diverged at t = 0\.00\d+ s .*q = .*v = "):
+        simulate(Plant(robot), ctrl, ref, np.zeros(4), np.zeros(4), max_velocity=100.0)
+    r = simulate(Plant(robot), ctrl, ref, np.zeros(4), np.zeros(4), max_velocity=100.0, on_divergence="return")
+    assert r.meta["success"] is False and "diverged" in r.meta["message"]
+    assert r.t.size < n
+
+
+def test_tick_times_and_bad_settings(paper) -> None:
+    assert tick_times(4.0, 1000.0).size == 4001
+    with pytest.raises(InputError, match="does not divide the duration"):
+        tick_times(1.0005, 1000.0)
+    with pytest.raises(InputError, match="unknown plant load mode 'guess'"):
+        Plant(paper.model, paper.grasp, None, "guess")
+    ctrl = HeldTorque(paper.model, 1e-3, np.zeros(4))
+    with pytest.raises(InputError, match="substeps"):
+        simulate(Plant(paper.model), ctrl, paper.reference, paper.q0, paper.v0, substeps=0)
+    with pytest.raises(InputError, match=r"q has shape \(3,\)"):
+        simulate(Plant(paper.model), ctrl, paper.reference, paper.q0[:3], paper.v0)
+
+
+def test_grasp_frames_must_exist(paper) -> None:
+    from dsc_framework import FrameNotFound
+
+    bad = FrictionGrasp(("arm1_tip", "nope"), mass=1, mu=0.35)
+    with pytest.raises(FrameNotFound, match="unknown frame 'nope'.*'arm1_tip'"):
+        Plant(paper.model, bad)

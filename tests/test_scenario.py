@@ -59,7 +59,7 @@ def test_relative_urdf_path_resolves_against_the_file(tmp_path: Path) -> None:
         ("[disturbance]\nkind = \"multisine\"\nscale = -1\n", "scale must be >= 0", 3),
         ("[disturbance]\nkind = \"noise\"\nrms = 1\ncolour = \"pink\"\n", "bad options for disturbance 'noise'", 4),
         ("[robots]\nurdf = \"x\"\n", "unknown section 'robots'", 1),
-        ("[metrics]\ntransient = 9\n", "transient: must be in \\[0, duration", 2),
+        ("[metrics]\ntransient = -1\n", "transient: must be >= 0", 2),
     ],
 )
 def test_bad_scenarios(tmp_path: Path, text: str, match: str, line: int) -> None:

@@ -108,5 +108,7 @@ def summary(result: SimulationResult, transient: float = 0.2) -> dict[str, Any]:
     out = figures(0.0)
     out["slip_ticks"] = int(slip_ticks(result).size)
     out["wall_time_s"] = float(result.meta.get("wall_time_s", float("nan")))
-    out["after_transient"] = {"window_s": transient, **figures(transient)}
+    # A run shorter than the window: the window shrinks to leave the last half of the run (reported).
+    window = transient if transient < float(result.t[-1]) else 0.5 * float(result.t[-1])
+    out["after_transient"] = {"window_s": window, **figures(window)}
     return out

@@ -97,8 +97,8 @@ class Scenario:
                 raise err(key, f"must be a finite number, got {value!r}")
             if value <= 0 and key != "transient":
                 raise err(key, f"must be > 0, got {value!r}")
-        if self.transient < 0 or self.transient >= self.duration:
-            raise err("transient", f"must be in [0, duration = {self.duration}) s, got {self.transient!r}")
+        if self.transient < 0:
+            raise err("transient", f"must be >= 0 [s], got {self.transient!r}")
         if self.load_safety < 1:
             raise err("load_safety", f"must be >= 1 (1 = the paper), got {self.load_safety!r}")
         if isinstance(self.substeps, bool) or not isinstance(self.substeps, int) or self.substeps < 1:

@@ -1,0 +1,51 @@
+"""SimulationResult: save/load round trip, CSV, bad files."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dsc_framework import InputError
+from dsc_framework.scenario import Scenario, prepare, run
+from dsc_framework.result import SimulationResult
+
+
+@pytest.fixture(scope="module")
+def short_run() -> SimulationResult:
+    return run(prepare(Scenario(duration=0.1)), "dsc")
+
+
+def test_round_trip(tmp_path: Path, short_run: SimulationResult) -> None:
+    path = short_run.save(tmp_path / "r.npz")
+    back = SimulationResult.load(path)
+    for name in ("t", "q", "v", "tau", "tip_positions", "contact_forces", "lyapunov", "grasp_active"):
+        assert np.array_equal(getattr(back, name), getattr(short_run, name), equal_nan=True)
+    assert back.meta == short_run.meta
+    assert back.meta["robot"]["urdf"].startswith("<?xml")
+
+
+def test_save_adds_the_suffix(tmp_path: Path, short_run: SimulationResult) -> None:
+    assert short_run.save(tmp_path / "run").name == "run.npz"
+
+
+def test_csv(tmp_path: Path, short_run: SimulationResult) -> None:
+    lines = short_run.to_csv(tmp_path / "r.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    assert len(lines) == 1 + short_run.t.size
+    assert "q[arm2_joint2]" in header and "arm1_tip.ref_x" in header and "lyapunov" in header
+    row = np.array(lines[11].split(","), dtype=float)
+    assert row[header.index("t")] == pytest.approx(short_run.t[10])
+    assert row[header.index("tau[arm1_joint2]")] == pytest.approx(short_run.tau[10, 1], rel=1e-9)
+
+
+def test_bad_files(tmp_path: Path) -> None:
+    with pytest.raises(InputError, match="run file not found"):
+        SimulationResult.load(tmp_path / "none.npz")
+    junk = tmp_path / "junk.npz"
+    junk.write_bytes(b"\x00\x01not a zip" * 10)
+    with pytest.raises(InputError, match="cannot read run file"):
+        SimulationResult.load(junk)
+    other = tmp_path / "other.npz"
+    np.savez(other, x=np.zeros(3))
+    with pytest.raises(InputError, match="is not a saved run: missing"):
+        SimulationResult.load(other)

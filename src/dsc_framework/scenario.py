@@ -377,13 +377,14 @@ def run(
     controller: str,
     *,
     plant_model: RobotModel | None = None,
+    plant_grasp: FrictionGrasp | None = None,
     on_divergence: str = "raise",
     progress: Any = None,
 ) -> SimulationResult:
     """Simulate one controller on a prepared scenario.
 
-    ``plant_model`` (optional) is the plant's own model, e.g. a perturbed copy;
-    the controller always uses the nominal one.
+    ``plant_model`` and ``plant_grasp`` (optional) are the plant's own robot
+    and load, e.g. perturbed copies; the controller always uses the nominal ones.
     """
     scn = prepared.scenario
     model = prepared.model
@@ -391,7 +392,7 @@ def run(
     ctrl = make_controller(controller, model, dt, **scn.gains.get(controller, {}))
     opts = {k: v for k, v in scn.disturbance.items() if k != "kind"}
     disturbance = make_disturbance(scn.disturbance["kind"], model.nv, **opts)
-    plant = Plant(plant_model or model, prepared.grasp, disturbance, scn.plant_load)
+    plant = Plant(plant_model or model, plant_grasp or prepared.grasp, disturbance, scn.plant_load)
     meta = {
         "scenario": scn.to_dict(),
         "disturbance": disturbance.describe(),
@@ -407,6 +408,7 @@ def run(
         on_divergence=on_divergence,
         meta=meta,
         progress=progress,
+        expected_grasp=prepared.grasp,
     )
 
 

@@ -154,6 +154,7 @@ def simulate(
     on_divergence: str = "raise",
     meta: dict[str, Any] | None = None,
     progress: Callable[[int, int], None] | None = None,
+    expected_grasp: FrictionGrasp | None = None,
 ) -> SimulationResult:
     """Run the sampled-data loop over the ticks of ``reference``.
 
@@ -174,6 +175,8 @@ def simulate(
             truncated result with ``meta["success"] = False`` and the message).
         meta: extra settings stored in the result.
         progress: called as ``progress(k, N)`` every few hundred ticks.
+        expected_grasp: the grasp the controller assumes for its feed-forward
+            (default: the plant's; differs when the load's mass or mu is mismatched).
     """
     model = plant.model
     q = model.check_q(q0).copy()
@@ -195,9 +198,10 @@ def simulate(
     # Expected load wrenches for the controller, from the reference load
     # acceleration (SCENARIO.md: the controller knows it without measuring q'').
     hat: list[dict[str, np.ndarray] | None] = [None] * N
-    if grasp is not None:
+    nominal = expected_grasp if expected_grasp is not None else grasp
+    if nominal is not None:
         for k in np.flatnonzero(reference.grasp):
-            hat[k] = grasp.wrenches(grasp._forces(reference.load_acc[k]))
+            hat[k] = nominal.wrenches(nominal._forces(reference.load_acc[k]))
 
     rec_q = np.zeros((N, nq))
     rec_v = np.zeros((N, nv))

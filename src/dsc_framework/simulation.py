@@ -48,6 +48,9 @@ class Plant:
         grasp: the load held between two tool frames, or None.
         disturbance: W(t) [N m] subtracted from the torque (eq. 8), or None.
         load: "actual" or "reference" (see the module docstring).
+        torque_limit: optional actuator saturation [N m] (nv entries, > 0; e.g.
+            ``model.effort_limits`` from the URDF): the commanded torque is clipped
+            to +-limit before the disturbance acts (our choice of where it acts).
     """
 
     def __init__(
@@ -56,9 +59,16 @@ class Plant:
         grasp: FrictionGrasp | None = None,
         disturbance: Disturbance | None = None,
         load: str = "actual",
+        torque_limit: np.ndarray | None = None,
     ) -> None:
         if load not in PLANT_LOAD_MODES:
             raise InputError(f"unknown plant load mode {load!r}; valid modes: {list(PLANT_LOAD_MODES)}")
+        self.torque_limit = None
+        if torque_limit is not None:
+            lim = np.asarray(torque_limit, dtype=float)
+            if lim.shape != (model.nv,) or not np.all(lim > 0) or np.any(np.isnan(lim)):
+                raise InputError(f"torque_limit must be {model.nv} numbers > 0 [N m], got {torque_limit!r}")
+            self.torque_limit = lim
         self.model = model.copy()
         self.grasp = grasp
         self.disturbance = disturbance or NoDisturbance(model.nv)
@@ -89,6 +99,8 @@ class Plant:
         self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, grasp_active: bool, a_load_ref: Any
     ) -> tuple[np.ndarray, ContactForces | None]:
         """:meth:`acceleration` without input checks (the simulation's inner loop)."""
+        if self.torque_limit is not None:
+            tau = np.clip(tau, -self.torque_limit, self.torque_limit)
         tau_net = tau - self.disturbance(t)  # eq. 8: u - W
         if self.grasp is None or not grasp_active:
             return self.model.forward_dynamics_unchecked(q, v, tau_net), None

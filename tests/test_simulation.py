@@ -119,7 +119,7 @@ class HeldTorque(Controller):
     def outer_law(self, q, v, q_ref, v_ref, a_ref):  # pragma: no cover - torque is overridden
         raise AssertionError
 
-    def torque(self, q, v, q_ref, v_ref, a_ref, wrenches=None):
+    def torque_unchecked(self, q, v, q_ref, v_ref, a_ref, items=()):
         return self.tau
 
 

@@ -51,12 +51,14 @@ class ContactForces:
 
     Attributes:
         on_tips: force [N] the load applies to tip 1 and tip 2, world axes, shape (2, 3).
+        on_tips6: the same as wrenches (force, zero torque), shape (2, 6).
         normal: normal forces N_1, N_2 [N] (the paper's F1, F2).
         tangential: tangential force [N] each tip applies to the load (f_t / 2), shape (3,).
         friction_use: |f_t / 2| / (mu N_i) per contact (1 = on the cone's edge).
     """
 
     on_tips: np.ndarray
+    on_tips6: np.ndarray
     normal: np.ndarray
     tangential: np.ndarray
     friction_use: np.ndarray
@@ -131,7 +133,8 @@ class FrictionGrasp:
         N1 = n_min + max(0.0, -f_n)  # eq. 7 (x'' <= 0) / eq. 6 (x'' >= 0)
         N2 = n_min + max(0.0, f_n)
         half_t = 0.5 * f_t
-        on_tips = np.empty((2, 3))
+        on_tips6 = np.zeros((2, 6))
+        on_tips = on_tips6[:, :3]
         on_tips[0] = N1 * n - half_t
         on_tips[1] = -N2 * n - half_t
         half = 0.5 * t_norm
@@ -139,7 +142,9 @@ class FrictionGrasp:
             [half / (self.mu * N1) if N1 > 0 else (0.0 if half == 0 else math.inf),
              half / (self.mu * N2) if N2 > 0 else (0.0 if half == 0 else math.inf)]
         )
-        return ContactForces(on_tips=on_tips, normal=np.array([N1, N2]), tangential=half_t, friction_use=use)
+        return ContactForces(
+            on_tips=on_tips, on_tips6=on_tips6, normal=np.array([N1, N2]), tangential=half_t, friction_use=use
+        )
 
     def wrenches(self, forces: ContactForces) -> dict[str, np.ndarray]:
         """The forces on the tips as world-aligned wrenches at the tool frames."""
@@ -153,7 +158,7 @@ class FrictionGrasp:
 
     # ------------------------------------------------------------ coupled with the arms
     def solve_coupled(
-        self, a0: np.ndarray, G1: np.ndarray, G2: np.ndarray
+        self, a0: np.ndarray, G1: np.ndarray, G2: np.ndarray, first: float = 1.0
     ) -> tuple[np.ndarray, ContactForces]:
         r"""Solve ``a = a0 + G1 t1(a) + G2 t2(a)`` for the load acceleration.
 
@@ -167,23 +172,29 @@ class FrictionGrasp:
         becomes a quadratic in N with one non-negative root. The branch whose
         sign of f_n agrees is taken (the two coincide at f_n = 0).
 
+        ``first`` (+1 or -1) is the branch tried first (e.g. the last one found).
         Returns the load acceleration and the contact forces. Raises
         :class:`InputError` if the arms are so light that no bounded squeeze
         exists (the quadratic's leading coefficient is not positive).
         """
-        n, P, m, c = self.normal, self._P, self.mass, self._c  # type: ignore[attr-defined]
-        nn = np.outer(n, n)
+        n, P, m, c, g = self.normal, self._P, self.mass, self._c, self.gravity  # type: ignore[attr-defined]
         best: tuple[float, np.ndarray] | None = None
-        for sign in (1.0, -1.0):
+        # Shared by both branches: G1 L1 + G2 L2 = -(G1 + G2) P / 2 - G_k n n^T (k = 2 on
+        # the f_n >= 0 branch, k = 1 on the other); (G1 - G2) n.
+        GP = -0.5 * m * ((G1 + G2) @ P)
+        dn = (G1 - G2) @ n
+        rhs = np.empty((3, 2))
+        rhs[:, 1] = dn
+        for sign in (first, -first):
             # f_n >= 0 (sign +): N1 = N, N2 = N + f_n; f_n <= 0 (sign -): N1 = N - f_n, N2 = N.
-            L1 = -0.5 * P - (nn if sign < 0 else 0.0)
-            L2 = -0.5 * P - (nn if sign > 0 else 0.0)
-            GL = m * (G1 @ L1 + G2 @ L2)
+            Gk = G2 if sign > 0 else G1
+            GL = GP - m * np.outer(Gk @ n, n)
             A = np.eye(3) - GL
-            alpha = np.linalg.solve(A, a0 - GL @ self.gravity)
-            beta = np.linalg.solve(A, (G1 - G2) @ n)
-            u = m * P @ (alpha - self.gravity)
-            w = m * P @ beta
+            rhs[:, 0] = a0 - GL @ g
+            sol = np.linalg.solve(A, rhs)
+            alpha, beta = sol[:, 0], sol[:, 1]
+            u = m * (P @ (alpha - g))
+            w = m * (P @ beta)
             qa = 1.0 - c * c * float(w @ w)
             qb = -2.0 * c * c * float(u @ w)
             qc = -c * c * float(u @ u)

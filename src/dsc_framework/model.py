@@ -471,31 +471,45 @@ class RobotModel:
 
     # ------------------------------------------------------------ unchecked fast paths
     def wrench_items(self, wrenches: Wrenches) -> list[tuple[int, np.ndarray]]:
-        """Validate wrenches once: (frame id, 3/6-vector) pairs for the fast paths."""
-        return [(self.frame_id(name), self._check_wrench(name, w)) for name, w in wrenches.items()]
+        """Validate wrenches once: (frame id, 6-vector force/torque) pairs for the fast paths."""
+        items = []
+        for name, w in wrenches.items():
+            arr = self._check_wrench(name, w)
+            items.append((self.frame_id(name), arr if arr.size == 6 else np.concatenate([arr, np.zeros(3)])))
+        return items
+
+    def wrench_torque_unchecked(self, q: np.ndarray, items: Sequence[tuple[int, np.ndarray]]) -> np.ndarray:
+        r"""``sum_f J_f(q)^T w_f`` [N m] from Pinocchio's world-aligned frame
+        Jacobians, without input checks (items as :meth:`wrench_items`).
+
+        The same torque as the ``fext`` route of :meth:`wrench_torque`
+        (``tests/test_model.py`` checks it), at a fraction of its cost: no
+        ``pin.Force`` objects are touched.
+        """
+        pm, data = self.model, self.data
+        pin.computeJointJacobians(pm, data, q)
+        out = np.zeros(pm.nv)
+        for fid, w in items:
+            out += pin.getFrameJacobian(pm, data, fid, _LWA).T @ w
+        return out
 
     def forward_dynamics_unchecked(
         self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, items: Sequence[tuple[int, np.ndarray]] = ()
     ) -> np.ndarray:
         """:meth:`forward_dynamics` without input checks, for the simulation's
         inner loop: sizes are the caller's promise; wrenches as :meth:`wrench_items`."""
-        for f in self._fext:
-            f.setZero()
         if items:
-            pin.forwardKinematics(self.model, self.data, q)
-            self._fill_fext(items)
-        return pin.aba(self.model, self.data, q, v, tau - self.damping * v, self._fext)
+            tau = tau + self.wrench_torque_unchecked(q, items)
+        return pin.aba(self.model, self.data, q, v, tau - self.damping * v)
 
     def inverse_dynamics_unchecked(
         self, q: np.ndarray, v: np.ndarray, a: np.ndarray, items: Sequence[tuple[int, np.ndarray]] = ()
     ) -> np.ndarray:
         """:meth:`inverse_dynamics` without input checks (see :meth:`forward_dynamics_unchecked`)."""
-        for f in self._fext:
-            f.setZero()
+        tau = pin.rnea(self.model, self.data, q, v, a) + self.damping * v
         if items:
-            pin.forwardKinematics(self.model, self.data, q)
-            self._fill_fext(items)
-        return pin.rnea(self.model, self.data, q, v, a, self._fext) + self.damping * v
+            tau -= self.wrench_torque_unchecked(q, items)
+        return tau
 
     def __repr__(self) -> str:
         return f"RobotModel({self.name!r}, nq={self.nq}, nv={self.nv}, source={self.source!r})"

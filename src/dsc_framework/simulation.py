@@ -76,7 +76,9 @@ class Plant:
             raise InputError(f"disturbance has {self.disturbance.nv} entries, the plant has nv = {model.nv}")
         self.load = load
         self._fids = [self.model.frame_id(f) for f in grasp.frames] if grasp else []
-        self._zero = np.zeros(model.nv)
+        self._J = np.zeros((6, model.nv))  # stacked linear Jacobians of the two tips (reused)
+        self._lower = np.tril_indices(model.nv, -1)
+        self._branch = 1.0  # sign(f_n) found last: tried first by solve_coupled
 
     def acceleration(
         self,
@@ -102,32 +104,46 @@ class Plant:
         if self.torque_limit is not None:
             tau = np.clip(tau, -self.torque_limit, self.torque_limit)
         tau_net = tau - self.disturbance(t)  # eq. 8: u - W
+        model = self.model
         if self.grasp is None or not grasp_active:
-            return self.model.forward_dynamics_unchecked(q, v, tau_net), None
+            return model.forward_dynamics_unchecked(q, v, tau_net), None
         if self.load == "reference":
             forces = self.grasp._forces(a_load_ref)
-        else:
-            forces = self._actual_forces(q, v, tau_net)
-        items = ((self._fids[0], forces.on_tips[0]), (self._fids[1], forces.on_tips[1]))
-        return self.model.forward_dynamics_unchecked(q, v, tau_net, items), forces
+            items = ((self._fids[0], forces.on_tips6[0]), (self._fids[1], forces.on_tips6[1]))
+            return model.forward_dynamics_unchecked(q, v, tau_net, items), forces
+        return self._actual(q, v, tau_net)
 
-    def _actual_forces(self, q: np.ndarray, v: np.ndarray, tau_net: np.ndarray) -> ContactForces:
-        """Solve the grasp with the load acceleration = mean of the tips' actual
-        accelerations (rigid grasp; SCENARIO.md), in closed form."""
+    def _actual(self, q: np.ndarray, v: np.ndarray, tau_net: np.ndarray) -> tuple[np.ndarray, ContactForces]:
+        r"""Eq. 8 with the load acceleration = the mean of the tips' actual
+        accelerations (rigid grasp; SCENARIO.md), solved in closed form.
+
+        Without the grasp the robot accelerates by ``a0`` (ABA) and the load by
+        ``a_load0`` (mean of the tips' classical accelerations at a0). The
+        grasp forces t_i act through the tips' world-aligned Jacobians J_i:
+        ``a = a0 + M^{-1} (J_1^T t_1 + J_2^T t_2)``, so the load acceleration is
+        ``a_load0 + G_1 t_1 + G_2 t_2`` with ``G_i = (J_1 + J_2)/2 M^{-1} J_i^T``;
+        :meth:`FrictionGrasp.solve_coupled` solves that for the forces.
+        """
         pm, data = self.model.model, self.model.data
-        a0 = pin.aba(pm, data, q, v, tau_net - self.model.damping * v)  # no grasp forces
-        pin.forwardKinematics(pm, data, q, v, self._zero)
-        drift = sum(pin.getFrameClassicalAcceleration(pm, data, f, _LWA).linear for f in self._fids)
+        f1, f2 = self._fids
+        a0 = pin.aba(pm, data, q, v, tau_net - self.model.damping * v)
+        pin.forwardKinematics(pm, data, q, v, a0)
+        acc = (
+            pin.getFrameClassicalAcceleration(pm, data, f1, _LWA).linear
+            + pin.getFrameClassicalAcceleration(pm, data, f2, _LWA).linear
+        )
         pin.computeJointJacobians(pm, data, q)
-        J1, J2 = (pin.getFrameJacobian(pm, data, f, _LWA)[:3] for f in self._fids)
+        J = self._J
+        J[:3] = pin.getFrameJacobian(pm, data, f1, _LWA)[:3]
+        J[3:] = pin.getFrameJacobian(pm, data, f2, _LWA)[:3]
         Minv = pin.computeMinverse(pm, data, q)
-        Minv = np.triu(Minv) + np.triu(Minv, 1).T
-        Jm = 0.5 * (J1 + J2)
-        JmMinv = Jm @ Minv
-        a_load0 = Jm @ a0 + 0.5 * drift
+        Minv[self._lower] = Minv.T[self._lower]  # Pinocchio fills the upper triangle
+        Y = Minv @ J.T  # M^-1 [J1^T J2^T], nv x 6
+        G = 0.5 * ((J[:3] + J[3:]) @ Y)
         assert self.grasp is not None
-        _, forces = self.grasp.solve_coupled(a_load0, JmMinv @ J1.T, JmMinv @ J2.T)
-        return forces
+        _, forces = self.grasp.solve_coupled(0.5 * acc, G[:, :3], G[:, 3:], self._branch)
+        self._branch = 1.0 if forces.normal[1] >= forces.normal[0] else -1.0
+        return a0 + Y @ forces.on_tips.reshape(6), forces
 
 
 @dataclass(frozen=True)
@@ -209,11 +225,13 @@ def simulate(
 
     # Expected load wrenches for the controller, from the reference load
     # acceleration (SCENARIO.md: the controller knows it without measuring q'').
-    hat: list[dict[str, np.ndarray] | None] = [None] * N
+    hat: list[Any] = [()] * N
     nominal = expected_grasp if expected_grasp is not None else grasp
     if nominal is not None:
+        ctrl_fids = [controller.model.frame_id(f) for f in nominal.frames]
         for k in np.flatnonzero(reference.grasp):
-            hat[k] = nominal.wrenches(nominal._forces(reference.load_acc[k]))
+            on_tips6 = nominal._forces(reference.load_acc[k]).on_tips6
+            hat[k] = ((ctrl_fids[0], on_tips6[0]), (ctrl_fids[1], on_tips6[1]))
 
     rec_q = np.zeros((N, nq))
     rec_v = np.zeros((N, nv))
@@ -226,6 +244,7 @@ def simulate(
     rec_V = np.full(N, np.nan)
 
     controller.reset()
+    ref_q, ref_v, ref_a = reference.q, reference.v, reference.a
     same_space = nq == nv
     h = 0.0
     message = ""
@@ -245,7 +264,7 @@ def simulate(
             rec_tips[k, i] = pin.updateFramePlacement(pm, data, f).translation
         if grasp is not None:
             rec_load[k] = rec_tips[k].mean(axis=0) if active and F == 2 else reference.load[k]
-        tau = controller.torque(q, v, reference.q[k], reference.v[k], reference.a[k], hat[k])
+        tau = controller.torque_unchecked(q, v, ref_q[k], ref_v[k], ref_a[k], hat[k])
         rec_tau[k] = tau
         rec_V[k] = controller.lyapunov()
         rec_w[k] = plant.disturbance(t)

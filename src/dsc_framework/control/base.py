@@ -93,8 +93,25 @@ class Controller(ABC):
     ) -> np.ndarray:
         """Joint torque u [N m] for this tick: the outer law's acceleration
         through the model's inverse dynamics with the expected load wrenches."""
+        m = self.model
+        q, v = m.check_q(q), m.check_v(v)
+        q_ref, v_ref, a_ref = m.check_q(q_ref), m.check_v(v_ref, "v_ref"), m.check_v(a_ref, "a_ref")
+        items = m.wrench_items(wrenches) if wrenches else ()
+        return self.torque_unchecked(q, v, q_ref, v_ref, a_ref, items)
+
+    def torque_unchecked(
+        self,
+        q: np.ndarray,
+        v: np.ndarray,
+        q_ref: np.ndarray,
+        v_ref: np.ndarray,
+        a_ref: np.ndarray,
+        items: Any = (),
+    ) -> np.ndarray:
+        """:meth:`torque` without input checks (the simulation loop); wrenches
+        as ``RobotModel.wrench_items``."""
         a_des = self.outer_law(q, v, q_ref, v_ref, a_ref)
-        return self.model.inverse_dynamics(q, v, a_des, wrenches)
+        return self.model.inverse_dynamics_unchecked(q, v, a_des, items)
 
     def lyapunov(self) -> float:
         """The controller's Lyapunov function at the last tick (NaN if it has none)."""

@@ -116,6 +116,7 @@ class FrictionGrasp:
         # Projector onto the tangent plane and the cone's constant (used in the hot path).
         object.__setattr__(self, "_P", np.eye(3) - np.outer(n / norm, n / norm))
         object.__setattr__(self, "_c", self.safety / (2.0 * self.mu))
+        object.__setattr__(self, "_I3", np.eye(3))
 
     # ------------------------------------------------------------ the force law
     def forces(self, a_load: np.ndarray) -> ContactForces:
@@ -128,7 +129,7 @@ class FrictionGrasp:
         f = self.mass * (a - self.gravity)  # eq. 3: what the arms supply
         f_n = float(n @ f)
         f_t = self._P @ f  # type: ignore[attr-defined]
-        t_norm = float(np.linalg.norm(f_t))
+        t_norm = math.sqrt(float(f_t @ f_t))
         n_min = self._c * t_norm  # type: ignore[attr-defined]  # eq. 4-5 on the cone's edge (x s)
         N1 = n_min + max(0.0, -f_n)  # eq. 7 (x'' <= 0) / eq. 6 (x'' >= 0)
         N2 = n_min + max(0.0, f_n)
@@ -188,8 +189,8 @@ class FrictionGrasp:
         for sign in (first, -first):
             # f_n >= 0 (sign +): N1 = N, N2 = N + f_n; f_n <= 0 (sign -): N1 = N - f_n, N2 = N.
             Gk = G2 if sign > 0 else G1
-            GL = GP - m * np.outer(Gk @ n, n)
-            A = np.eye(3) - GL
+            GL = GP - m * (Gk @ n)[:, None] * n
+            A = self._I3 - GL  # type: ignore[attr-defined]
             rhs[:, 0] = a0 - GL @ g
             sol = np.linalg.solve(A, rhs)
             alpha, beta = sol[:, 0], sol[:, 1]

@@ -157,13 +157,12 @@ def _cmd_play(args: argparse.Namespace) -> int:
 
     results = [SimulationResult.load(p) for p in args.run]
     with LivePlayer(zmq_url=args.zmq_url) as player:
-        print(f"meshcat viewer: {player.url}", flush=True)
         player.show(results)
+        length = player.play(loop=args.loop, speed=args.speed)
+        print(f"meshcat viewer: {player.url}  (playing {length:g} s; Ctrl-C stops)", flush=True)
         try:
-            player.play(loop=args.loop, speed=args.speed)
-            if args.wait:
-                input("press Enter to stop the viewer ")
-        except (KeyboardInterrupt, EOFError):
+            player.wait(timeout=args.timeout)
+        except KeyboardInterrupt:
             pass
     return 0
 
@@ -208,7 +207,7 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("--loop", action="store_true", help="loop the animation")
     pl.add_argument("--speed", type=float, default=1.0, help="playback speed factor")
     pl.add_argument("--zmq-url", help="connect to a running meshcat server instead of starting one")
-    pl.add_argument("--wait", action="store_true", help="keep the viewer open until Enter is pressed")
+    pl.add_argument("--timeout", type=float, help="stop serving after this many seconds (default: until Ctrl-C)")
     pl.set_defaults(func=_cmd_play)
     return p
 

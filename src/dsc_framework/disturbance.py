@@ -160,7 +160,9 @@ class BandLimitedNoise(Disturbance):
     with frequencies uniform in (0, bandwidth] [Hz] and random phases, scaled so
     that each joint's RMS is ``rms`` [N m] (our choice of construction)."""
 
-    def __init__(self, nv: int, rms: float = 1.0, bandwidth: float = 5.0, seed: int = 0, n_components: int = 32) -> None:
+    def __init__(
+        self, nv: int, rms: float = 1.0, bandwidth: float = 5.0, seed: int = 0, n_components: int = 32
+    ) -> None:
         super().__init__(nv)
         self.rms = _finite("rms", rms, nonneg=True)
         self.bandwidth = _finite("bandwidth", bandwidth, positive=True)

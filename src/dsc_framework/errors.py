@@ -95,3 +95,7 @@ class SimulationDiverged(DSCError, RuntimeError):
         self.q = q
         self.v = v
         super().__init__(f"simulation diverged at t = {time:.6g} s ({reason}); q = {q}, v = {v}")
+
+
+class ViewerError(DSCError, RuntimeError):
+    """The meshcat server could not be started, or does not answer."""

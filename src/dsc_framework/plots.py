@@ -100,13 +100,13 @@ def plot_tip_paths(results: Sequence[SimulationResult]) -> Figure:
     fig, ax = plt.subplots(figsize=(7, 5))
     first = results[0]
     frames = first.tool_frames
-    for k, frame in enumerate(frames):
+    for k in range(len(frames)):
         ref = first.tip_references[:, k]
         ax.plot(ref[:, 0], ref[:, 1], color="k", lw=3, alpha=0.3, label="reference" if k == 0 else None)
         ax.plot(ref[0, 0], ref[0, 1], "ko", ms=4)
     for i, r in enumerate(results):
         c, ls = _style(r.controller, i)
-        for k, _ in enumerate(frames):
+        for k in range(len(frames)):
             p = r.tip_positions[:, k]
             ax.plot(p[:, 0], p[:, 1], color=c, ls=ls, lw=1.1, label=r.controller.upper() if k == 0 else None)
     if np.any(np.isfinite(first.load_reference)):
@@ -152,7 +152,8 @@ def plot_errors(results: Sequence[SimulationResult]) -> Figure:
     for j, ax in enumerate(axes.flat[:n]):
         for i, r in enumerate(results):
             c, ls = _style(r.controller, i)
-            ax.semilogy(r.t, np.abs(r.q[:, j] - r.q_ref[:, j]) + 1e-12, color=c, ls=ls, lw=0.9, label=r.controller.upper())
+            err = np.abs(r.q[:, j] - r.q_ref[:, j]) + 1e-12
+            ax.semilogy(r.t, err, color=c, ls=ls, lw=0.9, label=r.controller.upper())
         ax.set_title(f"|error| {labels[j]}", fontsize=10)
         ax.set_ylabel("[rad]")
         ax.grid(True, alpha=0.3)

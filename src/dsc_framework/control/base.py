@@ -69,7 +69,7 @@ class Controller(ABC):
         return np.array(pin.difference(self.model.model, q_ref, q))
 
     # ------------------------------------------------------------ the interface
-    def reset(self) -> None:
+    def reset(self) -> None:  # noqa: B027 - a no-op for stateless controllers, by design
         """Forget internal state; the next tick starts a run."""
 
     @abstractmethod

@@ -2,7 +2,10 @@ r"""``ComputedTorque``: PD plus model feed-forward, the textbook baseline
 (our choice of a third controller; SCENARIO.md asks for one).
 
 a_des = q_ref'' - Kd e' - Kp e, e = q - q_ref.
-Defaults (our choice): Kp = 400 [1/s^2], Kd = 40 [1/s] (critically damped, 20 rad/s).
+Defaults (our choice): Kp = 2500 [1/s^2], Kd = 100 [1/s]: the error dynamics of
+the dynamic surface controller with c1 = c2 = 50 when its filter is removed
+(x2d = q_ref' - c1 e gives e'' + (c1 + c2) e' + (1 + c1 c2) e = 0), so the
+comparison shows what the filter and the missing acceleration feed-forward do.
 """
 
 from __future__ import annotations
@@ -28,9 +31,9 @@ class ComputedTorque(Controller):
     """
 
     name: ClassVar[str] = "ctc"
-    defaults: ClassVar[dict[str, Any]] = {"kp": 400.0, "kd": 40.0}
+    defaults: ClassVar[dict[str, Any]] = {"kp": 2500.0, "kd": 100.0}
 
-    def __init__(self, model: RobotModel, dt: float, kp: Any = 400.0, kd: Any = 40.0) -> None:
+    def __init__(self, model: RobotModel, dt: float, kp: Any = 2500.0, kd: Any = 100.0) -> None:
         super().__init__(model, dt)
         self.kp = positive_gain("kp", kp, model.nv)
         self.kd = positive_gain("kd", kd, model.nv)

@@ -1,0 +1,631 @@
+"""Meshcat playback: frame decimation, the animation, the self-contained HTML
+page (opened in headless Chromium when it is installed), the live viewer and
+bad input."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from dsc_framework import InputError, ModelError, urdf_path
+from dsc_framework.result import SimulationResult
+from dsc_framework.visualization import (
+    LivePlayer,
+    Playback,
+    ViewerError,
+    check_robot_matches,
+    export_html,
+    frame_samples,
+    frame_times,
+    play,
+    stop_all,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+CHROMIUM = "/usr/bin/chromium" if os.access("/usr/bin/chromium", os.X_OK) else shutil.which("chromium")
+needs_chromium = pytest.mark.skipif(
+    CHROMIUM is None, reason="Chromium not installed (apt-get install chromium); CI installs it"
+)
+
+L = 1.2  # paper robot link length [m]
+BASE = 0.6  # half the distance between its bases [m]
+
+
+# ====================================================================== fixture
+def _two_link_ik(x: np.ndarray, y: np.ndarray, base_x: float, elbow: float) -> tuple[np.ndarray, np.ndarray]:
+    dx = x - base_x
+    c2 = np.clip((dx**2 + y**2 - 2 * L * L) / (2 * L * L), -1.0, 1.0)
+    q2 = elbow * np.arccos(c2)
+    q1 = np.arctan2(y, dx) - np.arctan2(L * np.sin(q2), L + L * np.cos(q2))
+    return q1, q2
+
+
+def make_fake_result(
+    duration: float = 2.0,
+    rate: float = 1000.0,
+    *,
+    controller: str = "dsc",
+    load_size: tuple[float, float, float] | None = (0.25, 0.1, 0.1),
+    error: float = 0.03,
+    grasp_from: float = 0.25,
+) -> SimulationResult:
+    """A synthetic run of the paper robot: the tips close on a load during the
+    first quarter, then carry it up and sideways (smoothly, over ``duration``
+    seconds sampled at ``rate`` Hz); the actual tips wobble around the
+    references by a decaying ``error`` [m]; the load box sits at the tips'
+    midpoint and is held from ``grasp_from * duration`` on."""
+    text = urdf_path().read_text(encoding="utf-8")
+    model = pin.buildModelFromXML(text)
+    data = model.createData()
+    n = int(round(duration * rate)) + 1
+    t = np.arange(n) / rate
+    s = np.clip(t / duration, 0.0, 1.0)
+    close = np.clip(s / 0.25, 0.0, 1.0)
+    close = close * close * (3 - 2 * close)
+    lift = np.clip((s - 0.25) / 0.75, 0.0, 1.0)
+    lift = lift * lift * (3 - 2 * lift)
+    half = 0.45 - (0.45 - 0.125) * close
+    cx, cy, zero = 0.3 * np.sin(np.pi * lift), 1.3 + 0.5 * lift, np.zeros(n)
+    ref = np.stack([np.column_stack([cx + half, cy, zero]), np.column_stack([cx - half, cy, zero])], axis=1)
+    wobble = error * np.exp(-3 * s)[:, None] * np.column_stack([np.sin(9 * s), np.cos(7 * s), zero])
+    actual = ref + wobble[:, None, :]
+
+    def joints(tips: np.ndarray) -> np.ndarray:
+        q1, q2 = _two_link_ik(tips[:, 0, 0], tips[:, 0, 1], BASE, +1.0)
+        q3, q4 = _two_link_ik(tips[:, 1, 0], tips[:, 1, 1], -BASE, -1.0)
+        return np.column_stack([q1, q2, np.mod(q3, 2 * np.pi), q4])
+
+    q, q_ref = joints(actual), joints(ref)
+    frames = ["arm1_tip", "arm2_tip"]
+    fids = [model.getFrameId(f) for f in frames]
+    tips = np.empty((n, 2, 3))
+    for k in range(n):
+        pin.framesForwardKinematics(model, data, q[k])
+        for i, f in enumerate(fids):
+            tips[k, i] = data.oMf[f].translation
+    load = tips.mean(axis=1) if load_size is not None else np.full((n, 3), np.nan)
+    z = np.zeros((n, model.nv))
+    meta = {
+        "controller": controller,
+        "tool_frames": frames,
+        "robot": {
+            "name": "paper_dual_arm",
+            "urdf": text,
+            "joint_names": list(model.names)[1:],
+            "nq": model.nq,
+            "nv": model.nv,
+        },
+        "load": {"size": list(load_size)} if load_size is not None else None,
+    }
+    return SimulationResult(
+        t=t, q=q, v=z, q_ref=q_ref, v_ref=z, a_ref=z, tau=z, disturbance=z,
+        tip_positions=tips, tip_references=ref, load_position=load,
+        load_reference=ref.mean(axis=1) if load_size is not None else load.copy(),
+        contact_forces=np.zeros((n, 2, 3)), friction_use=np.zeros((n, 2)),
+        grasp_active=s >= grasp_from if load_size is not None else np.zeros(n, dtype=bool),
+        lyapunov=np.full(n, np.nan), meta=meta,
+    )  # fmt: skip
+
+
+OTHER_URDF = """<?xml version="1.0"?>
+<robot name="other_arm">
+  <link name="base"/>
+  <link name="l1"><visual><geometry><box size="0.5 0.05 0.05"/></geometry></visual></link>
+  <link name="l2"/>
+  <joint name="shoulder" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" effort="10" velocity="5"/></joint>
+  <joint name="elbow" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0.5 0 0"/>
+    <axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="10" velocity="5"/></joint>
+</robot>
+"""
+
+
+@pytest.fixture(scope="module")
+def run2s() -> SimulationResult:
+    return make_fake_result(2.0)
+
+
+# ====================================================================== frames
+def test_frame_times_count_and_spacing() -> None:
+    ft = frame_times(2.0, 30)
+    assert ft.size == math.floor(2.0 * 30) + 1 == 61
+    assert ft[0] == 0.0 and ft[-1] == pytest.approx(2.0)
+    np.testing.assert_allclose(np.diff(ft), 1 / 30)
+    assert frame_times(1.999, 30).size == math.floor(1.999 * 30) + 1 == 60
+    assert frame_times(0.0, 30).size == 1
+    assert frame_times(1999 * 0.001, 1000).size == 2000  # rounding keeps the last frame
+    assert frame_times(4.0, 12.5).size == 51
+
+
+def test_frame_samples_pick_the_nearest_sample() -> None:
+    t = np.arange(2001) / 1000.0  # 2 s at 1 kHz
+    times, idx = frame_samples(t, 30)
+    assert times.size == idx.size == 61
+    np.testing.assert_array_equal(idx, np.round(times * 1000).astype(int))
+    assert idx[-1] == 2000
+    # irregular and offset sampling: still the nearest sample, duration from t[0]
+    t2 = 5.0 + np.cumsum(np.r_[0.0, np.full(99, 0.013)])
+    times2, idx2 = frame_samples(t2, 20)
+    assert times2.size == math.floor((t2[-1] - t2[0]) * 20) + 1
+    for tf, i in zip(times2, idx2, strict=True):
+        assert abs((t2[i] - t2[0]) - tf) == pytest.approx(np.min(np.abs(t2 - t2[0] - tf)))
+    assert frame_samples([0.0], 30)[1].tolist() == [0]
+
+
+@pytest.mark.parametrize("fps", [0, -1, float("nan"), float("inf"), "x"])
+def test_bad_fps_is_input_error(fps: object) -> None:
+    with pytest.raises(InputError, match="fps"):
+        frame_times(1.0, fps)  # type: ignore[arg-type]
+
+
+def test_bad_times_are_input_errors() -> None:
+    with pytest.raises(InputError, match="increasing"):
+        frame_samples([0.0, 0.2, 0.1])
+    with pytest.raises(InputError, match="non-empty"):
+        frame_samples([])
+
+
+# ====================================================================== animation
+def _clip_facts(clip: dict) -> dict[str, tuple[int, float]]:
+    """track name -> (key count, last key time in seconds) of a lowered clip."""
+    return {tr["name"]: (len(tr["keys"]), tr["keys"][-1]["time"] / clip["fps"]) for tr in clip["tracks"]}
+
+
+@pytest.mark.parametrize("duration, fps", [(2.0, 30.0), (1.37, 30.0), (2.0, 24.0)])
+def test_animation_frames_and_duration_match_the_run(duration: float, fps: float) -> None:
+    run = make_fake_result(duration)
+    pb = Playback(run, fps=fps)
+    expected = math.floor(duration * fps) + 1
+    assert pb.frame_count == expected
+    assert pb.duration == pytest.approx(duration)
+    lowered = pb.animation().lower()
+    paths = {a["path"] for a in lowered}
+    for joint in ("arm1_joint1", "arm1_joint2", "arm2_joint1", "arm2_joint2"):
+        assert f"/meshcat/dsc/dsc/robot/{joint}" in paths
+    assert "/meshcat/dsc/dsc/load" in paths
+    for anim in lowered:
+        assert anim["clip"]["fps"] == fps
+        for count, last in _clip_facts(anim["clip"]).values():
+            assert count == expected
+            assert last == pytest.approx((expected - 1) / fps)  # the last frame ...
+            assert duration - 1 / fps < last <= duration + 1e-9  # ... within one frame of the run's end
+
+
+def test_animation_speed_scales_the_clip_rate(run2s: SimulationResult) -> None:
+    lowered = Playback(run2s, fps=30).animation(speed=2.0).lower()
+    for anim in lowered:
+        assert anim["clip"]["fps"] == 60.0
+        for _, last in _clip_facts(anim["clip"]).values():
+            assert last == pytest.approx(1.0)  # a 2 s run plays in 1 s
+    with pytest.raises(InputError, match="speed"):
+        Playback(run2s).animation(speed=0)
+
+
+def test_animation_poses_follow_the_run(run2s: SimulationResult) -> None:
+    pb = Playback(run2s, fps=30)
+    anim = {a["path"]: a["clip"] for a in pb.animation().lower()}
+    model = pin.buildModelFromXML(run2s.meta["robot"]["urdf"])
+    data = model.createData()
+    track = {tr["name"]: tr for tr in anim["/meshcat/dsc/dsc/robot/arm1_joint2"]["tracks"]}
+    for k in (0, 17, 60):
+        i = int(round(k / 30 * 1000))
+        pin.forwardKinematics(model, data, run2s.q[i])
+        M = data.oMi[model.getJointId("arm1_joint2")]
+        np.testing.assert_allclose(track[".position"]["keys"][k]["value"], M.translation, atol=1e-12)
+        np.testing.assert_allclose(
+            track[".quaternion"]["keys"][k]["value"], pin.Quaternion(M.rotation).coeffs(), atol=1e-12
+        )
+    # the load: at its position, solid while held, a ghost otherwise
+    load = {tr["name"]: tr for tr in anim["/meshcat/dsc/dsc/load"]["tracks"]}
+    np.testing.assert_allclose(load[".position"]["keys"][30]["value"], run2s.load_position[1000])
+    held = [k["value"] for k in anim["/meshcat/dsc/dsc/load/held"]["tracks"][0]["keys"]]
+    free = [k["value"] for k in anim["/meshcat/dsc/dsc/load/free"]["tracks"][0]["keys"]]
+    expected = [bool(run2s.grasp_active[int(round(k / 30 * 1000))]) for k in range(61)]
+    assert held == expected and free == [not v for v in expected]
+    assert held[0] is False and held[-1] is True
+
+
+def test_no_load_means_no_load_objects() -> None:
+    pb = Playback(make_fake_result(1.0, load_size=None))
+    assert not any("/load" in a["path"] for a in pb.animation().lower())
+    assert b"/load" not in b"".join(pb.commands())
+
+
+def test_several_runs_are_named_and_faded() -> None:
+    runs = [make_fake_result(1.0), make_fake_result(1.5, controller="smc", error=0.2), make_fake_result(1.0)]
+    pb = Playback(runs)
+    assert pb.labels == ["dsc", "smc", "dsc_2"]
+    assert pb.duration == pytest.approx(1.5)
+    assert pb.frame_count == 46
+    import umsgpack
+
+    opacity: dict[str, set[float]] = {}
+    for c in pb.commands():
+        cmd = umsgpack.unpackb(c)
+        if cmd["type"] == "set_object" and "/robot/" in cmd["path"]:
+            label = cmd["path"].split("/")[3]
+            opacity.setdefault(label, set()).update(m["opacity"] for m in cmd["object"]["materials"])
+    assert opacity["dsc"] == {1.0}
+    assert max(opacity["smc"]) < 0.5 and max(opacity["dsc_2"]) < 0.5
+
+
+def test_urdf_material_colours_are_used(run2s: SimulationResult) -> None:
+    import umsgpack
+
+    colours = {}
+    for c in Playback(run2s).commands():
+        cmd = umsgpack.unpackb(c)
+        if cmd["type"] == "set_object" and "/robot/" in cmd["path"]:
+            colours[cmd["path"].rsplit("/", 1)[1]] = cmd["object"]["materials"][0]["color"]
+    assert colours["arm1_link1_0"] == (217 << 16) + (84 << 8) + 26  # arm1_color 0.85 0.33 0.10
+    assert colours["arm2_link2_0"] == (0 << 16) + (115 << 8) + 189  # arm2_color 0.00 0.45 0.74
+    assert colours["world_0"] == (77 << 16) + (77 << 8) + 77  # base_color 0.3
+
+
+def test_mesh_urdf_with_package_dirs(tmp_path: Path) -> None:
+    """A URDF that ships meshes: STL via package://, OBJ via a relative path."""
+    meshes = tmp_path / "my_pkg" / "meshes"
+    meshes.mkdir(parents=True)
+    stl = meshes / "tri.stl"
+    stl.write_text(
+        "solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 0.3 0 0\nvertex 0 0.3 0\n"
+        "endloop\nendfacet\nendsolid t\n"
+    )
+    (meshes / "tri.obj").write_text("v 0 0 0\nv 0.3 0 0\nv 0 0.3 0\nf 1 2 3\n")
+    urdf = """<robot name="mesh_arm"><link name="base"/>
+      <link name="l1"><visual><geometry><mesh filename="package://my_pkg/meshes/tri.stl" scale="2 2 2"/></geometry>
+      <material name="red"><color rgba="1 0 0 1"/></material></visual>
+      <visual><geometry><mesh filename="my_pkg/meshes/tri.obj"/></geometry></visual></link>
+      <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/>
+      <limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>"""
+    n = 101
+    t = np.linspace(0.0, 1.0, n)
+    z1, z3 = np.zeros((n, 1)), np.zeros((n, 1, 3))
+    result = SimulationResult(
+        t=t, q=np.sin(t)[:, None], v=z1, q_ref=z1, v_ref=z1, a_ref=z1, tau=z1, disturbance=z1,
+        tip_positions=z3, tip_references=z3, load_position=np.full((n, 3), np.nan),
+        load_reference=np.full((n, 3), np.nan), contact_forces=np.zeros((n, 2, 3)),
+        friction_use=np.zeros((n, 2)), grasp_active=np.zeros(n, dtype=bool), lyapunov=z1[:, 0],
+        meta={"controller": "ctc", "tool_frames": ["l1"],
+              "robot": {"name": "mesh_arm", "urdf": urdf, "joint_names": ["j1"], "nq": 1, "nv": 1}},
+    )  # fmt: skip
+    with pytest.raises(ModelError, match="package_dirs"):
+        Playback(result)
+    import umsgpack
+
+    pb = Playback(result, package_dirs=[tmp_path])
+    objs = [umsgpack.unpackb(c) for c in pb.commands()]
+    formats = [o["object"]["geometries"][0].get("format") for o in objs if o["type"] == "set_object"]
+    assert sorted(f for f in formats if f) == ["obj", "stl"]
+    scaled = [o for o in objs if o["type"] == "set_transform" and o["path"].endswith("/robot/j1/l1_0")]
+    np.testing.assert_allclose(scaled[0]["matrix"][0], 2.0)  # meshScale in the placement
+    assert export_html(result, tmp_path / "mesh.html", package_dirs=tmp_path).stat().st_size > 0
+
+
+# ====================================================================== HTML
+_REMOTE_LOAD = re.compile(
+    r"""<(?:script|img|iframe|audio|video|source|embed)\b[^>]*\bsrc\s*=\s*["']?\s*(?:https?:)?//"""
+    r"""|<link\b[^>]*\bhref\s*=\s*["']?\s*(?:https?:)?//"""
+    r"""|@import\s+(?:url\()?\s*["']?\s*(?:https?:)?//"""
+    r"""|url\(\s*["']?\s*(?:https?:)?//""",
+    re.IGNORECASE,
+)
+
+
+def test_export_html_is_self_contained(tmp_path: Path, run2s: SimulationResult) -> None:
+    out = export_html(run2s, tmp_path / "sub" / "dsc.html")
+    assert out == tmp_path / "sub" / "dsc.html"
+    assert [p.name for p in out.parent.iterdir()] == ["dsc.html"]  # no temporary file left
+    text = out.read_text(encoding="utf-8")
+    assert 200_000 < len(text.encode()) < 3_000_000
+    assert text.startswith("<!DOCTYPE html>")
+    assert _REMOTE_LOAD.search(text) is None
+    assert "<script src" not in text.lower() and "<link" not in text.lower()
+    # the only URL-like strings in the page are in meshcat's bundled viewer
+    # script and never fetched: the XHTML namespace (an argument of
+    # document.createElementNS) and the template of Viewer.connect()'s
+    # websocket address (the page never calls connect)
+    urls = set(re.findall(r"(?:https?|wss?)://[^\s\"'<>)]*", text))
+    assert urls <= {"http://www.w3.org/1999/xhtml", "ws://${location.host}`"}, urls
+    facts = json.loads(re.search(r"var facts = (\{.*?\});\n", text).group(1))  # type: ignore[union-attr]
+    assert facts["frames"] == 61 and facts["duration"] == pytest.approx(2.0) and facts["runs"] == ["dsc"]
+
+
+def test_export_html_accepts_run_files_and_replaces_atomically(tmp_path: Path, run2s: SimulationResult) -> None:
+    run_file = run2s.save(tmp_path / "dsc.npz")
+    out = tmp_path / "page.html"
+    out.write_text("old")
+    export_html(run_file, out, fps=10)
+    assert "var viewer = new MeshCat.Viewer" in out.read_text(encoding="utf-8")
+    with pytest.raises(InputError):
+        export_html(tmp_path / "missing.npz", out)
+    assert "MeshCat.Viewer" in out.read_text(encoding="utf-8")  # a failed export leaves the old file
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["dsc.npz", "page.html"]
+
+
+# ---------------------------------------------------------------------- browser
+def _chromium(url: str, tmp_path: Path, name: str, *, budget_ms: int, netlog: Path | None = None) -> Path:
+    """Screenshot ``url`` in headless Chromium after ``budget_ms`` of virtual time."""
+    assert CHROMIUM is not None
+    profile = tmp_path / f"profile-{name}"
+    out = tmp_path / f"{name}.png"
+    args = [
+        CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
+        "--disable-quic", "--no-first-run", "--disable-background-networking", "--disable-component-update",
+        "--disable-sync", "--hide-scrollbars", f"--user-data-dir={profile}", "--window-size=800,600",
+        f"--virtual-time-budget={budget_ms}", f"--screenshot={out}",
+    ]  # fmt: skip
+    if netlog is not None:
+        args += [f"--log-net-log={netlog}", "--net-log-capture-mode=Default"]
+    proc = subprocess.Popen(
+        [*args, url], stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+        start_new_session=True,
+    )  # fmt: skip
+    try:
+        log, _ = proc.communicate(timeout=120)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)  # the browser we started, and its helpers
+        proc.communicate()
+        pytest.fail(f"chromium did not finish screenshotting {url} within 120 s")
+    shutil.rmtree(profile, ignore_errors=True)
+    assert out.is_file(), f"chromium wrote no screenshot (exit {proc.returncode}):\n{log.decode()[-2000:]}"
+    return out
+
+
+def _pixels(png: Path) -> np.ndarray:
+    from PIL import Image
+
+    with Image.open(png) as im:
+        return np.asarray(im.convert("RGB")).astype(int)
+
+
+def _assert_robot_drawn(img: np.ndarray) -> None:
+    """Not blank, and both arms visible in their URDF colours."""
+    assert len(np.unique(img.reshape(-1, 3), axis=0)) > 200
+    assert img.std() > 20
+    r, g, b = img[..., 0], img[..., 1], img[..., 2]
+    orange = (r > 170) & (g > 50) & (g < 150) & (b < 90)  # arm1_color
+    blue = (r < 40) & (g > 60) & (b > 120) & (b - r > 100)  # arm2_color
+    assert orange.sum() > 500, "arm 1 (orange) not visible"
+    assert blue.sum() > 500, "arm 2 (blue) not visible"
+
+
+def _changed(a: np.ndarray, b: np.ndarray) -> float:
+    """Fraction of pixels that differ noticeably."""
+    return float((np.abs(a - b).max(axis=2) > 40).mean())
+
+
+def _page_requests(netlog: Path) -> list[str]:
+    """http(s)/ws(s) requests the page made (the browser's own background
+    requests have no origin and are left out)."""
+    log = json.loads(netlog.read_text(encoding="utf-8"))
+    names = {v: k for k, v in log["constants"]["logEventTypes"].items()}
+    found = []
+    for event in log["events"]:
+        params = event.get("params") or {}
+        url = params.get("url")
+        if names.get(event["type"]) == "URL_REQUEST_START_JOB" and isinstance(url, str):
+            if re.match(r"(?:https?|wss?)://", url) and params.get("initiator") != "not an origin":
+                found.append(url)
+    return found
+
+
+@needs_chromium
+def test_exported_page_plays_offline_in_chromium(tmp_path: Path, run2s: SimulationResult) -> None:
+    page = export_html(run2s, tmp_path / "run.html")
+    url = page.as_uri()
+    # 1. paused at two animation times (the page's #t=SECONDS seeks and pauses)
+    early = _pixels(_chromium(url + "#t=0.2", tmp_path, "seek-early", budget_ms=1500))
+    late = _pixels(_chromium(url + "#t=1.8", tmp_path, "seek-late", budget_ms=1500))
+    end = _pixels(_chromium(url + "#t=2.0", tmp_path, "seek-end", budget_ms=1500))
+    for img in (early, late, end):
+        _assert_robot_drawn(img)
+    assert _changed(early, late) > 0.003, "the robot did not move between t = 0.2 s and t = 1.8 s"
+    # 2. autoplay: the page plays on load; screenshots after two virtual-time
+    # budgets differ, and once the run is over the robot rests at its last pose
+    netlog = tmp_path / "net.json"
+    playing = _pixels(_chromium(url, tmp_path, "play-300ms", budget_ms=300, netlog=netlog))
+    done = _pixels(_chromium(url, tmp_path, "play-3500ms", budget_ms=3500))
+    _assert_robot_drawn(playing)
+    _assert_robot_drawn(done)
+    assert _changed(playing, done) > 0.003, "autoplay did not move the robot"
+    assert _changed(done, end) < 0.002, "after the run's duration the animation is not at its last frame"
+    # 3. nothing was fetched from the network
+    assert _page_requests(netlog) == []
+
+
+@needs_chromium
+def test_page_request_detector_sees_remote_loads(tmp_path: Path) -> None:
+    """The network check above is not vacuous: a page that loads a remote image is caught."""
+    page = tmp_path / "remote.html"
+    page.write_text('<html><body><img src="http://example.invalid/x.png"></body></html>')
+    netlog = tmp_path / "net.json"
+    _chromium(page.as_uri(), tmp_path, "remote", budget_ms=500, netlog=netlog)
+    assert _page_requests(netlog) == ["http://example.invalid/x.png"]
+
+
+# ====================================================================== live viewer
+def _gone(proc: subprocess.Popen) -> bool:
+    if proc.poll() is None:
+        return False
+    try:
+        os.kill(proc.pid, 0)
+    except ProcessLookupError:
+        return True
+    return False  # pragma: no cover - a zombie would mean nobody waited
+
+
+def test_live_player_serves_and_stops(run2s: SimulationResult) -> None:
+    with LivePlayer() as player:
+        proc = player.server_process
+        assert proc is not None and proc.poll() is None
+        assert re.match(r"http://127\.0\.0\.1:\d+/static/$", player.url)
+        assert re.match(r"tcp://127\.0\.0\.1:\d+$", player.zmq_url)
+        pb = player.show([run2s, make_fake_result(2.0, controller="smc", error=0.2)])
+        assert pb.labels == ["dsc", "smc"]
+        assert player.play(speed=2.0) == pytest.approx(1.0)
+        assert player.play(loop=True) == math.inf
+        start = time.monotonic()
+        player.wait(timeout=0.3)  # keeps serving for 0.3 s
+        assert 0.25 < time.monotonic() - start < 5
+        with urllib.request.urlopen(player.url, timeout=10) as resp:
+            assert resp.status == 200
+            assert b"MeshCat" in resp.read()
+        # a second client of the same server (zmq_url) neither owns nor stops it
+        with LivePlayer(zmq_url=player.zmq_url) as other:
+            assert other.url == player.url and other.server_process is None
+            other.show(run2s)
+        assert proc.poll() is None
+    assert player.closed and _gone(proc)
+    player.close()  # idempotent
+    with pytest.raises(ViewerError, match="closed"):
+        player.show(run2s)
+
+
+def test_play_returns_the_url_and_stop_all_ends_the_server(run2s: SimulationResult, capsys) -> None:
+    url = play(run2s, loop=True, speed=0.5)
+    assert capsys.readouterr().out == ""  # prints nothing
+    from dsc_framework import visualization
+
+    procs = [p.server_process for p in visualization._LIVE]
+    assert len(procs) == 1
+    with urllib.request.urlopen(url, timeout=10) as resp:
+        assert resp.status == 200
+    stop_all()
+    assert all(p is not None and _gone(p) for p in procs)
+
+
+def test_live_player_bad_input_leaves_no_server(tmp_path: Path) -> None:
+    from dsc_framework import visualization
+
+    before = set(visualization._LIVE)
+    with pytest.raises(InputError, match="not found"):
+        play(tmp_path / "missing.npz")
+    assert set(visualization._LIVE) == before
+    with LivePlayer() as player:
+        proc = player.server_process
+        with pytest.raises(InputError, match="show"):
+            player.play()
+    assert proc is not None and _gone(proc)
+
+
+def test_no_server_at_zmq_url_is_viewer_error() -> None:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]  # nothing listens there once closed
+    with pytest.raises(ViewerError, match="no answer"):
+        LivePlayer(zmq_url=f"tcp://127.0.0.1:{port}", timeout=0.5)
+
+
+def test_server_dies_with_its_parent(tmp_path: Path) -> None:
+    """Even when the Python process is killed (no atexit), the server goes."""
+    script = "from dsc_framework.visualization import LivePlayer\nimport time\np = LivePlayer()\n"
+    script += "print(p.server_process.pid, flush=True)\ntime.sleep(120)\n"
+    parent = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    try:
+        server_pid = int(parent.stdout.readline())  # type: ignore[union-attr]
+        os.kill(server_pid, 0)  # alive
+    finally:
+        parent.kill()
+        parent.wait()
+    deadline = time.monotonic() + 15
+    while time.monotonic() < deadline:
+        try:
+            os.kill(server_pid, 0)
+        except ProcessLookupError:
+            return
+        # the orphan is re-parented (to init or a subreaper) which reaps it
+        time.sleep(0.1)
+    pytest.fail(f"meshcat server {server_pid} outlived its killed parent")
+
+
+# ====================================================================== bad input
+def test_missing_run_file(tmp_path: Path) -> None:
+    with pytest.raises(InputError, match=r"run file not found: .*nope\.npz"):
+        export_html(tmp_path / "nope.npz", tmp_path / "x.html")
+    assert not (tmp_path / "x.html").exists()
+
+
+def test_corrupt_run_file(tmp_path: Path) -> None:
+    bad = tmp_path / "corrupt.npz"
+    bad.write_bytes(np.random.default_rng(0).bytes(4096))
+    with pytest.raises(InputError, match=r"cannot read run file .*corrupt\.npz"):
+        export_html(bad, tmp_path / "x.html")
+    with pytest.raises(InputError, match="corrupt"):
+        Playback([bad])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["corrupt.npz"]
+
+
+def test_run_from_a_different_robot(tmp_path: Path, run2s: SimulationResult) -> None:
+    other = tmp_path / "other.urdf"
+    other.write_text(OTHER_URDF)
+    pattern = r"'paper_dual_arm'.*arm1_joint1.*nq = 4.*does not match.*'other_arm'.*shoulder.*nq = 2"
+    with pytest.raises(InputError, match=pattern):
+        export_html(run2s, tmp_path / "x.html", urdf=other)
+    with pytest.raises(InputError, match=pattern):
+        check_robot_matches(run2s, OTHER_URDF)
+    check_robot_matches(run2s, urdf_path())  # the same robot: fine
+    assert export_html(run2s, tmp_path / "ok.html", urdf=urdf_path()).is_file()
+    assert not (tmp_path / "x.html").exists()
+    with pytest.raises(InputError, match="URDF file not found"):
+        export_html(run2s, tmp_path / "x.html", urdf=tmp_path / "missing.urdf")
+
+
+def test_run_without_robot_description(tmp_path: Path) -> None:
+    run = make_fake_result(0.5)
+    run.meta.pop("robot")
+    with pytest.raises(InputError, match=r"no robot description.*meta\['robot'\]\['urdf'\]"):
+        export_html(run, tmp_path / "x.html")
+
+
+def test_non_finite_configuration(tmp_path: Path) -> None:
+    run = make_fake_result(1.0)
+    run.q[500:, 1] = np.nan
+    with pytest.raises(InputError, match=r"q is not finite at t = 0\.5"):
+        export_html(run, tmp_path / "x.html")
+
+
+def test_bad_load_size() -> None:
+    run = make_fake_result(0.5)
+    run.meta["load"] = {"size": [0.25, -1, 0.1]}
+    with pytest.raises(InputError, match="load"):
+        Playback(run)
+
+
+def test_not_a_result() -> None:
+    with pytest.raises(InputError, match="SimulationResult"):
+        Playback(42)  # type: ignore[arg-type]
+    with pytest.raises(InputError, match="empty"):
+        Playback([])
+
+
+# ====================================================================== example
+def test_example_script_writes_the_page(tmp_path: Path, run2s: SimulationResult) -> None:
+    run_file = run2s.save(tmp_path / "dsc.npz")
+    out = tmp_path / "dsc.html"
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / "playback.py"), str(run_file), "--out", str(out)],
+        capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert out.is_file() and str(out) in proc.stdout
+    missing = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / "playback.py"), str(tmp_path / "none.npz")],
+        capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL,
+    )  # fmt: skip
+    assert missing.returncode == 2 and "run file not found" in missing.stderr

@@ -131,7 +131,9 @@ def plot_torques(results: Sequence[SimulationResult]) -> Figure:
     for j, ax in enumerate(axes.flat[: first.tau.shape[1]]):
         for i, r in enumerate(results):
             c, ls = _style(r.controller, i)
-            ax.plot(r.t, r.tau[:, j], color=c, lw=0.8, alpha=0.8, label=r.controller.upper())
+            # A chattering controller's band is drawn behind the smooth ones.
+            behind = np.sum(np.abs(np.diff(r.tau[:, j]))) > 20 * np.ptp(r.tau[:, j])
+            ax.plot(r.t, r.tau[:, j], color=c, lw=0.8, alpha=0.8, label=r.controller.upper(), zorder=1 if behind else 3)
         ax.set_title(labels[j], fontsize=10)
         ax.set_ylabel("u [N m]")
         ax.grid(True, alpha=0.3)

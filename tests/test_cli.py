@@ -92,3 +92,20 @@ def test_check_model_on_malformed_xml_is_one_line(tmp_path: Path) -> None:
     assert proc.returncode == 2
     assert proc.stderr.count("\n") == 1 and "malformed URDF XML" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_export_html_from_saved_runs(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "res"
+    assert main(["run", "--duration", "0.2", "--out", str(out), "--no-figures", "--quiet", "--controller", "dsc,smc"]) == 0
+    assert (out / "playback.html").stat().st_size > 100_000
+    html = tmp_path / "both.html"
+    assert main(["export-html", str(out / "dsc.npz"), str(out / "smc.npz"), str(html), "--fps", "20"]) == 0
+    assert "wrote" in capsys.readouterr().out
+    text = html.read_text()
+    assert "<script src=" not in text and html.stat().st_size < 5_000_000
+    # A corrupt run file: one line, exit 2.
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"junk")
+    assert main(["export-html", str(bad), str(tmp_path / "x.html")]) == 2
+    assert "cannot read run file" in capsys.readouterr().err
+    assert not (tmp_path / "x.html").exists()

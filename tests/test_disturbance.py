@@ -46,3 +46,13 @@ def test_bad_disturbances() -> None:
         make_disturbance("pulse", 4, height=3)
     with pytest.raises(InputError, match="width must be > 0"):
         Pulse(4, 1.0, width=0)
+
+
+@pytest.mark.parametrize(
+    "dist",
+    [MultiSine(4, 1.5), Step(3, [1.0, 2.0, 3.0], t0=0.5), Pulse(2, 4.0, t0=1.0, width=0.1),
+     BandLimitedNoise(3, rms=2.0, bandwidth=3.0, seed=7)],
+)
+def test_vectorised_sample_equals_pointwise(dist) -> None:
+    t = np.linspace(0, 3, 301)
+    assert dist.sample(t) == pytest.approx(np.array([dist(x) for x in t]), abs=1e-12)

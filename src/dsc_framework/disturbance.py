@@ -58,8 +58,9 @@ class Disturbance(ABC):
         """W(t) [N m], shape (nv,)."""
 
     def sample(self, t: np.ndarray) -> np.ndarray:
-        """W at many times, shape (len(t), nv)."""
-        return np.array([self(float(x)) for x in np.asarray(t, dtype=float)])
+        """W at many times, shape (len(t), nv) (subclasses vectorise it)."""
+        t = np.asarray(t, dtype=float).reshape(-1)
+        return np.array([self(float(x)) for x in t]).reshape(t.size, self.nv)
 
     def describe(self) -> dict[str, Any]:
         """Settings as plain data (for metrics.json)."""
@@ -75,6 +76,9 @@ class NoDisturbance(Disturbance):
 
     def __call__(self, t: float) -> np.ndarray:
         return self._zero
+
+    def sample(self, t: np.ndarray) -> np.ndarray:
+        return np.zeros((np.asarray(t).size, self.nv))
 
 
 class MultiSine(Disturbance):
@@ -106,6 +110,16 @@ class MultiSine(Disturbance):
         out[self._odd] = self.scale * w2
         return out
 
+    def sample(self, t: np.ndarray) -> np.ndarray:
+        t = np.asarray(t, dtype=float).reshape(-1)
+        s, c = np.sin, np.cos
+        w1 = 2 * c(5 * t) - s(8.1 * t) - s(2.5 * t) * c(3.5 * t) - s(10.5 * t + 3)
+        w2 = c(8 * t) ** 2 + s(4.5 * t - 2) + 3 * s(7 * t) * c(2 * t) * s(t) - c(6.5 * t)
+        out = np.empty((t.size, self.nv))
+        out[:, self._even] = self.scale * w1[:, None]
+        out[:, self._odd] = self.scale * w2[:, None]
+        return out
+
     def describe(self) -> dict[str, Any]:
         return {"kind": "multisine", "scale": self.scale}
 
@@ -134,6 +148,10 @@ class Step(Disturbance):
     def __call__(self, t: float) -> np.ndarray:
         return self.amplitude if t >= self.t0 else self._zero
 
+    def sample(self, t: np.ndarray) -> np.ndarray:
+        t = np.asarray(t, dtype=float).reshape(-1)
+        return (t >= self.t0)[:, None] * self.amplitude[None, :]
+
     def describe(self) -> dict[str, Any]:
         return {"kind": "step", "amplitude": self.amplitude.tolist(), "t0": self.t0}
 
@@ -150,6 +168,11 @@ class Pulse(Disturbance):
 
     def __call__(self, t: float) -> np.ndarray:
         return self.amplitude if self.t0 <= t < self.t0 + self.width else self._zero
+
+    def sample(self, t: np.ndarray) -> np.ndarray:
+        t = np.asarray(t, dtype=float).reshape(-1)
+        on = (self.t0 <= t) & (t < self.t0 + self.width)
+        return on[:, None] * self.amplitude[None, :]
 
     def describe(self) -> dict[str, Any]:
         return {"kind": "pulse", "amplitude": self.amplitude.tolist(), "t0": self.t0, "width": self.width}
@@ -177,6 +200,13 @@ class BandLimitedNoise(Disturbance):
 
     def __call__(self, t: float) -> np.ndarray:
         return self._gain * np.sin(self._omega * t + self._phase).sum(axis=1)
+
+    def sample(self, t: np.ndarray) -> np.ndarray:
+        t = np.asarray(t, dtype=float).reshape(-1)
+        out = np.empty((t.size, self.nv))
+        for i in range(self.nv):  # one joint at a time keeps memory at (n_components x len(t))
+            out[:, i] = self._gain * np.sin(np.outer(t, self._omega[i]) + self._phase[i]).sum(axis=1)
+        return out
 
     def describe(self) -> dict[str, Any]:
         return {"kind": "noise", "rms": self.rms, "bandwidth": self.bandwidth, "seed": self.seed}

@@ -80,6 +80,10 @@ class Plant:
         self._lower = np.tril_indices(model.nv, -1)
         self._branch = 1.0  # sign(f_n) found last: tried first by solve_coupled
 
+    def reset(self) -> None:
+        """Forget the branch hint of the grasp solve (done at the start of every run)."""
+        self._branch = 1.0
+
     def acceleration(
         self,
         t: float,
@@ -95,22 +99,25 @@ class Plant:
         tau = self.model.check_v(tau, "tau")
         if self.load == "reference" and grasp_active and self.grasp is not None and a_load_ref is None:
             raise InputError("plant load mode 'reference' needs the reference load acceleration")
-        return self._acceleration(t, q, v, tau, grasp_active, a_load_ref)
-
-    def _acceleration(
-        self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray, grasp_active: bool, a_load_ref: Any
-    ) -> tuple[np.ndarray, ContactForces | None]:
-        """:meth:`acceleration` without input checks (the simulation's inner loop)."""
         if self.torque_limit is not None:
             tau = np.clip(tau, -self.torque_limit, self.torque_limit)
         tau_net = tau - self.disturbance(t)  # eq. 8: u - W
+        held = self.grasp is not None and grasp_active
+        ref_forces = self.grasp._forces(np.asarray(a_load_ref, float)) if held and self.load == "reference" else None
+        return self._accel(q, v, tau_net, held, ref_forces)
+
+    def _accel(
+        self, q: np.ndarray, v: np.ndarray, tau_net: np.ndarray, held: bool, ref_forces: ContactForces | None
+    ) -> tuple[np.ndarray, ContactForces | None]:
+        """:meth:`acceleration` without input checks (the simulation's inner loop):
+        ``tau_net`` is the applied torque less the disturbance; ``ref_forces``
+        the grasp forces of the "reference" mode (constant over a tick)."""
         model = self.model
-        if self.grasp is None or not grasp_active:
+        if not held:
             return model.forward_dynamics_unchecked(q, v, tau_net), None
-        if self.load == "reference":
-            forces = self.grasp._forces(a_load_ref)
-            items = ((self._fids[0], forces.on_tips6[0]), (self._fids[1], forces.on_tips6[1]))
-            return model.forward_dynamics_unchecked(q, v, tau_net, items), forces
+        if ref_forces is not None:
+            items = ((self._fids[0], ref_forces.on_tips6[0]), (self._fids[1], ref_forces.on_tips6[1]))
+            return model.forward_dynamics_unchecked(q, v, tau_net, items), ref_forces
         return self._actual(q, v, tau_net)
 
     def _actual(self, q: np.ndarray, v: np.ndarray, tau_net: np.ndarray) -> tuple[np.ndarray, ContactForces]:
@@ -198,7 +205,7 @@ def simulate(
         q0, v0: initial state.
         tool_frames: frames whose positions are recorded (default: the grasp's).
         substeps: RK4 steps per control period (>= 1).
-        max_velocity: |v| [rad/s or m/s] above which the run has diverged.
+        max_velocity: |v| (Euclidean norm) [rad/s or m/s] above which the run has diverged.
         on_divergence: "raise" (:class:`SimulationDiverged`) or "return" (a
             truncated result with ``meta["success"] = False`` and the message).
         meta: extra settings stored in the result.
@@ -243,10 +250,28 @@ def simulate(
     rec_use = np.zeros((N, 2))
     rec_V = np.full(N, np.nan)
 
+    # Everything the loop reads, tabulated before it: the disturbance at every
+    # integrator stage's time (stages fall on half steps), and in the
+    # "reference" load mode the plant's grasp forces of each tick.
+    ticks = np.asarray(t_ticks, dtype=float)
+    H = np.diff(ticks) / substeps  # RK4 step of each control period [s]
+    half_steps = np.arange(2 * substeps + 1) * 0.5
+    stage_t = ticks[:-1, None] + H[:, None] * half_steps[None, :]
+    W = plant.disturbance.sample(np.append(stage_t.ravel(), ticks[-1]))
+    W_last = W[-1]
+    W = W[:-1].reshape(N - 1, 2 * substeps + 1, nv)
+    held_k = np.asarray(reference.grasp, dtype=bool) & (grasp is not None)
+    plant_forces: list[ContactForces | None] = [None] * N
+    if grasp is not None and plant.load == "reference":
+        for k in np.flatnonzero(held_k):
+            plant_forces[k] = grasp._forces(reference.load_acc[k])
+    limit = plant.torque_limit
+
     controller.reset()
+    plant.reset()
     ref_q, ref_v, ref_a = reference.q, reference.v, reference.a
     same_space = nq == nv
-    h = 0.0
+    max_v2 = max_velocity * max_velocity
     message = ""
     k_done = N
     wall0 = _time.perf_counter()
@@ -254,42 +279,48 @@ def simulate(
     def integrate(qx: np.ndarray, dv: np.ndarray) -> np.ndarray:
         return qx + dv if same_space else np.array(pin.integrate(pm, qx, dv))
 
+    accel = plant._accel
     for k in range(N):
-        t = float(t_ticks[k])
-        active = bool(reference.grasp[k])
-        a_ref_load = reference.load_acc[k]
+        held = bool(held_k[k])
+        rf = plant_forces[k]
         rec_q[k], rec_v[k] = q, v
         pin.forwardKinematics(pm, data, q)
         for i, f in enumerate(fids):
             rec_tips[k, i] = pin.updateFramePlacement(pm, data, f).translation
         if grasp is not None:
-            rec_load[k] = rec_tips[k].mean(axis=0) if active and F == 2 else reference.load[k]
+            rec_load[k] = rec_tips[k].mean(axis=0) if held and F == 2 else reference.load[k]
         tau = controller.torque_unchecked(q, v, ref_q[k], ref_v[k], ref_a[k], hat[k])
         rec_tau[k] = tau
         rec_V[k] = controller.lyapunov()
-        rec_w[k] = plant.disturbance(t)
+        u = tau if limit is None else np.clip(tau, -limit, limit)
+        if k + 1 == N:  # the last tick: record the forces, no step
+            rec_w[k] = W_last
+            _, forces = accel(q, v, u - W_last, held, rf)
+            if forces is not None:
+                rec_fc[k], rec_use[k] = forces.on_tips, forces.friction_use
+            break
+        Wk = W[k]
+        rec_w[k] = Wk[0]
+        h = float(H[k])
         # RK4 over [t_k, t_k+1) with the torque held (zero-order hold).
-        if k + 1 < N:
-            h = (float(t_ticks[k + 1]) - t) / substeps
-        for s in range(substeps if k + 1 < N else 1):
-            ts = t + s * h
-            a1, forces = plant._acceleration(ts, q, v, tau, active, a_ref_load)
+        for s in range(substeps):
+            j = 2 * s
+            a1, forces = accel(q, v, u - Wk[j], held, rf)
             if s == 0 and forces is not None:
-                rec_fc[k] = forces.on_tips
-                rec_use[k] = forces.friction_use
-            if k + 1 == N:
-                break
+                rec_fc[k], rec_use[k] = forces.on_tips, forces.friction_use
             q2, v2 = integrate(q, 0.5 * h * v), v + 0.5 * h * a1
-            a2, _ = plant._acceleration(ts + 0.5 * h, q2, v2, tau, active, a_ref_load)
+            a2, _ = accel(q2, v2, u - Wk[j + 1], held, rf)
             q3, v3 = integrate(q, 0.5 * h * v2), v + 0.5 * h * a2
-            a3, _ = plant._acceleration(ts + 0.5 * h, q3, v3, tau, active, a_ref_load)
+            a3, _ = accel(q3, v3, u - Wk[j + 1], held, rf)
             q4, v4 = integrate(q, h * v3), v + h * a3
-            a4, _ = plant._acceleration(ts + h, q4, v4, tau, active, a_ref_load)
+            a4, _ = accel(q4, v4, u - Wk[j + 2], held, rf)
             q = integrate(q, (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4))
             v = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-        if k + 1 < N and not (np.all(np.isfinite(q)) and np.all(np.isfinite(v)) and np.max(np.abs(v)) < max_velocity):
-            t_next = float(t_ticks[k + 1])
-            reason = "non-finite state" if not np.all(np.isfinite(v)) else f"|v| > {max_velocity:g}"
+        # Divergence: a non-finite state or |v| (Euclidean) above the limit.
+        vv = float(v @ v)
+        if not (vv < max_v2 and math.isfinite(float(q @ q))):
+            t_next = float(ticks[k + 1])
+            reason = f"|v| > {max_velocity:g}" if math.isfinite(vv) and math.isfinite(float(q @ q)) else "non-finite state"
             if on_divergence == "raise":
                 raise SimulationDiverged(t_next, q, v, reason)
             message = str(SimulationDiverged(t_next, q, v, reason))

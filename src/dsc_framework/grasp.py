@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -45,9 +46,8 @@ from .errors import InputError
 __all__ = ["FrictionGrasp", "ContactForces"]
 
 
-@dataclass(frozen=True)
-class ContactForces:
-    """Forces of one grasp state.
+class ContactForces(NamedTuple):
+    """Forces of one grasp state (a named tuple: cheap to make in the loop).
 
     Attributes:
         on_tips: force [N] the load applies to tip 1 and tip 2, world axes, shape (2, 3).
@@ -128,24 +128,18 @@ class FrictionGrasp:
         n = self.normal
         f = self.mass * (a - self.gravity)  # eq. 3: what the arms supply
         f_n = float(n @ f)
-        f_t = self._P @ f  # type: ignore[attr-defined]
-        t_norm = math.sqrt(float(f_t @ f_t))
-        n_min = self._c * t_norm  # type: ignore[attr-defined]  # eq. 4-5 on the cone's edge (x s)
+        half_t = 0.5 * (f - f_n * n)  # each contact's share of the tangential load
+        half = math.sqrt(float(half_t @ half_t))
+        n_min = 2.0 * self._c * half  # type: ignore[attr-defined]  # eq. 4-5 on the cone's edge (x s)
         N1 = n_min + max(0.0, -f_n)  # eq. 7 (x'' <= 0) / eq. 6 (x'' >= 0)
         N2 = n_min + max(0.0, f_n)
-        half_t = 0.5 * f_t
         on_tips6 = np.zeros((2, 6))
-        on_tips = on_tips6[:, :3]
-        on_tips[0] = N1 * n - half_t
-        on_tips[1] = -N2 * n - half_t
-        half = 0.5 * t_norm
-        use = np.array(
-            [half / (self.mu * N1) if N1 > 0 else (0.0 if half == 0 else math.inf),
-             half / (self.mu * N2) if N2 > 0 else (0.0 if half == 0 else math.inf)]
-        )
-        return ContactForces(
-            on_tips=on_tips, on_tips6=on_tips6, normal=np.array([N1, N2]), tangential=half_t, friction_use=use
-        )
+        on_tips6[0, :3] = N1 * n - half_t
+        on_tips6[1, :3] = -N2 * n - half_t
+        mu = self.mu
+        use1 = half / (mu * N1) if N1 > 0 else (0.0 if half == 0 else math.inf)
+        use2 = half / (mu * N2) if N2 > 0 else (0.0 if half == 0 else math.inf)
+        return ContactForces(on_tips6[:, :3], on_tips6, np.array((N1, N2)), half_t, np.array((use1, use2)))
 
     def wrenches(self, forces: ContactForces) -> dict[str, np.ndarray]:
         """The forces on the tips as world-aligned wrenches at the tool frames."""

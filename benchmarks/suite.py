@@ -1,0 +1,398 @@
+r"""The benchmark suite's measurements (issue 6). Each section returns plain data
+(dicts of numbers) for the JSON report; :mod:`report` formats it, ``run.py``
+is the command line.
+
+Sections
+--------
+* :func:`paper_and_baselines` — the whole paper scenario per controller and
+  plant load mode (wall time, real-time factor, best of N), raced in the same
+  loop, repeat by repeat, against the plain Pinocchio loop (:mod:`plain`) and
+  MuJoCo (:mod:`mujoco_baseline`), with the tracking-error agreement check.
+* :func:`micro` — one controller tick and one plant evaluation [us].
+* :func:`scaling` — cost per simulated second for 4, 6 and 14 DOF (DSC on a
+  joint-space sinusoid).
+* :func:`durations` — cost per simulated second for growing durations of the
+  paper scenario, with the marginal cost between durations (linear growth).
+
+Only the project's public API is used (``prepare``, ``run``, ``Plant``,
+``simulate``, ``RobotModel``, ``make_controller``, the result's arrays).
+"""
+
+from __future__ import annotations
+
+import gc
+import math
+import statistics
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import mujoco_baseline
+import numpy as np
+from models import planar_center, planar_dual_arm_urdf, sinusoidal_reference, spatial_center, spatial_dual_arm_urdf
+from plain import PlainPaperSimulation
+
+from dsc_framework import RobotModel, urdf_path
+from dsc_framework.control import make_controller
+from dsc_framework.disturbance import make_disturbance
+from dsc_framework.scenario import Prepared, Scenario, prepare, run
+from dsc_framework.simulation import Plant, simulate
+
+__all__ = ["Settings", "FULL", "QUICK", "paper_and_baselines", "micro", "scaling", "durations", "agreement"]
+
+CONTROLLERS = ("dsc", "smc", "ctc")
+LOAD_MODES = ("actual", "reference")
+#: The grasp begins at 2 s (SCENARIO.md); durations up to it are all approach.
+T_GRASP = 2.0
+
+
+@dataclass(frozen=True)
+class Settings:
+    """How much to measure.
+
+    Attributes:
+        repeats: repeats of every whole run (best of them is reported).
+        paper_duration: [s] the paper scenario's duration (4 s = the paper).
+        durations: [s] the paper scenario durations of the linear-growth check.
+        scaling_duration: [s] simulated time of each scaling run.
+        micro_calls: calls per timing loop of the micro benchmarks.
+        micro_repeats: timing loops per micro benchmark (the median is reported).
+        rel_tol: agreement tolerance, relative to the project's max joint error.
+        abs_tol: [rad] agreement tolerance, absolute (the larger of the two counts).
+    """
+
+    repeats: int = 3
+    paper_duration: float = 4.0
+    durations: tuple[float, ...] = (1.0, 2.0, 4.0, 8.0, 16.0)
+    scaling_duration: float = 4.0
+    micro_calls: int = 2000
+    micro_repeats: int = 7
+    rel_tol: float = 0.2
+    abs_tol: float = 1e-3
+
+
+FULL = Settings()
+#: A few seconds: the grasp still begins (2.1 s), one repeat, short sweeps.
+QUICK = Settings(
+    repeats=1, paper_duration=2.1, durations=(0.25, 0.5, 1.0), scaling_duration=0.25, micro_calls=200, micro_repeats=3
+)
+
+
+def _timed(fn: Callable[[], Any]) -> tuple[float, Any]:
+    """(wall time [s], result) of one call, after a garbage collection."""
+    gc.collect()
+    t0 = time.perf_counter()
+    out = fn()
+    return time.perf_counter() - t0, out
+
+
+def _best(walls: list[float]) -> dict[str, Any]:
+    return {"wall_s": min(walls), "walls_s": walls}
+
+
+# ---------------------------------------------------------------------- agreement
+def _errors(q: np.ndarray, q_ref: np.ndarray, t: np.ndarray) -> dict[str, Any]:
+    """Max joint tracking errors [rad]: overall, per joint, and while the load is held."""
+    e = np.abs(q - q_ref)
+    held = t >= T_GRASP
+    return {
+        "max_joint_error_rad": float(e.max()),
+        "max_joint_error_per_joint_rad": e.max(axis=0).tolist(),
+        "max_joint_error_grasp_rad": float(e[held].max()) if held.any() else None,
+    }
+
+
+def agreement(
+    name: str, mode: str, project: dict[str, Any], baseline: dict[str, Any], dq: float, s: Settings
+) -> dict[str, Any]:
+    """Compare a baseline's tracking errors with the project's: they agree when
+    |e_baseline - e_project| <= max(rel_tol e_project, abs_tol), for the max joint
+    error over the run and over the grasp phase."""
+    checks = {}
+    for key in ("max_joint_error_rad", "max_joint_error_grasp_rad"):
+        ep, eb = project[key], baseline[key]
+        if ep is None or eb is None:
+            continue
+        tol = max(s.rel_tol * ep, s.abs_tol)
+        checks[key] = {
+            "project": ep,
+            "baseline": eb,
+            "difference": abs(eb - ep),
+            "tolerance": tol,
+            "ok": abs(eb - ep) <= tol,
+        }
+    return {
+        "baseline": name,
+        "plant_load": mode,
+        "checks": checks,
+        "max_trajectory_difference_rad": dq,
+        "ok": all(c["ok"] for c in checks.values()),
+    }
+
+
+# ---------------------------------------------------------------------- paper scenario + baselines
+def paper_and_baselines(s: Settings, log: Callable[[str], None] = print) -> dict[str, Any]:
+    """The paper scenario for every controller and load mode, and the baselines,
+    interleaved repeat by repeat so that all see the same machine state."""
+    prepared: dict[str, Prepared] = {}
+    prepare_s: dict[str, float] = {}
+    for mode in LOAD_MODES:
+        wall, prepared[mode] = _timed(lambda mode=mode: prepare(Scenario(plant_load=mode, duration=s.paper_duration)))
+        prepare_s[mode] = wall
+    plain_sims = {mode: PlainPaperSimulation(mode) for mode in LOAD_MODES}
+    have_mujoco = mujoco_baseline.available()
+    mj = mujoco_baseline.MujocoPaperSimulation(prepared["reference"].reference) if have_mujoco else None
+
+    walls: dict[tuple[str, ...], list[float]] = {}
+    last: dict[tuple[str, ...], Any] = {}
+    loops: dict[tuple[str, str], list[float]] = {}
+    for rep in range(s.repeats):
+        log(f"  paper scenario, repeat {rep + 1}/{s.repeats}")
+        for mode in LOAD_MODES:
+            for ctrl in CONTROLLERS:
+                wall, res = _timed(lambda mode=mode, ctrl=ctrl: run(prepared[mode], ctrl))
+                walls.setdefault(("project", mode, ctrl), []).append(wall)
+                loops.setdefault((mode, ctrl), []).append(float(res.meta["wall_time_s"]))
+                last[("project", mode, ctrl)] = res
+            wall, res = _timed(lambda mode=mode: plain_sims[mode].run(s.paper_duration))
+            walls.setdefault(("plain", mode), []).append(wall)
+            last[("plain", mode)] = res
+        if mj is not None:
+            wall, res = _timed(mj.run)
+            walls.setdefault(("mujoco", "reference"), []).append(wall)
+            last[("mujoco", "reference")] = res
+
+    paper: dict[str, Any] = {}
+    for mode in LOAD_MODES:
+        rows = {}
+        for ctrl in CONTROLLERS:
+            res = last[("project", mode, ctrl)]
+            best = _best(walls[("project", mode, ctrl)])
+            rows[ctrl] = {
+                **best,
+                "real_time_factor": s.paper_duration / best["wall_s"],
+                "loop_wall_s": min(loops[(mode, ctrl)]),
+                **_errors(res.q, res.q_ref, res.t),
+            }
+        paper[mode] = {"prepare_s": prepare_s[mode], "controllers": rows}
+
+    baselines: dict[str, Any] = {"plain": {}, "mujoco": {}}
+    checks = []
+    for mode in LOAD_MODES:
+        proj = paper[mode]["controllers"]["dsc"]
+        res = last[("plain", mode)]
+        best = _best(walls[("plain", mode)])
+        errs = _errors(res.q, res.q_ref, res.t)
+        dq = float(np.max(np.abs(res.q - last[("project", mode, "dsc")].q)))
+        baselines["plain"][mode] = {
+            **best,
+            "real_time_factor": s.paper_duration / best["wall_s"],
+            "ratio_project_run": proj["wall_s"] / best["wall_s"],
+            "ratio_project_prepare_and_run": (proj["wall_s"] + prepare_s[mode]) / best["wall_s"],
+            "fixed_point_iterations_mean": res.fixed_point_iterations,
+            **errs,
+        }
+        checks.append(agreement("plain", mode, proj, errs, dq, s))
+    if mj is not None:
+        proj = paper["reference"]["controllers"]["dsc"]
+        res = last[("mujoco", "reference")]
+        best = _best(walls[("mujoco", "reference")])
+        errs = _errors(res.q, res.q_ref, res.t)
+        dq = float(np.max(np.abs(res.q - last[("project", "reference", "dsc")].q)))
+        baselines["mujoco"]["reference"] = {
+            **best,
+            "real_time_factor": s.paper_duration / best["wall_s"],
+            "ratio_project_run": proj["wall_s"] / best["wall_s"],
+            "mujoco_version": mujoco_baseline.mujoco.__version__,
+            **errs,
+        }
+        checks.append(agreement("mujoco", "reference", proj, errs, dq, s))
+    else:
+        baselines["mujoco"] = {"skipped": "the 'mujoco' package is not importable (pip install mujoco)"}
+    return {"paper": paper, "baselines": baselines, "agreement": checks}
+
+
+# ---------------------------------------------------------------------- micro benchmarks
+def _per_call_us(fn: Callable[[], Any], calls: int, repeats: int) -> dict[str, float]:
+    """Median (and min) over ``repeats`` loops of the time per call [us]."""
+    fn()  # warm up
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(calls):
+            fn()
+        times.append((time.perf_counter() - t0) / calls * 1e6)
+    return {"median_us": statistics.median(times), "min_us": min(times)}
+
+
+def micro(s: Settings, prepared: Prepared | None = None) -> dict[str, Any]:
+    """One controller tick (``controller.torque`` with the expected wrenches) and
+    one plant evaluation (``plant.acceleration`` with the grasp active), at the
+    paper scenario's state 2.1 s in (the load held), in [us]."""
+    p = prepared or prepare(Scenario(duration=2.2))
+    ref, grasp, model = p.reference, p.grasp, p.model
+    k = min(int(round(2.1 * p.scenario.control_rate)), ref.t.size - 1)
+    t = float(ref.t[k])
+    q, v = ref.q[k] + 0.01, ref.v[k] + 0.05  # a little off the reference
+    a_load = ref.load_acc[k]
+    wrenches = grasp.wrenches(grasp.forces(a_load))
+    dt = 1.0 / p.scenario.control_rate
+    n, r = s.micro_calls, s.micro_repeats
+    out: dict[str, Any] = {"state_time_s": t, "controller_tick": {}, "plant_evaluation": {}, "baselines": {}}
+    items = model.wrench_items(wrenches)
+    for name in CONTROLLERS:
+        ctrl = make_controller(name, model, dt)
+        ctrl.reset()
+        # The loop's entry (validated inputs, wrenches as frame-id items) and the checked public call.
+        out["controller_tick"][name] = _per_call_us(
+            lambda ctrl=ctrl: ctrl.torque_unchecked(q, v, ref.q[k], ref.v[k], ref.a[k], items), n, r
+        )
+        out["controller_tick"][f"{name} (checked torque())"] = _per_call_us(
+            lambda ctrl=ctrl: ctrl.torque(q, v, ref.q[k], ref.v[k], ref.a[k], wrenches), n, r
+        )
+    tau = make_controller("dsc", model, dt).torque(q, v, ref.q[k], ref.v[k], ref.a[k], wrenches)
+    disturbance = make_disturbance("multisine", model.nv)
+    w_t = disturbance(t)
+    for mode in LOAD_MODES:
+        plant = Plant(model, grasp, disturbance, mode)
+        # The loop's entry (disturbance tabulated, reference forces once per tick) and the checked call.
+        rf = grasp._forces(a_load) if mode == "reference" else None
+        out["plant_evaluation"][mode] = _per_call_us(
+            lambda plant=plant, rf=rf: plant._accel(q, v, tau - w_t, True, rf), n, r
+        )
+        out["plant_evaluation"][f"{mode} (checked acceleration())"] = _per_call_us(
+            lambda plant=plant: plant.acceleration(t, q, v, tau, True, a_load), n, r
+        )
+    free = Plant(model, grasp, disturbance, "actual")
+    out["plant_evaluation"]["no_grasp"] = _per_call_us(lambda: free.acceleration(t, q, v, tau, False), n, r)
+
+    # The baselines' plant evaluations at the same state.
+    plain_eval = {}
+    for mode in LOAD_MODES:
+        sim = PlainPaperSimulation(mode)
+
+        def evaluate(sim: PlainPaperSimulation = sim) -> Any:
+            sim.warm_start = None  # cold start from the reference load acceleration (no warm start)
+            return sim.acceleration(t, q, v, tau, True, a_load[:2])
+
+        plain_eval[mode] = _per_call_us(evaluate, n, r)
+    sim = PlainPaperSimulation("actual")
+    sim.iterations = sim.evaluations = 0
+    sim.acceleration(t, q, v, tau, True, a_load[:2])
+    plain_eval["actual"]["fixed_point_iterations"] = sim.iterations
+    out["baselines"]["plain_plant_evaluation"] = plain_eval
+    if mujoco_baseline.available():
+        mjb = mujoco_baseline.MujocoPaperSimulation(ref)
+        mjm, mjd = mjb.m, mjb.d
+        mjd.qpos[:], mjd.qvel[:], mjd.qfrc_applied[:] = q, v, tau
+        mod = mujoco_baseline.mujoco
+        out["baselines"]["mujoco_forward"] = _per_call_us(lambda: mod.mj_forward(mjm, mjd), n, r)
+
+        def step() -> None:
+            mjd.qpos[:], mjd.qvel[:] = q, v
+            mod.mj_step(mjm, mjd)
+
+        out["baselines"]["mujoco_rk4_step"] = _per_call_us(step, n, r)
+    return out
+
+
+# ---------------------------------------------------------------------- scaling with the model size
+def scaling_models() -> list[tuple[str, RobotModel, np.ndarray]]:
+    """(name, model, centre configuration) of the 4-, 6- and 14-DOF robots."""
+    return [
+        ("paper 4-DOF (2 x 2 planar)", RobotModel.from_urdf(urdf_path()), planar_center(2)),
+        ("6-DOF (2 x 3 planar)", RobotModel.from_urdf(planar_dual_arm_urdf(links=3)), planar_center(3)),
+        ("14-DOF (2 x 7 spatial)", RobotModel.from_urdf(spatial_dual_arm_urdf(dof=7)), spatial_center(7)),
+    ]
+
+
+def scaling(s: Settings) -> list[dict[str, Any]]:
+    """DSC on a joint-space sinusoidal reference, plant without load or disturbance:
+    cost per simulated second [s/s] and per tick [us], best of ``repeats``."""
+    rows = []
+    for name, model, center in scaling_models():
+        ref = sinusoidal_reference(center, s.scaling_duration)
+        walls, res = [], None
+        for _ in range(s.repeats):
+            wall, res = _timed(
+                lambda model=model, ref=ref: simulate(
+                    Plant(model),
+                    make_controller("dsc", model, 1e-3),
+                    ref,
+                    ref.q[0],
+                    ref.v[0],
+                    tool_frames=["arm1_tip", "arm2_tip"],
+                )
+            )
+            walls.append(wall)
+        assert res is not None
+        best = min(walls)
+        rows.append(
+            {
+                "model": name,
+                "nv": model.nv,
+                "duration_s": s.scaling_duration,
+                "wall_s": best,
+                "walls_s": walls,
+                "cost_per_simulated_s": best / s.scaling_duration,
+                "tick_us": best / (ref.t.size - 1) * 1e6,
+                "max_joint_error_rad": float(np.max(np.abs(res.q - res.q_ref))),
+            }
+        )
+    base = rows[0]["cost_per_simulated_s"]
+    for row in rows:
+        row["relative_to_4dof"] = row["cost_per_simulated_s"] / base
+    return rows
+
+
+# ---------------------------------------------------------------------- growth with the duration
+def _phase(t0: float, t1: float) -> str:
+    if t1 <= T_GRASP:
+        return "approach"
+    if t0 >= T_GRASP:
+        return "transport"
+    return "mixed"
+
+
+def durations(s: Settings, spread_limit: float = 1.3) -> dict[str, Any]:
+    """The paper scenario (DSC, "actual" load) for each of ``s.durations``: wall time
+    and cost per simulated second; the marginal cost between consecutive durations
+    by phase. Growth is linear when, within each phase (approach: no load;
+    transport: the grasp solved at every evaluation, costlier), the marginal costs
+    agree to ``spread_limit`` (max / min)."""
+    runs = []
+    for T in s.durations:
+        p = prepare(Scenario(duration=T))
+        walls = [_timed(lambda p=p: run(p, "dsc"))[0] for _ in range(s.repeats)]
+        best = min(walls)
+        runs.append({"duration_s": T, "wall_s": best, "walls_s": walls, "cost_per_simulated_s": best / T})
+    marginal = []
+    for a, b in zip(runs, runs[1:], strict=False):
+        span = b["duration_s"] - a["duration_s"]
+        marginal.append(
+            {
+                "from_s": a["duration_s"],
+                "to_s": b["duration_s"],
+                "phase": _phase(a["duration_s"], b["duration_s"]),
+                "cost_per_simulated_s": (b["wall_s"] - a["wall_s"]) / span,
+            }
+        )
+    spreads = {}
+    for phase in ("approach", "transport"):
+        costs = [m["cost_per_simulated_s"] for m in marginal if m["phase"] == phase]
+        if len(costs) >= 2:
+            spreads[phase] = max(costs) / min(costs) if min(costs) > 0 else math.inf
+    return {
+        "runs": runs,
+        "marginal": marginal,
+        "spread_by_phase": spreads,
+        "spread_limit": spread_limit,
+        "linear": all(x <= spread_limit for x in spreads.values()),
+    }
+
+
+def settings_dict(s: Settings) -> dict[str, Any]:
+    d = asdict(s)
+    d["durations"] = list(s.durations)
+    return d

@@ -191,7 +191,8 @@ def test_quick_run_writes_a_complete_report(tmp_path: Path, capsys: pytest.Captu
         assert data["baselines"]["plain"][mode]["ratio_project_run"] > 0
     assert [r["nv"] for r in data["scaling"]] == [4, 6, 14]
     assert [r["duration_s"] for r in data["durations"]["runs"]] == list(suite.QUICK.durations)
-    assert set(data["micro"]["controller_tick"]) == {"dsc", "smc", "ctc"}
+    assert {"dsc", "smc", "ctc"} <= set(data["micro"]["controller_tick"])
+    assert {"actual", "reference", "no_grasp"} <= set(data["micro"]["plant_evaluation"])
     assert {c["baseline"] for c in data["agreement"]} >= {"plain"}
     text = capsys.readouterr().out
     assert "Paper scenario" in text and "Agreement" in text

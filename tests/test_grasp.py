@@ -108,3 +108,12 @@ def test_bad_grasp_settings(kwargs: dict, match: str) -> None:
 def test_bad_acceleration(grasp: FrictionGrasp) -> None:
     with pytest.raises(InputError, match="load acceleration"):
         grasp.forces([1.0, float("nan"), 0.0])
+
+
+def test_matches_the_appendix_interaction_forces(grasp: FrictionGrasp) -> None:
+    from dsc_framework import appendix
+
+    rng = np.random.default_rng(5)
+    for _ in range(100):
+        a = rng.normal(size=2) * 10
+        assert grasp.paper_forces([a[0], a[1], 0.0]) == pytest.approx(appendix.interaction_forces(a), rel=1e-13)

@@ -92,7 +92,7 @@ def test_path_specs_resolve_relative_to_a_folder(tmp_path: Path) -> None:
 
 
 def test_unknown_spec_names_the_choices() -> None:
-    with pytest.raises(URDFNotFound, match=r"nope\.urdf \(neither a shipped robot \(paper_dual_arm"):
+    with pytest.raises(URDFNotFound, match=r"'nope\.urdf' \(neither a shipped robot \(paper_dual_arm"):
         resolve_robot("nope.urdf")
     assert "example-robot-data:panda" in robot_specs()
 

@@ -177,3 +177,27 @@ def test_grasp_frames_must_exist(paper) -> None:
     bad = FrictionGrasp(("arm1_tip", "nope"), mass=1, mu=0.35)
     with pytest.raises(FrameNotFound, match="unknown frame 'nope'.*'arm1_tip'"):
         Plant(paper.model, bad)
+
+
+def test_joint_error_on_the_manifold_for_continuous_joints(spatial_arm: RobotModel) -> None:
+    """nq != nv: the recorded error is pin.difference(q_ref, q), of size nv, not q - q_ref."""
+    import pinocchio as pin
+
+    from dsc_framework.control import make_controller
+
+    robot = spatial_arm
+    assert robot.nq != robot.nv
+    t = tick_times(0.2, 500.0)
+    n = t.size
+    rng = np.random.default_rng(0)
+    q_target = robot.random_configuration(rng)
+    ref = RunReference(t, np.tile(q_target, (n, 1)), np.zeros((n, robot.nv)), np.zeros((n, robot.nv)),
+                       np.full((n, 0, 3), np.nan), np.full((n, 3), np.nan), np.zeros((n, 3)), np.zeros(n, dtype=bool))
+    q0 = robot.integrate(q_target, np.full(robot.nv, 0.2))
+    r = simulate(Plant(robot), make_controller("ctc", robot, 1 / 500.0), ref, q0, np.zeros(robot.nv), tool_frames=[])
+    assert r.joint_error.shape == (n, robot.nv)
+    assert r.joint_error[0] == pytest.approx(np.full(robot.nv, 0.2))
+    for k in (0, 50, n - 1):
+        assert r.joint_error[k] == pytest.approx(np.array(pin.difference(robot.model, q_target, r.q[k])))
+    assert np.abs(r.joint_error[-1]).max() < 0.05 * 0.2  # CTC converges (measured ~1e-3 of the start)
+    assert mt.max_joint_error(r).shape == (robot.nv,)

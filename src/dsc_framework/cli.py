@@ -7,6 +7,8 @@ Subcommands:
   check-model URDF         summary of a URDF and the model identities at random states
   export-html RUN FILE     a saved run's self-contained HTML playback
   play RUN [RUN ...]       live meshcat playback of saved runs
+  sweep FILE.toml          many runs in parallel (local processes or dask), results
+                           appended as they finish (--resume), summary tables and plots
 
 Errors print one line (``dsc-sim: error: ...``) and exit with status 2.
 """
@@ -17,6 +19,7 @@ import argparse
 import json
 import sys
 import time
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -91,7 +94,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if changes:
         scn = scn.with_options(**changes)
     out = Path(args.out)
-    prepared = prepare(scn)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        prepared = prepare(scn)
+    for w in caught:
+        print(f"dsc-sim: warning: {w.message}", file=sys.stderr)
     results = []
     report: dict[str, Any] = {}
     for name in scn.controllers:
@@ -117,7 +124,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         except ImportError as err:  # pragma: no cover - visualization is part of the package
             html_note = f" (no playback: {err})"
     if not args.quiet:
-        print(f"scenario: {scn.source or 'the paper (built-in)'}; path {scn.path}, initial {scn.initial}, "
+        kind = scn.reference_kind
+        ref = f"path {scn.path}" if kind == "paper" else f"{kind} reference"
+        print(f"scenario: {scn.source or 'the paper (built-in)'}; {ref}, initial {scn.initial}, "
               f"{scn.duration:g} s at {scn.control_rate:g} Hz, plant load {scn.plant_load}, "
               f"disturbance {scn.disturbance}")
         print(_table(report))
@@ -128,8 +137,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _cmd_check_model(args: argparse.Namespace) -> int:
     from .checks import format_report, model_summary, run_identity_checks
     from .model import RobotModel
+    from .robots import resolve_robot
 
-    robot = RobotModel.from_urdf(args.urdf)
+    source = resolve_robot(args.urdf)
+    robot = RobotModel.from_urdf(source.text())
     print(model_summary(robot))
     results = run_identity_checks(robot, n_states=args.states, seed=args.seed)
     print(format_report(results))
@@ -167,6 +178,37 @@ def _cmd_play(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    import shlex
+
+    from .sweep import SweepProgress, format_table, load_sweep, run_sweep, write_summary
+
+    sweep = load_sweep(args.file)
+    out = Path(args.out) if args.out else Path("results") / sweep.name
+    progress = SweepProgress(sys.stderr, enabled=not args.quiet)
+    try:
+        report = run_sweep(sweep, out, resume=args.resume, executor=args.executor, workers=args.workers,
+                           scheduler=args.scheduler, progress=progress)
+    finally:
+        progress.close()
+    print(report.line(), file=sys.stderr)
+    if report.foreign:
+        print(f"note: {report.results} also holds {report.foreign} runs that are not in this sweep "
+              "(left out of the summaries)", file=sys.stderr)
+    if report.interrupted:
+        again = f"dsc-sim sweep {shlex.quote(str(args.file))} --out {shlex.quote(str(out))} --resume"
+        left = f"; {report.abandoned} unfinished runs abandoned" if report.abandoned else ""
+        print(f"dsc-sim: sweep interrupted: {report.recorded_before + report.done} of {report.total} runs are "
+              f"recorded in {report.results}{left}; continue with: {again}", file=sys.stderr)
+        return 130
+    if not args.no_summary:
+        table, written = write_summary(sweep, out)
+        if not args.quiet:
+            print(format_table(table))
+            print(f"wrote {out}/ ({', '.join(p.name for p in written)})")
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="dsc-sim", description="Dynamic surface control of robots on Pinocchio.")
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
@@ -190,7 +232,7 @@ def _parser() -> argparse.ArgumentParser:
     r.set_defaults(func=_cmd_run)
 
     c = sub.add_parser("check-model", help="summarise a URDF and check the model identities")
-    c.add_argument("urdf", help="URDF file")
+    c.add_argument("urdf", help="URDF file, shipped robot name, or example-robot-data:NAME")
     c.add_argument("--states", type=int, default=20, help="random states to check (default 20)")
     c.add_argument("--seed", type=int, default=0, help="random seed")
     c.set_defaults(func=_cmd_check_model)
@@ -209,6 +251,17 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("--zmq-url", help="connect to a running meshcat server instead of starting one")
     pl.add_argument("--timeout", type=float, help="stop serving after this many seconds (default: until Ctrl-C)")
     pl.set_defaults(func=_cmd_play)
+
+    sw = sub.add_parser("sweep", help="many runs of a scenario (gains, disturbances, model mismatch) in parallel")
+    sw.add_argument("file", help="sweep TOML file (format: docs/sweeps.md)")
+    sw.add_argument("--out", help="output folder (default: results/<sweep name>)")
+    sw.add_argument("--resume", action="store_true", help="continue a sweep: skip the runs already recorded")
+    sw.add_argument("--executor", help="executor: local (default) or dask; overrides the file's")
+    sw.add_argument("--workers", type=int, help="worker processes (0 = every core); overrides the file's")
+    sw.add_argument("--scheduler", help="dask scheduler address (tcp://host:port); default: a LocalCluster")
+    sw.add_argument("--no-summary", action="store_true", help="do not write the summary tables and plots")
+    sw.add_argument("--quiet", action="store_true", help="no progress bar or table (the one-line summary stays)")
+    sw.set_defaults(func=_cmd_sweep)
     return p
 
 

@@ -21,9 +21,9 @@ class ModelError(DSCError, ValueError):
 class URDFNotFound(ModelError, FileNotFoundError):
     """A URDF path does not exist."""
 
-    def __init__(self, path: str) -> None:
+    def __init__(self, path: str, hint: str | None = None) -> None:
         self.path = path
-        super().__init__(f"URDF file not found: {path!r}")
+        super().__init__(f"URDF file not found: {path!r}" + (f" ({hint})" if hint else ""))
 
 
 def _listing(names: Iterable[str], limit: int = 40) -> str:

@@ -41,8 +41,9 @@ def _mask(result: SimulationResult, after: float) -> np.ndarray:
 
 
 def joint_error(result: SimulationResult) -> np.ndarray:
-    """q - q_ref [rad], shape (N, nq)."""
-    return result.q - result.q_ref
+    """q - q_ref [rad], shape (N, nv): on the configuration manifold for robots
+    with continuous or free joints (``SimulationResult.joint_error``)."""
+    return result.joint_error
 
 
 def rms_joint_error(result: SimulationResult, after: float = 0.0) -> np.ndarray:

@@ -148,13 +148,14 @@ def plot_torques(results: Sequence[SimulationResult]) -> Figure:
 def plot_errors(results: Sequence[SimulationResult]) -> Figure:
     """Joint errors [rad] (log scale) and tip errors [m] of each run."""
     first = results[0]
-    labels = _joint_labels(first)
-    n = first.q.shape[1]
+    n = first.joint_error.shape[1]
+    names = first.meta.get("robot", {}).get("joint_names") or []
+    labels = list(names) if len(names) == n else [f"v{i + 1}" for i in range(n)]
     fig, axes = _grid(n + 1)
     for j, ax in enumerate(axes.flat[:n]):
         for i, r in enumerate(results):
             c, ls = _style(r.controller, i)
-            err = np.abs(r.q[:, j] - r.q_ref[:, j]) + 1e-12
+            err = np.abs(r.joint_error[:, j]) + 1e-12
             ax.semilogy(r.t, err, color=c, ls=ls, lw=0.9, label=r.controller.upper())
         ax.set_title(f"|error| {labels[j]}", fontsize=10)
         ax.set_ylabel("[rad]")

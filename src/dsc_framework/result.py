@@ -86,6 +86,9 @@ class SimulationResult:
     grasp_active: np.ndarray
     lyapunov: np.ndarray
     meta: dict[str, Any] = field(default_factory=dict)
+    #: q - q_ref on the configuration manifold [rad], shape (N, nv) (``pin.difference``;
+    #: None: the plain difference, right when nq == nv).
+    q_error: np.ndarray | None = None
 
     # ------------------------------------------------------------ derived series
     @property
@@ -98,8 +101,9 @@ class SimulationResult:
 
     @property
     def joint_error(self) -> np.ndarray:
-        """q - q_ref [rad] (vector difference; for nq != nv robots use the model's difference)."""
-        return self.q - self.q_ref
+        """q - q_ref [rad], shape (N, nv): the manifold difference recorded by the
+        simulation (continuous and free joints), else the plain difference."""
+        return self.q_error if self.q_error is not None else self.q - self.q_ref
 
     @property
     def velocity_error(self) -> np.ndarray:
@@ -122,6 +126,8 @@ class SimulationResult:
         if path.suffix != ".npz":
             path = path.with_suffix(path.suffix + ".npz") if path.suffix else path.with_suffix(".npz")
         arrays = {name: np.asarray(getattr(self, name)) for name in _ARRAYS}
+        if self.q_error is not None:
+            arrays["q_error"] = np.asarray(self.q_error)
         meta = json.dumps({"format_version": FORMAT_VERSION, **self.meta})
         with atomic_path(path, suffix=".npz") as tmp:
             np.savez_compressed(tmp, meta=np.array(meta), **arrays)
@@ -140,6 +146,8 @@ class SimulationResult:
                 if missing:
                     raise InputError(f"{str(path)!r} is not a saved run: missing {missing}")
                 arrays = {n: np.array(z[n]) for n in _ARRAYS}
+                if "q_error" in z.files:
+                    arrays["q_error"] = np.array(z["q_error"])
                 meta = json.loads(str(z["meta"]))
         except InputError:
             raise

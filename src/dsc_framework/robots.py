@@ -170,9 +170,9 @@ def resolve_robot(
         path = Path(base_dir) / path
     if not path.is_file():
         raise URDFNotFound(
-            f"{spec} (neither a shipped robot ({', '.join(shipped)}), nor {ERD_PREFIX}NAME, nor an existing file"
-            + (f" relative to {str(base_dir)!r}" if base_dir is not None and not Path(spec).is_absolute() else "")
-            + ")"
+            spec,
+            f"neither a shipped robot ({', '.join(shipped)}), nor {ERD_PREFIX}NAME, nor an existing file"
+            + (f" relative to {str(base_dir)!r}" if base_dir is not None and not Path(spec).is_absolute() else ""),
         )
     return RobotSource(spec, path.resolve(), extra, "file")
 

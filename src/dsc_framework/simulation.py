@@ -355,6 +355,9 @@ def simulate(
     )
     if grasp is not None:
         info.setdefault("load", {"size": list(grasp.size), "mass": grasp.mass, "mu": grasp.mu, "safety": grasp.safety})
+    q_error = None
+    if not same_space:  # continuous or free joints: the error lives in the tangent space
+        q_error = np.array([pin.difference(pm, reference.q[k], rec_q[k]) for k in range(k_done)])
     return SimulationResult(
         t=np.array(t_ticks[sl]),
         q=rec_q[sl],
@@ -373,6 +376,7 @@ def simulate(
         grasp_active=np.array(reference.grasp[sl], dtype=bool),
         lyapunov=rec_V[sl],
         meta=info,
+        q_error=q_error,
     )
 
 

@@ -96,7 +96,8 @@ def test_check_model_on_malformed_xml_is_one_line(tmp_path: Path) -> None:
 
 def test_export_html_from_saved_runs(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "res"
-    assert main(["run", "--duration", "0.2", "--out", str(out), "--no-figures", "--quiet", "--controller", "dsc,smc"]) == 0
+    args = ["run", "--duration", "0.2", "--out", str(out), "--no-figures", "--quiet", "--controller", "dsc,smc"]
+    assert main(args) == 0
     assert (out / "playback.html").stat().st_size > 100_000
     html = tmp_path / "both.html"
     assert main(["export-html", str(out / "dsc.npz"), str(out / "smc.npz"), str(html), "--fps", "20"]) == 0

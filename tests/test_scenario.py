@@ -41,7 +41,11 @@ def test_relative_urdf_path_resolves_against_the_file(tmp_path: Path) -> None:
     "text, match, line",
     [
         ("[simulation]\nduration = 4.0\ncontrol_rate = = 3\n", "malformed TOML", 3),
-        ("[controllers]\nrun = [\"dsc\", \"pid\"]\n", "unknown controller 'pid'; valid controllers: \\['dsc', 'smc', 'ctc'\\]", 2),
+        (
+            "[controllers]\nrun = [\"dsc\", \"pid\"]\n",
+            "unknown controller 'pid'; valid controllers: \\['dsc', 'smc', 'ctc'\\]",
+            2,
+        ),
         ("[controllers.dsc]\nc1 = -50\n", "controller 'dsc': gain c1 must be finite and > 0", 2),
         ("[controllers.dsc]\n\ntau_f = 0.0\n", "tau_f must be a finite number > 0", 3),
         ("[controllers.smc]\nlambda = 10\n", "unknown gain\\(s\\) \\['lambda'\\]", 2),

@@ -132,7 +132,7 @@ class RobotModel:
         self.source = source
         self.damping = np.array(self.model.damping, dtype=float).copy()
         self._frame_names = [f.name for f in self.model.frames]
-        self._frame_ids = {}
+        self._frame_ids: dict[str, int] = {}
         for i, n in enumerate(self._frame_names):
             self._frame_ids.setdefault(n, i)  # first frame of a name wins (a link)
         self._fext = pin.StdVec_Force()

@@ -12,6 +12,7 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -160,7 +161,8 @@ def plot_errors(results: Sequence[SimulationResult]) -> Figure:
         ax.set_title(f"|error| {labels[j]}", fontsize=10)
         ax.set_ylabel("[rad]")
         ax.grid(True, alpha=0.3)
-    ax = axes.flat[n]
+    tip_ax: Any = axes.flat[n]
+    ax = tip_ax
     for i, r in enumerate(results):
         c, ls = _style(r.controller, i)
         ax.semilogy(r.t, np.nanmax(r.tip_error, axis=1) + 1e-12, color=c, ls=ls, lw=0.9, label=r.controller.upper())

@@ -130,7 +130,7 @@ class SimulationResult:
             arrays["q_error"] = np.asarray(self.q_error)
         meta = json.dumps({"format_version": FORMAT_VERSION, **self.meta})
         with atomic_path(path, suffix=".npz") as tmp:
-            np.savez_compressed(tmp, meta=np.array(meta), **arrays)
+            np.savez_compressed(tmp, meta=np.array(meta), **arrays)  # type: ignore[arg-type]
         return path
 
     @classmethod

@@ -103,7 +103,9 @@ class Plant:
             tau = np.clip(tau, -self.torque_limit, self.torque_limit)
         tau_net = tau - self.disturbance(t)  # eq. 8: u - W
         held = self.grasp is not None and grasp_active
-        ref_forces = self.grasp._forces(np.asarray(a_load_ref, float)) if held and self.load == "reference" else None
+        ref_forces = None
+        if self.grasp is not None and held and self.load == "reference":
+            ref_forces = self.grasp._forces(np.asarray(a_load_ref, float))
         return self._accel(q, v, tau_net, held, ref_forces)
 
     def _accel(
@@ -236,9 +238,9 @@ def simulate(
     nominal = expected_grasp if expected_grasp is not None else grasp
     if nominal is not None:
         ctrl_fids = [controller.model.frame_id(f) for f in nominal.frames]
-        for k in np.flatnonzero(reference.grasp):
-            on_tips6 = nominal._forces(reference.load_acc[k]).on_tips6
-            hat[k] = ((ctrl_fids[0], on_tips6[0]), (ctrl_fids[1], on_tips6[1]))
+        for kk in np.flatnonzero(reference.grasp):
+            on_tips6 = nominal._forces(reference.load_acc[kk]).on_tips6
+            hat[int(kk)] = ((ctrl_fids[0], on_tips6[0]), (ctrl_fids[1], on_tips6[1]))
 
     rec_q = np.zeros((N, nq))
     rec_v = np.zeros((N, nv))
@@ -263,8 +265,8 @@ def simulate(
     held_k = np.asarray(reference.grasp, dtype=bool) & (grasp is not None)
     plant_forces: list[ContactForces | None] = [None] * N
     if grasp is not None and plant.load == "reference":
-        for k in np.flatnonzero(held_k):
-            plant_forces[k] = grasp._forces(reference.load_acc[k])
+        for kk in np.flatnonzero(held_k):
+            plant_forces[int(kk)] = grasp._forces(reference.load_acc[kk])
     limit = plant.torque_limit
 
     controller.reset()
@@ -273,7 +275,7 @@ def simulate(
     same_space = nq == nv
     max_v2 = max_velocity * max_velocity
     message = ""
-    k_done = N
+    k_done: int = N
     wall0 = _time.perf_counter()
 
     def integrate(qx: np.ndarray, dv: np.ndarray) -> np.ndarray:
@@ -320,7 +322,8 @@ def simulate(
         vv = float(v @ v)
         if not (vv < max_v2 and math.isfinite(float(q @ q))):
             t_next = float(ticks[k + 1])
-            reason = f"|v| > {max_velocity:g}" if math.isfinite(vv) and math.isfinite(float(q @ q)) else "non-finite state"
+            finite = math.isfinite(vv) and math.isfinite(float(q @ q))
+            reason = f"|v| > {max_velocity:g}" if finite else "non-finite state"
             if on_divergence == "raise":
                 raise SimulationDiverged(t_next, q, v, reason)
             message = str(SimulationDiverged(t_next, q, v, reason))

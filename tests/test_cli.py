@@ -15,8 +15,24 @@ from dsc_framework.result import SimulationResult
 
 def test_run_writes_every_output(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "res"
-    rc = main(["run", "--duration", "0.3", "--out", str(out), "--no-html", "--controller", "dsc,smc",
-               "--controller", "ctc", "--disturbance-scale", "0.5", "--path", "arc"])
+    rc = main(
+        [
+            "run",
+            "--duration",
+            "0.3",
+            "--out",
+            str(out),
+            "--no-html",
+            "--controller",
+            "dsc,smc",
+            "--controller",
+            "ctc",
+            "--disturbance-scale",
+            "0.5",
+            "--path",
+            "arc",
+        ]
+    )
     assert rc == 0
     text = capsys.readouterr().out
     assert "dsc" in text and "smc" in text and "ctc" in text and "max|e|" in text
@@ -87,8 +103,12 @@ def test_check_model_fails_on_a_massless_moving_link(tmp_path: Path, capsys: pyt
 def test_check_model_on_malformed_xml_is_one_line(tmp_path: Path) -> None:
     bad = tmp_path / "bad.urdf"
     bad.write_text("<robot name='x'><link name='a'>")
-    proc = subprocess.run([sys.executable, "-m", "dsc_framework.cli", "check-model", str(bad)],
-                          capture_output=True, text=True, check=False)
+    proc = subprocess.run(
+        [sys.executable, "-m", "dsc_framework.cli", "check-model", str(bad)],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
     assert proc.returncode == 2
     assert proc.stderr.count("\n") == 1 and "malformed URDF XML" in proc.stderr
     assert "Traceback" not in proc.stderr

@@ -12,8 +12,11 @@ from dsc_framework.disturbance import BandLimitedNoise, MultiSine, Pulse, Step, 
 def test_multisine_is_scenario_md() -> None:
     t = 1.234
     w1 = 2 * math.cos(5 * t) - math.sin(8.1 * t) - math.sin(2.5 * t) * math.cos(3.5 * t) - math.sin(10.5 * t + 3)
-    w2 = math.cos(8 * t) ** 2 + math.sin(4.5 * t - 2) + 3 * math.sin(7 * t) * math.cos(2 * t) * math.sin(t) - math.cos(
-        6.5 * t
+    w2 = (
+        math.cos(8 * t) ** 2
+        + math.sin(4.5 * t - 2)
+        + 3 * math.sin(7 * t) * math.cos(2 * t) * math.sin(t)
+        - math.cos(6.5 * t)
     )
     assert MultiSine(4, 2.0)(t) == pytest.approx([2 * w1, 2 * w2, 2 * w1, 2 * w2])
     W = MultiSine(4).sample(np.linspace(0, 20, 20001))
@@ -50,8 +53,12 @@ def test_bad_disturbances() -> None:
 
 @pytest.mark.parametrize(
     "dist",
-    [MultiSine(4, 1.5), Step(3, [1.0, 2.0, 3.0], t0=0.5), Pulse(2, 4.0, t0=1.0, width=0.1),
-     BandLimitedNoise(3, rms=2.0, bandwidth=3.0, seed=7)],
+    [
+        MultiSine(4, 1.5),
+        Step(3, [1.0, 2.0, 3.0], t0=0.5),
+        Pulse(2, 4.0, t0=1.0, width=0.1),
+        BandLimitedNoise(3, rms=2.0, bandwidth=3.0, seed=7),
+    ],
 )
 def test_vectorised_sample_equals_pointwise(dist) -> None:
     t = np.linspace(0, 3, 301)

@@ -47,8 +47,9 @@ def test_random_3d_accelerations_stay_in_the_cone() -> None:
         n = rng.normal(size=3)
         g = rng.normal(size=3) * 5
         s = rng.uniform(1.0, 2.0)
-        grasp = FrictionGrasp(("a", "b"), mass=rng.uniform(0.1, 5), mu=rng.uniform(0.1, 1.5), normal=n, gravity=g,
-                              safety=s)
+        grasp = FrictionGrasp(
+            ("a", "b"), mass=rng.uniform(0.1, 5), mu=rng.uniform(0.1, 1.5), normal=n, gravity=g, safety=s
+        )
         a = rng.normal(size=3) * 10
         c = grasp.forces(a)
         # Newton: the forces the tips apply to the load sum to m (a - g).
@@ -117,3 +118,15 @@ def test_matches_the_appendix_interaction_forces(grasp: FrictionGrasp) -> None:
     for _ in range(100):
         a = rng.normal(size=2) * 10
         assert grasp.paper_forces([a[0], a[1], 0.0]) == pytest.approx(appendix.interaction_forces(a), rel=1e-13)
+
+
+def test_a_smaller_true_mu_than_planned_slips() -> None:
+    from dsc_framework.perturb import perturb_load
+
+    nominal = FrictionGrasp(("a", "b"), mass=1.0, mu=0.35)
+    low = perturb_load(nominal, mu=0.8)  # the true mu is 20 % below the planned one
+    assert low.mu == pytest.approx(0.28) and low.squeeze_mu == pytest.approx(0.35)
+    a = np.array([1.0, 2.0, 0.0])
+    assert low.forces(a).normal == pytest.approx(nominal.forces(a).normal)  # the same squeeze
+    assert max(low.forces(a).friction_use) == pytest.approx(1 / 0.8)  # beyond the cone: slip
+    assert max(perturb_load(nominal, mu=1.25).forces(a).friction_use) == pytest.approx(0.8)

@@ -18,10 +18,22 @@ def synthetic() -> SimulationResult:
     use = np.full((n, 2), 0.5)
     use[8, 1] = 1.2
     return SimulationResult(
-        t=t, q=q, v=np.zeros((n, 2)), q_ref=q_ref, v_ref=np.zeros((n, 2)), a_ref=np.zeros((n, 2)), tau=tau,
-        disturbance=np.zeros((n, 2)), tip_positions=tips, tip_references=np.zeros((n, 2, 3)),
-        load_position=np.zeros((n, 3)), load_reference=np.zeros((n, 3)), contact_forces=np.zeros((n, 2, 3)),
-        friction_use=use, grasp_active=t >= 0.5, lyapunov=np.full(n, np.nan),
+        t=t,
+        q=q,
+        v=np.zeros((n, 2)),
+        q_ref=q_ref,
+        v_ref=np.zeros((n, 2)),
+        a_ref=np.zeros((n, 2)),
+        tau=tau,
+        disturbance=np.zeros((n, 2)),
+        tip_positions=tips,
+        tip_references=np.zeros((n, 2, 3)),
+        load_position=np.zeros((n, 3)),
+        load_reference=np.zeros((n, 3)),
+        contact_forces=np.zeros((n, 2, 3)),
+        friction_use=use,
+        grasp_active=t >= 0.5,
+        lyapunov=np.full(n, np.nan),
         meta={"controller": "x", "tool_frames": ["a", "b"]},
     )
 

@@ -126,12 +126,19 @@ class HeldTorque(Controller):
 def _open_loop(robot: RobotModel, substeps: int) -> np.ndarray:
     t = tick_times(0.5, 100.0)
     n = t.size
-    ref = RunReference(t, np.zeros((n, 4)), np.zeros((n, 4)), np.zeros((n, 4)), np.full((n, 2, 3), np.nan),
-                       np.full((n, 3), np.nan), np.zeros((n, 3)), np.zeros(n, dtype=bool))
+    ref = RunReference(
+        t,
+        np.zeros((n, 4)),
+        np.zeros((n, 4)),
+        np.zeros((n, 4)),
+        np.full((n, 2, 3), np.nan),
+        np.full((n, 3), np.nan),
+        np.zeros((n, 3)),
+        np.zeros(n, dtype=bool),
+    )
     plant = Plant(robot, None, MultiSine(4, 1.0))
     ctrl = HeldTorque(robot, 0.01, np.array([3.0, -1.0, 2.0, 0.5]))
-    r = simulate(plant, ctrl, ref, np.array([0.3, 1.0, 2.5, -1.0]), np.array([1.0, -2.0, 0.5, 1.0]),
-                 substeps=substeps)
+    r = simulate(plant, ctrl, ref, np.array([0.3, 1.0, 2.5, -1.0]), np.array([1.0, -2.0, 0.5, 1.0]), substeps=substeps)
     return np.concatenate([r.q[-1], r.v[-1]])
 
 
@@ -148,8 +155,16 @@ def test_divergence_stops_with_time_and_state(paper) -> None:
     robot = paper.model
     t = tick_times(0.2, 1000.0)
     n = t.size
-    ref = RunReference(t, np.zeros((n, 4)), np.zeros((n, 4)), np.zeros((n, 4)), np.full((n, 2, 3), np.nan),
-                       np.full((n, 3), np.nan), np.zeros((n, 3)), np.zeros(n, dtype=bool))
+    ref = RunReference(
+        t,
+        np.zeros((n, 4)),
+        np.zeros((n, 4)),
+        np.zeros((n, 4)),
+        np.full((n, 2, 3), np.nan),
+        np.full((n, 3), np.nan),
+        np.zeros((n, 3)),
+        np.zeros(n, dtype=bool),
+    )
     ctrl = HeldTorque(robot, 1e-3, np.array([1e9, 0, 0, 0]))
     with pytest.raises(SimulationDiverged, match=r"diverged at t = 0\.00\d+ s .*q = .*v = "):
         simulate(Plant(robot), ctrl, ref, np.zeros(4), np.zeros(4), max_velocity=100.0)
@@ -191,8 +206,16 @@ def test_joint_error_on_the_manifold_for_continuous_joints(spatial_arm: RobotMod
     n = t.size
     rng = np.random.default_rng(0)
     q_target = robot.random_configuration(rng)
-    ref = RunReference(t, np.tile(q_target, (n, 1)), np.zeros((n, robot.nv)), np.zeros((n, robot.nv)),
-                       np.full((n, 0, 3), np.nan), np.full((n, 3), np.nan), np.zeros((n, 3)), np.zeros(n, dtype=bool))
+    ref = RunReference(
+        t,
+        np.tile(q_target, (n, 1)),
+        np.zeros((n, robot.nv)),
+        np.zeros((n, robot.nv)),
+        np.full((n, 0, 3), np.nan),
+        np.full((n, 3), np.nan),
+        np.zeros((n, 3)),
+        np.zeros(n, dtype=bool),
+    )
     q0 = robot.integrate(q_target, np.full(robot.nv, 0.2))
     r = simulate(Plant(robot), make_controller("ctc", robot, 1 / 500.0), ref, q0, np.zeros(robot.nv), tool_frames=[])
     assert r.joint_error.shape == (n, robot.nv)

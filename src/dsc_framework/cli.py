@@ -126,9 +126,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if not args.quiet:
         kind = scn.reference_kind
         ref = f"path {scn.path}" if kind == "paper" else f"{kind} reference"
-        print(f"scenario: {scn.source or 'the paper (built-in)'}; {ref}, initial {scn.initial}, "
-              f"{scn.duration:g} s at {scn.control_rate:g} Hz, plant load {scn.plant_load}, "
-              f"disturbance {scn.disturbance}")
+        print(
+            f"scenario: {scn.source or 'the paper (built-in)'}; {ref}, initial {scn.initial}, "
+            f"{scn.duration:g} s at {scn.control_rate:g} Hz, plant load {scn.plant_load}, "
+            f"disturbance {scn.disturbance}"
+        )
         print(_table(report))
         print(f"wrote {out}/ (runs .npz/.csv, figures .png, metrics.json{html_note})")
     return 0
@@ -155,8 +157,7 @@ def _cmd_export_html(args: argparse.Namespace) -> int:
 
     results = [SimulationResult.load(p) for p in args.run]
     t0 = time.perf_counter()
-    path = export_html(results if len(results) > 1 else results[0], args.file, fps=args.fps,
-                       urdf=args.urdf)
+    path = export_html(results if len(results) > 1 else results[0], args.file, fps=args.fps, urdf=args.urdf)
     size = Path(path).stat().st_size
     print(f"wrote {path} ({size / 1e6:.2f} MB in {time.perf_counter() - t0:.1f} s)")
     return 0
@@ -187,19 +188,32 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("results") / sweep.name
     progress = SweepProgress(sys.stderr, enabled=not args.quiet)
     try:
-        report = run_sweep(sweep, out, resume=args.resume, executor=args.executor, workers=args.workers,
-                           scheduler=args.scheduler, progress=progress)
+        report = run_sweep(
+            sweep,
+            out,
+            resume=args.resume,
+            executor=args.executor,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            progress=progress,
+        )
     finally:
         progress.close()
     print(report.line(), file=sys.stderr)
     if report.foreign:
-        print(f"note: {report.results} also holds {report.foreign} runs that are not in this sweep "
-              "(left out of the summaries)", file=sys.stderr)
+        print(
+            f"note: {report.results} also holds {report.foreign} runs that are not in this sweep "
+            "(left out of the summaries)",
+            file=sys.stderr,
+        )
     if report.interrupted:
         again = f"dsc-sim sweep {shlex.quote(str(args.file))} --out {shlex.quote(str(out))} --resume"
         left = f"; {report.abandoned} unfinished runs abandoned" if report.abandoned else ""
-        print(f"dsc-sim: sweep interrupted: {report.recorded_before + report.done} of {report.total} runs are "
-              f"recorded in {report.results}{left}; continue with: {again}", file=sys.stderr)
+        print(
+            f"dsc-sim: sweep interrupted: {report.recorded_before + report.done} of {report.total} runs are "
+            f"recorded in {report.results}{left}; continue with: {again}",
+            file=sys.stderr,
+        )
         return 130
     if not args.no_summary:
         table, written = write_summary(sweep, out)

@@ -44,9 +44,7 @@ class NameNotFound(DSCError, LookupError):
             self.kind = kind
         self.name = name
         self.valid = list(valid)
-        super().__init__(
-            f"unknown {self.kind} {name!r}; valid {self.kind}s: {_listing(self.valid)}"
-        )
+        super().__init__(f"unknown {self.kind} {name!r}; valid {self.kind}s: {_listing(self.valid)}")
 
     def __str__(self) -> str:  # LookupError would add quotes around the message
         return str(self.args[0])

@@ -71,7 +71,7 @@ def _as_vec3(x: object, what: str) -> np.ndarray:
     return arr
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class FrictionGrasp:
     """A rigid load of mass ``mass`` [kg] between two tool frames.
 
@@ -84,6 +84,11 @@ class FrictionGrasp:
         safety: squeeze safety factor s >= 1 (our choice; 1 = the paper).
         size: the load's box size [m] along (normal, second, third) axes, for
             display; the paper gives its width d1 = 0.25 along the normal.
+        squeeze_mu: the friction coefficient the squeeze is planned with, when
+            it differs from the true ``mu`` (model mismatch: the arms squeeze for
+            the nominal mu while the contact's cone has the true one, so the
+            friction use can exceed 1 = slip). None: ``mu`` (our choice of how
+            a mismatched mu acts).
     """
 
     frames: tuple[str, str]
@@ -93,6 +98,7 @@ class FrictionGrasp:
     gravity: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -9.81]))
     safety: float = 1.0
     size: tuple[float, float, float] = (0.25, 0.1, 0.1)
+    squeeze_mu: float | None = None
 
     def __post_init__(self) -> None:
         if len(self.frames) != 2 or self.frames[0] == self.frames[1]:
@@ -115,7 +121,9 @@ class FrictionGrasp:
         object.__setattr__(self, "frames", tuple(self.frames))
         # Projector onto the tangent plane and the cone's constant (used in the hot path).
         object.__setattr__(self, "_P", np.eye(3) - np.outer(n / norm, n / norm))
-        object.__setattr__(self, "_c", self.safety / (2.0 * self.mu))
+        if self.squeeze_mu is not None and not (math.isfinite(self.squeeze_mu) and self.squeeze_mu > 0):
+            raise InputError(f"grasp squeeze_mu must be a finite number > 0, got {self.squeeze_mu!r}")
+        object.__setattr__(self, "_c", self.safety / (2.0 * (self.squeeze_mu or self.mu)))
         object.__setattr__(self, "_I3", np.eye(3))
 
     # ------------------------------------------------------------ the force law

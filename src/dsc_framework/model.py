@@ -271,9 +271,7 @@ class RobotModel:
         except (TypeError, ValueError) as err:
             raise InputError(f"{name} must be a vector of {n} numbers, got {x!r}") from err
         if arr.shape != (n,):
-            raise InputError(
-                f"{name} has shape {arr.shape}, expected ({n},) = {size_name} of robot {self.name!r}"
-            )
+            raise InputError(f"{name} has shape {arr.shape}, expected ({n},) = {size_name} of robot {self.name!r}")
         if not np.all(np.isfinite(arr)):
             bad = [i for i in range(n) if not np.isfinite(arr[i])]
             raise InputError(f"{name} has non-finite entries at indices {bad}: {arr}")

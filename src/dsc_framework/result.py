@@ -162,9 +162,7 @@ class SimulationResult:
         """Export the time series as CSV (one row per tick, one column per scalar), atomically."""
         cols: list[tuple[str, np.ndarray]] = [("t", self.t)]
         joint_names = self.meta.get("robot", {}).get("joint_names") or [str(i) for i in range(self.v.shape[1])]
-        nq_names = (
-            joint_names if self.q.shape[1] == len(joint_names) else [str(i) for i in range(self.q.shape[1])]
-        )
+        nq_names = joint_names if self.q.shape[1] == len(joint_names) else [str(i) for i in range(self.q.shape[1])]
         for name, arr, names in (
             ("q", self.q, nq_names),
             ("q_ref", self.q_ref, nq_names),

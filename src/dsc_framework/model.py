@@ -138,6 +138,11 @@ class RobotModel:
         self._fext = pin.StdVec_Force()
         for _ in range(self.model.njoints):
             self._fext.append(pin.Force.Zero())
+        # References to the vector's elements (writing to them writes into the vector),
+        # the joints loaded by the last call, and each frame's (parent joint, offset).
+        self._fext_refs = [self._fext[i] for i in range(self.model.njoints)]
+        self._touched: list[int] = []
+        self._frame_parent: dict[int, tuple[int, np.ndarray]] = {}
 
     # ------------------------------------------------------------ building
     @classmethod
@@ -403,8 +408,9 @@ class RobotModel:
         The returned vector is owned by this model and reused between calls.
         """
         q = self.check_q(q)
-        for f in self._fext:
-            f.setZero()
+        for jid in self._touched:  # only the joints a previous call loaded
+            self._fext_refs[jid].setZero()
+        self._touched = []
         if not wrenches:
             return self._fext
         items = self.wrench_items(wrenches)
@@ -420,18 +426,23 @@ class RobotModel:
         t_i = R_i^T (t + (p - p_i) x f).
         """
         for fid, w in items:
-            frame = self.model.frames[fid]
-            jid = frame.parentJoint
+            if fid not in self._frame_parent:
+                frame = self.model.frames[fid]
+                self._frame_parent[fid] = (int(frame.parentJoint), np.array(frame.placement.translation))
+            jid, p_local = self._frame_parent[fid]
             oMi = self.data.oMi[jid]
             R = oMi.rotation
-            p = oMi.act(frame.placement.translation)
-            force = w[:3]
-            torque = np.cross(p - oMi.translation, force)
+            # In the joint's axes: f_i = R^T f, t_i = R^T t + p_local x f_i.
+            force = R.T @ w[:3]
+            x, y, z = p_local
+            fx, fy, fz = force
+            torque = np.array((y * fz - z * fy, z * fx - x * fz, x * fy - y * fx))  # p_local x f_i
             if w.size == 6:
-                torque = torque + w[3:]
-            fi = self._fext[jid]
-            fi.linear = fi.linear + R.T @ force
-            fi.angular = fi.angular + R.T @ torque
+                torque = torque + R.T @ w[3:]
+            fi = self._fext_refs[jid]
+            fi.linear = fi.linear + force
+            fi.angular = fi.angular + torque
+            self._touched.append(jid)
         return self._fext
 
     def wrench_torque(self, q: np.ndarray, wrenches: Wrenches) -> np.ndarray:

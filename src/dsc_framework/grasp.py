@@ -64,6 +64,21 @@ class ContactForces(NamedTuple):
     friction_use: np.ndarray
 
 
+def _inverse3(A: list[list[float]]) -> list[list[float]]:
+    """Inverse of a 3 x 3 matrix (lists of floats) by its adjugate."""
+    (a, b, c), (d, e, f), (g, h, i) = A
+    co0, co1, co2 = e * i - f * h, f * g - d * i, d * h - e * g
+    det = a * co0 + b * co1 + c * co2
+    if det == 0.0 or not math.isfinite(det):
+        raise InputError("the grasp relation is singular (the arms cannot move the load)")
+    k = 1.0 / det
+    return [
+        [co0 * k, (c * h - b * i) * k, (b * f - c * e) * k],
+        [co1 * k, (a * i - c * g) * k, (c * d - a * f) * k],
+        [co2 * k, (b * g - a * h) * k, (a * e - b * d) * k],
+    ]
+
+
 def _as_vec3(x: object, what: str) -> np.ndarray:
     arr = np.asarray(x, dtype=float).reshape(-1)
     if arr.shape != (3,) or not np.all(np.isfinite(arr)):
@@ -124,7 +139,8 @@ class FrictionGrasp:
         if self.squeeze_mu is not None and not (math.isfinite(self.squeeze_mu) and self.squeeze_mu > 0):
             raise InputError(f"grasp squeeze_mu must be a finite number > 0, got {self.squeeze_mu!r}")
         object.__setattr__(self, "_c", self.safety / (2.0 * (self.squeeze_mu or self.mu)))
-        object.__setattr__(self, "_I3", np.eye(3))
+        object.__setattr__(self, "_n", tuple(float(x) for x in n / norm))
+        object.__setattr__(self, "_g", tuple(float(x) for x in self.gravity))
 
     # ------------------------------------------------------------ the force law
     def forces(self, a_load: np.ndarray) -> ContactForces:
@@ -180,27 +196,37 @@ class FrictionGrasp:
         :class:`InputError` if the arms are so light that no bounded squeeze
         exists (the quadratic's leading coefficient is not positive).
         """
-        n, P, m, c, g = self.normal, self._P, self.mass, self._c, self.gravity  # type: ignore[attr-defined]
-        best: tuple[float, np.ndarray] | None = None
-        # Shared by both branches: G1 L1 + G2 L2 = -(G1 + G2) P / 2 - G_k n n^T (k = 2 on
-        # the f_n >= 0 branch, k = 1 on the other); (G1 - G2) n.
-        GP = -0.5 * m * ((G1 + G2) @ P)
-        dn = (G1 - G2) @ n
-        rhs = np.empty((3, 2))
-        rhs[:, 1] = dn
+        # Plain floats: a 3 x 3 problem is cheaper in Python arithmetic than in
+        # numpy calls (this runs at every plant evaluation of a held load).
+        n = self._n  # type: ignore[attr-defined]
+        g = self._g  # type: ignore[attr-defined]
+        m, c = self.mass, self._c  # type: ignore[attr-defined]
+        a0l, G1l, G2l = a0.tolist(), G1.tolist(), G2.tolist()
+        r3 = range(3)
+        G1n = [sum(G1l[i][j] * n[j] for j in r3) for i in r3]
+        G2n = [sum(G2l[i][j] * n[j] for j in r3) for i in r3]
+        # Shared by both branches: G1 L1 + G2 L2 = -(G1 + G2) P m / 2 - m G_k n n^T
+        # (k = 2 on the f_n >= 0 branch, k = 1 on the other), P = I - n n^T.
+        GP = [[-0.5 * m * ((G1l[i][j] + G2l[i][j]) - (G1n[i] + G2n[i]) * n[j]) for j in r3] for i in r3]
+        dn = [G1n[i] - G2n[i] for i in r3]
+        best: tuple[float, list[float]] | None = None
         for sign in (first, -first):
             # f_n >= 0 (sign +): N1 = N, N2 = N + f_n; f_n <= 0 (sign -): N1 = N - f_n, N2 = N.
-            Gk = G2 if sign > 0 else G1
-            GL = GP - m * (Gk @ n)[:, None] * n
-            A = self._I3 - GL  # type: ignore[attr-defined]
-            rhs[:, 0] = a0 - GL @ g
-            sol = np.linalg.solve(A, rhs)
-            alpha, beta = sol[:, 0], sol[:, 1]
-            u = m * (P @ (alpha - g))
-            w = m * (P @ beta)
-            qa = 1.0 - c * c * float(w @ w)
-            qb = -2.0 * c * c * float(u @ w)
-            qc = -c * c * float(u @ u)
+            Gkn = G2n if sign > 0 else G1n
+            GL = [[GP[i][j] - m * Gkn[i] * n[j] for j in r3] for i in r3]
+            A = [[(1.0 if i == j else 0.0) - GL[i][j] for j in r3] for i in r3]
+            rhs = [a0l[i] - sum(GL[i][j] * g[j] for j in r3) for i in r3]
+            inv = _inverse3(A)
+            alpha = [sum(inv[i][j] * rhs[j] for j in r3) for i in r3]
+            beta = [sum(inv[i][j] * dn[j] for j in r3) for i in r3]
+            d = [alpha[i] - g[i] for i in r3]
+            dn_ = sum(d[i] * n[i] for i in r3)
+            bn = sum(beta[i] * n[i] for i in r3)
+            u = [m * (d[i] - dn_ * n[i]) for i in r3]  # m P (alpha - g)
+            w = [m * (beta[i] - bn * n[i]) for i in r3]  # m P beta
+            qa = 1.0 - c * c * sum(x * x for x in w)
+            qb = -2.0 * c * c * sum(u[i] * w[i] for i in r3)
+            qc = -c * c * sum(x * x for x in u)
             if qa <= 0.0:
                 raise InputError(
                     "the grasp relation has no bounded squeeze force: the squeeze moves the tips' mean "
@@ -209,12 +235,14 @@ class FrictionGrasp:
                     "or the plant load mode 'reference'"
                 )
             N = (-qb + math.sqrt(max(qb * qb - 4.0 * qa * qc, 0.0))) / (2.0 * qa)
-            a = alpha + beta * N
-            f_n = m * float(n @ (a - self.gravity))
+            a = [alpha[i] + beta[i] * N for i in r3]
+            f_n = m * (dn_ + bn * N)  # m n . (a - g)
             violation = max(0.0, -sign * f_n)
             if violation == 0.0:
-                return a, self._forces(a)
+                arr = np.array(a)
+                return arr, self._forces(arr)
             if best is None or violation < best[0]:
                 best = (violation, a)
         assert best is not None
-        return best[1], self._forces(best[1])
+        arr = np.array(best[1])
+        return arr, self._forces(arr)

@@ -251,6 +251,30 @@ def test_sigkill_then_resume_every_run_once(tmp_path: Path, capsys) -> None:
     resume_and_check(toml, out, sweep, capsys)
 
 
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads the process tree from /proc")
+def test_killing_only_the_parent_leaves_no_worker_behind(tmp_path: Path) -> None:
+    toml = write(tmp_path, LONG)
+    out = tmp_path / "out"
+    proc = start_cli(toml, out)
+    wait_for_rows(out / "results.csv", 2, proc)
+    children = Path(f"/proc/{proc.pid}/task/{proc.pid}/children").read_text().split()
+    assert children, "the sweep should have worker processes"
+    os.kill(proc.pid, signal.SIGKILL)  # the parent alone: its workers are orphaned
+    proc.communicate(timeout=30)
+    deadline = time.monotonic() + 15
+    alive = children
+    while alive and time.monotonic() < deadline:
+        time.sleep(0.2)
+        alive = [
+            pid
+            for pid in children
+            if Path(f"/proc/{pid}").exists() and "zombie" not in Path(f"/proc/{pid}/status").read_text().lower()
+        ]
+    for pid in alive:  # do not leave them to the rest of the suite
+        os.kill(int(pid), signal.SIGKILL)
+    assert not alive, f"worker processes {alive} outlived the killed sweep"
+
+
 def test_a_torn_last_line_is_dropped_at_start(tmp_path: Path) -> None:
     sweep = load_sweep(write(tmp_path, SMALL))
     out = tmp_path / "out"

@@ -1083,8 +1083,29 @@ def _cores() -> int:
 
 
 def _worker_init() -> None:
-    """Workers ignore Ctrl-C: the parent decides (it records what finishes)."""
+    """Workers ignore Ctrl-C (the parent decides: it records what finishes) and
+    end when the parent dies (a killed sweep leaves no process behind): on Linux
+    the kernel sends SIGTERM (PR_SET_PDEATHSIG); elsewhere a watchdog thread
+    notices the new parent id."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    parent = os.getppid()
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            ctypes.CDLL(None).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent:  # the parent died before prctl took effect
+        os._exit(1)
+
+    def watchdog() -> None:
+        while True:
+            time.sleep(1.0)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watchdog, name="sweep-parent-watchdog", daemon=True).start()
 
 
 class LocalExecutor:

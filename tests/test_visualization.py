@@ -22,12 +22,17 @@ import pytest
 
 from dsc_framework import InputError, ModelError, urdf_path
 from dsc_framework.result import SimulationResult
+from dsc_framework.robots import has_example_robot_data, resolve_robot
 from dsc_framework.visualization import (
     LivePlayer,
     Playback,
     ViewerError,
+    _box_corners,
+    _read_collada,
+    _segments,
     check_robot_matches,
     export_html,
+    frame_box,
     frame_samples,
     frame_times,
     play,
@@ -38,6 +43,10 @@ ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM = "/usr/bin/chromium" if os.access("/usr/bin/chromium", os.X_OK) else shutil.which("chromium")
 needs_chromium = pytest.mark.skipif(
     CHROMIUM is None, reason="Chromium not installed (apt-get install chromium); CI installs it"
+)
+needs_robot_data = pytest.mark.skipif(
+    not has_example_robot_data(),
+    reason="example-robot-data not installed (pip install 'dsc_framework[robots]'): no mesh robot to draw",
 )
 
 L = 1.2  # paper robot link length [m]
@@ -136,6 +145,49 @@ OTHER_URDF = """<?xml version="1.0"?>
 @pytest.fixture(scope="module")
 def run2s() -> SimulationResult:
     return make_fake_result(2.0)
+
+
+def make_panda_run(controller: str, duration: float = 0.5, rate: float = 100.0, swing: float = 0.3) -> SimulationResult:
+    """A short synthetic run of the Franka Panda (example-robot-data, meshes
+    in COLLADA files): two joints swing from its ready pose; the tool path is
+    the hand's."""
+    text = resolve_robot("example-robot-data:panda").text()
+    model = pin.buildModelFromXML(text)
+    data = model.createData()
+    n = int(round(duration * rate)) + 1
+    t = np.arange(n) / rate
+    q = np.tile([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785, 0.02, 0.02], (n, 1))
+    q[:, 0] += swing * np.sin(2 * np.pi * t / duration)
+    q[:, 3] += 0.5 * swing * (1 - np.cos(2 * np.pi * t / duration))
+    tcp = model.getFrameId("panda_hand_tcp")
+    tips = np.empty((n, 1, 3))
+    for k in range(n):
+        pin.framesForwardKinematics(model, data, q[k])
+        tips[k, 0] = data.oMf[tcp].translation
+    z = np.zeros((n, model.nv))
+    meta = {
+        "controller": controller,
+        "tool_frames": ["panda_hand_tcp"],
+        "robot": {"name": "panda", "urdf": text, "joint_names": list(model.names)[1:], "nq": model.nq},
+    }
+    return SimulationResult(
+        t=t, q=q, v=z, q_ref=q.copy(), v_ref=z, a_ref=z, tau=z, disturbance=z,
+        tip_positions=tips, tip_references=tips.copy(), load_position=np.full((n, 3), np.nan),
+        load_reference=np.full((n, 3), np.nan), contact_forces=np.zeros((n, 2, 3)), friction_use=np.zeros((n, 2)),
+        grasp_active=np.zeros(n, dtype=bool), lyapunov=np.full(n, np.nan), meta=meta,
+    )  # fmt: skip
+
+
+def _drawn_vertices(objs: list[dict], node: str) -> np.ndarray:
+    """The vertices of the packed mesh at scene path ``.../node`` in its joint's
+    frame: the int16 positions (three.js normalized) through the node's transform."""
+    geometry = next(o for o in objs if o["type"] == "set_object" and o["path"].endswith("/" + node))
+    position = geometry["object"]["geometries"][0]["data"]["attributes"]["position"]
+    assert position["type"] == "Int16Array" and position["normalized"] and position["itemSize"] == 3
+    local = np.frombuffer(position["array"].data, dtype=np.int16).reshape(-1, 3) / 32767.0
+    transform = next(o for o in objs if o["type"] == "set_transform" and o["path"].endswith("/" + node))
+    matrix = np.array(transform["matrix"]).reshape(4, 4).T  # meshcat sends it column-major
+    return local @ matrix[:3, :3].T + matrix[:3, 3]
 
 
 # ====================================================================== frames
@@ -308,11 +360,182 @@ def test_mesh_urdf_with_package_dirs(tmp_path: Path) -> None:
 
     pb = Playback(result, package_dirs=[tmp_path])
     objs = [umsgpack.unpackb(c) for c in pb.commands()]
-    formats = [o["object"]["geometries"][0].get("format") for o in objs if o["type"] == "set_object"]
-    assert sorted(f for f in formats if f) == ["obj", "stl"]
-    scaled = [o for o in objs if o["type"] == "set_transform" and o["path"].endswith("/robot/j1/l1_0")]
-    np.testing.assert_allclose(scaled[0]["matrix"][0], 2.0)  # meshScale in the placement
+    # both are sent as compact buffers (int16 positions, int8 normals, uint16 indices) ...
+    meshes = [o for o in objs if o["type"] == "set_object" and "/robot/" in o["path"]]
+    assert len(meshes) == 2
+    for o in meshes:
+        data = o["object"]["geometries"][0]["data"]
+        assert data["attributes"]["normal"]["type"] == "Int8Array" and data["index"]["type"] == "Uint16Array"
+    # ... drawn where the files put them, the STL at the URDF's scale 2 (meshScale in the placement)
+    tri = np.array([[0.0, 0.0, 0.0], [0.3, 0.0, 0.0], [0.0, 0.3, 0.0]])
+    for node, scale in (("l1_0", 2.0), ("l1_1", 1.0)):
+        drawn = _drawn_vertices(objs, f"robot/j1/{node}")
+        assert len(drawn) == 3
+        np.testing.assert_allclose(sorted(map(tuple, drawn)), sorted(map(tuple, scale * tri)), atol=1e-4)
     assert export_html(result, tmp_path / "mesh.html", package_dirs=tmp_path).stat().st_size > 0
+
+
+_COLLADA = """<?xml version="1.0" encoding="utf-8"?>
+<COLLADA xmlns="http://www.collada.org/2005/11/COLLADASchema" version="1.4.1">
+  <asset><unit name="meter" meter="1"/><up_axis>Z_UP</up_axis></asset>
+  <library_effects>
+    <effect id="red-fx"><profile_COMMON><technique sid="c"><phong>
+      <diffuse><color sid="diffuse">1 0 0 1</color></diffuse></phong></technique></profile_COMMON></effect>
+    <effect id="grey-fx"><profile_COMMON><technique sid="c"><lambert>
+      <diffuse><color sid="diffuse">0.25 0.25 0.25 1</color></diffuse></lambert></technique></profile_COMMON></effect>
+  </library_effects>
+  <library_materials>
+    <material id="red"><instance_effect url="#red-fx"/></material>
+    <material id="grey"><instance_effect url="#grey-fx"/></material>
+  </library_materials>
+  <library_geometries><geometry id="g"><mesh>
+    <source id="g-pos"><float_array id="g-pos-a" count="15">0 0 0 0.1 0 0 0.1 0.1 0 0 0.1 0 0 0 0.1</float_array>
+      <technique_common><accessor source="#g-pos-a" count="5" stride="3">
+        <param name="X" type="float"/><param name="Y" type="float"/>
+        <param name="Z" type="float"/></accessor></technique_common></source>
+    <source id="g-nrm"><float_array id="g-nrm-a" count="3">0 0 1</float_array>
+      <technique_common><accessor source="#g-nrm-a" count="1" stride="3">
+        <param name="X" type="float"/><param name="Y" type="float"/>
+        <param name="Z" type="float"/></accessor></technique_common></source>
+    <vertices id="g-v"><input semantic="POSITION" source="#g-pos"/></vertices>
+    <polylist material="m1" count="1"><input semantic="VERTEX" source="#g-v" offset="0"/>
+      <input semantic="NORMAL" source="#g-nrm" offset="1"/><vcount>4</vcount><p>0 0 1 0 2 0 3 0</p></polylist>
+    <triangles material="m2" count="2"><input semantic="VERTEX" source="#g-v" offset="0"/>
+      <input semantic="NORMAL" source="#g-nrm" offset="1"/><p>0 0 1 0 4 0 0 0 4 0 3 0</p></triangles>
+  </mesh></geometry></library_geometries>
+  <library_visual_scenes><visual_scene id="s"><node id="n">
+    <translate>1 0 0</translate><rotate>0 0 1 90</rotate>
+    <instance_geometry url="#g"><bind_material><technique_common>
+      <instance_material symbol="m1" target="#red"/><instance_material symbol="m2" target="#grey"/>
+    </technique_common></bind_material></instance_geometry>
+  </node></visual_scene></library_visual_scenes>
+  <scene><instance_visual_scene url="#s"/></scene>
+</COLLADA>
+"""
+
+
+def test_collada_meshes_are_read_with_their_colours(tmp_path: Path) -> None:
+    """A COLLADA file is read directly: polygons as triangle fans, node
+    transforms applied, each material's diffuse colour kept."""
+    dae = tmp_path / "part.dae"
+    dae.write_text(_COLLADA)
+    read = _read_collada(str(dae))
+    assert read is not None
+    vertices, faces, rgb = read
+    assert faces.shape == (4, 3)  # the quad as two triangles, then two triangles
+    # translate 1 m along x, then turn 90 deg about z: (x, y, z) -> (1 - y, x, z)
+    np.testing.assert_allclose(vertices[faces[0]], [[1, 0, 0], [1, 0.1, 0], [0.9, 0.1, 0]], atol=1e-12)
+    np.testing.assert_allclose(rgb, [[1, 0, 0]] * 2 + [[0.25, 0.25, 0.25]] * 2)
+    assert _read_collada(str(tmp_path / "missing.dae")) is None
+    # drawn as one object per colour, in the file's colours (the URDF gives no material) ...
+    import umsgpack
+
+    def colours(material: str) -> dict[str, int]:
+        urdf = f"""<robot name="dae_arm"><link name="base"/>
+          <link name="l1"><visual><geometry><mesh filename="{dae}"/></geometry>{material}</visual></link>
+          <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/>
+          <limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>"""
+        run = make_fake_result(0.5)
+        run.meta["robot"] = {"name": "dae_arm", "urdf": urdf, "joint_names": ["j1"], "nq": 1}
+        run.q = np.zeros((len(run.t), 1))
+        objs = [umsgpack.unpackb(c) for c in Playback(run).commands()]
+        return {
+            o["path"].rsplit("/", 1)[1]: o["object"]["materials"][0]["color"]
+            for o in objs
+            if o["type"] == "set_object" and "/robot/" in o["path"]
+        }
+
+    assert colours("") == {"l1_0": 0x404040, "l1_0_1": 0xFF0000}
+    # ... or all in the URDF's material colour
+    assert colours('<material name="b"><color rgba="0 0 1 1"/></material>') == {"l1_0": 0x0000FF}
+
+
+@needs_robot_data
+def test_runs_of_a_mesh_robot_share_its_meshes(tmp_path: Path) -> None:
+    """Three runs of the Panda put each mesh in the page once: the 3-run page
+    is barely larger than the 1-run page (it was 3x before)."""
+    runs = [make_panda_run(c, swing=s) for c, s in (("dsc", 0.3), ("smc", 0.25), ("ctc", 0.35))]
+    one = export_html(runs[:1], tmp_path / "one.html").stat().st_size
+    three = export_html(runs, tmp_path / "three.html").stat().st_size
+    assert one < 5_000_000  # the Panda's COLLADA files alone are 10.7 MB
+    assert three < 1.3 * one, (one, three)
+    # the page holds each distinct mesh buffer once
+    text = (tmp_path / "three.html").read_text(encoding="utf-8")
+    shared = re.search(r"var shared = \[(.*?)\];", text, re.S).group(1)  # type: ignore[union-attr]
+    assert len(re.findall(r'"[A-Za-z0-9+/=]{1000,}"', shared)) >= 3 * 11  # positions, normals, indices per link
+    # in the COLLADA files' colours (the Panda's URDF gives none): white shells, dark grey joints
+    import umsgpack
+
+    colours = {
+        umsgpack.unpackb(c)["object"]["materials"][0]["color"]
+        for c in Playback(runs[0]).commands()
+        if b"/robot/" in c and umsgpack.unpackb(c)["type"] == "set_object"
+    }
+    assert 0xFFFFFF in colours and 0x404040 in colours
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_frame_box_sees_the_whole_box(seed: int) -> None:
+    """The camera from frame_box has all 8 corners of the box in its view
+    (vertical field of view 75 deg, width / height 4:3), in front of it, and
+    is no farther than needed (a corner touches the margin)."""
+    rng = np.random.default_rng(seed)
+    lo = rng.uniform(-2, 1, 3)
+    hi = lo + rng.uniform(0.05, 3, 3)
+    tan_v = math.tan(math.radians(75.0 / 2))
+    for direction in ([1.0, -1.4, 0.8], [0.0, -0.75, 1.0], rng.normal(size=3), [0.0, 0.0, 1.0]):
+        for target in (None, [0.0, 0.0, 0.0], (lo + hi) / 2):
+            aim, eye = frame_box(lo, hi, direction, target=target)
+            forward = (aim - eye) / np.linalg.norm(aim - eye)
+            np.testing.assert_allclose(forward, -np.asarray(direction) / np.linalg.norm(direction), atol=1e-9)
+            if target is not None:
+                np.testing.assert_allclose(aim, target)
+            right = np.cross(forward, [0.0, 0.0, 1.0])
+            right = right / np.linalg.norm(right) if np.linalg.norm(right) > 1e-9 else np.array([1.0, 0.0, 0.0])
+            up = np.cross(right, forward)
+            rel = _box_corners(lo, hi) - eye
+            depth = rel @ forward
+            assert np.all(depth > 0), "a corner is behind the camera"
+            x, y = np.abs(rel @ right) / (depth * tan_v * 4 / 3), np.abs(rel @ up) / (depth * tan_v)
+            assert np.all(x <= 1 / 1.05 + 1e-9) and np.all(y <= 1 / 1.05 + 1e-9), "a corner is out of view"
+            if target is None:  # as close as the box allows, its picture centred
+                assert max(x.max(), y.max()) == pytest.approx(1 / 1.05, rel=1e-6)
+
+
+def test_playback_camera_frames_the_scene(run2s: SimulationResult) -> None:
+    pb = Playback(run2s)
+    lo, hi = pb.bounds()
+    # the scene box holds the robot's shapes (the bases sit below the tips' plane), paths and load
+    assert lo[2] < -0.05 and hi[1] > run2s.tip_positions[..., 1].max()
+    for cam in (pb.camera(), pb.camera(target=(0.0, 0.0, 0.0))):
+        eye, aim = np.array(cam["position"]), np.array(cam["target"])
+        forward = (aim - eye) / np.linalg.norm(aim - eye)
+        assert forward[2] < -0.7  # a planar (xy) robot is seen from above ...
+        assert forward[1] > 0.3  # ... tilted, from its front (-y)
+        depth = (_box_corners(lo, hi) - eye) @ forward
+        assert np.all(depth > 0)
+
+
+def test_tool_paths_are_thinned_within_tolerance() -> None:
+    """The solid tool paths keep only the samples needed to stay within the
+    tolerance of every recorded sample."""
+    s = np.linspace(0.0, 1.0, 2001)
+    wobble = 1e-3 * np.sin(40 * np.pi * s)
+    path = np.column_stack([0.3 * np.cos(2 * np.pi * s), 0.3 * np.sin(2 * np.pi * s) + wobble, 0.1 * s])
+    path[700:710] = np.nan  # a gap: two stretches
+    tol = 1e-5
+    seg = _segments(path, None, tol)
+    assert seg is not None
+    pairs = seg.T.reshape(-1, 2, 3).astype(float)
+    assert len(pairs) < 0.3 * 2000
+    # every recorded sample lies within tol of the drawn segments (float32 vertices)
+    a, b = pairs[:, 0], pairs[:, 1]
+    for p in path[np.all(np.isfinite(path), axis=1)]:
+        t = np.clip(np.einsum("ij,ij->i", p - a, b - a) / np.einsum("ij,ij->i", b - a, b - a), 0, 1)
+        assert np.min(np.linalg.norm(a + t[:, None] * (b - a) - p, axis=1)) < tol + 1e-6
+    assert not np.any(np.all(np.isclose(pairs, path[705]), axis=(1, 2)))  # nothing drawn across the gap
+    full = _segments(path, None)  # without a tolerance: every sample
+    assert full is not None and full.shape[1] == 2 * (699 + 1290)
 
 
 # ====================================================================== HTML
@@ -445,6 +668,25 @@ def test_exported_page_plays_offline_in_chromium(tmp_path: Path, run2s: Simulati
     assert _changed(done, end) < 0.002, "after the run's duration the animation is not at its last frame"
     # 3. nothing was fetched from the network
     assert _page_requests(netlog) == []
+
+
+@needs_chromium
+@needs_robot_data
+def test_mesh_robot_page_is_drawn_and_framed_in_chromium(tmp_path: Path) -> None:
+    """The Panda page (meshes shared between its three runs) draws the robot,
+    whole: its pixels fill a good part of the view and touch no border."""
+    runs = [make_panda_run(c, swing=s) for c, s in (("dsc", 0.3), ("smc", 0.25), ("ctc", 0.35))]
+    page = export_html(runs, tmp_path / "panda.html")
+    img = _pixels(_chromium(page.as_uri() + "#t=0.25", tmp_path, "panda", budget_ms=3000))
+    r, g, b = img[..., 0], img[..., 1], img[..., 2]
+    neutral = (np.abs(r - g) < 20) & (np.abs(g - b) < 20)  # the background is a blue gradient
+    robot = neutral & ((r > 185) | (r < 90))  # white shells, dark joints (not the grey grid lines)
+    robot[:30] = False  # the legend and the controls bar
+    rows, cols = np.nonzero(robot)
+    assert rows.size > 20_000, "the robot is not drawn"
+    height, width = robot.shape
+    assert rows.min() > 32 and rows.max() < height - 3 and cols.min() > 3 and cols.max() < width - 3, "cut off"
+    assert rows.max() - rows.min() > 0.5 * height, "the robot is drawn too small"
 
 
 @needs_chromium

@@ -5,13 +5,23 @@ functions). It draws, for every run:
 
 * the robot's **visual** geometry, read by Pinocchio from the URDF text the
   run carries (``result.meta["robot"]["urdf"]``): boxes, cylinders, spheres,
-  capsules, cones, ellipsoids and mesh files (STL / OBJ / DAE; other formats
-  through Coal's loaded triangles), in the URDF's material colours;
+  capsules, cones, ellipsoids and mesh files, in the URDF's material colours.
+  COLLADA (.dae) files are read here, in their own materials' colours when the
+  URDF gives the visual none; other formats (STL, OBJ, ...) through the
+  triangles Coal loaded. Meshes are sent as compact three.js buffers (int16
+  positions, int8 normals with sharp edges kept, 16-bit indices), and the HTML
+  page stores each distinct buffer once, however many runs (or arms of a
+  composed robot) use it;
 * the actual tool-frame paths (solid lines) and their references (dashed);
 * the load as a box of its real size (``meta["load"]["size"]``) at
   ``load_position``: solid while ``grasp_active``, a faint ghost otherwise;
 * a meshcat animation of the motion at its true time scale, sampled at
-  ``fps`` frames per second of motion time (:func:`frame_samples`).
+  ``fps`` frames per second of motion time (:func:`frame_samples`);
+* a camera that frames the whole scene over the whole motion
+  (:meth:`Playback.bounds`, :func:`frame_box`): a 3/4 view, z up (a planar
+  robot is seen from above, tilted). The live viewer's camera keeps looking
+  at the world origin (meshcat's orbit controls cannot be re-aimed through
+  its protocol) from where it sees the whole scene.
 
 Two outputs share the same scene (:class:`Playback`):
 
@@ -37,7 +47,9 @@ from __future__ import annotations
 
 import base64
 import contextlib
+import functools
 import html as html_lib
+import itertools
 import json
 import math
 import os
@@ -50,10 +62,11 @@ import time
 import warnings
 import weakref
 import xml.etree.ElementTree as ET
+from collections import Counter
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -69,6 +82,7 @@ __all__ = [
     "ViewerError",
     "check_robot_matches",
     "export_html",
+    "frame_box",
     "frame_samples",
     "frame_times",
     "play",
@@ -86,7 +100,11 @@ _PATH_COLORS = (0xD62728, 0x9467BD, 0x8C564B, 0xE377C2, 0x17BECF, 0x7F7F7F)  # a
 _LOAD_COLOR = 0xE8B02E
 _LOAD_GHOST_OPACITY = 0.2
 _SCENE_ROOT = "dsc"
+#: The tool paths are drawn through the samples that keep them within this
+#: fraction of the scene's size of the recorded path (10 um in a 1 m scene).
+_PATH_TOLERANCE = 1e-5
 _CAMERA_FOV = 75.0  # meshcat's default camera: vertical field of view [deg]
+_CAMERA_ASPECT = 4.0 / 3.0  # the views are framed for windows at least this wide (width / height)
 
 
 def _meshcat() -> Any:
@@ -277,8 +295,19 @@ class _Shape:
 
     name: str
     geometry: Any  # a meshcat.geometry.Geometry
-    rgba: tuple[float, float, float, float]
+    rgba: tuple[float, ...]  # r, g, b, a in [0, 1]
     placement: np.ndarray  # 4x4, in the parent joint's frame, scale included
+    outline: np.ndarray  # (k, 3) points, in the geometry's own coordinates, whose convex hull holds it
+
+
+class _Part(NamedTuple):
+    """A meshcat geometry for (part of) a Pinocchio geometry object."""
+
+    suffix: str  # added to the object's name
+    geometry: Any
+    intrinsic: np.ndarray  # 4x4, from the geometry's coordinates to the object's
+    outline: np.ndarray  # see _Shape
+    rgb: tuple[float, ...] | None = None  # its own colour (a mesh file's material), else the URDF's
 
 
 @dataclass
@@ -297,48 +326,346 @@ _CYLINDER_Y_TO_Z = np.array(  # meshcat / three.js cylinders run along y; URDF's
     [[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, -1.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]]
 )
 
+#: Vertex normals are averaged over the faces around a vertex that meet it at
+#: less than this angle [deg]; sharper edges keep one normal per side.
+_CREASE_ANGLE = 35.0
+_QUANT = 32767  # mesh positions are sent as int16 in [-_QUANT, _QUANT] (three.js "normalized" attributes)
 
-def _shapes_of(obj: pin.GeometryObject) -> list[tuple[str, Any, np.ndarray]]:
-    """(suffix, meshcat geometry, intrinsic 4x4) for a Pinocchio geometry object,
-    or [] when the geometry type is not supported (a warning is issued)."""
+
+def _box_corners(lo: Sequence[float] | np.ndarray, hi: Sequence[float] | np.ndarray) -> np.ndarray:
+    """The 8 corners (8, 3) of the axis-aligned box ``lo .. hi``."""
+    lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+    pick = np.array([[(k >> i) & 1 for i in range(3)] for k in range(8)], dtype=bool)
+    return np.where(pick, hi, lo)
+
+
+@functools.cache
+def _buffer_geometry_class() -> type:
+    """A meshcat geometry that lowers to a prepared three.js ``BufferGeometry``
+    (meshcat's own ``TriangularMeshGeometry`` only sends float32 positions and
+    uint32 indices, without normals)."""
+    mg = _meshcat().geometry
+
+    class BufferGeometry(mg.Geometry):  # type: ignore[misc, name-defined]
+        def __init__(self, data: dict[str, Any]) -> None:
+            super().__init__()
+            self.data = data
+
+        def lower(self, object_data: Any) -> dict[str, Any]:
+            return {"uuid": self.uuid, "type": "BufferGeometry", "data": self.data}
+
+    return BufferGeometry
+
+
+def _typed_array(array: np.ndarray, normalized: bool = False) -> dict[str, Any]:
+    """A three.js typed-array attribute, its bytes as a msgpack extension that
+    meshcat's viewer decodes into the typed array (type codes as in its msgpack codec)."""
+    import umsgpack
+
+    codes = {np.dtype(np.int8): ("Int8Array", 0x11), np.dtype(np.int16): ("Int16Array", 0x13),
+             np.dtype(np.uint16): ("Uint16Array", 0x14), np.dtype(np.uint32): ("Uint32Array", 0x16)}  # fmt: skip
+    name, code = codes[array.dtype]
+    item = array.shape[1] if array.ndim == 2 else 1
+    return {
+        "itemSize": item,
+        "type": name,
+        "array": umsgpack.Ext(code, np.ascontiguousarray(array).tobytes()),
+        "normalized": normalized,
+    }
+
+
+def _crease_normals(points: np.ndarray, faces: np.ndarray, crease_deg: float = _CREASE_ANGLE) -> np.ndarray:
+    """A unit normal (3 M, 3) for each corner of the triangles ``faces`` (M, 3)
+    of ``points``: the area-weighted mean of the normals of the triangles around
+    the corner's vertex that differ from its own triangle's by less than
+    ``crease_deg`` (smooth surfaces stay smooth, sharp edges stay sharp)."""
+    cross = np.cross(points[faces[:, 1]] - points[faces[:, 0]], points[faces[:, 2]] - points[faces[:, 0]])
+    unit = cross / np.linalg.norm(cross, axis=1, keepdims=True)
+    corner_vertex = faces.reshape(-1)
+    corner_face = np.repeat(np.arange(len(faces)), 3)
+    # corners grouped by vertex; every corner is paired with each corner of its group
+    order = np.argsort(corner_vertex, kind="stable")
+    counts = np.bincount(corner_vertex, minlength=len(points))
+    starts = np.cumsum(counts) - counts
+    group = counts[corner_vertex[order]]  # partners of each sorted corner
+    pair_end = np.cumsum(group)  # the pairs of sorted corner s are pair_end[s] - group[s] .. pair_end[s]
+    pair_start = pair_end - group
+    total = np.zeros((len(order), 3))
+    cos_crease = math.cos(math.radians(crease_deg))
+    chunk = 4_000_000  # pairs per step: bounded memory even around high-degree vertices
+    first = 0
+    while first < len(order):
+        last = max(first + 1, int(np.searchsorted(pair_end, pair_start[first] + chunk, side="right")))
+        mine = np.repeat(np.arange(first, last), group[first:last])  # the sorted corner of each pair
+        rank = np.arange(len(mine)) - np.repeat(pair_start[first:last] - pair_start[first], group[first:last])
+        partner = starts[corner_vertex[order[mine]]] + rank
+        f_mine, f_partner = corner_face[order[mine]], corner_face[order[partner]]
+        near = np.einsum("ij,ij->i", unit[f_mine], unit[f_partner]) >= cos_crease
+        for k in range(3):
+            total[:, k] += np.bincount(mine[near], weights=cross[f_partner[near], k], minlength=len(order))
+        first = last
+    normals = np.empty_like(total)
+    normals[order] = total / np.linalg.norm(total, axis=1, keepdims=True)
+    return normals
+
+
+def _packed(columns: np.ndarray, bits: int) -> np.ndarray:
+    """The rows of non-negative integers below ``2**bits`` as one int64 each."""
+    out = np.zeros(len(columns), dtype=np.int64)
+    for column in np.asarray(columns, dtype=np.int64).T:
+        out = out << bits | column
+    return out
+
+
+def _pack_mesh(vertices: np.ndarray, faces: np.ndarray, face_rgb: np.ndarray | None = None) -> list[_Part]:
+    """A triangle mesh as compact meshcat geometries: one part per colour of
+    ``face_rgb`` (M, 3) in [0, 1] (the part's ``rgb``), or one part in the
+    material's colour without it; [] when no triangle has an area.
+
+    Positions are quantized to int16 over the mesh's bounding cube (steps of
+    1/65534 of its size) and normals to int8, both as three.js normalized
+    attributes; vertices are shared between triangles except across sharp edges
+    (:func:`_crease_normals`); indices are uint16 when they fit. A part's
+    ``intrinsic`` maps the quantized coordinates back to the mesh's; its
+    ``outline`` holds its vertices extreme along the axes and the diagonals.
+    """
+    v = np.asarray(vertices, dtype=float).reshape(-1, 3)
+    f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    rgb = np.zeros((len(f), 3)) if face_rgb is None else np.round(np.clip(face_rgb, 0.0, 1.0) * 255.0)
+    finite = np.all(np.isfinite(v[f]), axis=(1, 2)) if f.size else np.zeros(0, dtype=bool)
+    f, rgb = f[finite], rgb[finite]
+    if not f.size:
+        return []
+    lo, hi = v[f].reshape(-1, 3).min(axis=0), v[f].reshape(-1, 3).max(axis=0)
+    center, half = (lo + hi) / 2.0, max(float(np.max(hi - lo)) / 2.0, 1e-12)
+    q = np.round(np.clip((v - center) / half, -1.0, 1.0) * _QUANT).astype(np.int64)  # (unused vertices clipped)
+    # vertices on the same grid point become one; triangles that collapse go
+    _, first, inverse = np.unique(_packed(q + _QUANT, 16), return_index=True, return_inverse=True)
+    q, f = q[first].astype(np.int16), inverse.reshape(-1)[f]
+    points = q.astype(float)
+    area = np.linalg.norm(np.cross(points[f[:, 1]] - points[f[:, 0]], points[f[:, 2]] - points[f[:, 0]]), axis=1)
+    f, rgb = f[area > 0.0], rgb[area > 0.0]
+    if not f.size:
+        return []
+    normals = np.round(_crease_normals(points, f) * 127.0).astype(np.int64).reshape(-1, 3, 3)
+    intrinsic = np.diag([half, half, half, 1.0])
+    intrinsic[:3, 3] = center
+    directions = np.array([d for d in itertools.product((-1, 0, 1), repeat=3) if any(d)], dtype=float)
+    _, first_face, colour_of = np.unique(_packed(rgb.astype(np.int64), 8), return_index=True, return_inverse=True)
+    parts = []
+    for k, colour in enumerate(rgb[first_face]):
+        mine = colour_of.reshape(-1) == k
+        corners, corner_normals = f[mine].reshape(-1), normals[mine].reshape(-1, 3)
+        # one vertex per distinct (position, normal)
+        key = corners << 24 | _packed(corner_normals + 128, 8)
+        _, first, corner_vertex = np.unique(key, return_index=True, return_inverse=True)
+        index = corner_vertex.reshape(-1, 3).astype(np.uint16 if len(first) <= 65536 else np.uint32)
+        data = {
+            "attributes": {
+                "position": _typed_array(q[corners[first]], normalized=True),
+                "normal": _typed_array(corner_normals[first].astype(np.int8), normalized=True),
+            },
+            "index": _typed_array(index),
+        }
+        used = points[corners[first]]
+        outline = q[corners[first]][np.unique(np.argmax(used @ directions.T, axis=0))] / _QUANT
+        parts.append(
+            _Part(
+                f"_{k}" if k else "",
+                _buffer_geometry_class()(data),
+                intrinsic,
+                outline,
+                None if face_rgb is None else tuple(float(c) / 255.0 for c in colour),
+            )
+        )
+    return parts
+
+
+def _read_collada(path: str) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The triangles of a COLLADA (.dae) file: ``(vertices, faces, face_rgb)``,
+    ``face_rgb`` the diffuse colour of each triangle's material (NaN where it
+    has none), or None when the file cannot be read this way.
+
+    Read here rather than through Coal, whose loader mixes up the triangles of
+    some files (e.g. the UR5's, whose meshes have several materials). As Coal
+    and meshcat's own loader do, ``<unit>`` and ``<up_axis>`` are ignored; the
+    node transforms (matrix, translate, rotate, scale) are applied.
+    """
+    try:
+        return _collada_triangles(ET.parse(path).getroot())
+    except (OSError, ET.ParseError, ValueError):  # unreadable, not XML, or numbers that are not
+        return None
+
+
+def _collada_triangles(root: ET.Element) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    ns = root.tag[: root.tag.index("}") + 1] if root.tag.startswith("{") else ""
+    by_id = {e.get("id"): e for e in root.iter() if e.get("id")}
+
+    def ref(element: ET.Element | None, attribute: str) -> ET.Element | None:
+        return None if element is None else by_id.get((element.get(attribute) or "").lstrip("#"))
+
+    def numbers(element: ET.Element | None, dtype: type = float) -> np.ndarray:
+        return np.array((element.text or "").split() if element is not None else [], dtype=dtype)
+
+    def colour(material: ET.Element | None) -> np.ndarray:
+        effect = ref(None if material is None else material.find(f"{ns}instance_effect"), "url")
+        rgba = numbers(None if effect is None else effect.find(f".//{ns}diffuse/{ns}color"))
+        return rgba[:3] if rgba.size >= 3 else np.full(3, np.nan)
+
+    def transform(node: ET.Element) -> np.ndarray:
+        m = np.eye(4)
+        for e in node:
+            t = e.tag[len(ns) :]
+            if t not in ("matrix", "translate", "rotate", "scale"):
+                continue
+            x, step = numbers(e), np.eye(4)
+            if t == "matrix" and x.size == 16:  # written row by row
+                step = x.reshape(4, 4)
+            elif t == "translate" and x.size == 3:
+                step[:3, 3] = x
+            elif t == "rotate" and x.size == 4 and np.linalg.norm(x[:3]) > 0:
+                step[:3, :3] = pin.AngleAxis(math.radians(x[3]), x[:3] / np.linalg.norm(x[:3])).matrix()
+            elif t == "scale" and x.size == 3:
+                step = np.diag([*x, 1.0])
+            m = m @ step
+        return m
+
+    vertices: list[np.ndarray] = []
+    faces: list[np.ndarray] = []
+    colours: list[np.ndarray] = []
+    count = 0
+
+    def add_geometry(geometry: ET.Element | None, pose: np.ndarray, materials: dict[str | None, np.ndarray]) -> None:
+        nonlocal count
+        mesh = None if geometry is None else geometry.find(f"{ns}mesh")
+        source = ref(None if mesh is None else mesh.find(f"{ns}vertices/{ns}input[@semantic='POSITION']"), "source")
+        positions = numbers(None if source is None else source.find(f"{ns}float_array"))
+        if mesh is None or positions.size < 3:
+            return
+        positions = positions[: positions.size // 3 * 3].reshape(-1, 3) @ pose[:3, :3].T + pose[:3, 3]
+        for prim in mesh:
+            kind = prim.tag[len(ns) :]
+            if kind not in ("triangles", "polylist", "polygons"):
+                continue  # lines, strips and fans are not drawn
+            inputs = prim.findall(f"{ns}input")
+            stride = max([int(i.get("offset", 0)) for i in inputs] or [0]) + 1
+            at = [int(i.get("offset", 0)) for i in inputs if i.get("semantic") == "VERTEX"]
+            lists = [numbers(p, int) for p in prim.findall(f"{ns}p")]
+            if not at or not lists:
+                continue
+            corners = [x[: x.size // stride * stride].reshape(-1, stride)[:, at[0]] for x in lists]
+            if kind == "triangles":
+                sides = np.full(sum(c.size for c in corners) // 3, 3)
+            elif kind == "polylist":
+                sides = numbers(prim.find(f"{ns}vcount"), int)
+            else:
+                sides = np.array([c.size for c in corners])
+            flat = np.concatenate(corners)
+            if sides.sum() != flat.size or np.any(sides < 3) or np.any(flat >= len(positions)) or np.any(flat < 0):
+                continue  # malformed: skip the primitive
+            # each polygon as a fan of triangles around its first corner
+            start = np.repeat(np.cumsum(sides) - sides, sides - 2)
+            k = np.arange(start.size) - np.repeat(np.cumsum(sides - 2) - (sides - 2), sides - 2) + 1
+            triangles = flat[np.column_stack([start, start + k, start + k + 1])]
+            faces.append(triangles + count)
+            symbol = prim.get("material")  # bound to a material by the instance, else its id
+            rgb = materials[symbol] if symbol in materials else colour(by_id.get(symbol or ""))
+            colours.append(np.tile(rgb, (len(triangles), 1)))
+        vertices.append(positions)
+        count += len(positions)
+
+    def visit(node: ET.Element, pose: np.ndarray, depth: int = 0) -> None:
+        if depth > 64:  # a cycle of instance_node references
+            return
+        pose = pose @ transform(node)
+        for inst in node.findall(f"{ns}instance_geometry"):
+            bound = inst.iterfind(f".//{ns}instance_material")
+            add_geometry(ref(inst, "url"), pose, {m.get("symbol"): colour(ref(m, "target")) for m in bound})
+        for child in node.findall(f"{ns}node"):
+            visit(child, pose, depth + 1)
+        for inst in node.findall(f"{ns}instance_node"):
+            target = ref(inst, "url")
+            if target is not None:
+                visit(target, pose, depth + 1)
+
+    scene = ref(root.find(f"{ns}scene/{ns}instance_visual_scene"), "url")
+    if scene is None:
+        scene = root.find(f"{ns}library_visual_scenes/{ns}visual_scene")
+    if scene is not None:
+        for node in scene.findall(f"{ns}node"):
+            visit(node, np.eye(4))
+    if not faces:
+        return None
+    return np.concatenate(vertices), np.concatenate(faces), np.concatenate(colours)
+
+
+def _mesh_triangles(geom: Any) -> tuple[np.ndarray, np.ndarray] | None:
+    """(vertices, faces) of a geometry Coal loaded as triangles, else None."""
+    if not (hasattr(geom, "vertices") and hasattr(geom, "tri_indices")):
+        return None
+    vertices = np.asarray(geom.vertices(), dtype=float).reshape(-1, 3)
+    try:
+        triangles = list(geom.tri_indices())  # some Coal versions return all of them ...
+    except TypeError:  # ... others (Boost.Python.ArgumentError) take an index
+        triangles = [geom.tri_indices(i) for i in range(int(geom.num_tris))]
+    faces = np.array([(t[0], t[1], t[2]) for t in triangles], dtype=np.int64).reshape(-1, 3)
+    return vertices, faces
+
+
+def _shapes_of(obj: pin.GeometryObject, meshes: dict[Any, list[_Part]]) -> list[_Part]:
+    """The meshcat parts of a Pinocchio geometry object, or [] when its
+    geometry type is not supported (a warning is issued). ``meshes`` caches
+    the packed mesh of each (mesh file, scale, colouring) already seen.
+
+    A mesh's triangles come from the file for COLLADA (with its materials'
+    colours unless the URDF gives the visual a material), else from Coal."""
     mg = _meshcat().geometry
 
     geom = obj.geometry
     kind = type(geom).__name__
     eye = np.eye(4)
     mesh_path = str(getattr(obj, "meshPath", "") or "")
-    suffix = Path(mesh_path).suffix.lower()
     if kind == "Box":
-        return [("", mg.Box([float(x) for x in 2.0 * np.asarray(geom.halfSide)]), eye)]
+        half = np.asarray(geom.halfSide, dtype=float)
+        return [_Part("", mg.Box([float(x) for x in 2.0 * half]), eye, _box_corners(-half, half))]
     if kind == "Sphere":
-        return [("", mg.Sphere(float(geom.radius)), eye)]
+        r = float(geom.radius)
+        return [_Part("", mg.Sphere(r), eye, _box_corners([-r] * 3, [r] * 3))]
     if kind == "Ellipsoid":
-        return [("", mg.Ellipsoid([float(x) for x in np.asarray(geom.radii)]), eye)]
-    if kind == "Cylinder":
-        return [("", mg.Cylinder(2.0 * float(geom.halfLength), float(geom.radius)), _CYLINDER_Y_TO_Z)]
-    if kind == "Cone":
-        cone = mg.Cylinder(2.0 * float(geom.halfLength), radiusTop=0.0, radiusBottom=float(geom.radius))
-        return [("", cone, _CYLINDER_Y_TO_Z)]
-    if kind == "Capsule":
+        radii = np.asarray(geom.radii, dtype=float)
+        return [_Part("", mg.Ellipsoid([float(x) for x in radii]), eye, _box_corners(-radii, radii))]
+    if kind in ("Cylinder", "Cone", "Capsule"):
         r, h = float(geom.radius), float(geom.halfLength)
-        top, bottom = np.eye(4), np.eye(4)
-        top[2, 3], bottom[2, 3] = h, -h
-        return [
-            ("", mg.Cylinder(2.0 * h, r), _CYLINDER_Y_TO_Z),
-            ("_cap0", mg.Sphere(r), top),
-            ("_cap1", mg.Sphere(r), bottom),
-        ]
-    if mesh_path and suffix in (".stl", ".obj", ".dae") and Path(mesh_path).is_file():
-        loader = {".stl": mg.StlMeshGeometry, ".obj": mg.ObjMeshGeometry, ".dae": mg.DaeMeshGeometry}[suffix]
-        return [("", loader.from_file(mesh_path), eye)]
-    if hasattr(geom, "vertices") and hasattr(geom, "tri_indices"):
-        # a mesh format meshcat cannot parse: send the triangles Coal loaded
-        # (already scaled by meshScale, so undo it: the placement applies it)
-        scale = np.asarray(obj.meshScale, dtype=float)
-        vertices = np.asarray(geom.vertices(), dtype=float) / np.where(scale == 0.0, 1.0, scale)
-        faces = np.array([[t[0], t[1], t[2]] for t in geom.tri_indices()], dtype=np.uint32)
-        if vertices.size and faces.size:
-            return [("", mg.TriangularMeshGeometry(vertices, faces), eye)]
+        along_y = _box_corners([-r, -h, -r], [r, h, r])  # meshcat's cylinders run along y
+        if kind == "Cone":
+            return [_Part("", mg.Cylinder(2.0 * h, radiusTop=0.0, radiusBottom=r), _CYLINDER_Y_TO_Z, along_y)]
+        parts = [_Part("", mg.Cylinder(2.0 * h, r), _CYLINDER_Y_TO_Z, along_y)]
+        if kind == "Capsule":
+            top, bottom = np.eye(4), np.eye(4)
+            top[2, 3], bottom[2, 3] = h, -h
+            ball = _box_corners([-r] * 3, [r] * 3)
+            parts += [_Part("_cap0", mg.Sphere(r), top, ball), _Part("_cap1", mg.Sphere(r), bottom, ball)]
+        return parts
+    scale = np.asarray(obj.meshScale, dtype=float)
+    fill = None if obj.overrideMaterial else tuple(float(c) for c in np.asarray(obj.meshColor)[:3])
+    key = (mesh_path, tuple(scale), fill) if mesh_path else id(geom)
+    if key not in meshes:
+        collada = _read_collada(mesh_path) if Path(mesh_path).suffix.lower() == ".dae" else None
+        triangles = _mesh_triangles(geom) if collada is None else None
+        if collada is not None:
+            vertices, faces, rgb = collada
+            colours = None
+            if fill is not None and not np.all(np.isnan(rgb)):  # materials without a colour: the URDF's
+                colours = np.where(np.isnan(rgb), np.asarray(fill), rgb)
+            meshes[key] = _pack_mesh(vertices, faces, colours)
+        elif triangles is not None:
+            # Coal's triangles are already scaled by meshScale: undo it (the placement applies it)
+            vertices, faces = triangles
+            meshes[key] = _pack_mesh(vertices / np.where(scale == 0.0, 1.0, scale), faces)
+        else:
+            meshes[key] = []
+    if meshes[key]:
+        return meshes[key]
     warnings.warn(
         f"geometry {obj.name!r} ({kind}, {mesh_path or 'no mesh file'}) cannot be drawn; skipped",
         UserWarning,
@@ -347,19 +674,36 @@ def _shapes_of(obj: pin.GeometryObject) -> list[tuple[str, Any, np.ndarray]]:
     return []
 
 
-def _robot_scene(result: SimulationResult, urdf: str | os.PathLike[str] | None, package_dirs: PathsLike) -> _RobotScene:
+def _robot_scene(
+    result: SimulationResult,
+    urdf: str | os.PathLike[str] | None,
+    package_dirs: PathsLike,
+    built: dict[tuple[str, tuple[str, ...]], _RobotScene],
+) -> _RobotScene:
+    """The robot of a run; ``built`` caches the scenes of the URDFs already
+    loaded, so runs of the same robot share one model and one set of shapes."""
     robot = _robot_meta(result)
     if urdf is not None:
         text, path = _urdf_text(urdf)
         where = str(path) if path else "<string>"
     else:
         text, path, where = robot["urdf"], None, f"run meta of robot {robot.get('name', '?')!r}"
-    model, name = _build_model(text, where)
-    _compare_robot(result, robot, model, name, where)
-    q = np.asarray(result.q)
-    if q.ndim != 2 or q.shape[1] != model.nq:
-        raise InputError(f"the run's q has shape {q.shape}; robot {name!r} needs (N, {model.nq})")
     dirs = _package_dirs(package_dirs, path.parent if path is not None else None)
+    scene = built.get((text, tuple(dirs)))
+    if scene is None:
+        model, name = _build_model(text, where)
+        _compare_robot(result, robot, model, name, where)
+        scene = _RobotScene(name, model, model.createData(), _visual_shapes(model, text, dirs, name))
+        built[text, tuple(dirs)] = scene
+    else:
+        _compare_robot(result, robot, scene.model, scene.name, where)
+    q = np.asarray(result.q)
+    if q.ndim != 2 or q.shape[1] != scene.model.nq:
+        raise InputError(f"the run's q has shape {q.shape}; robot {scene.name!r} needs (N, {scene.model.nq})")
+    return scene
+
+
+def _visual_shapes(model: pin.Model, text: str, dirs: list[str], name: str) -> dict[int, list[_Shape]]:
     try:
         gmodel = pin.buildGeomFromUrdfString(model, text, pin.GeometryType.VISUAL, package_dirs=dirs)
     except Exception as err:
@@ -369,19 +713,22 @@ def _robot_scene(result: SimulationResult, urdf: str | os.PathLike[str] | None, 
         ) from err
     shapes: dict[int, list[_Shape]] = {}
     used: set[str] = set()
+    meshes: dict[Any, list[_Part]] = {}
     for obj in gmodel.geometryObjects:
         scale = np.diag([*np.asarray(obj.meshScale, dtype=float), 1.0])
-        rgba = tuple(float(c) for c in np.asarray(obj.meshColor, dtype=float))
-        for suffix, geometry, intrinsic in _shapes_of(obj):
-            base = _sanitize(obj.name + suffix)
+        r, g, b, a = (float(c) for c in np.asarray(obj.meshColor, dtype=float))
+        for part in _shapes_of(obj, meshes):
+            base = _sanitize(obj.name + part.suffix)
             node, k = base, 1
             while node in used:
                 k += 1
                 node = f"{base}_{k}"
             used.add(node)
-            placement = obj.placement.homogeneous @ scale @ intrinsic
-            shapes.setdefault(int(obj.parentJoint), []).append(_Shape(node, geometry, rgba, placement))  # type: ignore[arg-type]
-    return _RobotScene(name, model, model.createData(), shapes)
+            placement = obj.placement.homogeneous @ scale @ part.intrinsic
+            rgba = (r, g, b, a) if part.rgb is None else (*part.rgb, a)
+            shape = _Shape(node, part.geometry, rgba, placement, part.outline)
+            shapes.setdefault(int(obj.parentJoint), []).append(shape)
+    return shapes
 
 
 def _material(rgba: Sequence[float], opacity_factor: float = 1.0) -> Any:
@@ -428,10 +775,11 @@ def _fill_nan_rows(points: np.ndarray) -> np.ndarray | None:
     return points[idx]
 
 
-def _segments(points: np.ndarray, dash: float | None) -> np.ndarray | None:
+def _segments(points: np.ndarray, dash: float | None, tolerance: float = 0.0) -> np.ndarray | None:
     """Line-segment vertex pairs, shape (3, 2 M), along the finite stretches of a
-    path: every consecutive pair (solid line) or, with ``dash`` [m], dashes of
-    that length with gaps of the same length. None when nothing is drawable."""
+    path: every consecutive pair (solid line) of the points that keep it within
+    ``tolerance`` [m] (:func:`_simplify`) or, with ``dash`` [m], dashes of that
+    length with gaps of the same length. None when nothing is drawable."""
     ok = np.all(np.isfinite(points), axis=1)
     pairs: list[np.ndarray] = []
     start = None
@@ -441,20 +789,21 @@ def _segments(points: np.ndarray, dash: float | None) -> np.ndarray | None:
                 start = i
             continue
         if start is not None and i - start >= 2:
-            pairs.extend(_stretch_segments(points[start:i], dash))
+            pairs.extend(_stretch_segments(points[start:i], dash, tolerance))
         start = None
     if not pairs:
         return None
     return np.concatenate(pairs, axis=0).T.astype(np.float32)
 
 
-def _stretch_segments(p: np.ndarray, dash: float | None) -> list[np.ndarray]:
+def _stretch_segments(p: np.ndarray, dash: float | None, tolerance: float = 0.0) -> list[np.ndarray]:
     step = np.linalg.norm(np.diff(p, axis=0), axis=1)
     keep = np.concatenate([[True], step > 1e-9])
     p = p[keep]
     if len(p) < 2:
         return []
     if dash is None:
+        p = _simplify(p, tolerance)
         return [np.repeat(p, 2, axis=0)[1:-1]]
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
     n = int(s[-1] // dash)
@@ -465,6 +814,28 @@ def _stretch_segments(p: np.ndarray, dash: float | None) -> list[np.ndarray]:
     pts = np.column_stack([np.interp(knots, s, p[:, k]) for k in range(3)])
     m = (len(pts) // 2) * 2
     return [pts[:m]] if m else []
+
+
+def _simplify(p: np.ndarray, tolerance: float) -> np.ndarray:
+    """The points of the polyline ``p`` (N, 3) that keep it within ``tolerance``
+    of the original (Ramer-Douglas-Peucker): always the ends, then, between two
+    kept points, the one farthest from their chord while it is farther than
+    ``tolerance``."""
+    keep = np.zeros(len(p), dtype=bool)
+    keep[[0, -1]] = True
+    spans = [(0, len(p) - 1)]
+    while tolerance > 0.0 and spans:
+        i, j = spans.pop()
+        if j - i < 2:
+            continue
+        chord, rel = p[j] - p[i], p[i + 1 : j] - p[i]
+        along = np.clip(rel @ chord / max(float(chord @ chord), 1e-300), 0.0, 1.0)
+        off = np.linalg.norm(rel - along[:, None] * chord, axis=1)
+        k = int(np.argmax(off))
+        if off[k] > tolerance:
+            keep[i + 1 + k] = True
+            spans += [(i, i + 1 + k), (i + 1 + k, j)]
+    return p[keep] if tolerance > 0.0 else p
 
 
 class Playback:
@@ -499,11 +870,12 @@ class Playback:
         self.fps = _check_fps(fps)
         runs = _as_results(results)
         self.runs: list[_Run] = []
+        built: dict[tuple[str, tuple[str, ...]], _RobotScene] = {}
         for label, result in zip(_unique_labels(runs), runs, strict=True):
             t = np.asarray(result.t, dtype=float)
             if np.asarray(result.q).shape[:1] != t.shape:
                 raise InputError(f"run {label!r}: q has {np.asarray(result.q).shape[0]} rows but t has {t.size}")
-            robot = _robot_scene(result, urdf, package_dirs)
+            robot = _robot_scene(result, urdf, package_dirs, built)
             _load_size(result)  # InputError for a bad load size
             times, indices = frame_samples(t, self.fps)
             run = _Run(label, result, robot, times, indices)
@@ -543,18 +915,24 @@ class Playback:
                 poses[j][k] = data.oMi[j].homogeneous
         run.joint_poses = poses
 
-    def _bounds(self) -> tuple[np.ndarray, np.ndarray]:
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """The scene's bounding box ``(lo, hi)`` [m] over the whole animation:
+        every robot shape at every frame (its outline: box corners, or a mesh's
+        extreme vertices), the tool paths and references, and the load box."""
         pts: list[np.ndarray] = []
         for run in self.runs:
             for j, shapes in run.robot.shapes_by_joint.items():
+                poses = run.joint_poses[j] if j != 0 else np.eye(4)[None]
                 for s in shapes:
-                    if j == 0:
-                        pts.append(s.placement[None, :3, 3])
-                    else:
-                        pts.append((run.joint_poses[j] @ s.placement)[:, :3, 3])
-            for arr in (run.result.tip_positions, run.result.tip_references, run.result.load_position):
+                    outline = np.c_[s.outline, np.ones(len(s.outline))] @ (poses @ s.placement).transpose(0, 2, 1)
+                    pts.append(outline[..., :3].reshape(-1, 3))
+            for arr in (run.result.tip_positions, run.result.tip_references):
                 a = np.asarray(arr, dtype=float).reshape(-1, 3)
                 pts.append(a[np.all(np.isfinite(a), axis=1)])
+            load, size = self._load_series(run), _load_size(run.result)
+            if load is not None and size is not None:
+                half = np.asarray(size) / 2.0
+                pts += [load[0] - half, load[0] + half]
         allp = np.concatenate([p for p in pts if p.size] or [np.zeros((1, 3))], axis=0)
         return allp.min(axis=0), allp.max(axis=0)
 
@@ -622,7 +1000,7 @@ class Playback:
         mg, mtf = _meshcat().geometry, _meshcat().transformations
 
         vis[_SCENE_ROOT].delete()
-        lo, hi = self._bounds()
+        lo, hi = self.bounds()
         self._set_camera(vis)
         for i, run in enumerate(self.runs):
             node = vis[_SCENE_ROOT][run.label]
@@ -640,9 +1018,10 @@ class Playback:
             refs = np.asarray(run.result.tip_references, dtype=float)
             color = _PATH_COLORS[i % len(_PATH_COLORS)]
             dash = max(0.01, 0.015 * float(np.max(hi - lo)))
+            path_tolerance = _PATH_TOLERANCE * float(np.max(hi - lo))
             for k, frame in enumerate(_tool_frames(run.result, tips)):
                 fnode = node["paths"][_sanitize(frame)]
-                actual = _segments(tips[:, k, :], None) if tips.ndim == 3 else None
+                actual = _segments(tips[:, k, :], None, path_tolerance) if tips.ndim == 3 else None
                 if actual is not None:
                     fnode["actual"].set_object(
                         mg.LineSegments(mg.PointsGeometry(actual), mg.LineBasicMaterial(color=color))
@@ -668,42 +1047,105 @@ class Playback:
         repetitions = float("inf") if loop else 1
         vis.set_animation(self.animation(speed, root=vis[_SCENE_ROOT].path.entries), play=play, repetitions=repetitions)
 
-    def camera(self) -> dict[str, list[float]]:
-        """A view that frames the scene: ``target`` (the centre of the robots,
-        paths and load) and camera ``position``, in world coordinates [m]. A
-        planar (xy) scene is seen from above, a little tilted towards -y."""
-        lo, hi = self._bounds()
-        center = (lo + hi) / 2.0
+    def camera(self, *, target: Sequence[float] | None = None) -> dict[str, list[float]]:
+        """A view that frames the whole scene (:meth:`bounds`, see
+        :func:`frame_box`): ``target`` (by default the centre of the bounding
+        box) and camera ``position``, in world coordinates [m]. A 3-D scene is
+        seen from the front right, above (a 3/4 view, z up); a planar (xy) scene
+        from above, tilted towards -y."""
+        lo, hi = self.bounds()
         extent = hi - lo
-        radius = max(0.25, 0.5 * float(np.linalg.norm(extent)))
         if extent[2] < 0.25 * max(extent[0], extent[1]):
             direction = np.array([0.0, -0.75, 1.0])
         else:
             direction = np.array([1.0, -1.4, 0.8])
-        direction /= np.linalg.norm(direction)
-        distance = radius / math.tan(math.radians(_CAMERA_FOV / 2.0)) * 0.9
-        return {"target": [float(x) for x in center], "position": [float(x) for x in center + distance * direction]}
+        pad = np.maximum(0.0, 0.1 - extent) / 2.0  # a tiny scene is seen as if it were 10 cm wide
+        aim, position = frame_box(lo - pad, hi + pad, direction, target=target)
+        return {"target": [float(x) for x in aim], "position": [float(x) for x in position]}
 
     def _set_camera(self, vis: Any) -> None:
         # meshcat's orbit controls always look at the world origin (moving
         # "/Cameras/default" moves the camera but not the point it looks at),
-        # so the live view puts the camera where the framing view has it and
-        # looks at the origin; the HTML page also sets the exact target, in
-        # JavaScript (see _page).
-        vis["/Cameras/default/rotated/<object>"].set_property("position", _three(self.camera()["position"]))
+        # so the live view frames the scene as seen looking at the origin; the
+        # HTML page sets its own target and position, in JavaScript (see _page).
+        position = self.camera(target=(0.0, 0.0, 0.0))["position"]
+        vis["/Cameras/default/rotated/<object>"].set_property("position", _three(position))
 
     # ------------------------------------------------------------ HTML
     def commands(self, *, speed: float = 1.0, loop: bool = False) -> list[bytes]:
         """The scene as meshcat commands (msgpack bytes), in order."""
+        return self._record(speed=speed, loop=loop).commands
+
+    def _record(self, *, speed: float = 1.0, loop: bool = False) -> _RecordingWindow:
         meshcat = _meshcat()
 
         window = _RecordingWindow()
         self.draw(meshcat.Visualizer(window=window), speed=speed, loop=loop)
-        return window.commands
+        return window
 
     def html(self, *, loop: bool = False, title: str | None = None) -> str:
         """A self-contained HTML page that plays the runs (see :func:`export_html`)."""
-        return _page(self, self.commands(loop=loop), title=title)
+        window = self._record(loop=loop)
+        return _page(self, window.commands, window.payloads, title=title)
+
+
+def frame_box(
+    lo: Sequence[float] | np.ndarray,
+    hi: Sequence[float] | np.ndarray,
+    direction: Sequence[float] | np.ndarray,
+    *,
+    target: Sequence[float] | np.ndarray | None = None,
+    fov: float = _CAMERA_FOV,
+    aspect: float = _CAMERA_ASPECT,
+    margin: float = 1.05,
+) -> tuple[np.ndarray, np.ndarray]:
+    """A camera ``(target, position)`` that sees the whole box ``lo .. hi``.
+
+    The camera looks along ``-direction`` (z up), is as close as it can be with
+    the box's 8 corners inside a view of vertical field of view ``fov`` [deg]
+    and width / height ``aspect``, shrunk by ``margin`` (>= 1) - the picture
+    of the box is centred - and looks at the point of its axis level with the
+    box centre. With ``target`` given, it looks at that point instead (from
+    just far enough to see the box).
+    """
+    lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+    back = np.asarray(direction, dtype=float)
+    back = back / np.linalg.norm(back)
+    forward = -back
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right = right / np.linalg.norm(right) if np.linalg.norm(right) > 1e-9 else np.array([1.0, 0.0, 0.0])
+    up = np.cross(right, forward)
+    corners = _box_corners(lo, hi)
+    tan_v = math.tan(math.radians(fov) / 2.0) / margin
+    tan_h = tan_v * aspect
+    near = 0.05 * max(float(np.max(hi - lo)), 1e-3)  # the closest a corner may come to the camera
+    if target is not None:
+        aim = np.asarray(target, dtype=float)
+        rel = corners - aim
+        x, y, depth = rel @ right, rel @ up, rel @ forward  # depth beyond the target
+        # a corner is in view when |x| <= (distance + depth) tan_h, and |y| likewise
+        need = np.maximum(np.abs(x) / tan_h, np.abs(y) / tan_v) - depth
+        return aim, aim + max(float(np.max(need)), float(np.max(near - depth))) * back
+    # camera coordinates c = (c_x, c_y, c_z) along (right, up, forward): a
+    # corner is in view when |x - c_x| <= tan_h (z - c_z), and likewise for y
+    x, y, z = corners @ right, corners @ up, corners @ forward
+
+    def apex(a: np.ndarray, tan: float) -> float:  # the farthest forward c_z that fits one axis
+        return float(np.min(a + tan * z) + np.min(tan * z - a)) / (2.0 * tan)
+
+    c_z = min(apex(x, tan_h), apex(y, tan_v), float(np.min(z)) - near)
+
+    def centred(a: np.ndarray, tan: float) -> float:  # the c_x (c_y) that centres the picture, by bisection
+        low, high = tan * c_z - float(np.min(tan * z - a)), float(np.min(a + tan * z)) - tan * c_z
+        for _ in range(60):
+            mid = (low + high) / 2.0
+            picture = (a - mid) / (z - c_z)
+            low, high = (mid, high) if picture.max() + picture.min() > 0.0 else (low, mid)
+        return (low + high) / 2.0
+
+    position = centred(x, tan_h) * right + centred(y, tan_v) * up + c_z * forward
+    centre = (lo + hi) / 2.0
+    return position + float((centre - position) @ forward) * forward, position
 
 
 def _three(p: Sequence[float]) -> list[float]:
@@ -744,11 +1186,52 @@ class _RecordingWindow:
 
     def __init__(self) -> None:
         self.commands: list[bytes] = []
+        self.payloads: list[list[bytes]] = []  # the large binary leaves of each command, in packing order
 
     def send(self, command: Any) -> None:
         import umsgpack
 
-        self.commands.append(umsgpack.packb(command.lower()))
+        data = command.lower()
+        self.commands.append(umsgpack.packb(data))
+        self.payloads.append(_large_payloads(data))
+
+
+#: Binary payloads (typed arrays, file bytes) of at least this many bytes that
+#: occur in several commands - the meshes of several runs of one robot, or of
+#: the two arms of a composed one - are stored once in the page.
+_SHARED_MIN = 1024
+
+
+def _large_payloads(obj: Any) -> list[bytes]:
+    import umsgpack
+
+    if isinstance(obj, dict):
+        return [p for value in obj.values() for p in _large_payloads(value)]
+    if isinstance(obj, (list, tuple)):
+        return [p for value in obj for p in _large_payloads(value)]
+    if isinstance(obj, umsgpack.Ext):
+        obj = obj.data
+    return [bytes(obj)] if isinstance(obj, (bytes, bytearray)) and len(obj) >= _SHARED_MIN else []
+
+
+def _share_payloads(commands: list[bytes], payloads: list[list[bytes]]) -> tuple[list[bytes], list[list[bytes | int]]]:
+    """``(shared, parts)``: every payload that occurs more than once goes once
+    into ``shared``, and each command becomes a list of byte strings and
+    indices into ``shared`` that concatenate back to exactly its bytes."""
+    count = Counter(p for found in payloads for p in found)
+    index: dict[bytes, int] = {}
+    out: list[list[bytes | int]] = []
+    for command, found in zip(commands, payloads, strict=True):
+        parts: list[bytes | int] = []
+        start = 0
+        for p in found:
+            at = command.find(p, start) if count[p] > 1 else -1
+            if at >= 0:  # the bytes there are p's, wherever p's leaf was packed
+                parts += [command[start:at], index.setdefault(p, len(index))]
+                start = at + len(p)
+        parts.append(command[start:])
+        out.append(parts)
+    return list(index), out
 
 
 def _viewer_js() -> str:
@@ -784,6 +1267,12 @@ body {{ margin: 0; overflow: hidden; }}
 <script>
 var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
 (function () {{
+  // meshcat commands (msgpack, base64): each is a list of pieces, strings of
+  // its own bytes and numbers that stand for a piece of "shared" (the meshes
+  // several robots have in common, stored once)
+  var shared = [
+{shared}
+  ];
   var commands = [
 {commands}
   ];
@@ -792,7 +1281,17 @@ var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
     for (var i = 0; i < s.length; i++) a[i] = s.charCodeAt(i);
     return a;
   }}
-  for (var i = 0; i < commands.length; i++) viewer.handle_command_bytearray(bytes(commands[i]));
+  shared = shared.map(bytes);
+  function command(pieces) {{
+    var chunks = pieces.map(function (p) {{ return typeof p === "number" ? shared[p] : bytes(p); }});
+    if (chunks.length === 1) return chunks[0];
+    var size = 0, at = 0;
+    chunks.forEach(function (c) {{ size += c.length; }});
+    var out = new Uint8Array(size);
+    chunks.forEach(function (c) {{ out.set(c, at); at += c.length; }});
+    return out;
+  }}
+  for (var i = 0; i < commands.length; i++) viewer.handle_command_bytearray(command(commands[i]));
   var facts = {facts};
   var cam = facts.camera;
   viewer.camera.position.set(cam.position[0], cam.position[1], cam.position[2]);
@@ -810,7 +1309,7 @@ var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
 """
 
 
-def _page(playback: Playback, commands: list[bytes], *, title: str | None) -> str:
+def _page(playback: Playback, commands: list[bytes], payloads: list[list[bytes]], *, title: str | None) -> str:
     names = ", ".join(playback.labels)
     robot = playback.runs[0].robot.name
     title = title or f"{names} - {robot} playback"
@@ -830,12 +1329,17 @@ def _page(playback: Playback, commands: list[bytes], *, title: str | None) -> st
         "frames": playback.frame_count,
         "camera": {k: _three(v) for k, v in playback.camera().items()},  # three.js axes (y up)
     }
-    body = ",\n".join(f'    "{base64.b64encode(c).decode("ascii")}"' for c in commands)
+    shared, pieces = _share_payloads(commands, payloads)
+
+    def b64(data: bytes) -> str:
+        return f'"{base64.b64encode(data).decode("ascii")}"'
+
     return _PAGE.format(
         title=html_lib.escape(title),
         info=info,
         viewer_js=_viewer_js(),
-        commands=body,
+        shared=",\n".join(f"    {b64(p)}" for p in shared),
+        commands=",\n".join(f"    [{', '.join(str(p) if isinstance(p, int) else b64(p) for p in c)}]" for c in pieces),
         facts=json.dumps(facts),
     )
 

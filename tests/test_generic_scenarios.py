@@ -5,8 +5,9 @@ refused with the file and line."""
 
 from __future__ import annotations
 
-import importlib.util
 import math
+import subprocess
+import sys
 import warnings
 from pathlib import Path
 
@@ -133,19 +134,18 @@ def test_dual_ur5_carries_the_box_by_friction_against_gravity() -> None:
         "paper_as_task",
     ],
 )
-def test_example_scripts_run_headless(name: str, capsys: pytest.CaptureFixture[str]) -> None:
+def test_example_scripts_run_headless(name: str, tmp_path: Path) -> None:
     path = EXAMPLES / f"{name}.py"
     if not path.exists():  # paper_as_task has no script: the CLI runs it
         scn = load_scenario(EXAMPLES / f"{name}.toml")
         assert run(prepare(scn.with_options(duration=0.2)), "dsc").t.size == 201
         return
-    spec = importlib.util.spec_from_file_location(f"example_{name}", path)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    assert module.main(["--duration", "0.2"]) == 0
-    out = capsys.readouterr().out
-    assert all(f"{c}: max joint error" in out for c in ("dsc", "smc", "ctc"))
+    # As a user runs it: a script of its own, from another folder.
+    proc = subprocess.run(
+        [sys.executable, str(path), "--duration", "0.2"], capture_output=True, text=True, cwd=str(tmp_path), check=False
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert all(f"{c}: max joint error" in proc.stdout for c in ("dsc", "smc", "ctc"))
 
 
 # ---------------------------------------------------------------------- joint-space references, nq != nv

@@ -871,3 +871,20 @@ def test_example_script_writes_the_page(tmp_path: Path, run2s: SimulationResult)
         capture_output=True, text=True, timeout=120, stdin=subprocess.DEVNULL,
     )  # fmt: skip
     assert missing.returncode == 2 and "run file not found" in missing.stderr
+
+
+def test_paper_playback_example_runs_headless(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    script = Path(__file__).resolve().parents[1] / "examples" / "paper_playback.py"
+    out = tmp_path / "paper.html"
+    proc = subprocess.run(
+        [sys.executable, str(script), "--no-open", "--out", str(out), "--duration", "0.5"],
+        capture_output=True,
+        text=True,
+        cwd=str(tmp_path),
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert out.stat().st_size > 100_000 and "wrote" in proc.stdout

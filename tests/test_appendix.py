@@ -261,3 +261,14 @@ def test_bad_vectors() -> None:
         ap.interaction_torque(np.zeros(4), [1.0, 2.0])
     with pytest.raises(InputError, match="W has non-finite"):
         ap.forward_dynamics(np.zeros(4), np.zeros(4), np.zeros(4), None, [np.inf, 0, 0, 0])
+
+
+def test_crosscheck_example_passes() -> None:
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "examples" / "appendix_crosscheck.py"
+    proc = subprocess.run([sys.executable, str(script), "--states", "40"], capture_output=True, text=True, check=False)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "printed c11/c31" in proc.stdout

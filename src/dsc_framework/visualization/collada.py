@@ -1,0 +1,127 @@
+"""A reader of COLLADA (.dae) mesh files: their triangles and materials' colours."""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pinocchio as pin
+
+
+def _read_collada(path: str) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The triangles of a COLLADA (.dae) file: ``(vertices, faces, face_rgb)``,
+    ``face_rgb`` the diffuse colour of each triangle's material (NaN where it
+    has none), or None when the file cannot be read this way.
+
+    Read here rather than through Coal, whose loader mixes up the triangles of
+    some files (e.g. the UR5's, whose meshes have several materials). As Coal
+    and meshcat's own loader do, ``<unit>`` and ``<up_axis>`` are ignored; the
+    node transforms (matrix, translate, rotate, scale) are applied.
+    """
+    try:
+        return _collada_triangles(ET.parse(path).getroot())
+    except (OSError, ET.ParseError, ValueError):  # unreadable, not XML, or numbers that are not
+        return None
+
+
+def _collada_triangles(root: ET.Element) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    ns = root.tag[: root.tag.index("}") + 1] if root.tag.startswith("{") else ""
+    by_id = {e.get("id"): e for e in root.iter() if e.get("id")}
+
+    def ref(element: ET.Element | None, attribute: str) -> ET.Element | None:
+        return None if element is None else by_id.get((element.get(attribute) or "").lstrip("#"))
+
+    def numbers(element: ET.Element | None, dtype: type = float) -> np.ndarray:
+        return np.array((element.text or "").split() if element is not None else [], dtype=dtype)
+
+    def colour(material: ET.Element | None) -> np.ndarray:
+        effect = ref(None if material is None else material.find(f"{ns}instance_effect"), "url")
+        rgba = numbers(None if effect is None else effect.find(f".//{ns}diffuse/{ns}color"))
+        return rgba[:3] if rgba.size >= 3 else np.full(3, np.nan)
+
+    def transform(node: ET.Element) -> np.ndarray:
+        m = np.eye(4)
+        for e in node:
+            t = e.tag[len(ns) :]
+            if t not in ("matrix", "translate", "rotate", "scale"):
+                continue
+            x, step = numbers(e), np.eye(4)
+            if t == "matrix" and x.size == 16:  # written row by row
+                step = x.reshape(4, 4)
+            elif t == "translate" and x.size == 3:
+                step[:3, 3] = x
+            elif t == "rotate" and x.size == 4 and np.linalg.norm(x[:3]) > 0:
+                step[:3, :3] = pin.AngleAxis(math.radians(x[3]), x[:3] / np.linalg.norm(x[:3])).matrix()
+            elif t == "scale" and x.size == 3:
+                step = np.diag([*x, 1.0])
+            m = m @ step
+        return m
+
+    vertices: list[np.ndarray] = []
+    faces: list[np.ndarray] = []
+    colours: list[np.ndarray] = []
+    count = 0
+
+    def add_geometry(geometry: ET.Element | None, pose: np.ndarray, materials: dict[str | None, np.ndarray]) -> None:
+        nonlocal count
+        mesh = None if geometry is None else geometry.find(f"{ns}mesh")
+        source = ref(None if mesh is None else mesh.find(f"{ns}vertices/{ns}input[@semantic='POSITION']"), "source")
+        positions = numbers(None if source is None else source.find(f"{ns}float_array"))
+        if mesh is None or positions.size < 3:
+            return
+        positions = positions[: positions.size // 3 * 3].reshape(-1, 3) @ pose[:3, :3].T + pose[:3, 3]
+        for prim in mesh:
+            kind = prim.tag[len(ns) :]
+            if kind not in ("triangles", "polylist", "polygons"):
+                continue  # lines, strips and fans are not drawn
+            inputs = prim.findall(f"{ns}input")
+            stride = max([int(i.get("offset", 0)) for i in inputs] or [0]) + 1
+            at = [int(i.get("offset", 0)) for i in inputs if i.get("semantic") == "VERTEX"]
+            lists = [numbers(p, int) for p in prim.findall(f"{ns}p")]
+            if not at or not lists:
+                continue
+            corners = [x[: x.size // stride * stride].reshape(-1, stride)[:, at[0]] for x in lists]
+            if kind == "triangles":
+                sides = np.full(sum(c.size for c in corners) // 3, 3)
+            elif kind == "polylist":
+                sides = numbers(prim.find(f"{ns}vcount"), int)
+            else:
+                sides = np.array([c.size for c in corners])
+            flat = np.concatenate(corners)
+            if sides.sum() != flat.size or np.any(sides < 3) or np.any(flat >= len(positions)) or np.any(flat < 0):
+                continue  # malformed: skip the primitive
+            # each polygon as a fan of triangles around its first corner
+            start = np.repeat(np.cumsum(sides) - sides, sides - 2)
+            k = np.arange(start.size) - np.repeat(np.cumsum(sides - 2) - (sides - 2), sides - 2) + 1
+            triangles = flat[np.column_stack([start, start + k, start + k + 1])]
+            faces.append(triangles + count)
+            symbol = prim.get("material")  # bound to a material by the instance, else its id
+            rgb = materials[symbol] if symbol in materials else colour(by_id.get(symbol or ""))
+            colours.append(np.tile(rgb, (len(triangles), 1)))
+        vertices.append(positions)
+        count += len(positions)
+
+    def visit(node: ET.Element, pose: np.ndarray, depth: int = 0) -> None:
+        if depth > 64:  # a cycle of instance_node references
+            return
+        pose = pose @ transform(node)
+        for inst in node.findall(f"{ns}instance_geometry"):
+            bound = inst.iterfind(f".//{ns}instance_material")
+            add_geometry(ref(inst, "url"), pose, {m.get("symbol"): colour(ref(m, "target")) for m in bound})
+        for child in node.findall(f"{ns}node"):
+            visit(child, pose, depth + 1)
+        for inst in node.findall(f"{ns}instance_node"):
+            target = ref(inst, "url")
+            if target is not None:
+                visit(target, pose, depth + 1)
+
+    scene = ref(root.find(f"{ns}scene/{ns}instance_visual_scene"), "url")
+    if scene is None:
+        scene = root.find(f"{ns}library_visual_scenes/{ns}visual_scene")
+    if scene is not None:
+        for node in scene.findall(f"{ns}node"):
+            visit(node, np.eye(4))
+    if not faces:
+        return None
+    return np.concatenate(vertices), np.concatenate(faces), np.concatenate(colours)

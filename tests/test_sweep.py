@@ -175,7 +175,7 @@ def test_unknown_executor_lists_the_available_ones(tmp_path: Path, monkeypatch: 
     with pytest.raises(ConfigError, match="pip install"):
         run_sweep(sweep, tmp_path / "out", executor="ray")
     real = importlib.util.find_spec
-    monkeypatch.setattr(sw.importlib.util, "find_spec", lambda name, *a: None if name == "distributed" else real(name))
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "distributed" else real(name))
     with pytest.raises(
         ConfigError,
         match=r"needs dask.distributed, which is not installed; install it with: pip "

@@ -1,0 +1,200 @@
+"""Executors by name (a plain registry, :data:`EXECUTORS`): a local process
+pool whose workers end when the parent dies, and dask distributed."""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor
+from concurrent.futures import wait as _futures_wait
+from typing import Any
+
+from ..errors import ConfigError
+from .errors import SweepError
+from .reader import _Reader
+
+__all__ = ["EXECUTORS", "DaskExecutor", "LocalExecutor", "make_executor"]
+
+
+def _install_hint(name: str) -> str:
+    if name == "dask":
+        return "install it with: pip install 'dsc_framework[sweep]' (or: pip install 'dask[distributed]')"
+    return ""
+
+
+def _executor_available(name: str) -> str | None:
+    """None if the executor can run here, else the reason (with how to install)."""
+    if name == "dask" and importlib.util.find_spec("distributed") is None:
+        return f"the 'dask' executor needs dask.distributed, which is not installed; {_install_hint('dask')}"
+    return None
+
+
+def _check_executor(name: Any, reader: _Reader | None) -> str:
+    def fail(msg: str) -> ConfigError:
+        return reader.fail(msg, "executor", "sweep") if reader else ConfigError(msg)
+
+    if not isinstance(name, str) or name not in EXECUTORS:
+        raise fail(
+            f"unknown executor {name!r}; available executors: {list(EXECUTORS)} (for 'dask', {_install_hint('dask')})"
+        )
+    missing = _executor_available(name)
+    if missing:
+        raise fail(missing)
+    return name
+
+
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+def _worker_init() -> None:
+    """Workers ignore Ctrl-C (the parent decides: it records what finishes) and
+    end when the parent dies (a killed sweep leaves no process behind): on Linux
+    the kernel sends SIGTERM (PR_SET_PDEATHSIG); elsewhere a watchdog thread
+    notices the new parent id."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    parent = os.getppid()
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            ctypes.CDLL(None).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent:  # the parent died before prctl took effect
+        os._exit(1)
+
+    def watchdog() -> None:
+        while True:
+            time.sleep(1.0)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watchdog, name="sweep-parent-watchdog", daemon=True).start()
+
+
+class LocalExecutor:
+    """Processes on this machine (``concurrent.futures.ProcessPoolExecutor``,
+    "spawn" start method: our choice, the same on every platform)."""
+
+    def __init__(self, workers: int = 0, scheduler: str = "") -> None:
+        if scheduler:
+            raise ConfigError("a scheduler address applies to the 'dask' executor only")
+        import multiprocessing
+
+        self.workers = workers or _cores()
+        self._pool = ProcessPoolExecutor(
+            self.workers, mp_context=multiprocessing.get_context("spawn"), initializer=_worker_init
+        )
+
+    def describe(self) -> str:
+        return f"local x{self.workers}"
+
+    def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
+        return self._pool.submit(fn, *args)
+
+    def wait(self, futures: list[Any], timeout: float) -> list[Any]:
+        done, _ = _futures_wait(futures, timeout=timeout, return_when=FIRST_COMPLETED)
+        return list(done)
+
+    def cancel(self, futures: list[Any]) -> list[Any]:
+        """Cancel what has not started; returns the cancelled futures."""
+        return [f for f in futures if f.cancel()]
+
+    def abort(self) -> None:
+        """Stop now: terminate the worker processes."""
+        for p in list(getattr(self._pool, "_processes", {}).values()):
+            p.terminate()
+        self._pool.shutdown(wait=False, cancel_futures=True)
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+
+class DaskExecutor:
+    """Dask distributed: a ``LocalCluster`` of ``workers`` single-threaded
+    worker processes, or the cluster of an existing scheduler."""
+
+    def __init__(self, workers: int = 0, scheduler: str = "") -> None:
+        missing = _executor_available("dask")
+        if missing:
+            raise ConfigError(missing)
+        import logging
+
+        import dask
+        from distributed import Client, LocalCluster
+
+        self._cluster = None
+        if scheduler:
+            try:
+                self._client = Client(scheduler, timeout=30)
+            except (OSError, TimeoutError) as e:
+                raise SweepError(f"cannot reach the dask scheduler {scheduler!r}: {e}") from None
+            self.workers = max(len(self._client.scheduler_info().get("workers", {})), 1)
+            self._where = scheduler
+        else:
+            self.workers = workers or _cores()
+            # Our choice: no statistical profiler in the workers; it samples the
+            # running thread every 10 ms, which cost ~9 % CPU per run here.
+            with dask.config.set({"distributed.worker.profile.enabled": False}):
+                self._cluster = LocalCluster(
+                    n_workers=self.workers,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                    silence_logs=logging.ERROR,
+                )
+            self._client = Client(self._cluster)
+            self._where = "LocalCluster"
+
+    def describe(self) -> str:
+        return f"dask {self._where} x{self.workers}"
+
+    def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
+        return self._client.submit(fn, *args, pure=False)
+
+    def wait(self, futures: list[Any], timeout: float) -> list[Any]:
+        from distributed import wait
+
+        try:
+            done, _ = wait(futures, timeout=timeout, return_when="FIRST_COMPLETED")
+        except TimeoutError:
+            return []
+        return list(done)
+
+    def cancel(self, futures: list[Any]) -> list[Any]:
+        """Cancel all but the oldest ``workers`` unfinished futures (dask does not
+        tell the client which ones run; they are scheduled in submission order)."""
+        pending = [f for f in futures if not f.done()][self.workers :]
+        if pending:
+            self._client.cancel(pending)
+        return pending
+
+    def abort(self) -> None:
+        self.close()
+
+    def close(self) -> None:
+        try:
+            self._client.close()
+        finally:
+            if self._cluster is not None:
+                self._cluster.close()
+
+
+#: Executors by name (a plain registry).
+EXECUTORS: dict[str, Callable[[int, str], Any]] = {"local": LocalExecutor, "dask": DaskExecutor}
+
+
+def make_executor(name: str, workers: int = 0, scheduler: str = "") -> Any:
+    """An executor by registry name; :class:`ConfigError` lists the available
+    ones (and how to install dask when it is missing)."""
+    _check_executor(name, None)
+    return EXECUTORS[name](workers, scheduler)

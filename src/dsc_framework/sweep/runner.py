@@ -1,0 +1,83 @@
+"""One run, in a worker: :func:`execute_run` turns a run's settings into
+its status and metric columns (the base scenario prepared once per process)."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+from ..errors import DSCError
+from ..metrics import summary as metrics_summary
+from ..perturb import perturb_load, perturbed_model
+from ..scenario import Prepared, Scenario, prepare, run
+from .results import _clean
+from .runs import RunSpec, _json
+
+__all__ = ["execute_run"]
+
+_PREPARED: dict[str, Prepared] = {}
+
+
+def _prepared(base: Scenario) -> Prepared:
+    """The base scenario prepared once per worker process (references tabulated)."""
+    key = _json(base.to_dict())
+    if key not in _PREPARED:
+        _PREPARED.clear()
+        _PREPARED[key] = prepare(base)
+    return _PREPARED[key]
+
+
+def execute_run(base: Scenario, spec: RunSpec) -> dict[str, str]:
+    """Run one sweep run and return its status and metric columns (as text).
+
+    Never raises for a run's own failure: a divergence or :class:`DSCError` is
+    status "failed" with the message, any other exception status "error".
+    """
+    t0 = time.perf_counter()
+    row = {"status": "ok", "message": ""}
+    try:
+        prepared = _prepared(base)
+        ctrl = spec.controller
+        scn = prepared.scenario.with_options(
+            controllers=(ctrl,), gains={ctrl: dict(spec.gains)}, disturbance=dict(spec.disturbance)
+        )
+        prep = replace(prepared, scenario=scn)
+        plant_model = None
+        if not spec.perturbation.is_identity():
+            plant_model = perturbed_model(
+                prepared.urdf_text, spec.perturbation, gravity=prepared.model.gravity.tolist()
+            )
+        plant_grasp = None
+        if prepared.grasp is not None and (spec.load_mass != 1.0 or spec.load_mu != 1.0):
+            plant_grasp = perturb_load(prepared.grasp, mass=spec.load_mass, mu=spec.load_mu)
+        result = run(prep, ctrl, plant_model=plant_model, plant_grasp=plant_grasp, on_divergence="return")
+        if not result.meta.get("success", True):
+            row.update(
+                status="failed",
+                message=_clean(result.meta.get("message", "diverged")),
+                diverged_at_s=repr(float(result.t[-1])),
+            )
+        else:
+            m = metrics_summary(result, scn.transient)
+            steady = m["after_transient"]
+            row.update(
+                {
+                    "max_joint_error_rad": repr(max(m["max_joint_error_rad"])),
+                    "rms_joint_error_rad": repr(max(m["rms_joint_error_rad"])),
+                    "max_tip_error_m": repr(m["max_tip_error_m"]),
+                    "peak_torque_Nm": repr(max(m["peak_torque_Nm"])),
+                    "torque_tv_Nm": repr(float(sum(m["torque_total_variation_Nm"]))),
+                    "control_energy": repr(m["control_energy"]),
+                    "max_friction_use": repr(m["max_friction_use"]),
+                    "slip_ticks": str(m["slip_ticks"]),
+                    "steady_max_tip_error_m": repr(steady["max_tip_error_m"]),
+                    "steady_rms_joint_error_rad": repr(max(steady["rms_joint_error_rad"])),
+                    "steady_torque_tv_Nm": repr(float(sum(steady["torque_total_variation_Nm"]))),
+                }
+            )
+    except DSCError as e:
+        row.update(status="failed", message=_clean(f"{type(e).__name__}: {e}"))
+    except Exception as e:  # a bug, not the run's physics: recorded, the sweep goes on
+        row.update(status="error", message=_clean(f"{type(e).__name__}: {e}"))
+    row["wall_time_s"] = repr(time.perf_counter() - t0)
+    return row

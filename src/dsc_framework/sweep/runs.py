@@ -1,0 +1,118 @@
+"""A sweep's runs: :class:`RunSpec` (one run's settings), :class:`Sweep`
+(the validated sweep) and the run ids (a hash of canonical JSON)."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..perturb import Perturbation
+from ..scenario import Scenario
+
+__all__ = ["RunSpec", "Sweep"]
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a sweep: everything that differs from the base scenario.
+
+    Attributes:
+        run_id: stable hash of the settings (16 hex digits).
+        index: position in the sweep's order.
+        controller: registry name.
+        gains: the controller's gains (the base scenario's, updated by the sweep).
+        disturbance: the disturbance's kind and options, as in ``Scenario.disturbance``.
+        disturbance_scale: factor on the base disturbance's amplitude (>= 0).
+        load_mass, load_mu: factors on the plant's load mass and friction coefficient.
+        link_mass, link_com, link_inertia, joint_damping: common factors on every link / joint.
+        seed: the run's seed.
+        draw: the random draw's index (None for a grid-only sweep).
+        perturbation: the plant's resolved perturbation (names explicit, factors != 1).
+    """
+
+    run_id: str
+    index: int
+    controller: str
+    gains: dict[str, Any]
+    disturbance: dict[str, Any]
+    disturbance_scale: float
+    load_mass: float
+    load_mu: float
+    link_mass: float
+    link_com: float
+    link_inertia: float
+    joint_damping: float
+    seed: int
+    draw: int | None
+    perturbation: Perturbation
+
+    def settings_row(self) -> dict[str, str]:
+        """The settings columns of the results file (text)."""
+        return {
+            "run_id": self.run_id,
+            "controller": self.controller,
+            "gains": _json(self.gains),
+            "disturbance_kind": str(self.disturbance["kind"]),
+            "disturbance_scale": repr(float(self.disturbance_scale)),
+            "disturbance": _json(self.disturbance),
+            "load_mass": repr(float(self.load_mass)),
+            "load_mu": repr(float(self.load_mu)),
+            "link_mass": repr(float(self.link_mass)),
+            "link_com": repr(float(self.link_com)),
+            "link_inertia": repr(float(self.link_inertia)),
+            "joint_damping": repr(float(self.joint_damping)),
+            "seed": str(self.seed),
+            "draw": "" if self.draw is None else str(self.draw),
+            "plant_factors": _json({k: v for k, v in self.perturbation.to_dict().items() if v}),
+        }
+
+
+def _json(x: Any) -> str:
+    """Canonical compact JSON (sorted keys; floats as Python's exact repr)."""
+    return json.dumps(x, sort_keys=True, separators=(",", ":"), default=_plain)
+
+
+def _plain(x: Any) -> Any:
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    if isinstance(x, tuple):
+        return list(x)
+    raise TypeError(f"not JSON: {x!r}")
+
+
+def _run_id(settings: dict[str, Any]) -> str:
+    return hashlib.sha256(_json(settings).encode("utf-8")).hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A validated sweep: the base scenario, the runs and how to execute them.
+
+    Attributes:
+        name: the sweep's name (default: the file's stem).
+        source: the sweep file, if any.
+        base: the base scenario (with the sweep's overrides).
+        runs: every run, in order.
+        executor: executor name (see :data:`EXECUTORS`).
+        workers: processes or workers (0 = every core).
+        scheduler: dask scheduler address ("" = a LocalCluster).
+        results: results file name inside the output folder.
+    """
+
+    name: str
+    source: str | None
+    base: Scenario
+    runs: tuple[RunSpec, ...]
+    executor: str = "local"
+    workers: int = 0
+    scheduler: str = ""
+    results: str = "results.csv"
+
+    def run_ids(self) -> list[str]:
+        return [r.run_id for r in self.runs]

@@ -123,19 +123,24 @@ class HeldTorque(Controller):
         return self.tau
 
 
-def _open_loop(robot: RobotModel, substeps: int) -> np.ndarray:
-    t = tick_times(0.5, 100.0)
+def _resting_reference(t: np.ndarray, nv: int) -> RunReference:
+    """A joint reference at rest at q = 0, with no tool frames and no load."""
     n = t.size
-    ref = RunReference(
+    zero = np.zeros((n, nv))
+    return RunReference(
         t,
-        np.zeros((n, 4)),
-        np.zeros((n, 4)),
-        np.zeros((n, 4)),
+        zero,
+        zero,
+        zero,
         np.full((n, 2, 3), np.nan),
         np.full((n, 3), np.nan),
         np.zeros((n, 3)),
         np.zeros(n, dtype=bool),
     )
+
+
+def _open_loop(robot: RobotModel, substeps: int) -> np.ndarray:
+    ref = _resting_reference(tick_times(0.5, 100.0), 4)
     plant = Plant(robot, None, MultiSine(4, 1.0))
     ctrl = HeldTorque(robot, 0.01, np.array([3.0, -1.0, 2.0, 0.5]))
     r = simulate(plant, ctrl, ref, np.array([0.3, 1.0, 2.5, -1.0]), np.array([1.0, -2.0, 0.5, 1.0]), substeps=substeps)
@@ -155,16 +160,7 @@ def test_divergence_stops_with_time_and_state(paper) -> None:
     robot = paper.model
     t = tick_times(0.2, 1000.0)
     n = t.size
-    ref = RunReference(
-        t,
-        np.zeros((n, 4)),
-        np.zeros((n, 4)),
-        np.zeros((n, 4)),
-        np.full((n, 2, 3), np.nan),
-        np.full((n, 3), np.nan),
-        np.zeros((n, 3)),
-        np.zeros(n, dtype=bool),
-    )
+    ref = _resting_reference(t, 4)
     ctrl = HeldTorque(robot, 1e-3, np.array([1e9, 0, 0, 0]))
     with pytest.raises(SimulationDiverged, match=r"diverged at t = 0\.00\d+ s .*q = .*v = "):
         simulate(Plant(robot), ctrl, ref, np.zeros(4), np.zeros(4), max_velocity=100.0)

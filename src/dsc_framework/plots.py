@@ -58,6 +58,16 @@ def _grid(n: int) -> tuple[Figure, np.ndarray]:
     return fig, axes
 
 
+def _finish_grid(fig: Figure, axes: np.ndarray, title: str) -> Figure:
+    """Time axis labels on the bottom row, the legend, the title, a tight layout."""
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    axes.flat[0].legend(fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
 def plot_disturbance(result: SimulationResult) -> Figure:
     """The disturbance torques W(t) [N m] (Fig. 3)."""
     fig, ax = plt.subplots(figsize=(7, 3.2))
@@ -88,12 +98,7 @@ def plot_joints(results: Sequence[SimulationResult]) -> Figure:
         ax.set_title(f"({chr(97 + j)}) {labels[j]}", fontsize=10)
         ax.set_ylabel("angle [rad]")
         ax.grid(True, alpha=0.3)
-    for ax in axes[-1]:
-        ax.set_xlabel("t [s]")
-    axes.flat[0].legend(fontsize=8)
-    fig.suptitle("Motion of the joints")
-    fig.tight_layout()
-    return fig
+    return _finish_grid(fig, axes, "Motion of the joints")
 
 
 def plot_tip_paths(results: Sequence[SimulationResult]) -> Figure:
@@ -138,12 +143,7 @@ def plot_torques(results: Sequence[SimulationResult]) -> Figure:
         ax.set_title(labels[j], fontsize=10)
         ax.set_ylabel("u [N m]")
         ax.grid(True, alpha=0.3)
-    for ax in axes[-1]:
-        ax.set_xlabel("t [s]")
-    axes.flat[0].legend(fontsize=8)
-    fig.suptitle("Control torques")
-    fig.tight_layout()
-    return fig
+    return _finish_grid(fig, axes, "Control torques")
 
 
 def plot_errors(results: Sequence[SimulationResult]) -> Figure:

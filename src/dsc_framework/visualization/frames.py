@@ -53,21 +53,20 @@ def frame_samples(t: Sequence[float] | np.ndarray, fps: float = DEFAULT_FPS) -> 
     return times, np.where(nearer_left, left, right).astype(int)
 
 
-def _check_fps(fps: float) -> float:
+def _positive(name: str, x: float) -> float:
+    """``x`` as a finite float > 0, or :class:`InputError` naming it."""
     try:
-        value = float(fps)
+        value = float(x)
     except (TypeError, ValueError) as err:
-        raise InputError(f"fps must be a positive number, got {fps!r}") from err
+        raise InputError(f"{name} must be a positive number, got {x!r}") from err
     if not math.isfinite(value) or value <= 0.0:
-        raise InputError(f"fps must be a positive number, got {fps!r}")
+        raise InputError(f"{name} must be a positive number, got {x!r}")
     return value
+
+
+def _check_fps(fps: float) -> float:
+    return _positive("fps", fps)
 
 
 def _check_speed(speed: float) -> float:
-    try:
-        value = float(speed)
-    except (TypeError, ValueError) as err:
-        raise InputError(f"speed must be a positive number, got {speed!r}") from err
-    if not math.isfinite(value) or value <= 0.0:
-        raise InputError(f"speed must be a positive number, got {speed!r}")
-    return value
+    return _positive("speed", speed)

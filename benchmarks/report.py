@@ -53,22 +53,23 @@ def format_report(data: dict[str, Any]) -> str:
     parts.append(f"\n1. Paper scenario ({d:g} s, control 1 kHz, RK4 plant), best of {meta['settings']['repeats']}")
     rows = []
     for mode, sec in data["paper"].items():
-        for ctrl, r in sec["controllers"].items():
-            rows.append(
-                [
-                    f"{ctrl} / {mode}",
-                    _ms(r["wall_s"]),
-                    r["real_time_factor"],
-                    _ms(r["loop_wall_s"]),
-                    _ms(sec["prepare_s"]),
-                    1e3 * r["max_joint_error_rad"],
-                    None if r["max_joint_error_grasp_rad"] is None else 1e3 * r["max_joint_error_grasp_rad"],
-                ]
-            )
+        for engine, ctrls in sec.get("engines", {sec.get("engine", "python"): sec["controllers"]}).items():
+            for ctrl, r in ctrls.items():
+                rows.append(
+                    [
+                        f"{ctrl} / {mode} / {engine}",
+                        _ms(r["wall_s"]),
+                        r["real_time_factor"],
+                        _ms(r["loop_wall_s"]),
+                        _ms(sec["prepare_s"]),
+                        1e3 * r["max_joint_error_rad"],
+                        None if r["max_joint_error_grasp_rad"] is None else 1e3 * r["max_joint_error_grasp_rad"],
+                    ]
+                )
     parts.append(
         table(
             [
-                "controller / plant load",
+                "controller / plant load / engine",
                 "run [ms]",
                 "real-time x",
                 "loop [ms]",
@@ -79,6 +80,10 @@ def format_report(data: dict[str, Any]) -> str:
             rows,
         )
     )
+    for mode, sec in data["paper"].items():
+        if sec.get("engine_difference_rad"):
+            diffs = ", ".join(f"{c} {d:.1e}" for c, d in sec["engine_difference_rad"].items())
+            parts.append(f"   {mode}: max |q_native - q_python| [rad]: {diffs}")
 
     base = data["baselines"]
     parts.append("\n2. Baselines, same process, interleaved with the runs above (DSC)")
@@ -90,6 +95,7 @@ def format_report(data: dict[str, Any]) -> str:
                 _ms(r["wall_s"]),
                 r["real_time_factor"],
                 r["ratio_project_run"],
+                r.get("ratio_python_engine_run"),
                 r["ratio_project_prepare_and_run"],
             ]
         )
@@ -101,11 +107,23 @@ def format_report(data: dict[str, Any]) -> str:
                 _ms(r["wall_s"]),
                 r["real_time_factor"],
                 r["ratio_project_run"],
+                r.get("ratio_python_engine_run"),
                 None,
             ]
         )
+    main = next(iter(data["paper"].values())).get("engine", "python")
     parts.append(
-        table(["baseline / plant load", "run [ms]", "real-time x", "project/baseline (run)", "(prepare + run)"], rows)
+        table(
+            [
+                "baseline / plant load",
+                "run [ms]",
+                "real-time x",
+                f"project/baseline ({main})",
+                "(python engine)",
+                f"(prepare + run, {main})",
+            ],
+            rows,
+        )
     )
     if "actual" in base["plain"]:
         iters = base["plain"]["actual"]["fixed_point_iterations_mean"]
@@ -157,6 +175,14 @@ def format_report(data: dict[str, Any]) -> str:
     ):
         if key in m["baselines"]:
             rows.append([label, m["baselines"][key]["median_us"], m["baselines"][key]["min_us"]])
+    nat = m.get("native_period", {})
+    if "skipped" in nat:
+        parts.append(f"   native plant step skipped: {nat['skipped']}")
+    for label, r in nat.items():
+        if label != "skipped":
+            rows.append(
+                [f"native plant step, one control period (RK4, 4 evaluations): {label}", r["median_us"], r["min_us"]]
+            )
     parts.append(table(["call", "median [us]", "min [us]"], rows))
 
     parts.append(
@@ -165,6 +191,7 @@ def format_report(data: dict[str, Any]) -> str:
     rows = [
         [
             r["model"],
+            r.get("engine", "python"),
             r["nv"],
             _ms(r["wall_s"]),
             r["cost_per_simulated_s"],
@@ -174,10 +201,14 @@ def format_report(data: dict[str, Any]) -> str:
         ]
         for r in data["scaling"]
     ]
-    parts.append(table(["model", "nv", "run [ms]", "cost [s/sim s]", "tick [us]", "x 4-DOF", "max |e| [mrad]"], rows))
+    parts.append(
+        table(["model", "engine", "nv", "run [ms]", "cost [s/sim s]", "tick [us]", "x 4-DOF", "max |e| [mrad]"], rows)
+    )
 
     g = data["durations"]
-    parts.append("\n6. Growth with the duration (paper scenario, DSC, 'actual' load)")
+    parts.append(
+        f"\n6. Growth with the duration (paper scenario, DSC, 'actual' load, {g.get('engine', 'python')} engine)"
+    )
     rows = [[f"{r['duration_s']:g} s", _ms(r["wall_s"]), r["cost_per_simulated_s"]] for r in g["runs"]]
     parts.append(table(["duration", "run [ms]", "cost [s/sim s]"], rows))
     rows = [[f"{r['from_s']:g} -> {r['to_s']:g} s", r["phase"], r["cost_per_simulated_s"]] for r in g["marginal"]]

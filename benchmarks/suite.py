@@ -36,12 +36,27 @@ from plain import PlainPaperSimulation
 from dsc_framework import RobotModel, urdf_path
 from dsc_framework.control import make_controller
 from dsc_framework.disturbance import make_disturbance
+from dsc_framework.native import NativeUnavailable, plant_step
+from dsc_framework.native import load as load_native
 from dsc_framework.scenario import Prepared, Scenario, prepare, run
 from dsc_framework.simulation import Plant, simulate
 
 __all__ = ["Settings", "FULL", "QUICK", "paper_and_baselines", "micro", "scaling", "durations", "agreement"]
 
 CONTROLLERS = ("dsc", "smc", "ctc")
+
+
+def engines() -> list[str]:
+    """The simulation engines to race: the compiled plant step first (the
+    default engine), then the pure-Python loop; only "python" if the native
+    module cannot be built here."""
+    try:
+        load_native()
+    except NativeUnavailable:
+        return ["python"]
+    return ["native", "python"]
+
+
 LOAD_MODES = ("actual", "reference")
 #: The grasp begins at 2 s (SCENARIO.md); durations up to it are all approach.
 T_GRASP = 2.0
@@ -146,15 +161,19 @@ def paper_and_baselines(s: Settings, log: Callable[[str], None] = print) -> dict
 
     walls: dict[tuple[str, ...], list[float]] = {}
     last: dict[tuple[str, ...], Any] = {}
-    loops: dict[tuple[str, str], list[float]] = {}
+    loops: dict[tuple[str, ...], list[float]] = {}
+    engine_names = engines()
     for rep in range(s.repeats):
         log(f"  paper scenario, repeat {rep + 1}/{s.repeats}")
         for mode in LOAD_MODES:
-            for ctrl in CONTROLLERS:
-                wall, res = _timed(lambda mode=mode, ctrl=ctrl: run(prepared[mode], ctrl))
-                walls.setdefault(("project", mode, ctrl), []).append(wall)
-                loops.setdefault((mode, ctrl), []).append(float(res.meta["wall_time_s"]))
-                last[("project", mode, ctrl)] = res
+            for engine in engine_names:
+                for ctrl in CONTROLLERS:
+                    wall, res = _timed(
+                        lambda mode=mode, ctrl=ctrl, engine=engine: run(prepared[mode], ctrl, engine=engine)
+                    )
+                    walls.setdefault(("project", engine, mode, ctrl), []).append(wall)
+                    loops.setdefault((engine, mode, ctrl), []).append(float(res.meta["wall_time_s"]))
+                    last[("project", engine, mode, ctrl)] = res
             wall, res = _timed(lambda mode=mode: plain_sims[mode].run(s.paper_duration))
             walls.setdefault(("plain", mode), []).append(wall)
             last[("plain", mode)] = res
@@ -164,18 +183,36 @@ def paper_and_baselines(s: Settings, log: Callable[[str], None] = print) -> dict
             last[("mujoco", "reference")] = res
 
     paper: dict[str, Any] = {}
+    main = engine_names[0]  # the default engine: the project's figures and ratios
     for mode in LOAD_MODES:
-        rows = {}
-        for ctrl in CONTROLLERS:
-            res = last[("project", mode, ctrl)]
-            best = _best(walls[("project", mode, ctrl)])
-            rows[ctrl] = {
-                **best,
-                "real_time_factor": s.paper_duration / best["wall_s"],
-                "loop_wall_s": min(loops[(mode, ctrl)]),
-                **_errors(res.q, res.q_ref, res.t),
-            }
-        paper[mode] = {"prepare_s": prepare_s[mode], "controllers": rows}
+        by_engine: dict[str, Any] = {}
+        for engine in engine_names:
+            rows = {}
+            for ctrl in CONTROLLERS:
+                res = last[("project", engine, mode, ctrl)]
+                best = _best(walls[("project", engine, mode, ctrl)])
+                rows[ctrl] = {
+                    **best,
+                    "real_time_factor": s.paper_duration / best["wall_s"],
+                    "loop_wall_s": min(loops[(engine, mode, ctrl)]),
+                    **_errors(res.q, res.q_ref, res.t),
+                }
+            by_engine[engine] = rows
+        diffs = {}
+        if len(engine_names) > 1:  # the engines solve the same equations: their trajectories coincide
+            for ctrl in CONTROLLERS:
+                a, b = last[("project", "native", mode, ctrl)], last[("project", "python", mode, ctrl)]
+                diffs[ctrl] = float(np.max(np.abs(a.q - b.q)))
+        paper[mode] = {
+            "prepare_s": prepare_s[mode],
+            "engine": main,
+            "controllers": by_engine[main],
+            "engines": by_engine,
+            "engine_difference_rad": diffs,
+        }
+    for key in list(last):
+        if key[0] == "project" and key[1] == main:
+            last[("project", *key[2:])] = last[key]
 
     baselines: dict[str, Any] = {"plain": {}, "mujoco": {}}
     checks = []
@@ -189,6 +226,7 @@ def paper_and_baselines(s: Settings, log: Callable[[str], None] = print) -> dict
             **best,
             "real_time_factor": s.paper_duration / best["wall_s"],
             "ratio_project_run": proj["wall_s"] / best["wall_s"],
+            "ratio_python_engine_run": paper[mode]["engines"]["python"]["dsc"]["wall_s"] / best["wall_s"],
             "ratio_project_prepare_and_run": (proj["wall_s"] + prepare_s[mode]) / best["wall_s"],
             "fixed_point_iterations_mean": res.fixed_point_iterations,
             **errs,
@@ -204,6 +242,7 @@ def paper_and_baselines(s: Settings, log: Callable[[str], None] = print) -> dict
             **best,
             "real_time_factor": s.paper_duration / best["wall_s"],
             "ratio_project_run": proj["wall_s"] / best["wall_s"],
+            "ratio_python_engine_run": paper["reference"]["engines"]["python"]["dsc"]["wall_s"] / best["wall_s"],
             "mujoco_version": mujoco_baseline.mujoco.__version__,
             **errs,
         }
@@ -266,6 +305,7 @@ def micro(s: Settings, prepared: Prepared | None = None) -> dict[str, Any]:
         )
     free = Plant(model, grasp, disturbance, "actual")
     out["plant_evaluation"]["no_grasp"] = _per_call_us(lambda: free.acceleration(t, q, v, tau, False), n, r)
+    out["native_period"] = native_period(p, q, v, tau, k, n, r)
 
     # The baselines' plant evaluations at the same state.
     plain_eval = {}
@@ -297,6 +337,39 @@ def micro(s: Settings, prepared: Prepared | None = None) -> dict[str, Any]:
     return out
 
 
+def native_period(p: Prepared, q: np.ndarray, v: np.ndarray, tau: np.ndarray, k: int, n: int, r: int) -> dict[str, Any]:
+    """One call of the compiled plant step — a whole control period: the tool
+    frames recorded, four plant evaluations and the RK4 update — at the state
+    of :func:`micro`, per load mode and without the load [us]."""
+    try:
+        module = load_native()
+    except NativeUnavailable as exc:
+        return {"skipped": str(exc)}
+    out: dict[str, Any] = {}
+    grasp, model = p.grasp, p.model
+    fids = [model.frame_id(f) for f in grasp.frames]
+    for label, mode, held in (
+        ("actual", "actual", True),
+        ("reference", "reference", True),
+        ("no_grasp", "actual", False),
+    ):
+        plant = Plant(model, grasp, None, mode)
+        native = plant_step(plant, module)
+        rec_q, rec_v = np.zeros((2, model.nq)), np.zeros((2, model.nv))
+        rec_q[0], rec_v[0] = q, v
+        ref = np.zeros((2, 2, 3))
+        ref[:] = grasp.forces(p.reference.load_acc[k]).on_tips
+        native.bind(
+            rec_q, rec_v, np.zeros((1, 3, model.nv)), np.zeros(model.nv), np.array([1e-3]),
+            np.array([float(held), float(held)]), ref if mode == "reference" else np.zeros(0),
+            np.zeros((2, 2, 3)), fids, np.zeros((2, 2, 3)), np.zeros((2, 2)), 1, 1e8,
+        )  # fmt: skip
+        u = np.ascontiguousarray(tau, dtype=float)
+        out[label] = _per_call_us(lambda native=native, u=u: native.tick(0, u), n, r)
+        native.unbind()
+    return out
+
+
 # ---------------------------------------------------------------------- scaling with the model size
 def scaling_models() -> list[tuple[str, RobotModel, np.ndarray]]:
     """(name, model, centre configuration) of the 4-, 6- and 14-DOF robots."""
@@ -309,7 +382,14 @@ def scaling_models() -> list[tuple[str, RobotModel, np.ndarray]]:
 
 def scaling(s: Settings) -> list[dict[str, Any]]:
     """DSC on a joint-space sinusoidal reference, plant without load or disturbance:
-    cost per simulated second [s/s] and per tick [us], best of ``repeats``."""
+    cost per simulated second [s/s] and per tick [us], best of ``repeats``, per engine."""
+    rows = []
+    for engine in engines():
+        rows += _scaling(s, engine)
+    return rows
+
+
+def _scaling(s: Settings, engine: str) -> list[dict[str, Any]]:
     rows = []
     for name, model, center in scaling_models():
         ref = sinusoidal_reference(center, s.scaling_duration)
@@ -323,6 +403,7 @@ def scaling(s: Settings) -> list[dict[str, Any]]:
                     ref.q[0],
                     ref.v[0],
                     tool_frames=["arm1_tip", "arm2_tip"],
+                    engine=engine,
                 )
             )
             walls.append(wall)
@@ -331,6 +412,7 @@ def scaling(s: Settings) -> list[dict[str, Any]]:
         rows.append(
             {
                 "model": name,
+                "engine": engine,
                 "nv": model.nv,
                 "duration_s": s.scaling_duration,
                 "wall_s": best,
@@ -384,6 +466,7 @@ def durations(s: Settings, spread_limit: float = 1.3) -> dict[str, Any]:
         if len(costs) >= 2:
             spreads[phase] = max(costs) / min(costs) if min(costs) > 0 else math.inf
     return {
+        "engine": engines()[0],
         "runs": runs,
         "marginal": marginal,
         "spread_by_phase": spreads,

@@ -189,7 +189,16 @@ def test_quick_run_writes_a_complete_report(tmp_path: Path, capsys: pytest.Captu
             row = data["paper"][mode]["controllers"][ctrl]
             assert row["wall_s"] > 0 and math.isclose(row["real_time_factor"], 2.1 / row["wall_s"])
         assert data["baselines"]["plain"][mode]["ratio_project_run"] > 0
-    assert [r["nv"] for r in data["scaling"]] == [4, 6, 14]
+    engines = suite.engines()
+    assert engines[0] == "native"  # the compiled step builds here (the README's install provides all it needs)
+    for mode in ("actual", "reference"):
+        assert list(data["paper"][mode]["engines"]) == engines
+        assert data["paper"][mode]["engine"] == "native"
+        # The engines coincide to round-off on every controller.
+        assert max(data["paper"][mode]["engine_difference_rad"].values()) < 1e-9
+    for engine in engines:
+        assert [r["nv"] for r in data["scaling"] if r["engine"] == engine] == [4, 6, 14]
+    assert {"actual", "reference", "no_grasp"} == set(data["micro"]["native_period"])
     assert [r["duration_s"] for r in data["durations"]["runs"]] == list(suite.QUICK.durations)
     assert {"dsc", "smc", "ctc"} <= set(data["micro"]["controller_tick"])
     assert {"actual", "reference", "no_grasp"} <= set(data["micro"]["plant_evaluation"])

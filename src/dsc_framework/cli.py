@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 import warnings
@@ -26,6 +27,12 @@ from typing import Any
 
 from . import __version__
 from .errors import DSCError
+from .native import ENGINES
+
+ENGINE_HELP = (
+    "simulation engine: native (the compiled plant step), python, or auto (native when it builds; "
+    "default: $DSC_FRAMEWORK_ENGINE or auto)"
+)
 
 __all__ = ["main"]
 
@@ -69,6 +76,28 @@ def _table(metrics: dict[str, dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def _engine(name: str | None, quiet: bool) -> str:
+    """Resolve the simulation engine once (building the native step if needed),
+    printing a fallback warning as one line."""
+    from .native import resolve_engine
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        engine, _ = resolve_engine(name, verbose=not quiet)
+    for w in caught:
+        print(f"dsc-sim: warning: {w.message}", file=sys.stderr)
+    return engine
+
+
+def _cmd_build_native(args: argparse.Namespace) -> int:
+    from . import native
+
+    path = native.build(force=args.force, verbose=True)
+    native.load()
+    print(f"native plant step: {path}")
+    return 0
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from . import metrics as mt
     from .fileio import atomic_write_text
@@ -99,10 +128,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
         prepared = prepare(scn)
     for w in caught:
         print(f"dsc-sim: warning: {w.message}", file=sys.stderr)
+    engine = _engine(args.engine, args.quiet)
     results = []
     report: dict[str, Any] = {}
     for name in scn.controllers:
-        res = run(prepared, name, progress=_Progress(name, not args.quiet))
+        res = run(prepared, name, progress=_Progress(name, not args.quiet), engine=engine)
         results.append(res)
         res.save(out / f"{name}.npz")
         res.to_csv(out / f"{name}.csv")
@@ -186,6 +216,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
     sweep = load_sweep(args.file)
     out = Path(args.out) if args.out else Path("results") / sweep.name
+    # Built (if needed) once here, before the workers start; they inherit the choice.
+    os.environ["DSC_FRAMEWORK_ENGINE"] = _engine(args.engine, args.quiet)
     progress = SweepProgress(sys.stderr, enabled=not args.quiet)
     try:
         report = run_sweep(
@@ -243,6 +275,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--no-html", action="store_true", help="do not write the playback HTML")
     r.add_argument("--no-figures", action="store_true", help="do not draw the figures")
     r.add_argument("--quiet", action="store_true", help="print nothing")
+    r.add_argument("--engine", choices=list(ENGINES), help=ENGINE_HELP)
     r.set_defaults(func=_cmd_run)
 
     c = sub.add_parser("check-model", help="summarise a URDF and check the model identities")
@@ -275,7 +308,12 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("--scheduler", help="dask scheduler address (tcp://host:port); default: a LocalCluster")
     sw.add_argument("--no-summary", action="store_true", help="do not write the summary tables and plots")
     sw.add_argument("--quiet", action="store_true", help="no progress bar or table (the one-line summary stays)")
+    sw.add_argument("--engine", choices=list(ENGINES), help=ENGINE_HELP)
     sw.set_defaults(func=_cmd_sweep)
+
+    b = sub.add_parser("build-native", help="compile the native plant step now (it is otherwise built on first use)")
+    b.add_argument("--force", action="store_true", help="rebuild even if it is cached")
+    b.set_defaults(func=_cmd_build_native)
     return p
 
 

@@ -64,13 +64,17 @@ class ContactForces(NamedTuple):
     friction_use: np.ndarray
 
 
+#: The error message when the arms cannot move the load (a singular grasp relation).
+SINGULAR = "the grasp relation is singular (the arms cannot move the load)"
+
+
 def _inverse3(A: list[list[float]]) -> list[list[float]]:
     """Inverse of a 3 x 3 matrix (lists of floats) by its adjugate."""
     (a, b, c), (d, e, f), (g, h, i) = A
     co0, co1, co2 = e * i - f * h, f * g - d * i, d * h - e * g
     det = a * co0 + b * co1 + c * co2
     if det == 0.0 or not math.isfinite(det):
-        raise InputError("the grasp relation is singular (the arms cannot move the load)")
+        raise InputError(SINGULAR)
     k = 1.0 / det
     return [
         [co0 * k, (c * h - b * i) * k, (b * f - c * e) * k],
@@ -176,6 +180,15 @@ class FrictionGrasp:
         return np.array([c.normal[0], c.tangential[1], c.normal[1], c.tangential[1]])
 
     # ------------------------------------------------------------ coupled with the arms
+    def unbounded_error(self, loop_gain: float) -> InputError:
+        """The error of :meth:`solve_coupled` when no bounded squeeze exists."""
+        return InputError(
+            "the grasp relation has no bounded squeeze force: the squeeze moves the tips' mean "
+            f"acceleration sideways faster than friction can follow (loop gain {loop_gain:.3g} "
+            f">= 1 with mu = {self.mu}, safety = {self.safety}); use a smaller safety factor, a larger mu, "
+            "or the plant load mode 'reference'"
+        )
+
     def solve_coupled(
         self, a0: np.ndarray, G1: np.ndarray, G2: np.ndarray, first: float = 1.0
     ) -> tuple[np.ndarray, ContactForces]:
@@ -228,12 +241,7 @@ class FrictionGrasp:
             qb = -2.0 * c * c * sum(u[i] * w[i] for i in r3)
             qc = -c * c * sum(x * x for x in u)
             if qa <= 0.0:
-                raise InputError(
-                    "the grasp relation has no bounded squeeze force: the squeeze moves the tips' mean "
-                    f"acceleration sideways faster than friction can follow (loop gain {math.sqrt(1.0 - qa):.3g} "
-                    f">= 1 with mu = {self.mu}, safety = {self.safety}); use a smaller safety factor, a larger mu, "
-                    "or the plant load mode 'reference'"
-                )
+                raise self.unbounded_error(math.sqrt(1.0 - qa))
             N = (-qb + math.sqrt(max(qb * qb - 4.0 * qa * qc, 0.0))) / (2.0 * qa)
             a = [alpha[i] + beta[i] * N for i in r3]
             f_n = m * (dn_ + bn * N)  # m n . (a - g)

@@ -905,11 +905,13 @@ def run(
     plant_grasp: FrictionGrasp | None = None,
     on_divergence: str = "raise",
     progress: Any = None,
+    engine: str | None = None,
 ) -> SimulationResult:
     """Simulate one controller on a prepared scenario.
 
     ``plant_model`` and ``plant_grasp`` (optional) are the plant's own robot
     and load, e.g. perturbed copies; the controller always uses the nominal ones.
+    ``engine``: as :func:`dsc_framework.simulate` ("auto", "native", "python").
     """
     scn = prepared.scenario
     model = prepared.model
@@ -946,6 +948,7 @@ def run(
         meta=meta,
         progress=progress,
         expected_grasp=prepared.grasp,
+        engine=engine,
     )
 
 

@@ -28,8 +28,9 @@ import pinocchio as pin
 from .control import Controller
 from .disturbance import Disturbance, NoDisturbance
 from .errors import InputError, SimulationDiverged
-from .grasp import ContactForces, FrictionGrasp
+from .grasp import SINGULAR, ContactForces, FrictionGrasp
 from .model import RobotModel
+from .native import plant_step, resolve_engine
 from .result import SimulationResult
 
 __all__ = ["Plant", "RunReference", "simulate", "PLANT_LOAD_MODES"]
@@ -192,6 +193,7 @@ def simulate(
     meta: dict[str, Any] | None = None,
     progress: Callable[[int, int], None] | None = None,
     expected_grasp: FrictionGrasp | None = None,
+    engine: str | None = None,
 ) -> SimulationResult:
     """Run the sampled-data loop over the ticks of ``reference``.
 
@@ -214,6 +216,9 @@ def simulate(
         progress: called as ``progress(k, N)`` every few hundred ticks.
         expected_grasp: the grasp the controller assumes for its feed-forward
             (default: the plant's; differs when the load's mass or mu is mismatched).
+        engine: "auto", "native" (the compiled plant step, :mod:`dsc_framework.native`)
+            or "python" (this module's loop); None: ``$DSC_FRAMEWORK_ENGINE`` or
+            "auto". The result's ``meta["engine"]`` says which one ran.
     """
     model = plant.model
     q = model.check_q(q0).copy()
@@ -269,6 +274,7 @@ def simulate(
             plant_forces[int(kk)] = grasp._forces(reference.load_acc[kk])
     limit = plant.torque_limit
 
+    engine_name, native = resolve_engine(engine)
     controller.reset()
     plant.reset()
     ref_q, ref_v, ref_a = reference.q, reference.v, reference.a
@@ -281,57 +287,68 @@ def simulate(
     def integrate(qx: np.ndarray, dv: np.ndarray) -> np.ndarray:
         return qx + dv if same_space else np.array(pin.integrate(pm, qx, dv))
 
-    accel = plant._accel
-    for k in range(N):
-        held = bool(held_k[k])
-        rf = plant_forces[k]
-        rec_q[k], rec_v[k] = q, v
-        pin.forwardKinematics(pm, data, q)
-        for i, f in enumerate(fids):
-            rec_tips[k, i] = pin.updateFramePlacement(pm, data, f).translation
-        if grasp is not None:
-            rec_load[k] = rec_tips[k].mean(axis=0) if held and F == 2 else reference.load[k]
-        tau = controller.torque_unchecked(q, v, ref_q[k], ref_v[k], ref_a[k], hat[k])
-        rec_tau[k] = tau
-        rec_V[k] = controller.lyapunov()
-        u = tau if limit is None else np.clip(tau, -limit, limit)
-        if k + 1 == N:  # the last tick: record the forces, no step
-            rec_w[k] = W_last
-            _, forces = accel(q, v, u - W_last, held, rf)
-            if forces is not None:
-                rec_fc[k], rec_use[k] = forces.on_tips, forces.friction_use
-            break
-        Wk = W[k]
-        rec_w[k] = Wk[0]
-        h = float(H[k])
-        # RK4 over [t_k, t_k+1) with the torque held (zero-order hold).
-        for s in range(substeps):
-            j = 2 * s
-            a1, forces = accel(q, v, u - Wk[j], held, rf)
-            if s == 0 and forces is not None:
-                rec_fc[k], rec_use[k] = forces.on_tips, forces.friction_use
-            q2, v2 = integrate(q, 0.5 * h * v), v + 0.5 * h * a1
-            a2, _ = accel(q2, v2, u - Wk[j + 1], held, rf)
-            q3, v3 = integrate(q, 0.5 * h * v2), v + 0.5 * h * a2
-            a3, _ = accel(q3, v3, u - Wk[j + 1], held, rf)
-            q4, v4 = integrate(q, h * v3), v + h * a3
-            a4, _ = accel(q4, v4, u - Wk[j + 2], held, rf)
-            q = integrate(q, (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4))
-            v = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-        # Divergence: a non-finite state or |v| (Euclidean) above the limit.
-        vv = float(v @ v)
-        if not (vv < max_v2 and math.isfinite(float(q @ q))):
-            t_next = float(ticks[k + 1])
-            finite = math.isfinite(vv) and math.isfinite(float(q @ q))
-            reason = f"|v| > {max_velocity:g}" if finite else "non-finite state"
-            if on_divergence == "raise":
-                raise SimulationDiverged(t_next, q, v, reason)
-            message = str(SimulationDiverged(t_next, q, v, reason))
-            k_done = k + 1
-            break
-        if progress is not None and k % 200 == 0:
-            progress(k, N)
+    if native is None:
+        accel = plant._accel
+        for k in range(N):
+            held = bool(held_k[k])
+            rf = plant_forces[k]
+            rec_q[k], rec_v[k] = q, v
+            pin.forwardKinematics(pm, data, q)
+            for i, f in enumerate(fids):
+                rec_tips[k, i] = pin.updateFramePlacement(pm, data, f).translation
+            tau = controller.torque_unchecked(q, v, ref_q[k], ref_v[k], ref_a[k], hat[k])
+            rec_tau[k] = tau
+            rec_V[k] = controller.lyapunov()
+            u = tau if limit is None else np.clip(tau, -limit, limit)
+            if k + 1 == N:  # the last tick: record the forces, no step
+                rec_w[k] = W_last
+                _, forces = accel(q, v, u - W_last, held, rf)
+                if forces is not None:
+                    rec_fc[k], rec_use[k] = forces.on_tips, forces.friction_use
+                break
+            Wk = W[k]
+            rec_w[k] = Wk[0]
+            h = float(H[k])
+            # RK4 over [t_k, t_k+1) with the torque held (zero-order hold).
+            for s in range(substeps):
+                j = 2 * s
+                a1, forces = accel(q, v, u - Wk[j], held, rf)
+                if s == 0 and forces is not None:
+                    rec_fc[k], rec_use[k] = forces.on_tips, forces.friction_use
+                q2, v2 = integrate(q, 0.5 * h * v), v + 0.5 * h * a1
+                a2, _ = accel(q2, v2, u - Wk[j + 1], held, rf)
+                q3, v3 = integrate(q, 0.5 * h * v2), v + 0.5 * h * a2
+                a3, _ = accel(q3, v3, u - Wk[j + 1], held, rf)
+                q4, v4 = integrate(q, h * v3), v + h * a3
+                a4, _ = accel(q4, v4, u - Wk[j + 2], held, rf)
+                q = integrate(q, (h / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4))
+                v = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+            # Divergence: a non-finite state or |v| (Euclidean) above the limit.
+            vv = float(v @ v)
+            if not (vv < max_v2 and math.isfinite(float(q @ q))):
+                t_next = float(ticks[k + 1])
+                finite = math.isfinite(vv) and math.isfinite(float(q @ q))
+                reason = f"|v| > {max_velocity:g}" if finite else "non-finite state"
+                if on_divergence == "raise":
+                    raise SimulationDiverged(t_next, q, v, reason)
+                message = str(SimulationDiverged(t_next, q, v, reason))
+                k_done = k + 1
+                break
+            if progress is not None and k % 200 == 0:
+                progress(k, N)
+    else:
+        rec_q[0], rec_v[0] = q, v
+        rec_w[:-1], rec_w[-1] = W[:, 0], W_last
+        tables = (W, W_last, H, held_k, plant_forces, hat)
+        records = (rec_q, rec_v, rec_tau, rec_V, rec_tips, rec_fc, rec_use)
+        k_done, message = _native_loop(
+            native, plant, controller, reference, tables, records, fids, substeps, max_velocity, on_divergence, progress
+        )
     wall = _time.perf_counter() - wall0
+    if grasp is not None:  # the load's centre: the tips' mean while held (two tool frames), else the reference
+        rec_load[:] = reference.load
+        if F == 2:
+            rec_load[held_k] = rec_tips[held_k].mean(axis=1)
     if progress is not None:
         progress(k_done, N)
 
@@ -344,6 +361,7 @@ def simulate(
             "tool_frames": frames,
             "substeps": int(substeps),
             "plant_load": plant.load,
+            "engine": engine_name,
             "success": not message,
             "message": message,
             "wall_time_s": wall,
@@ -381,6 +399,82 @@ def simulate(
         meta=info,
         q_error=q_error,
     )
+
+
+def _native_loop(
+    module: Any,
+    plant: Plant,
+    controller: Controller,
+    reference: RunReference,
+    tables: tuple[Any, ...],
+    records: tuple[np.ndarray, ...],
+    fids: list[int],
+    substeps: int,
+    max_velocity: float,
+    on_divergence: str,
+    progress: Callable[[int, int], None] | None,
+) -> tuple[int, str]:
+    """The loop of :func:`simulate` with the plant stepped by the compiled
+    module: one call per tick records the tool frames and the contact forces
+    and integrates to the next tick in place (rows k+1 of the records).
+    Returns (ticks done, divergence message or "")."""
+    W, W_last, H, held_k, plant_forces, hat = tables
+    rec_q, rec_v, rec_tau, rec_V, rec_tips, rec_fc, rec_use = records
+    N = rec_q.shape[0]
+    ref_forces = np.zeros((0,))
+    if plant.grasp is not None and plant.load == "reference":
+        ref_forces = np.zeros((N, 2, 3))
+        for kk in np.flatnonzero(held_k):
+            fk = plant_forces[kk]
+            assert fk is not None
+            ref_forces[kk] = rec_fc[kk] = fk.on_tips  # state-independent: recorded up front
+            rec_use[kk] = fk.friction_use
+    native = plant_step(plant, module)
+    native.bind(
+        rec_q,
+        rec_v,
+        np.ascontiguousarray(W),
+        np.ascontiguousarray(W_last, dtype=float),
+        np.ascontiguousarray(H, dtype=float),
+        held_k.astype(float),
+        ref_forces,
+        rec_tips,
+        list(fids),
+        rec_fc,
+        rec_use,
+        int(substeps),
+        float(max_velocity) ** 2,
+    )
+    ref_q, ref_v, ref_a = reference.q, reference.v, reference.a
+    limit = plant.torque_limit
+    torque, lyapunov, tick = controller.torque_unchecked, controller.lyapunov, native.tick
+    try:
+        for k in range(N):
+            q, v = rec_q[k], rec_v[k]
+            tau = torque(q, v, ref_q[k], ref_v[k], ref_a[k], hat[k])
+            rec_tau[k] = tau
+            rec_V[k] = lyapunov()
+            u = np.asarray(tau if limit is None else np.clip(tau, -limit, limit), dtype=float)
+            status = tick(k, u)
+            if status:
+                t_next = float(reference.t[k + 1])
+                qn, vn = rec_q[k + 1].copy(), rec_v[k + 1].copy()
+                reason = f"|v| > {max_velocity:g}" if status == 1 else "non-finite state"
+                if on_divergence == "raise":
+                    raise SimulationDiverged(t_next, qn, vn, reason)
+                return k + 1, str(SimulationDiverged(t_next, qn, vn, reason))
+            if progress is not None and k % 200 == 0:
+                progress(k, N)
+    except RuntimeError as exc:
+        text = str(exc)
+        if text.startswith("dsc-grasp-unbounded") and plant.grasp is not None:
+            raise plant.grasp.unbounded_error(float(text.split()[1])) from None
+        if text.startswith("dsc-grasp-singular"):
+            raise InputError(SINGULAR) from None
+        raise
+    finally:
+        native.unbind()
+    return N, ""
 
 
 def tick_times(duration: float, control_rate: float) -> np.ndarray:

@@ -130,3 +130,19 @@ def test_a_smaller_true_mu_than_planned_slips() -> None:
     assert low.forces(a).normal == pytest.approx(nominal.forces(a).normal)  # the same squeeze
     assert max(low.forces(a).friction_use) == pytest.approx(1 / 0.8)  # beyond the cone: slip
     assert max(perturb_load(nominal, mu=1.25).forces(a).friction_use) == pytest.approx(0.8)
+
+
+def test_forces_table_is_forces_row_by_row() -> None:
+    """The vectorised tabulation equals the single-acceleration law (eq. 3-7) on
+    both branches of sign(f_n), at f_n = 0, and for a squeeze planned with another mu."""
+    rng = np.random.default_rng(3)
+    A = np.vstack([rng.normal(0, 5, (40, 3)), [[0.0, 0.0, 0.0], [0.0, 0.0, 9.81], [2.0, 0.0, 9.81]]])
+    for grasp in (
+        FrictionGrasp(("a", "b"), mass=1.0, mu=0.35),
+        FrictionGrasp(("a", "b"), mass=2.5, mu=0.2, normal=(0.0, 1.0, 1.0), safety=1.3, squeeze_mu=0.4),
+    ):
+        tab = grasp.forces_table(A)
+        for i, a in enumerate(A):
+            one = grasp.forces(a)
+            for field_tab, field_one in zip(tab, one, strict=True):
+                np.testing.assert_allclose(field_tab[i], field_one, rtol=1e-13, atol=1e-13)

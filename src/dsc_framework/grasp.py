@@ -169,6 +169,25 @@ class FrictionGrasp:
         use2 = half / (mu * N2) if N2 > 0 else (0.0 if half == 0 else math.inf)
         return ContactForces(on_tips6[:, :3], on_tips6, np.array((N1, N2)), half_t, np.array((use1, use2)))
 
+    def forces_table(self, a_load: np.ndarray) -> ContactForces:
+        """:meth:`forces` of many load accelerations at once, shape (K, 3) [m/s^2]
+        (eq. 3-7, vectorised; used to tabulate a run's forces before its loop).
+        Every field of the result gets a leading axis of size K."""
+        A = np.asarray(a_load, dtype=float).reshape(-1, 3)
+        n = self.normal
+        f = self.mass * (A - self.gravity)  # eq. 3
+        f_n = f @ n
+        half_t = 0.5 * (f - f_n[:, None] * n)
+        half = np.sqrt(np.einsum("ij,ij->i", half_t, half_t))
+        n_min = 2.0 * self._c * half  # type: ignore[attr-defined]  # eq. 4-5
+        N = np.stack([n_min + np.maximum(0.0, -f_n), n_min + np.maximum(0.0, f_n)], axis=1)  # eq. 6-7
+        on_tips6 = np.zeros((A.shape[0], 2, 6))
+        on_tips6[:, 0, :3] = N[:, :1] * n - half_t
+        on_tips6[:, 1, :3] = -N[:, 1:] * n - half_t
+        with np.errstate(divide="ignore", invalid="ignore"):
+            use = np.where(N > 0, half[:, None] / (self.mu * N), np.where(half[:, None] == 0, 0.0, np.inf))
+        return ContactForces(on_tips6[:, :, :3], on_tips6, N, half_t, use)
+
     def wrenches(self, forces: ContactForces) -> dict[str, np.ndarray]:
         """The forces on the tips as world-aligned wrenches at the tool frames."""
         return {self.frames[0]: forces.on_tips[0], self.frames[1]: forces.on_tips[1]}

@@ -240,12 +240,17 @@ def simulate(
     # Expected load wrenches for the controller, from the reference load
     # acceleration (SCENARIO.md: the controller knows it without measuring q'').
     hat: list[Any] = [()] * N
+    hat_table = np.zeros((N, 2, 3))  # the same forces as one array (the native engine's)
+    hat_fids = (-1, -1)
     nominal = expected_grasp if expected_grasp is not None else grasp
     if nominal is not None:
-        ctrl_fids = [controller.model.frame_id(f) for f in nominal.frames]
-        for kk in np.flatnonzero(reference.grasp):
-            on_tips6 = nominal._forces(reference.load_acc[kk]).on_tips6
-            hat[int(kk)] = ((ctrl_fids[0], on_tips6[0]), (ctrl_fids[1], on_tips6[1]))
+        c0, c1 = (controller.model.frame_id(f) for f in nominal.frames)
+        hat_fids = (c0, c1)
+        held_ticks = np.flatnonzero(reference.grasp)
+        table = nominal.forces_table(reference.load_acc[held_ticks]).on_tips6
+        hat_table[held_ticks] = table[:, :, :3]
+        for i, kk in enumerate(held_ticks.tolist()):
+            hat[kk] = ((c0, table[i, 0]), (c1, table[i, 1]))
 
     rec_q = np.zeros((N, nq))
     rec_v = np.zeros((N, nv))
@@ -270,8 +275,10 @@ def simulate(
     held_k = np.asarray(reference.grasp, dtype=bool) & (grasp is not None)
     plant_forces: list[ContactForces | None] = [None] * N
     if grasp is not None and plant.load == "reference":
-        for kk in np.flatnonzero(held_k):
-            plant_forces[int(kk)] = grasp._forces(reference.load_acc[kk])
+        ticks_held = np.flatnonzero(held_k)
+        tab = grasp.forces_table(reference.load_acc[ticks_held])
+        for i, kk in enumerate(ticks_held.tolist()):
+            plant_forces[kk] = ContactForces(*(x[i] for x in tab))
     limit = plant.torque_limit
 
     engine_name, native = resolve_engine(engine)
@@ -339,7 +346,7 @@ def simulate(
     else:
         rec_q[0], rec_v[0] = q, v
         rec_w[:-1], rec_w[-1] = W[:, 0], W_last
-        tables = (W, W_last, H, held_k, plant_forces, hat)
+        tables = (W, W_last, H, held_k, plant_forces, hat, (hat_table, hat_fids))
         records = (rec_q, rec_v, rec_tau, rec_V, rec_tips, rec_fc, rec_use)
         k_done, message = _native_loop(
             native, plant, controller, reference, tables, records, fids, substeps, max_velocity, on_divergence, progress
@@ -418,7 +425,7 @@ def _native_loop(
     module: one call per tick records the tool frames and the contact forces
     and integrates to the next tick in place (rows k+1 of the records).
     Returns (ticks done, divergence message or "")."""
-    W, W_last, H, held_k, plant_forces, hat = tables
+    W, W_last, H, held_k, plant_forces, hat, (hat_table, hat_fids) = tables
     rec_q, rec_v, rec_tau, rec_V, rec_tips, rec_fc, rec_use = records
     N = rec_q.shape[0]
     ref_forces = np.zeros((0,))
@@ -448,11 +455,24 @@ def _native_loop(
     ref_q, ref_v, ref_a = reference.q, reference.v, reference.a
     limit = plant.torque_limit
     torque, lyapunov, tick = controller.torque_unchecked, controller.lyapunov, native.tick
+    # A controller that composes outer law + the shared inverse dynamics (every
+    # registered one) gets the inverse dynamics compiled too, on its own model.
+    idyn = None
+    if type(controller).torque_unchecked is Controller.torque_unchecked:
+        cm = controller.model
+        idyn = module.NativeInverseDynamics(cm.model, np.ascontiguousarray(cm.damping, dtype=float), *hat_fids)
+        held_hat = np.array([1.0 if h else 0.0 for h in hat])
+        idyn.bind(hat_table, held_hat, rec_tau)
+        outer, id_torque = controller.outer_law, idyn.torque
     try:
         for k in range(N):
             q, v = rec_q[k], rec_v[k]
-            tau = torque(q, v, ref_q[k], ref_v[k], ref_a[k], hat[k])
-            rec_tau[k] = tau
+            if idyn is not None:
+                id_torque(k, q, v, np.asarray(outer(q, v, ref_q[k], ref_v[k], ref_a[k]), dtype=float))
+                tau = rec_tau[k]
+            else:
+                tau = torque(q, v, ref_q[k], ref_v[k], ref_a[k], hat[k])
+                rec_tau[k] = tau
             rec_V[k] = lyapunov()
             u = np.asarray(tau if limit is None else np.clip(tau, -limit, limit), dtype=float)
             status = tick(k, u)
@@ -474,6 +494,8 @@ def _native_loop(
         raise
     finally:
         native.unbind()
+        if idyn is not None:
+            idyn.unbind()
     return N, ""
 
 

@@ -8,6 +8,9 @@
 //     load relation solved in closed form (FrictionGrasp.solve_coupled);
 //   * classical RK4 with the torque held over the period (zero-order hold),
 //     the disturbance at every stage's time (tabulated by the caller).
+// Also the controllers' shared inverse dynamics (control/base.py):
+//   tau = RNEA(q, v, a_des) + B v - sum J^T F_hat  (eq. 8 solved for u, erratum 4),
+// with the expected load forces F_hat tabulated per tick.
 // Built and loaded by dsc_framework.native (our design choice: the Python
 // engine stays the reference, tests/test_native.py checks that both agree).
 
@@ -22,6 +25,7 @@
 #include <pinocchio/algorithm/jacobian.hpp>
 #include <pinocchio/algorithm/joint-configuration.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
+#include <pinocchio/algorithm/rnea.hpp>
 
 #include <boost/python.hpp>
 
@@ -393,9 +397,82 @@ class NativePlant {
   Vec tau_, tau_b_, iq_, idv_, a0_, q2_, q3_, q4_, qn_, a1_, a2_, a3_, a4_, v2_, v3_, v4_, vn_, un_, dq_;
 };
 
+// The controllers' inverse dynamics on the controller's own model
+// (RobotModel.inverse_dynamics_unchecked with the expected load wrenches).
+class NativeInverseDynamics {
+ public:
+  NativeInverseDynamics(const pinocchio::Model &model, bp::object damping, int frame1, int frame2)
+      : model_(model), data_(model_), grasp_(frame1 >= 0) {
+    Buffer b;
+    b.bind(damping, model_.nv, "damping", false);
+    damping_ = VecMap(b.data, model_.nv);
+    if (grasp_) {
+      if (frame1 >= static_cast<int>(model_.nframes) || frame2 < 0 || frame2 >= static_cast<int>(model_.nframes))
+        throw std::invalid_argument("grasp frame index out of range");
+      f1_ = static_cast<pinocchio::FrameIndex>(frame1);
+      f2_ = static_cast<pinocchio::FrameIndex>(frame2);
+    }
+    J6_.setZero(6, model_.nv);
+  }
+
+  // hat: (N, 2, 3) forces the load is expected to apply to the tips; held: (N,)
+  // 1.0 where the load is held; rec_tau: (N, nv), row k receives tick k's torque.
+  void bind(bp::object hat, bp::object held, bp::object rec_tau) {
+    held_.bind(held, -1, "held", false);
+    N_ = static_cast<int>(held_.size);
+    hat_.bind(hat, static_cast<Py_ssize_t>(N_) * 6, "hat", false);
+    tau_.bind(rec_tau, static_cast<Py_ssize_t>(N_) * model_.nv, "rec_tau", true);
+  }
+
+  void unbind() {
+    for (auto *b : {&held_, &hat_, &tau_}) b->release();
+    N_ = 0;
+  }
+
+  // rec_tau[k] = RNEA(q, v, a) + B v - J_1^T F_hat_1 - J_2^T F_hat_2 (the last two while held).
+  void torque(int k, bp::object q_obj, bp::object v_obj, bp::object a_obj) {
+    if (k < 0 || k >= N_) throw std::invalid_argument("tick index out of range (bind the run first)");
+    const int nq = model_.nq, nv = model_.nv;
+    q_.bind(q_obj, nq, "q", false);
+    v_.bind(v_obj, nv, "v", false);
+    a_.bind(a_obj, nv, "a", false);
+    const CRef q(VecMap(q_.data, nq)), v(VecMap(v_.data, nv)), a(VecMap(a_.data, nv));
+    VecMap out(tau_.data + static_cast<Py_ssize_t>(k) * nv, nv);
+    out = pinocchio::rnea(model_, data_, q, v, a);
+    out += damping_.cwiseProduct(v);
+    if (grasp_ && held_.data[k] != 0.0) {
+      pinocchio::computeJointJacobians(model_, data_, q);
+      const double *w = hat_.data + static_cast<Py_ssize_t>(k) * 6;
+      for (int i = 0; i < 2; ++i) {
+        J6_.setZero();
+        pinocchio::getFrameJacobian(model_, data_, i == 0 ? f1_ : f2_, pinocchio::LOCAL_WORLD_ALIGNED, J6_);
+        out.noalias() -= J6_.topRows<3>().transpose() * Eigen::Map<const Vec3>(w + 3 * i);
+      }
+    }
+    q_.release();
+    v_.release();
+    a_.release();
+  }
+
+ private:
+  pinocchio::Model model_;
+  pinocchio::Data data_;
+  Vec damping_;
+  bool grasp_;
+  pinocchio::FrameIndex f1_ = 0, f2_ = 0;
+  int N_ = 0;
+  Buffer held_, hat_, tau_, q_, v_, a_;
+  Matrix6x J6_;
+};
+
 }  // namespace
 
 BOOST_PYTHON_MODULE(_dsc_native) {
+  bp::class_<NativeInverseDynamics, boost::noncopyable>(
+      "NativeInverseDynamics", bp::init<const pinocchio::Model &, bp::object, int, int>())
+      .def("bind", &NativeInverseDynamics::bind)
+      .def("unbind", &NativeInverseDynamics::unbind)
+      .def("torque", &NativeInverseDynamics::torque);
   bp::class_<NativePlant, boost::noncopyable>(
       "NativePlant", bp::init<const pinocchio::Model &, bp::object, int, int, double, double, double, bp::object,
                               bp::object, bool>())

@@ -273,15 +273,16 @@ def simulate(
     W_last = W[-1]
     W = W[:-1].reshape(N - 1, 2 * substeps + 1, nv)
     held_k = np.asarray(reference.grasp, dtype=bool) & (grasp is not None)
+    engine_name, native = resolve_engine(engine)
     plant_forces: list[ContactForces | None] = [None] * N
+    ref_table: tuple[np.ndarray, ContactForces] | None = None  # (held ticks, their forces)
     if grasp is not None and plant.load == "reference":
         ticks_held = np.flatnonzero(held_k)
-        tab = grasp.forces_table(reference.load_acc[ticks_held])
-        for i, kk in enumerate(ticks_held.tolist()):
-            plant_forces[kk] = ContactForces(*(x[i] for x in tab))
+        ref_table = (ticks_held, grasp.forces_table(reference.load_acc[ticks_held]))
+        if native is None:  # the Python loop reads one ContactForces per tick
+            for i, kk in enumerate(ticks_held.tolist()):
+                plant_forces[kk] = ContactForces(*(x[i] for x in ref_table[1]))
     limit = plant.torque_limit
-
-    engine_name, native = resolve_engine(engine)
     controller.reset()
     plant.reset()
     ref_q, ref_v, ref_a = reference.q, reference.v, reference.a
@@ -346,7 +347,7 @@ def simulate(
     else:
         rec_q[0], rec_v[0] = q, v
         rec_w[:-1], rec_w[-1] = W[:, 0], W_last
-        tables = (W, W_last, H, held_k, plant_forces, hat, (hat_table, hat_fids))
+        tables = (W, W_last, H, held_k, ref_table, hat, (hat_table, hat_fids))
         records = (rec_q, rec_v, rec_tau, rec_V, rec_tips, rec_fc, rec_use)
         k_done, message = _native_loop(
             native, plant, controller, reference, tables, records, fids, substeps, max_velocity, on_divergence, progress
@@ -425,17 +426,15 @@ def _native_loop(
     module: one call per tick records the tool frames and the contact forces
     and integrates to the next tick in place (rows k+1 of the records).
     Returns (ticks done, divergence message or "")."""
-    W, W_last, H, held_k, plant_forces, hat, (hat_table, hat_fids) = tables
+    W, W_last, H, held_k, ref_table, hat, (hat_table, hat_fids) = tables
     rec_q, rec_v, rec_tau, rec_V, rec_tips, rec_fc, rec_use = records
     N = rec_q.shape[0]
     ref_forces = np.zeros((0,))
-    if plant.grasp is not None and plant.load == "reference":
+    if ref_table is not None:  # "reference" load: state-independent forces, recorded up front
+        ticks_held, tab = ref_table
         ref_forces = np.zeros((N, 2, 3))
-        for kk in np.flatnonzero(held_k):
-            fk = plant_forces[kk]
-            assert fk is not None
-            ref_forces[kk] = rec_fc[kk] = fk.on_tips  # state-independent: recorded up front
-            rec_use[kk] = fk.friction_use
+        ref_forces[ticks_held] = rec_fc[ticks_held] = tab.on_tips
+        rec_use[ticks_held] = tab.friction_use
     native = plant_step(plant, module)
     native.bind(
         rec_q,

@@ -37,8 +37,8 @@ import pinocchio as pin  # noqa: E402
 import suite  # noqa: E402
 from report import format_report  # noqa: E402
 
+from dsc_framework.config.scenario import Scenario, prepare, run  # noqa: E402
 from dsc_framework.fileio import atomic_write_text  # noqa: E402
-from dsc_framework.scenario import Scenario, prepare, run  # noqa: E402
 
 
 def _cpu() -> str:

@@ -34,12 +34,12 @@ from models import planar_center, planar_dual_arm_urdf, sinusoidal_reference, sp
 from plain import PlainPaperSimulation
 
 from dsc_framework import RobotModel, urdf_path
+from dsc_framework.config.scenario import Prepared, Scenario, prepare, run
 from dsc_framework.control import make_controller
-from dsc_framework.disturbance import make_disturbance
-from dsc_framework.native import NativeUnavailable, plant_step
-from dsc_framework.native import load as load_native
-from dsc_framework.scenario import Prepared, Scenario, prepare, run
+from dsc_framework.physics.disturbance import make_disturbance
 from dsc_framework.simulation import Plant, simulate
+from dsc_framework.simulation.native import NativeUnavailable, plant_step
+from dsc_framework.simulation.native import load as load_native
 
 __all__ = ["Settings", "FULL", "QUICK", "paper_and_baselines", "micro", "scaling", "durations", "agreement"]
 

@@ -12,7 +12,7 @@ import argparse
 import numpy as np
 
 from dsc_framework import RobotModel, urdf_path
-from dsc_framework import appendix as ap
+from dsc_framework.verify import appendix as ap
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from dsc_framework import DSCError
-from dsc_framework.scenario import load_scenario, prepare, run
+from dsc_framework.config.scenario import load_scenario, prepare, run
 
 
 def main(scenario: Path | None = None, argv: list[str] | None = None, description: str | None = None) -> int:

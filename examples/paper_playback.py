@@ -15,7 +15,7 @@ import webbrowser
 from pathlib import Path
 
 from dsc_framework import DSCError
-from dsc_framework.scenario import Scenario, prepare, run
+from dsc_framework.config.scenario import Scenario, prepare, run
 from dsc_framework.visualization import export_html
 
 

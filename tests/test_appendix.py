@@ -1,4 +1,4 @@
-"""Tests of ``dsc_framework.appendix`` (the paper's closed form) against
+"""Tests of ``dsc_framework.verify.appendix`` (the paper's closed form) against
 Pinocchio on the shipped URDF, and of the paper's errata (SCENARIO.md)."""
 
 from __future__ import annotations
@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from dsc_framework import InputError, RobotModel
-from dsc_framework import appendix as ap
-from dsc_framework.description import PaperRobotParameters, paper_robot_urdf
+from dsc_framework.model.description import PaperRobotParameters, paper_robot_urdf
+from dsc_framework.verify import appendix as ap
 
 N_STATES = 300
 

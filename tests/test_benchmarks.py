@@ -26,8 +26,8 @@ from models import (  # noqa: E402
 )
 
 from dsc_framework import RobotModel, urdf_path  # noqa: E402
-from dsc_framework.grasp import FrictionGrasp  # noqa: E402
-from dsc_framework.scenario import Scenario, prepare, run  # noqa: E402
+from dsc_framework.config.scenario import Scenario, prepare, run  # noqa: E402
+from dsc_framework.physics.grasp import FrictionGrasp  # noqa: E402
 
 needs_mujoco = pytest.mark.skipif(
     not mujoco_baseline.available(), reason="the 'mujoco' package is not importable (pip install mujoco)"

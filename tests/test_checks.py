@@ -1,4 +1,4 @@
-"""Tests of ``dsc_framework.checks``: the identity checks pass on sound models,
+"""Tests of ``dsc_framework.verify.checks``: the identity checks pass on sound models,
 fail (without raising) on broken ones, and the summary describes the model."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from dsc_framework import InputError, RobotModel
-from dsc_framework.checks import (
+from dsc_framework.verify.checks import (
     CHECK_NAMES,
     CheckResult,
     format_report,

@@ -10,7 +10,7 @@ import pytest
 
 from dsc_framework import urdf_path
 from dsc_framework.cli import main
-from dsc_framework.result import SimulationResult
+from dsc_framework.results.result import SimulationResult
 
 
 def test_run_writes_every_output(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -13,8 +13,8 @@ import pytest
 from conftest import PLANAR_2LINK_URDF, SPATIAL_3DOF_URDF
 
 from dsc_framework import InputError, ModelError, RobotModel
-from dsc_framework.compose import ArmPlacement, base_placement, compose_arms
-from dsc_framework.robots import has_example_robot_data
+from dsc_framework.model.compose import ArmPlacement, base_placement, compose_arms
+from dsc_framework.model.robots import has_example_robot_data
 
 needs_erd = pytest.mark.skipif(
     not has_example_robot_data(),
@@ -42,7 +42,7 @@ def _check_blocks(arms: list[tuple[str, str, tuple, tuple, str]], seed: int = 0)
     for u, p, xyz, rpy, tool in arms:
         T = base_placement(xyz, rpy)
         R, t = T[:3, :3], T[:3, 3]
-        from dsc_framework.robots import resolve_robot
+        from dsc_framework.model.robots import resolve_robot
 
         arm_text = u if "<robot" in u else resolve_robot(u).text()
         singles.append((RobotModel.from_urdf(arm_text, gravity=R.T @ g), p, R, t, tool))

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from dsc_framework import NameNotFound, RobotModel, urdf_path
-from dsc_framework.description import PaperRobotParameters, paper_robot_urdf, shipped_urdfs, write_paper_robot
+from dsc_framework.model.description import PaperRobotParameters, paper_robot_urdf, shipped_urdfs, write_paper_robot
 
 REPO_URDF = Path(__file__).resolve().parents[1] / "urdf" / "paper_dual_arm.urdf"
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from dsc_framework import InputError, NameNotFound
-from dsc_framework.disturbance import BandLimitedNoise, MultiSine, Pulse, Step, make_disturbance
+from dsc_framework.physics.disturbance import BandLimitedNoise, MultiSine, Pulse, Step, make_disturbance
 
 
 def test_multisine_is_scenario_md() -> None:

@@ -16,9 +16,9 @@ import pytest
 from conftest import MASSLESS_LINK_URDF, SPATIAL_3DOF_URDF
 
 from dsc_framework import ConfigError
-from dsc_framework.checks import run_identity_checks
-from dsc_framework.robots import has_example_robot_data
-from dsc_framework.scenario import ReferenceLimitWarning, Scenario, build_robot, load_scenario, prepare, run
+from dsc_framework.config.scenario import ReferenceLimitWarning, Scenario, build_robot, load_scenario, prepare, run
+from dsc_framework.model.robots import has_example_robot_data
+from dsc_framework.verify.checks import run_identity_checks
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 needs_erd = pytest.mark.skipif(
@@ -505,10 +505,10 @@ kind = "joint"
 def test_docs_describe_every_key() -> None:
     import re
 
+    from dsc_framework.config.scenario import _REFERENCE_EXTRA, _TOML_KEYS
     from dsc_framework.control import CONTROLLERS
-    from dsc_framework.disturbance import DISTURBANCES
-    from dsc_framework.paths import _SEGMENT_KEYS, PROFILES
-    from dsc_framework.scenario import _REFERENCE_EXTRA, _TOML_KEYS
+    from dsc_framework.physics.disturbance import DISTURBANCES
+    from dsc_framework.references.paths import _SEGMENT_KEYS, PROFILES
 
     doc = (Path(__file__).resolve().parents[1] / "docs" / "scenarios.md").read_text(encoding="utf-8")
     keys = {k for keys in _TOML_KEYS.values() for k in keys} | set(_REFERENCE_EXTRA) | set(_TOML_KEYS)

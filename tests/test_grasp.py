@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from dsc_framework import InputError
-from dsc_framework.grasp import FrictionGrasp
+from dsc_framework.physics.grasp import FrictionGrasp
 
 M, MU, G = 1.0, 0.35, 9.81
 
@@ -112,7 +112,7 @@ def test_bad_acceleration(grasp: FrictionGrasp) -> None:
 
 
 def test_matches_the_appendix_interaction_forces(grasp: FrictionGrasp) -> None:
-    from dsc_framework import appendix
+    from dsc_framework.verify import appendix
 
     rng = np.random.default_rng(5)
     for _ in range(100):
@@ -121,7 +121,7 @@ def test_matches_the_appendix_interaction_forces(grasp: FrictionGrasp) -> None:
 
 
 def test_a_smaller_true_mu_than_planned_slips() -> None:
-    from dsc_framework.perturb import perturb_load
+    from dsc_framework.physics.perturb import perturb_load
 
     nominal = FrictionGrasp(("a", "b"), mass=1.0, mu=0.35)
     low = perturb_load(nominal, mu=0.8)  # the true mu is 20 % below the planned one

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from dsc_framework import metrics as mt
-from dsc_framework.result import SimulationResult
+from dsc_framework.results import metrics as mt
+from dsc_framework.results.result import SimulationResult
 
 
 def synthetic() -> SimulationResult:

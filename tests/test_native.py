@@ -1,4 +1,4 @@
-"""The compiled plant step (dsc_framework.native) against the Python loop.
+"""The compiled plant step (dsc_framework.simulation.native) against the Python loop.
 
 Both engines solve the same equations (eq. 8 by ABA, the grasp of eq. 3-7
 with the "actual" load relation in closed form, RK4 with the torque held), so
@@ -16,12 +16,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dsc_framework import InputError, RobotModel, SimulationDiverged, native, urdf_path
+from dsc_framework import InputError, RobotModel, SimulationDiverged, urdf_path
+from dsc_framework.simulation import native
+from dsc_framework.config.scenario import Scenario, prepare, run
 from dsc_framework.control import make_controller
-from dsc_framework.disturbance import MultiSine
-from dsc_framework.grasp import FrictionGrasp
-from dsc_framework.perturb import Perturbation, perturb_load, perturbed_model
-from dsc_framework.scenario import Scenario, prepare, run
+from dsc_framework.physics.disturbance import MultiSine
+from dsc_framework.physics.grasp import FrictionGrasp
+from dsc_framework.physics.perturb import Perturbation, perturb_load, perturbed_model
 from dsc_framework.simulation import Plant, RunReference, simulate, tick_times
 
 ARRAYS = (

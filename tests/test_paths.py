@@ -9,8 +9,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from dsc_framework.paths import PROFILES, SettingError, parse_orientation, parse_path, profile
-from dsc_framework.tomlpos import locate
+from dsc_framework.config.tomlpos import locate
+from dsc_framework.references.paths import PROFILES, SettingError, parse_orientation, parse_path, profile
 
 H = 1e-6
 

@@ -1,4 +1,4 @@
-"""Perturbed robot models and loads (dsc_framework.perturb), model mismatch in
+"""Perturbed robot models and loads (dsc_framework.physics.perturb), model mismatch in
 runs, and property-based checks of the grasp and the model identities.
 
 Measured (DSC, paper scenario, 0.5 s, no disturbance; every link +20 % mass,
@@ -20,9 +20,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from dsc_framework import InputError, ModelError, NameNotFound, RobotModel, URDFNotFound, urdf_path
-from dsc_framework import metrics as mt
-from dsc_framework.grasp import FrictionGrasp
-from dsc_framework.perturb import (
+from dsc_framework.config.scenario import Scenario, prepare, run
+from dsc_framework.physics.grasp import FrictionGrasp
+from dsc_framework.physics.perturb import (
     Perturbation,
     RandomPerturbation,
     combine,
@@ -32,7 +32,7 @@ from dsc_framework.perturb import (
     perturb_urdf,
     perturbed_model,
 )
-from dsc_framework.scenario import Scenario, prepare, run
+from dsc_framework.results import metrics as mt
 
 PAPER_TEXT = urdf_path().read_text(encoding="utf-8")
 PAPER = RobotModel.from_urdf(PAPER_TEXT)

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from dsc_framework import InputError
-from dsc_framework.result import SimulationResult
-from dsc_framework.scenario import Scenario, prepare, run
+from dsc_framework.config.scenario import Scenario, prepare, run
+from dsc_framework.results.result import SimulationResult
 
 
 @pytest.fixture(scope="module")

@@ -13,8 +13,7 @@ import pytest
 from conftest import SPATIAL_3DOF_URDF
 
 from dsc_framework import InputError, JointNotFound, NameNotFound, RobotModel, URDFNotFound
-from dsc_framework.checks import run_identity_checks
-from dsc_framework.description import (
+from dsc_framework.model.description import (
     PaperRobotParameters,
     PlanarDualArmParameters,
     paper_robot_urdf,
@@ -22,8 +21,8 @@ from dsc_framework.description import (
     shipped_urdfs,
     urdf_path,
 )
-from dsc_framework.reduce import controlled_model, lock_joints, lock_joints_in_urdf
-from dsc_framework.robots import (
+from dsc_framework.model.reduce import controlled_model, lock_joints, lock_joints_in_urdf
+from dsc_framework.model.robots import (
     ERD_ENV,
     ExampleRobotDataMissing,
     absolute_mesh_paths,
@@ -31,6 +30,7 @@ from dsc_framework.robots import (
     resolve_robot,
     robot_specs,
 )
+from dsc_framework.verify.checks import run_identity_checks
 
 REPO = Path(__file__).resolve().parents[1]
 needs_erd = pytest.mark.skipif(

@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 
 from dsc_framework import ConfigError
-from dsc_framework.scenario import Scenario, load_scenario
+from dsc_framework.config.scenario import Scenario, load_scenario
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 

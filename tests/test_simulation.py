@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 from dsc_framework import InputError, RobotModel, SimulationDiverged, urdf_path
-from dsc_framework import metrics as mt
+from dsc_framework.config.scenario import Scenario, prepare, run
 from dsc_framework.control import Controller
-from dsc_framework.disturbance import MultiSine
-from dsc_framework.grasp import FrictionGrasp
-from dsc_framework.scenario import Scenario, prepare, run
+from dsc_framework.physics.disturbance import MultiSine
+from dsc_framework.physics.grasp import FrictionGrasp
+from dsc_framework.results import metrics as mt
 from dsc_framework.simulation import Plant, RunReference, simulate, tick_times
 
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from dsc_framework import IKError, InputError, RobotModel, urdf_path
-from dsc_framework.trajectory import (
+from dsc_framework.references.trajectory import (
     DampedLeastSquaresIK,
     PaperReference,
     TwoLinkIK,

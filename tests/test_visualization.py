@@ -21,8 +21,8 @@ import pinocchio as pin
 import pytest
 
 from dsc_framework import InputError, ModelError, urdf_path
-from dsc_framework.result import SimulationResult
-from dsc_framework.robots import has_example_robot_data, resolve_robot
+from dsc_framework.model.robots import has_example_robot_data, resolve_robot
+from dsc_framework.results.result import SimulationResult
 from dsc_framework.visualization import (
     LivePlayer,
     Playback,

@@ -5,7 +5,6 @@ Dynamic Surface Controller" (DSC vs sliding mode control on a planar 4-DOF
 dual-arm robot carrying a load by friction) and generalises it to any URDF.
 """
 
-from .description import PAPER_ROBOT, urdf_path
 from .errors import (
     ConfigError,
     DSCError,
@@ -18,7 +17,8 @@ from .errors import (
     SimulationDiverged,
     URDFNotFound,
 )
-from .model import RobotModel
+from .model.description import PAPER_ROBOT, urdf_path
+from .model.robot import RobotModel
 
 __version__ = "0.1.0"
 

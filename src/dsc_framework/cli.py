@@ -27,7 +27,7 @@ from typing import Any
 
 from . import __version__
 from .errors import DSCError
-from .native import ENGINES
+from .simulation.native import ENGINES
 
 ENGINE_HELP = (
     "simulation engine: native (the compiled plant step), python, or auto (native when it builds; "
@@ -79,7 +79,7 @@ def _table(metrics: dict[str, dict[str, Any]]) -> str:
 def _engine(name: str | None, quiet: bool) -> str:
     """Resolve the simulation engine once (building the native step if needed),
     printing a fallback warning as one line."""
-    from .native import resolve_engine
+    from .simulation.native import resolve_engine
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -90,7 +90,7 @@ def _engine(name: str | None, quiet: bool) -> str:
 
 
 def _cmd_build_native(args: argparse.Namespace) -> int:
-    from . import native
+    from .simulation import native
 
     path = native.build(force=args.force, verbose=True)
     native.load()
@@ -99,9 +99,9 @@ def _cmd_build_native(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from . import metrics as mt
+    from .config.scenario import Scenario, load_scenario, prepare, run
     from .fileio import atomic_write_text
-    from .scenario import Scenario, load_scenario, prepare, run
+    from .results import metrics as mt
 
     scn = load_scenario(args.scenario) if args.scenario else Scenario()
     changes: dict[str, Any] = {}
@@ -138,7 +138,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         res.to_csv(out / f"{name}.csv")
         report[name] = mt.summary(res, scn.transient)
     if not args.no_figures:
-        from .plots import write_figures
+        from .results.figures import write_figures
 
         write_figures(results, out)
     doc = {"scenario": scn.to_dict(), "controllers": report}
@@ -167,9 +167,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_check_model(args: argparse.Namespace) -> int:
-    from .checks import format_report, model_summary, run_identity_checks
-    from .model import RobotModel
-    from .robots import resolve_robot
+    from .model.robot import RobotModel
+    from .model.robots import resolve_robot
+    from .verify.checks import format_report, model_summary, run_identity_checks
 
     source = resolve_robot(args.urdf)
     robot = RobotModel.from_urdf(source.text())
@@ -182,7 +182,7 @@ def _cmd_check_model(args: argparse.Namespace) -> int:
 
 
 def _cmd_export_html(args: argparse.Namespace) -> int:
-    from .result import SimulationResult
+    from .results.result import SimulationResult
     from .visualization import export_html
 
     results = [SimulationResult.load(p) for p in args.run]
@@ -194,7 +194,7 @@ def _cmd_export_html(args: argparse.Namespace) -> int:
 
 
 def _cmd_play(args: argparse.Namespace) -> int:
-    from .result import SimulationResult
+    from .results.result import SimulationResult
     from .visualization import LivePlayer
 
     results = [SimulationResult.load(p) for p in args.run]

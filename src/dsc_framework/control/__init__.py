@@ -7,7 +7,7 @@ import inspect
 from typing import Any
 
 from ..errors import InputError, NameNotFound
-from ..model import RobotModel
+from ..model.robot import RobotModel
 from .base import Controller, positive_gain
 from .computed_torque import ComputedTorque
 from .dynamic_surface import DynamicSurface

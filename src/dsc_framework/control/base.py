@@ -18,7 +18,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import InputError
-from ..model import RobotModel, Wrenches
+from ..model.robot import RobotModel, Wrenches
 
 __all__ = ["Controller", "positive_gain"]
 

@@ -19,7 +19,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ..errors import InputError
-from ..model import RobotModel
+from ..model.robot import RobotModel
 from .base import Controller, positive_gain
 
 __all__ = ["SlidingMode"]

@@ -69,7 +69,7 @@ order is draw by draw, the grid inside. A run's **seed** is the grid's
 from ``(sweep.seed, draw, grid seed)``. It seeds ``[perturb.random]`` and a
 ``"noise"`` disturbance (our choice). The plant's model is the product of
 ``[perturb]``, the run's ``[perturb.random]`` draw and the ``link_*`` /
-``joint_damping`` factors (:func:`dsc_framework.perturb.combine`); the
+``joint_damping`` factors (:func:`dsc_framework.physics.perturb.combine`); the
 controller always keeps the nominal model and load.
 
 ``disturbance_scale`` multiplies the kind's amplitude option (our choice):

@@ -6,10 +6,10 @@ from __future__ import annotations
 import time
 from dataclasses import replace
 
+from ..config.scenario import Prepared, Scenario, prepare, run
 from ..errors import DSCError
-from ..metrics import summary as metrics_summary
-from ..perturb import perturb_load, perturbed_model
-from ..scenario import Prepared, Scenario, prepare, run
+from ..physics.perturb import perturb_load, perturbed_model
+from ..results.metrics import summary as metrics_summary
 from .results import _clean
 from .runs import RunSpec, _json
 

@@ -10,8 +10,8 @@ from typing import Any
 
 import numpy as np
 
-from ..perturb import Perturbation
-from ..scenario import Scenario
+from ..config.scenario import Scenario
+from ..physics.perturb import Perturbation
 
 __all__ = ["RunSpec", "Sweep"]
 

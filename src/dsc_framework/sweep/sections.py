@@ -7,12 +7,12 @@ import re
 from pathlib import Path
 from typing import Any
 
+from ..config.scenario import Prepared, Scenario, load_scenario, prepare
 from ..control import CONTROLLERS, make_controller
-from ..description import shipped_urdfs
-from ..disturbance import make_disturbance
 from ..errors import ConfigError, DSCError
-from ..perturb import Perturbation, RandomPerturbation
-from ..scenario import Prepared, Scenario, load_scenario, prepare
+from ..model.description import shipped_urdfs
+from ..physics.disturbance import make_disturbance
+from ..physics.perturb import Perturbation, RandomPerturbation
 from .reader import _Reader
 
 #: [base] key -> Scenario attribute.

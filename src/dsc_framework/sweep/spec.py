@@ -15,11 +15,11 @@ from typing import Any
 import numpy as np
 import tomllib
 
+from ..config.scenario import Scenario
 from ..control import CONTROLLERS
-from ..disturbance import DISTURBANCES
 from ..errors import ConfigError
-from ..perturb import Perturbation, combine
-from ..scenario import Scenario
+from ..physics.disturbance import DISTURBANCES
+from ..physics.perturb import Perturbation, combine
 from .executors import _check_executor
 from .reader import _line_of, _Reader
 from .runs import RunSpec, Sweep, _run_id

@@ -14,7 +14,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import InputError, ModelError
-from ..result import SimulationResult
+from ..results.result import SimulationResult
 from .backend import _meshcat
 from .collada import _read_collada
 from .inputs import PathsLike, _build_model, _compare_robot, _package_dirs, _robot_meta, _urdf_text

@@ -12,7 +12,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import InputError, ModelError
-from ..result import SimulationResult
+from ..results.result import SimulationResult
 
 RunLike = SimulationResult | str | os.PathLike
 PathsLike = str | os.PathLike | Sequence[str | os.PathLike] | None

@@ -12,7 +12,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import InputError
-from ..result import SimulationResult
+from ..results.result import SimulationResult
 from .backend import _meshcat
 from .camera import _three, frame_box
 from .frames import DEFAULT_FPS, _check_fps, _check_speed, frame_samples
@@ -56,7 +56,7 @@ class Playback:
     the animation of their motion.
 
     Args:
-        results: a :class:`~dsc_framework.result.SimulationResult`, a run file
+        results: a :class:`~dsc_framework.results.result.SimulationResult`, a run file
             path, or a sequence of them (several runs are drawn on top of each
             other, the second and later robots faded, each under its
             controller's name).

@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .errors import FrameNotFound, InputError, JointNotFound, ModelError, URDFNotFound
+from ..errors import FrameNotFound, InputError, JointNotFound, ModelError, URDFNotFound
 
 __all__ = ["RobotModel", "Wrenches"]
 

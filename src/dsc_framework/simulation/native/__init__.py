@@ -43,7 +43,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from ..errors import DSCError, InputError
+from ...errors import DSCError, InputError
 
 __all__ = [
     "ENGINES",

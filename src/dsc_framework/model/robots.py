@@ -26,8 +26,8 @@ from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 
+from ..errors import ModelError, NameNotFound, URDFNotFound
 from .description import shipped_urdfs
-from .errors import ModelError, NameNotFound, URDFNotFound
 
 __all__ = [
     "EXAMPLE_ROBOT_DATA",

@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from .errors import InputError
-from .fileio import atomic_path, atomic_write_text
+from ..errors import InputError
+from ..fileio import atomic_path, atomic_write_text
 
 __all__ = ["SimulationResult", "FORMAT_VERSION"]
 

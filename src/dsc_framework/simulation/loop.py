@@ -25,13 +25,13 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from .control import Controller
-from .disturbance import Disturbance, NoDisturbance
-from .errors import InputError, SimulationDiverged
-from .grasp import SINGULAR, ContactForces, FrictionGrasp
-from .model import RobotModel
+from ..control import Controller
+from ..errors import InputError, SimulationDiverged
+from ..model.robot import RobotModel
+from ..physics.disturbance import Disturbance, NoDisturbance
+from ..physics.grasp import SINGULAR, ContactForces, FrictionGrasp
+from ..results.result import SimulationResult
 from .native import plant_step, resolve_engine
-from .result import SimulationResult
 
 __all__ = ["Plant", "RunReference", "simulate", "PLANT_LOAD_MODES"]
 
@@ -216,7 +216,7 @@ def simulate(
         progress: called as ``progress(k, N)`` every few hundred ticks.
         expected_grasp: the grasp the controller assumes for its feed-forward
             (default: the plant's; differs when the load's mass or mu is mismatched).
-        engine: "auto", "native" (the compiled plant step, :mod:`dsc_framework.native`)
+        engine: "auto", "native" (the compiled plant step, :mod:`dsc_framework.simulation.native`)
             or "python" (this module's loop); None: ``$DSC_FRAMEWORK_ENGINE`` or
             "auto". The result's ``meta["engine"]`` says which one ran.
     """

@@ -40,10 +40,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .errors import InputError
+from ..errors import InputError
 
 if TYPE_CHECKING:  # only for the annotation: this module stays pure numpy
-    from .description import PaperRobotParameters
+    from ..model.description import PaperRobotParameters
 
 __all__ = [
     "AppendixParameters",
@@ -121,7 +121,7 @@ class AppendixParameters:
 
     @classmethod
     def from_paper_robot(cls, params: PaperRobotParameters, **load: float) -> AppendixParameters:
-        """The parameters matching a :class:`~dsc_framework.description.PaperRobotParameters`
+        """The parameters matching a :class:`~dsc_framework.model.description.PaperRobotParameters`
         (the URDF generator's), so that the closed form and a generated URDF
         describe the same robot. Load and gravity values come from ``load``
         keywords (``d1``, ``m_load``, ``mu``, ``g``) or Table 1."""

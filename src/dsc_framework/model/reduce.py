@@ -25,8 +25,8 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from .errors import InputError, JointNotFound, ModelError
-from .model import RobotModel
+from ..errors import InputError, JointNotFound, ModelError
+from .robot import RobotModel
 
 __all__ = ["controlled_model", "default_locked_value", "joint_configuration", "lock_joints", "lock_joints_in_urdf"]
 

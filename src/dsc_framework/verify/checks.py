@@ -43,8 +43,8 @@ from typing import SupportsFloat
 import numpy as np
 import pinocchio as pin
 
-from .errors import InputError
-from .model import RobotModel
+from ..errors import InputError
+from ..model.robot import RobotModel
 
 __all__ = ["CHECK_NAMES", "CheckResult", "format_report", "model_summary", "run_identity_checks", "tool_frames"]
 

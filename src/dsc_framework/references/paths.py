@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from .errors import InputError
+from ..errors import InputError
 
 __all__ = [
     "PROFILES",

@@ -33,8 +33,8 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from .errors import IKError, InputError
-from .model import RobotModel
+from ..errors import IKError, InputError
+from ..model.robot import RobotModel
 from .paths import (
     Orientation,
     PointPath,

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import InputError, NameNotFound
+from ..errors import InputError, NameNotFound
 
 __all__ = [
     "Disturbance",

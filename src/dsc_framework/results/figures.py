@@ -21,7 +21,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from .fileio import atomic_path  # noqa: E402
+from ..fileio import atomic_path  # noqa: E402
 from .result import SimulationResult  # noqa: E402
 
 __all__ = [

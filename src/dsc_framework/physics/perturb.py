@@ -52,9 +52,9 @@ import numpy as np
 import yourdfpy
 from lxml import etree
 
-from .errors import InputError, ModelError, NameNotFound, URDFNotFound
+from ..errors import InputError, ModelError, NameNotFound, URDFNotFound
+from ..model.robot import RobotModel
 from .grasp import FrictionGrasp
-from .model import RobotModel
 
 __all__ = [
     "Perturbation",

@@ -36,8 +36,8 @@ from pathlib import Path
 import numpy as np
 import yourdfpy
 
+from ..errors import InputError, ModelError
 from .description import _robot_xml, _rpy_xyz
-from .errors import InputError, ModelError
 from .robots import _resolve_mesh, resolve_robot
 
 __all__ = ["ArmPlacement", "base_placement", "compose_arms"]

@@ -19,8 +19,8 @@ from pathlib import Path
 import numpy as np
 import yourdfpy
 
-from .errors import InputError, NameNotFound, URDFNotFound
-from .fileio import atomic_write_text
+from ..errors import InputError, NameNotFound, URDFNotFound
+from ..fileio import atomic_write_text
 
 __all__ = [
     "PaperRobotParameters",
@@ -311,7 +311,7 @@ def _urdf_dir() -> Path:
     packaged = resources.files("dsc_framework") / "urdf"
     if packaged.is_dir():
         return Path(str(packaged))
-    checkout = Path(__file__).resolve().parents[2] / "urdf"
+    checkout = Path(__file__).resolve().parents[3] / "urdf"
     if checkout.is_dir():
         return checkout
     raise URDFNotFound(str(packaged))  # pragma: no cover - broken installation

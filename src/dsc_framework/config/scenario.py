@@ -25,20 +25,17 @@ import numpy as np
 import pinocchio as pin
 import tomllib
 
-from .compose import ArmPlacement, compose_arms
-from .control import CONTROLLERS, make_controller
-from .description import PAPER_ROBOT, shipped_urdfs
-from .disturbance import DISTURBANCES, make_disturbance
-from .errors import ConfigError, DSCError, FrameNotFound, IKError, InputError, JointNotFound, ModelError
-from .grasp import FrictionGrasp
-from .model import RobotModel
-from .paths import SettingError
-from .reduce import controlled_model, default_locked_value, lock_joints_in_urdf
-from .result import SimulationResult
-from .robots import ERD_PREFIX, ExampleRobotDataMissing, resolve_robot
-from .simulation import PLANT_LOAD_MODES, Plant, RunReference, simulate, tick_times
-from .tomlpos import locate
-from .trajectory import (
+from ..control import CONTROLLERS, make_controller
+from ..errors import ConfigError, DSCError, FrameNotFound, IKError, InputError, JointNotFound, ModelError
+from ..model.compose import ArmPlacement, compose_arms
+from ..model.description import PAPER_ROBOT, shipped_urdfs
+from ..model.reduce import controlled_model, default_locked_value, lock_joints_in_urdf
+from ..model.robot import RobotModel
+from ..model.robots import ERD_PREFIX, ExampleRobotDataMissing, resolve_robot
+from ..physics.disturbance import DISTURBANCES, make_disturbance
+from ..physics.grasp import FrictionGrasp
+from ..references.paths import SettingError
+from ..references.trajectory import (
     REFERENCE_KINDS,
     JointReference,
     PaperReference,
@@ -50,6 +47,9 @@ from .trajectory import (
     tabulate_joint_reference,
     task_reference,
 )
+from ..results.result import SimulationResult
+from ..simulation.loop import PLANT_LOAD_MODES, Plant, RunReference, simulate, tick_times
+from .tomlpos import locate
 
 __all__ = [
     "Scenario",

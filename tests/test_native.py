@@ -17,13 +17,12 @@ import numpy as np
 import pytest
 
 from dsc_framework import InputError, RobotModel, SimulationDiverged, urdf_path
-from dsc_framework.simulation import native
 from dsc_framework.config.scenario import Scenario, prepare, run
 from dsc_framework.control import make_controller
 from dsc_framework.physics.disturbance import MultiSine
 from dsc_framework.physics.grasp import FrictionGrasp
 from dsc_framework.physics.perturb import Perturbation, perturb_load, perturbed_model
-from dsc_framework.simulation import Plant, RunReference, simulate, tick_times
+from dsc_framework.simulation import Plant, RunReference, native, simulate, tick_times
 
 ARRAYS = (
     "q",

@@ -63,15 +63,69 @@ class JointNotFound(NameNotFound):
 
 
 class InputError(DSCError, ValueError):
-    """An argument of the wrong size, type or value (NaN, negative gain ...)."""
+    """An argument of the wrong size, type or value (NaN, negative gain ...).
+
+    Carries its data so that no caller reads the message's text: ``key`` (the
+    argument or setting, e.g. ``"substeps"`` or ``"load.mu"``), ``value`` (what
+    was given), ``valid`` (a description of what would be valid, or the valid
+    names). All are optional; ``str()`` is the one-line message.
+    """
+
+    def __init__(self, message: str, *, key: str | None = None, value: object = None, valid: object = None) -> None:
+        self.message = message
+        self.key = key
+        self.value = value
+        self.valid = valid
+        super().__init__(message)
+
+
+class SettingError(InputError):
+    """A bad setting inside a nested settings dictionary; ``keypath`` locates it
+    (e.g. ``("reference", "frames", "tcp", "segments", 0, "center")``) and the
+    message is prefixed with its dotted form."""
+
+    def __init__(
+        self, keypath: tuple[str | int, ...], message: str, *, value: object = None, valid: object = None
+    ) -> None:
+        self.keypath = tuple(keypath)
+        dotted = dotted_key(self.keypath)
+        super().__init__(
+            f"{dotted}: {message}" if self.keypath else message, key=dotted or None, value=value, valid=valid
+        )
+        self.message = message
+
+
+def dotted_key(keypath: tuple[str | int, ...]) -> str:
+    """``("a", "b", 0, "c")`` as ``"a.b[0].c"``."""
+    out = ""
+    for k in keypath:
+        out += f"[{k}]" if isinstance(k, int) else (f".{k}" if out else str(k))
+    return out
 
 
 class ConfigError(DSCError, ValueError):
-    """A scenario or sweep setting is invalid; names the file and line when known."""
+    """A scenario or sweep setting is invalid; names the file and line when known.
 
-    def __init__(self, message: str, path: str | None = None, line: int | None = None) -> None:
+    Data: ``message`` (without the location), ``path``, ``line``, and ``key``
+    (the dotted setting, e.g. ``"load.mu"``), ``value``, ``valid`` when known.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        path: str | None = None,
+        line: int | None = None,
+        *,
+        key: str | None = None,
+        value: object = None,
+        valid: object = None,
+    ) -> None:
+        self.message = message
         self.path = path
         self.line = line
+        self.key = key
+        self.value = value
+        self.valid = valid
         where = ""
         if path is not None:
             where = f"{path}"
@@ -85,14 +139,56 @@ class IKError(DSCError, RuntimeError):
     """Inverse kinematics found no solution (target out of reach, singular ...)."""
 
 
-class SimulationDiverged(DSCError, RuntimeError):
+class PhysicsError(DSCError, RuntimeError):
+    """A physics failure in the middle of a run (not bad input): carries the
+    simulated ``time`` [s] at which it happened (None when not in a run)."""
+
+    def __init__(self, message: str, time: float | None = None) -> None:
+        self.message = message
+        self.time = time
+        super().__init__(message)
+
+
+class SimulationDiverged(PhysicsError):
     """The simulated state became non-finite or exploded; carries time and state."""
 
     def __init__(self, time: float, q: object, v: object, reason: str) -> None:
-        self.time = time
         self.q = q
         self.v = v
-        super().__init__(f"simulation diverged at t = {time:.6g} s ({reason}); q = {q}, v = {v}")
+        self.reason = reason
+        super().__init__(f"simulation diverged at t = {time:.6g} s ({reason}); q = {q}, v = {v}", time)
+
+
+class GraspUnbounded(PhysicsError):
+    """The "actual" load relation has no bounded squeeze force: its loop gain
+    reached 1 (``loop_gain``), with the grasp's ``mu`` and ``safety``."""
+
+    def __init__(self, loop_gain: float, mu: float, safety: float, time: float | None = None) -> None:
+        self.loop_gain = loop_gain
+        self.mu = mu
+        self.safety = safety
+        super().__init__(
+            "the grasp relation has no bounded squeeze force: the squeeze moves the tips' mean "
+            f"acceleration sideways faster than friction can follow (loop gain {loop_gain:.3g} "
+            f">= 1 with mu = {mu}, safety = {safety}); use a smaller safety factor, a larger mu, "
+            "or the plant load mode 'reference'",
+            time,
+        )
+
+
+class GraspSingular(PhysicsError):
+    """The grasp relation is singular: the arms cannot move the load."""
+
+    def __init__(self, time: float | None = None) -> None:
+        super().__init__("the grasp relation is singular (the arms cannot move the load)", time)
+
+
+class NativeUnavailable(DSCError, RuntimeError):
+    """The compiled plant step cannot be built or loaded here (the message says why)."""
+
+
+class SweepError(DSCError, RuntimeError):
+    """A sweep cannot go on (a worker died, the results file is not this sweep's ...)."""
 
 
 class ViewerError(DSCError, RuntimeError):

@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ..errors import InputError
+from ..errors import InputError, SettingError, dotted_key
 
 __all__ = [
     "PROFILES",
@@ -61,21 +61,8 @@ SEGMENT_KINDS = ("point", "line", "circle", "spline")
 KeyPath = tuple[str | int, ...]
 
 
-class SettingError(InputError):
-    """A bad setting inside a nested settings dictionary; ``keypath`` locates it
-    (e.g. ``("reference", "frames", "tcp", "segments", 0, "center")``)."""
-
-    def __init__(self, keypath: KeyPath, message: str) -> None:
-        self.keypath = tuple(keypath)
-        self.message = message
-        super().__init__(f"{_dotted(self.keypath)}: {message}" if self.keypath else message)
-
-
 def _dotted(keypath: KeyPath) -> str:
-    out = ""
-    for k in keypath:
-        out += f"[{k}]" if isinstance(k, int) else (f".{k}" if out else str(k))
-    return out
+    return dotted_key(keypath)
 
 
 # ---------------------------------------------------------------------- profiles

@@ -2,10 +2,6 @@
 
 from __future__ import annotations
 
-from ..errors import DSCError
+from ..errors import SweepError
 
 __all__ = ["SweepError"]
-
-
-class SweepError(DSCError, RuntimeError):
-    """A sweep cannot go on (a worker died, the results file is not this sweep's ...)."""

@@ -43,7 +43,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from ...errors import DSCError, InputError
+from ...errors import InputError, NativeUnavailable
 
 __all__ = [
     "ENGINES",
@@ -77,10 +77,6 @@ _lock = threading.Lock()
 _loaded: ModuleType | None = None
 _failure: str | None = None
 _warned = False
-
-
-class NativeUnavailable(DSCError, RuntimeError):
-    """The compiled plant step cannot be built or loaded here (the message says why)."""
 
 
 class NativeUnavailableWarning(UserWarning):

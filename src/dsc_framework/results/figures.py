@@ -2,7 +2,8 @@
 
 * :func:`plot_disturbance` — W(t) as in the paper's Fig. 3.
 * :func:`plot_joints` — joint angles with their references (Fig. 4).
-* :func:`plot_tip_paths` — both tips' paths in the xy plane with the references (Fig. 5).
+* :func:`plot_tip_paths` — both tips' paths with the references (Fig. 5): the xy plane,
+  or three views (xy, xz, yz) when the tips move out of a plane.
 * :func:`plot_torques`, :func:`plot_errors`, :func:`plot_friction_use`, :func:`plot_lyapunov`.
 * :func:`write_figures` — all of them into a folder, as PNG, each written atomically.
 """
@@ -35,11 +36,34 @@ __all__ = [
     "write_figures",
 ]
 
-_STYLE = {"dsc": ("tab:blue", "-"), "smc": ("tab:red", "--"), "ctc": ("tab:green", ":")}
+# Runs that overlap (DSC and CTC often do, to the pixel) stay distinguishable:
+# every run has its own colour, line style and marker (our choice of styles).
+_STYLE = {"dsc": ("tab:blue", "-", "o"), "smc": ("tab:red", "--", "s"), "ctc": ("tab:green", ":", "^")}
+_OTHER_LINES = ("-.", (0, (5, 1, 1, 1)), (0, (1, 1)), (0, (3, 1, 1, 1, 1, 1)))
+_OTHER_MARKERS = ("D", "v", "P", "X", "*")
+_MARKERS_PER_LINE = 12
 
 
-def _style(name: str, i: int) -> tuple[str, str]:
-    return _STYLE.get(name, (f"C{i + 3}", "-."))
+def _line_style(name: str, i: int) -> tuple[str, Any, str]:
+    """Colour, line style and marker of run ``i`` named ``name``."""
+    if name in _STYLE:
+        return _STYLE[name]
+    return f"C{(i + 3) % 10}", _OTHER_LINES[i % len(_OTHER_LINES)], _OTHER_MARKERS[i % len(_OTHER_MARKERS)]
+
+
+def _run_kwargs(name: str, i: int, n: int) -> dict[str, Any]:
+    """Line keywords of run ``i`` among ``n`` samples: colour, style, and sparse
+    markers offset per run so that overlapping lines show each marker."""
+    c, ls, marker = _line_style(name, i)
+    every = max(1, n // _MARKERS_PER_LINE)
+    return {
+        "color": c,
+        "ls": ls,
+        "marker": marker,
+        "ms": 4,
+        "markevery": (min(i * every // 4, n - 1), every),
+        "mfc": "none",
+    }
 
 
 def _joint_labels(result: SimulationResult) -> list[str]:
@@ -69,18 +93,19 @@ def _finish_grid(fig: Figure, axes: np.ndarray, title: str) -> Figure:
 
 
 def plot_disturbance(result: SimulationResult) -> Figure:
-    """The disturbance torques W(t) [N m] (Fig. 3)."""
+    """The disturbance torques W(t) [N m] on every joint (Fig. 3). Joints with the
+    same disturbance are drawn with different line styles so that each shows."""
     fig, ax = plt.subplots(figsize=(7, 3.2))
     W = result.disturbance
     labels = _joint_labels(result)
-    shown = [0, 1] if W.shape[1] >= 2 and np.allclose(W[:, 0::2], W[:, [0]]) else range(W.shape[1])
-    for i in shown:
-        ax.plot(result.t, W[:, i], label=f"W on {labels[i]}" if W.shape[1] > 2 else f"w{i + 1}")
+    for i in range(W.shape[1]):
+        kw = _run_kwargs(labels[i], i + 3, result.t.size)  # a style per joint
+        ax.plot(result.t, W[:, i], lw=1.0, label=f"W on {labels[i]}", **kw)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("W [N m]")
     ax.set_title("External disturbance")
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="upper right", fontsize=8)
+    ax.legend(loc="upper right", fontsize=7, ncol=2 if W.shape[1] > 4 else 1)
     fig.tight_layout()
     return fig
 
@@ -93,38 +118,57 @@ def plot_joints(results: Sequence[SimulationResult]) -> Figure:
     for j, ax in enumerate(axes.flat[: first.q.shape[1]]):
         ax.plot(first.t, first.q_ref[:, j], color="k", lw=2.2, alpha=0.35, label="reference")
         for i, r in enumerate(results):
-            c, ls = _style(r.controller, i)
-            ax.plot(r.t, r.q[:, j], color=c, ls=ls, lw=1.1, label=r.controller.upper())
+            ax.plot(r.t, r.q[:, j], lw=1.1, label=r.controller.upper(), **_run_kwargs(r.controller, i, r.t.size))
         ax.set_title(f"({chr(97 + j)}) {labels[j]}", fontsize=10)
         ax.set_ylabel("angle [rad]")
         ax.grid(True, alpha=0.3)
     return _finish_grid(fig, axes, "Motion of the joints")
 
 
+#: Out-of-plane motion [m] above which the tip paths are drawn in three views.
+PLANAR_TOLERANCE = 1e-3
+
+
+def _views(results: Sequence[SimulationResult]) -> list[tuple[int, int]]:
+    """The coordinate pairs to draw: xy alone when every path (tips and
+    references) stays within :data:`PLANAR_TOLERANCE` of one z, else xy, xz, yz."""
+    zs = [r.tip_positions[..., 2] for r in results] + [results[0].tip_references[..., 2]]
+    spread = max((float(np.nanmax(z) - np.nanmin(z)) for z in zs if np.any(np.isfinite(z))), default=0.0)
+    return [(0, 1)] if spread <= PLANAR_TOLERANCE else [(0, 1), (0, 2), (1, 2)]
+
+
 def plot_tip_paths(results: Sequence[SimulationResult]) -> Figure:
-    """Tool-frame paths in the xy plane with their references (Fig. 5)."""
-    fig, ax = plt.subplots(figsize=(7, 5))
+    """Tool-frame paths with their references (Fig. 5): the xy plane for planar
+    tasks (the paper's), three views (xy, xz, yz) when a path leaves its plane."""
     first = results[0]
     frames = first.tool_frames
-    for k in range(len(frames)):
-        ref = first.tip_references[:, k]
-        ax.plot(ref[:, 0], ref[:, 1], color="k", lw=3, alpha=0.3, label="reference" if k == 0 else None)
-        ax.plot(ref[0, 0], ref[0, 1], "ko", ms=4)
-    for i, r in enumerate(results):
-        c, ls = _style(r.controller, i)
+    views = _views(results)
+    fig, axes = plt.subplots(1, len(views), figsize=(7 if len(views) == 1 else 15, 5), squeeze=False)
+    axis_names = "xyz"
+    for ax, (a, b) in zip(axes.flat, views, strict=True):
         for k in range(len(frames)):
-            p = r.tip_positions[:, k]
-            ax.plot(p[:, 0], p[:, 1], color=c, ls=ls, lw=1.1, label=r.controller.upper() if k == 0 else None)
-    if np.any(np.isfinite(first.load_reference)):
-        lr = first.load_reference[first.grasp_active]
-        if lr.size:
-            ax.plot(lr[:, 0], lr[:, 1], color="tab:purple", lw=1, alpha=0.6, label="load centre (reference)")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_title("Trajectories of the end effectors: " + ", ".join(frames))
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
+            ref = first.tip_references[:, k]
+            ax.plot(ref[:, a], ref[:, b], color="k", lw=3, alpha=0.3, label="reference" if k == 0 else None)
+            ax.plot(ref[0, a], ref[0, b], "ko", ms=4)
+        for i, r in enumerate(results):
+            kw = _run_kwargs(r.controller, i, r.t.size)
+            for k in range(len(frames)):
+                p = r.tip_positions[:, k]
+                ax.plot(p[:, a], p[:, b], lw=1.1, label=r.controller.upper() if k == 0 else None, **kw)
+        if np.any(np.isfinite(first.load_reference)):
+            lr = first.load_reference[first.grasp_active]
+            if lr.size:
+                ax.plot(lr[:, a], lr[:, b], color="tab:purple", lw=1, alpha=0.6, label="load centre (reference)")
+        ax.set_xlabel(f"{axis_names[a]} [m]")
+        ax.set_ylabel(f"{axis_names[b]} [m]")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(True, alpha=0.3)
+    axes.flat[0].legend(fontsize=8)
+    title = "Trajectories of the end effectors: " + ", ".join(frames)
+    if len(views) == 1:
+        axes.flat[0].set_title(title)
+    else:
+        fig.suptitle(title + " (three views)")
     fig.tight_layout()
     return fig
 
@@ -136,10 +180,12 @@ def plot_torques(results: Sequence[SimulationResult]) -> Figure:
     fig, axes = _grid(first.tau.shape[1])
     for j, ax in enumerate(axes.flat[: first.tau.shape[1]]):
         for i, r in enumerate(results):
-            c, ls = _style(r.controller, i)
             # A chattering controller's band is drawn behind the smooth ones.
             behind = np.sum(np.abs(np.diff(r.tau[:, j]))) > 20 * np.ptp(r.tau[:, j])
-            ax.plot(r.t, r.tau[:, j], color=c, lw=0.8, alpha=0.8, label=r.controller.upper(), zorder=1 if behind else 3)
+            kw = _run_kwargs(r.controller, i, r.t.size)
+            if behind:  # a chattering band: no markers, they would vanish in it
+                kw = {"color": kw["color"], "ls": "-"}
+            ax.plot(r.t, r.tau[:, j], lw=0.8, alpha=0.8, label=r.controller.upper(), zorder=1 if behind else 3, **kw)
         ax.set_title(labels[j], fontsize=10)
         ax.set_ylabel("u [N m]")
         ax.grid(True, alpha=0.3)
@@ -154,18 +200,19 @@ def plot_errors(results: Sequence[SimulationResult]) -> Figure:
     labels = list(names) if len(names) == n else [f"v{i + 1}" for i in range(n)]
     fig, axes = _grid(n + 1)
     for j, ax in enumerate(axes.flat[:n]):
-        for i, r in enumerate(results):
-            c, ls = _style(r.controller, i)
-            err = np.abs(r.joint_error[:, j]) + 1e-12
-            ax.semilogy(r.t, err, color=c, ls=ls, lw=0.9, label=r.controller.upper())
+        series = [np.abs(r.joint_error[:, j]) for r in results]
+        for i, (r, err) in enumerate(zip(results, series, strict=True)):
+            ax.semilogy(r.t, err, lw=0.9, label=r.controller.upper(), **_run_kwargs(r.controller, i, r.t.size))
+        _log_floor(ax, series)
         ax.set_title(f"|error| {labels[j]}", fontsize=10)
         ax.set_ylabel("[rad]")
         ax.grid(True, alpha=0.3)
     tip_ax: Any = axes.flat[n]
     ax = tip_ax
-    for i, r in enumerate(results):
-        c, ls = _style(r.controller, i)
-        ax.semilogy(r.t, np.nanmax(r.tip_error, axis=1) + 1e-12, color=c, ls=ls, lw=0.9, label=r.controller.upper())
+    tips = [np.nanmax(r.tip_error, axis=1) if r.tip_error.size else np.full(r.t.size, np.nan) for r in results]
+    for i, (r, err) in enumerate(zip(results, tips, strict=True)):
+        ax.semilogy(r.t, err, lw=0.9, label=r.controller.upper(), **_run_kwargs(r.controller, i, r.t.size))
+    _log_floor(ax, tips)
     ax.set_title("max tip error", fontsize=10)
     ax.set_ylabel("[m]")
     ax.grid(True, alpha=0.3)
@@ -177,15 +224,33 @@ def plot_errors(results: Sequence[SimulationResult]) -> Figure:
     return fig
 
 
+#: Decades below an error plot's largest value that its log axis shows (our choice).
+LOG_DECADES = 4.0
+
+
+def _log_floor(ax: Any, series: Sequence[np.ndarray]) -> None:
+    """Start a log error axis where the data means something: at the smallest
+    error reached after the first sample (a run that starts on its reference has
+    error 0 there) but no more than :data:`LOG_DECADES` below the largest."""
+    values = np.concatenate([np.asarray(s, float)[1:] for s in series]) if series else np.zeros(0)
+    values = values[np.isfinite(values) & (values > 0)]
+    if values.size == 0:  # nothing to show on a log axis (no error, or no tool frames)
+        ax.set_yscale("linear")
+        return
+    top = float(values.max())
+    bottom = max(float(np.percentile(values, 1)), top * 10.0**-LOG_DECADES)
+    ax.set_ylim(bottom=0.5 * bottom, top=2.0 * top)
+
+
 def plot_friction_use(results: Sequence[SimulationResult]) -> Figure:
     """Friction use |F_s| / (mu F_i) of both contacts; above 1 the grasp slips."""
     fig, ax = plt.subplots(figsize=(7, 3.2))
     for i, r in enumerate(results):
-        c, _ = _style(r.controller, i)
+        kw = _run_kwargs(r.controller, i, r.t.size)
         held = r.grasp_active
         for k, ls in ((0, "-"), (1, "--")):
             use = np.where(held, r.friction_use[:, k], np.nan)
-            ax.plot(r.t, use, color=c, ls=ls, lw=1, label=f"{r.controller.upper()} contact {k + 1}")
+            ax.plot(r.t, use, lw=1, label=f"{r.controller.upper()} contact {k + 1}", **{**kw, "ls": ls})
     ax.axhline(1.0, color="k", lw=0.8)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("friction use")
@@ -202,8 +267,7 @@ def plot_lyapunov(results: Sequence[SimulationResult]) -> Figure:
     for i, r in enumerate(results):
         if np.all(np.isnan(r.lyapunov)):
             continue
-        c, ls = _style(r.controller, i)
-        ax.semilogy(r.t, r.lyapunov + 1e-16, color=c, ls=ls, label=r.controller.upper())
+        ax.semilogy(r.t, r.lyapunov + 1e-16, label=r.controller.upper(), **_run_kwargs(r.controller, i, r.t.size))
     ax.set_xlabel("t [s]")
     ax.set_ylabel("V")
     ax.set_title("Lyapunov function V = (S1'S1 + S2'S2)/2 (eq. 21)")

@@ -1,0 +1,57 @@
+"""The matplotlib figures: overlapping runs stay distinguishable, log error axes
+start where the data means something, 3-D tasks get three views."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from dsc_framework.results import figures as fg
+from tests.test_metrics import synthetic
+
+
+def _run(name: str, z_amplitude: float = 0.0):
+    r = synthetic()
+    t = r.t
+    tips = np.zeros((t.size, 2, 3))
+    tips[:, 0, 0] = np.cos(t)
+    tips[:, 1, 1] = np.sin(t)
+    tips[:, :, 2] = z_amplitude * t[:, None]
+    err = np.linspace(0.0, 1e-3, t.size)  # zero at t = 0, as a run that starts on its reference
+    q = np.column_stack([err, 2 * err])
+    return dataclasses.replace(r, q=q, tip_positions=tips, tip_references=tips.copy(), meta={**r.meta, "controller": name})
+
+
+def test_overlapping_runs_differ_in_style_and_marker() -> None:
+    runs = [_run("dsc"), _run("smc"), _run("ctc"), _run("mine")]
+    fig = fg.plot_joints(runs)
+    lines = [ln for ln in fig.axes[0].get_lines() if ln.get_label() != "reference"]
+    styles = {(ln.get_color(), str(ln.get_linestyle()), ln.get_marker()) for ln in lines}
+    assert len(styles) == len(runs)
+    assert all(ln.get_marker() not in (None, "None", "") for ln in lines)
+
+
+def test_error_axis_ignores_the_zero_first_sample() -> None:
+    fig = fg.plot_errors([_run("dsc"), _run("ctc")])
+    bottom, top = fig.axes[0].get_ylim()
+    assert bottom > 1e-8  # not the 1e-12 floor of a zero sample
+    assert top >= 1e-3
+    assert top / bottom <= 10 ** (fg.LOG_DECADES + 1)
+
+
+def test_three_views_for_a_spatial_task() -> None:
+    planar = fg.plot_tip_paths([_run("dsc")])
+    spatial = fg.plot_tip_paths([_run("dsc", z_amplitude=0.05)])
+    assert len([a for a in planar.axes if a.get_visible()]) == 1
+    labels = [(a.get_xlabel(), a.get_ylabel()) for a in spatial.axes]
+    assert labels == [("x [m]", "y [m]"), ("x [m]", "z [m]"), ("y [m]", "z [m]")]
+
+
+def test_disturbance_shows_every_joint() -> None:
+    r = _run("dsc")
+    W = np.tile(np.sin(r.t)[:, None], (1, 2))  # the same W on both joints
+    fig = fg.plot_disturbance(dataclasses.replace(r, disturbance=W))
+    lines = fig.axes[0].get_lines()
+    assert len(lines) == 2
+    assert len({(str(ln.get_linestyle()), ln.get_marker()) for ln in lines}) == 2

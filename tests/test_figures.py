@@ -20,7 +20,9 @@ def _run(name: str, z_amplitude: float = 0.0):
     tips[:, :, 2] = z_amplitude * t[:, None]
     err = np.linspace(0.0, 1e-3, t.size)  # zero at t = 0, as a run that starts on its reference
     q = np.column_stack([err, 2 * err])
-    return dataclasses.replace(r, q=q, tip_positions=tips, tip_references=tips.copy(), meta={**r.meta, "controller": name})
+    return dataclasses.replace(
+        r, q=q, tip_positions=tips, tip_references=tips.copy(), meta={**r.meta, "controller": name}
+    )
 
 
 def test_overlapping_runs_differ_in_style_and_marker() -> None:

@@ -37,8 +37,8 @@ import numpy as np
 import yourdfpy
 
 from ..errors import InputError, ModelError
-from .description import _robot_xml, _rpy_xyz
-from .robots import _resolve_mesh, resolve_robot
+from .description import robot_xml, urdf_origin
+from .robots import resolve_mesh, resolve_robot
 
 __all__ = ["ArmPlacement", "base_placement", "compose_arms"]
 
@@ -112,7 +112,7 @@ def _prefixed(robot: yourdfpy.Robot, prefix: str, folder: Path | None, pkgs: Seq
     def geom(g: yourdfpy.Geometry | None) -> yourdfpy.Geometry | None:
         if g is None or g.mesh is None:
             return g
-        return replace(g, mesh=replace(g.mesh, filename=_resolve_mesh(g.mesh.filename, folder, pkgs)))
+        return replace(g, mesh=replace(g.mesh, filename=resolve_mesh(g.mesh.filename, folder, pkgs)))
 
     def material(m: yourdfpy.Material | None) -> yourdfpy.Material | None:
         if m is None:
@@ -167,7 +167,7 @@ def compose_arms(
                 type="fixed",
                 parent="world",
                 child=arm.prefix + root,
-                origin=_rpy_xyz(arm.xyz, arm.rpy),
+                origin=urdf_origin(arm.xyz, arm.rpy),
             )
         )
         joints += pre.joints
@@ -182,9 +182,9 @@ def compose_arms(
             if n in seen:
                 raise ModelError(f"composed robot {name!r} has two {kind}s named {n!r}: choose other prefixes")
             seen.add(n)
-    return _robot_xml(yourdfpy.Robot(name=name, links=links, joints=joints, materials=materials))
+    return robot_xml(yourdfpy.Robot(name=name, links=links, joints=joints, materials=materials))
 
 
 def base_placement(xyz: Sequence[float], rpy: Sequence[float]) -> np.ndarray:
     """The 4x4 homogeneous transform of a base placement (URDF xyz, rpy)."""
-    return _rpy_xyz(tuple(float(x) for x in xyz), tuple(float(a) for a in rpy))  # type: ignore[arg-type]
+    return urdf_origin(tuple(float(x) for x in xyz), tuple(float(a) for a in rpy))  # type: ignore[arg-type]

@@ -35,6 +35,8 @@ __all__ = [
     "planar_dual_arm",
     "planar_dual_arm_urdf",
     "write_planar_dual_arm",
+    "robot_xml",
+    "urdf_origin",
 ]
 
 #: Name of the shipped URDF of the paper's dual-arm robot.
@@ -77,8 +79,10 @@ class PaperRobotParameters:
     velocity_limit: float = 20.0
 
 
-def _rpy_xyz(xyz: tuple[float, float, float], rpy: tuple[float, float, float] = (0, 0, 0)) -> np.ndarray:
-    """Homogeneous transform from URDF-style xyz and roll-pitch-yaw."""
+def urdf_origin(xyz: tuple[float, float, float], rpy: tuple[float, float, float] = (0, 0, 0)) -> np.ndarray:
+    """The 4x4 homogeneous transform of a URDF ``<origin xyz rpy>`` (roll-pitch-yaw
+    about fixed x, y, z axes, R = Rz(yaw) Ry(pitch) Rx(roll)); used for the joints
+    this package writes (here and in :mod:`.compose`)."""
     r, p, y = rpy
     cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
     T = np.eye(4)
@@ -188,7 +192,7 @@ def planar_dual_arm(params: PlanarDualArmParameters | None = None) -> yourdfpy.R
         base_visuals.append(
             yourdfpy.Visual(
                 name=f"arm{arm}_base",
-                origin=_rpy_xyz((x_base, 0.0, -2.0 * r)),
+                origin=urdf_origin((x_base, 0.0, -2.0 * r)),
                 geometry=yourdfpy.Geometry(box=yourdfpy.Box(size=np.array([0.2, 0.2, 0.04]))),
                 material=yourdfpy.Material(name="base_color"),
             )
@@ -196,7 +200,7 @@ def planar_dual_arm(params: PlanarDualArmParameters | None = None) -> yourdfpy.R
         for i in range(1, n + 1):
             link_name = f"arm{arm}_link{i}"
             parent = "world" if i == 1 else f"arm{arm}_link{i - 1}"
-            origin = _rpy_xyz((x_base, 0.0, 0.0)) if i == 1 else _rpy_xyz((L, 0.0, 0.0))
+            origin = urdf_origin((x_base, 0.0, 0.0)) if i == 1 else urdf_origin((L, 0.0, 0.0))
             lower, upper = limits[n * (arm - 1) + (i - 1)]
             joints.append(
                 yourdfpy.Joint(
@@ -213,17 +217,17 @@ def planar_dual_arm(params: PlanarDualArmParameters | None = None) -> yourdfpy.R
             links.append(
                 yourdfpy.Link(
                     name=link_name,
-                    inertial=yourdfpy.Inertial(origin=_rpy_xyz((k, 0.0, 0.0)), mass=p.link_mass, inertia=inertia),
+                    inertial=yourdfpy.Inertial(origin=urdf_origin((k, 0.0, 0.0)), mass=p.link_mass, inertia=inertia),
                     visuals=[
                         yourdfpy.Visual(
                             name=f"{link_name}_rod",
-                            origin=_rpy_xyz((L / 2.0, 0.0, 0.0), (0.0, math.pi / 2.0, 0.0)),
+                            origin=urdf_origin((L / 2.0, 0.0, 0.0), (0.0, math.pi / 2.0, 0.0)),
                             geometry=yourdfpy.Geometry(cylinder=yourdfpy.Cylinder(radius=r, length=L)),
                             material=color,
                         ),
                         yourdfpy.Visual(
                             name=f"{link_name}_joint",
-                            origin=_rpy_xyz((0.0, 0.0, 0.0)),
+                            origin=urdf_origin((0.0, 0.0, 0.0)),
                             geometry=yourdfpy.Geometry(cylinder=yourdfpy.Cylinder(radius=1.6 * r, length=4.0 * r)),
                             material=yourdfpy.Material(name="base_color"),
                         ),
@@ -236,7 +240,7 @@ def planar_dual_arm(params: PlanarDualArmParameters | None = None) -> yourdfpy.R
                 type="fixed",
                 parent=f"arm{arm}_link{n}",
                 child=f"arm{arm}_tip",
-                origin=_rpy_xyz((L, 0.0, 0.0)),
+                origin=urdf_origin((L, 0.0, 0.0)),
             )
         )
         links.append(
@@ -245,7 +249,7 @@ def planar_dual_arm(params: PlanarDualArmParameters | None = None) -> yourdfpy.R
                 visuals=[
                     yourdfpy.Visual(
                         name=f"arm{arm}_tip_ball",
-                        origin=_rpy_xyz((0.0, 0.0, 0.0)),
+                        origin=urdf_origin((0.0, 0.0, 0.0)),
                         geometry=yourdfpy.Geometry(sphere=yourdfpy.Sphere(radius=1.5 * r)),
                         material=yourdfpy.Material(name="tip_color"),
                     )
@@ -274,7 +278,7 @@ def paper_robot(params: PaperRobotParameters | None = None) -> yourdfpy.Robot:
     return planar_dual_arm(_paper_as_planar(params))
 
 
-def _robot_xml(robot: yourdfpy.Robot) -> str:
+def robot_xml(robot: yourdfpy.Robot) -> str:
     """A yourdfpy ``Robot`` as URDF text (pretty-printed, with the XML declaration)."""
     from lxml import etree  # yourdfpy's own XML backend
 
@@ -287,7 +291,7 @@ def _robot_xml(robot: yourdfpy.Robot) -> str:
 
 def planar_dual_arm_urdf(params: PlanarDualArmParameters | None = None) -> str:
     """A planar dual arm's URDF text, as written by yourdfpy."""
-    return _robot_xml(planar_dual_arm(params))
+    return robot_xml(planar_dual_arm(params))
 
 
 def write_planar_dual_arm(path: str | os.PathLike[str], params: PlanarDualArmParameters | None = None) -> Path:
@@ -297,7 +301,7 @@ def write_planar_dual_arm(path: str | os.PathLike[str], params: PlanarDualArmPar
 
 def paper_robot_urdf(params: PaperRobotParameters | None = None) -> str:
     """The paper robot's URDF text, as written by yourdfpy."""
-    return _robot_xml(paper_robot(params))
+    return robot_xml(paper_robot(params))
 
 
 def write_paper_robot(path: str | os.PathLike[str], params: PaperRobotParameters | None = None) -> Path:

@@ -37,6 +37,7 @@ __all__ = [
     "example_robot_data_dir",
     "has_example_robot_data",
     "absolute_mesh_paths",
+    "resolve_mesh",
     "resolve_robot",
     "robot_specs",
 ]
@@ -177,7 +178,7 @@ def resolve_robot(
     return RobotSource(spec, path.resolve(), extra, "file")
 
 
-def _resolve_mesh(filename: str, base_dir: Path | None, package_dirs: Sequence[Path]) -> str:
+def resolve_mesh(filename: str, base_dir: Path | None, package_dirs: Sequence[Path]) -> str:
     """An absolute path for a URDF mesh filename, or the filename unchanged if
     it cannot be found (drawing then reports it; the dynamics never need it)."""
     if filename.startswith("package://"):
@@ -212,7 +213,7 @@ def absolute_mesh_paths(
 
     def fix(m: re.Match[str]) -> str:
         quote, name = m.group(2), m.group(3)
-        new = _resolve_mesh(name, base, dirs)
+        new = resolve_mesh(name, base, dirs)
         return f"{m.group(1)}{quote}{new}{quote}"
 
     return re.sub(r"(<mesh\b[^>]*?\bfilename\s*=\s*)([\"'])(.*?)\2", fix, text, flags=re.S)

@@ -508,7 +508,8 @@ def test_docs_describe_every_key() -> None:
     from dsc_framework.config.scenario import _REFERENCE_EXTRA, _TOML_KEYS
     from dsc_framework.control import CONTROLLERS
     from dsc_framework.physics.disturbance import DISTURBANCES
-    from dsc_framework.references.paths import _SEGMENT_KEYS, PROFILES
+    from dsc_framework.references.paths import PROFILES
+    from dsc_framework.references.paths import SEGMENT_KEYS as _SEGMENT_KEYS
 
     doc = (Path(__file__).resolve().parents[1] / "docs" / "scenarios.md").read_text(encoding="utf-8")
     keys = {k for keys in _TOML_KEYS.values() for k in keys} | set(_REFERENCE_EXTRA) | set(_TOML_KEYS)

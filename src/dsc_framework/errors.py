@@ -136,7 +136,44 @@ class ConfigError(DSCError, ValueError):
 
 
 class IKError(DSCError, RuntimeError):
-    """Inverse kinematics found no solution (target out of reach, singular ...)."""
+    """Inverse kinematics found no solution (target out of reach, singular ...).
+
+    Carries its data so that no caller reads the message's text (each None when
+    not known): ``frame`` (the tool frame that failed), ``target`` (its target
+    position [m]; the targets of all frames solved together when no single frame
+    is to blame), ``residual`` (the error left: [m], [rad] or [m/s]), ``reason``
+    (why, in words: the message without its time or prefix) and ``time`` (the
+    reference time [s] of a tabulation that failed). ``IKError("message")`` works.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        frame: str | None = None,
+        target: object = None,
+        residual: float | None = None,
+        reason: str | None = None,
+        time: float | None = None,
+    ) -> None:
+        self.message = message
+        self.frame = frame
+        self.target = target
+        self.residual = residual
+        self.reason = reason if reason is not None else message
+        self.time = time
+        super().__init__(message)
+
+    def at_time(self, time: float) -> IKError:
+        """The same failure met at reference time ``time`` [s] of a tabulation."""
+        return IKError(
+            f"inverse kinematics failed at t = {time:.6g} s: {self.reason}",
+            frame=self.frame,
+            target=self.target,
+            residual=self.residual,
+            reason=self.reason,
+            time=time,
+        )
 
 
 class PhysicsError(DSCError, RuntimeError):

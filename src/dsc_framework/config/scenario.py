@@ -26,7 +26,7 @@ import pinocchio as pin
 import tomllib
 
 from ..control import CONTROLLERS, make_controller
-from ..errors import ConfigError, DSCError, FrameNotFound, IKError, InputError, JointNotFound, ModelError
+from ..errors import ConfigError, DSCError, FrameNotFound, IKError, InputError, JointNotFound, ModelError, SettingError
 from ..model.compose import ArmPlacement, compose_arms
 from ..model.description import PAPER_ROBOT, shipped_urdfs
 from ..model.reduce import controlled_model, default_locked_value, lock_joints_in_urdf
@@ -34,19 +34,12 @@ from ..model.robot import RobotModel
 from ..model.robots import ERD_PREFIX, ExampleRobotDataMissing, resolve_robot
 from ..physics.disturbance import DISTURBANCES, make_disturbance
 from ..physics.grasp import FrictionGrasp
-from ..references.paths import SettingError
-from ..references.trajectory import (
-    REFERENCE_KINDS,
-    JointReference,
-    PaperReference,
-    TaskReference,
-    TwoLinkIK,
-    joint_space_reference,
-    joint_space_tabulate,
-    limit_violations,
-    tabulate_joint_reference,
-    task_reference,
-)
+from ..references import REFERENCE_KINDS
+from ..references.ik import TwoLinkIK
+from ..references.joint import joint_space_reference
+from ..references.paper import PaperReference
+from ..references.tabulate import JointReference, joint_space_tabulate, limit_violations, tabulate_joint_reference
+from ..references.task import TaskReference, task_reference
 from ..results.result import SimulationResult
 from ..simulation.loop import PLANT_LOAD_MODES, Plant, RunReference, simulate, tick_times
 from .tomlpos import locate

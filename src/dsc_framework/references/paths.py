@@ -20,26 +20,26 @@ where the path is at that ``t0`` (the previous segment, or the path's start
 point for the first), so the path is continuous.
 
 Settings come in as plain dictionaries (from TOML); errors are
-:class:`SettingError` carrying the key path, so that a scenario file can point
+:class:`~dsc_framework.errors.SettingError` carrying the key path (:mod:`.settings`), so that a scenario file can point
 at the offending line.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
-from ..errors import InputError, SettingError, dotted_key
+from ..errors import InputError, SettingError
+from .settings import KeyPath, check_keys, read_number, read_vec3, read_vector
 
 __all__ = [
     "PROFILES",
     "SEGMENT_KINDS",
-    "SettingError",
     "Segment",
     "PointSegment",
     "LineSegment",
@@ -47,6 +47,8 @@ __all__ = [
     "SplineSegment",
     "PointPath",
     "Orientation",
+    "SEGMENT_KEYS",
+    "exp_profile",
     "profile",
     "parse_segment",
     "parse_path",
@@ -58,22 +60,26 @@ PROFILES = ("min-jerk", "linear", "exp")
 #: Segment kinds.
 SEGMENT_KINDS = ("point", "line", "circle", "spline")
 
-KeyPath = tuple[str | int, ...]
-
-
-def _dotted(keypath: KeyPath) -> str:
-    return dotted_key(keypath)
-
 
 # ---------------------------------------------------------------------- profiles
+def exp_profile(tau: np.ndarray | float, rate: float = 10.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    r"""``e(tau) = exp(-rate tau^2)`` and its first two derivatives (eq. 24-26 use rate 10).
+
+    e' = -2 rate tau e, e'' = (4 rate^2 tau^2 - 2 rate) e.
+    """
+    tau = np.asarray(tau, dtype=float)
+    e = np.exp(-rate * tau * tau)
+    return e, -2.0 * rate * tau * e, (4.0 * rate * rate * tau * tau - 2.0 * rate) * e
+
+
 def profile(
     kind: str, tau: np.ndarray, duration: float | None = None, rate: float = 10.0
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """s(tau), s'(tau) [1/s], s''(tau) [1/s^2] of a time profile (module docstring)."""
     tau = np.asarray(tau, dtype=float)
     if kind == "exp":
-        e = np.exp(-rate * tau * tau)
-        return 1.0 - e, 2.0 * rate * tau * e, (2.0 * rate - 4.0 * rate * rate * tau * tau) * e
+        e, ed, edd = exp_profile(tau, rate)
+        return 1.0 - e, -ed, -edd
     assert duration is not None and duration > 0
     u = np.clip(tau / duration, 0.0, 1.0)
     inside = (tau >= 0) & (tau < duration)
@@ -88,62 +94,20 @@ def profile(
 
 
 # ---------------------------------------------------------------------- reading settings
-def _number(
-    d: Mapping[str, Any], key: str, where: KeyPath, default: Any = None, *, positive: bool = False, nonneg: bool = False
-) -> float:
-    value = d.get(key, default)
-    if value is None:
-        raise SettingError((*where, key), "is required")
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise SettingError((*where, key), f"must be a finite number, got {value!r}")
-    if positive and value <= 0:
-        raise SettingError((*where, key), f"must be > 0, got {value!r}")
-    if nonneg and value < 0:
-        raise SettingError((*where, key), f"must be >= 0, got {value!r}")
-    return float(value)
-
-
-def _vector(value: Any, n: int, keypath: KeyPath, what: str = "numbers") -> np.ndarray:
-    ok = isinstance(value, (list, tuple, np.ndarray)) and not isinstance(value, str)
-    if ok:
-        try:
-            arr = np.asarray(value, dtype=float)
-        except (TypeError, ValueError):
-            ok = False
-    if not ok or arr.shape != (n,) or not np.all(np.isfinite(arr)):
-        raise SettingError(keypath, f"must be {n} finite {what}, got {value!r}")
-    return arr
-
-
-def _vec3(d: Mapping[str, Any], key: str, where: KeyPath, default: Any = None) -> np.ndarray | None:
-    value = d.get(key, default)
-    if value is None:
-        return None
-    return _vector(value, 3, (*where, key), "numbers [m]" if key != "axis" else "numbers")
-
-
-def _check_keys(d: Any, valid: Sequence[str], where: KeyPath, what: str) -> None:
-    if not isinstance(d, Mapping):
-        raise SettingError(where, f"{what} must be a table, got {d!r}")
-    unknown = [k for k in d if k not in valid]
-    if unknown:
-        raise SettingError((*where, unknown[0]), f"unknown key {unknown[0]!r} in {what}; valid keys: {sorted(valid)}")
-
-
 def _profile_settings(
     d: Mapping[str, Any], where: KeyPath, default: str = "min-jerk"
 ) -> tuple[str, float | None, float]:
     kind = d.get("profile", default)
     if kind not in PROFILES:
         raise SettingError((*where, "profile"), f"unknown profile {kind!r}; valid profiles: {list(PROFILES)}")
-    rate = _number(d, "rate", where, 10.0, positive=True)
+    rate = read_number(d, "rate", where, 10.0, positive=True)
     if kind == "exp":
         if "duration" in d:
             raise SettingError((*where, "duration"), "the 'exp' profile has no duration (it uses rate)")
         return kind, None, rate
     if "rate" in d:
         raise SettingError((*where, "rate"), f"rate belongs to the 'exp' profile, not {kind!r}")
-    return kind, _number(d, "duration", where, positive=True), rate
+    return kind, read_number(d, "duration", where, positive=True), rate
 
 
 # ---------------------------------------------------------------------- segments
@@ -184,10 +148,8 @@ class LineSegment(Segment):
 
     def evaluate(self, tau: np.ndarray, start: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         d = start - self.end
-        if self.profile == "exp":  # the paper's form: p = p_f + (p_i - p_f) exp(-rate tau^2)
-            e = np.exp(-self.rate * tau * tau)
-            ed = -2.0 * self.rate * tau * e
-            edd = (4.0 * self.rate * self.rate * tau * tau - 2.0 * self.rate) * e
+        if self.profile == "exp":  # the paper's form (eq. 24): p = p_f + (p_i - p_f) exp(-rate tau^2)
+            e, ed, edd = exp_profile(tau, self.rate)
             return self.end + np.outer(e, d), np.outer(ed, d), np.outer(edd, d)
         s, sd, sdd = profile(self.profile, tau, self.duration, self.rate)
         return start + np.outer(s, -d), np.outer(sd, -d), np.outer(sdd, -d)
@@ -269,7 +231,8 @@ class SplineSegment(Segment):
         return cs(x), np.where(inside, cs(x, 1), 0.0), np.where(inside, cs(x, 2), 0.0)
 
 
-_SEGMENT_KEYS: dict[str, tuple[str, ...]] = {
+#: The keys each segment kind takes.
+SEGMENT_KEYS: dict[str, tuple[str, ...]] = {
     "point": ("kind", "t0", "position"),
     "line": ("kind", "t0", "start", "end", "profile", "duration", "rate"),
     "circle": ("kind", "t0", "start", "center", "axis", "angle", "radius", "phase", "profile", "duration", "rate"),
@@ -285,29 +248,29 @@ def parse_segment(d: Any, where: KeyPath, t0_default: float, offset: np.ndarray)
     kind = d.get("kind")
     if kind not in SEGMENT_KINDS:
         raise SettingError((*where, "kind"), f"unknown segment kind {kind!r}; valid kinds: {list(SEGMENT_KINDS)}")
-    _check_keys(d, _SEGMENT_KEYS[kind], where, f"a {kind!r} segment")
-    t0 = _number(d, "t0", where, t0_default, nonneg=True)
-    start = _vec3(d, "start", where)
+    check_keys(d, SEGMENT_KEYS[kind], where, f"a {kind!r} segment")
+    t0 = read_number(d, "t0", where, t0_default, nonneg=True)
+    start = read_vec3(d, "start", where)
     start = None if start is None else start + offset
     if kind == "point":
-        pos = _vec3(d, "position", where)
+        pos = read_vec3(d, "position", where)
         return PointSegment(t0, None, None if pos is None else pos + offset)
     if kind == "line":
-        end = _vec3(d, "end", where)
+        end = read_vec3(d, "end", where)
         if end is None:
             raise SettingError((*where, "end"), "is required")
         prof, duration, rate = _profile_settings(d, where)
         return LineSegment(t0, start, end + offset, prof, duration, rate)
     if kind == "circle":
-        center = _vec3(d, "center", where)
+        center = read_vec3(d, "center", where)
         if center is None:
             raise SettingError((*where, "center"), "is required")
-        axis = _vec3(d, "axis", where, [0.0, 0.0, 1.0])
+        axis = read_vec3(d, "axis", where, [0.0, 0.0, 1.0])
         assert axis is not None
         norm = float(np.linalg.norm(axis))
         if norm < 1e-12:
             raise SettingError((*where, "axis"), "must be a non-zero vector")
-        radius = None if "radius" not in d else _number(d, "radius", where, positive=True)
+        radius = None if "radius" not in d else read_number(d, "radius", where, positive=True)
         if radius is not None and start is not None:
             raise SettingError((*where, "radius"), "give either start or radius, not both")
         prof, duration, rate = _profile_settings(d, where, "linear")
@@ -316,9 +279,9 @@ def parse_segment(d: Any, where: KeyPath, t0_default: float, offset: np.ndarray)
             start,
             center + offset,
             axis / norm,
-            _number(d, "angle", where, 2.0 * math.pi),
+            read_number(d, "angle", where, 2.0 * math.pi),
             radius,
-            _number(d, "phase", where, 0.0),
+            read_number(d, "phase", where, 0.0),
             prof,
             duration,
             rate,
@@ -327,11 +290,11 @@ def parse_segment(d: Any, where: KeyPath, t0_default: float, offset: np.ndarray)
     pts = d.get("points")
     if not isinstance(pts, list) or not pts:
         raise SettingError((*where, "points"), f"must be a list of points [[x, y, z], ...], got {pts!r}")
-    points = np.array([_vector(p, 3, (*where, "points", i), "numbers [m]") for i, p in enumerate(pts)]) + offset
+    points = np.array([read_vector(p, 3, (*where, "points", i), "numbers [m]") for i, p in enumerate(pts)]) + offset
     times = d.get("times")
     if not isinstance(times, list) or len(times) != len(pts):
         raise SettingError((*where, "times"), f"must be a list of {len(pts)} times [s] (one per point), got {times!r}")
-    tv = _vector(times, len(pts), (*where, "times"), "times [s]")
+    tv = read_vector(times, len(pts), (*where, "times"), "times [s]")
     if tv[0] < 0 or np.any(np.diff(tv) <= 0):
         raise SettingError((*where, "times"), f"must start at >= 0 and increase, got {times!r}")
     return SplineSegment(t0, start, points, tv)
@@ -449,10 +412,10 @@ def parse_orientation(value: Any, where: KeyPath) -> Orientation:
     if value == "hold":
         return Orientation("hold")
     if isinstance(value, list):
-        return Orientation("fixed", rpy=_vector(value, 3, where, "angles [rad] (roll, pitch, yaw)"))
+        return Orientation("fixed", rpy=read_vector(value, 3, where, "angles [rad] (roll, pitch, yaw)"))
     if isinstance(value, Mapping):
-        _check_keys(value, ("axis", "rate", "rpy", "t0"), where, "a rotating orientation")
-        axis = _vec3(value, "axis", where)
+        check_keys(value, ("axis", "rate", "rpy", "t0"), where, "a rotating orientation")
+        axis = read_vec3(value, "axis", where)
         if axis is None:
             raise SettingError((*where, "axis"), "is required")
         norm = float(np.linalg.norm(axis))
@@ -461,9 +424,9 @@ def parse_orientation(value: Any, where: KeyPath) -> Orientation:
         rpy = value.get("rpy")
         return Orientation(
             "rotate",
-            rpy=None if rpy is None else _vector(rpy, 3, (*where, "rpy"), "angles [rad]"),
+            rpy=None if rpy is None else read_vector(rpy, 3, (*where, "rpy"), "angles [rad]"),
             axis=axis / norm,
-            rate=_number(value, "rate", where),
-            t0=_number(value, "t0", where, 0.0, nonneg=True),
+            rate=read_number(value, "rate", where),
+            t0=read_number(value, "t0", where, 0.0, nonneg=True),
         )
     raise SettingError(where, f"must be 'free', 'hold', [roll, pitch, yaw] or a table {{axis, rate}}, got {value!r}")

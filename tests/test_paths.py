@@ -10,7 +10,8 @@ import pinocchio as pin
 import pytest
 
 from dsc_framework.config.tomlpos import locate
-from dsc_framework.references.paths import PROFILES, SettingError, parse_orientation, parse_path, profile
+from dsc_framework.errors import SettingError
+from dsc_framework.references.paths import PROFILES, exp_profile, parse_orientation, parse_path, profile
 
 H = 1e-6
 
@@ -164,3 +165,11 @@ center = [1, 2]
 )
 def test_toml_locator(keypath: tuple, line: int | None) -> None:
     assert locate(TOML, keypath) == line
+
+
+def test_exp_profile_is_the_papers_decay_rising() -> None:
+    tau = np.linspace(0.0, 1.5, 31)
+    s, sd, sdd = profile("exp", tau, rate=7.0)
+    e, ed, edd = exp_profile(tau, 7.0)
+    assert np.array_equal(s, 1.0 - e) and np.array_equal(sd, -ed) and np.array_equal(sdd, -edd)
+    assert e == pytest.approx(np.exp(-7.0 * tau**2))

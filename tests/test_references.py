@@ -1,5 +1,6 @@
-"""References: exact derivatives, continuity at the grasp, IK round trips and
-joint references consistent with the task-space ones."""
+"""References: the paper's (eq. 24-26) with exact derivatives, joint-space
+sinusoids and waypoints, and joint references tabulated consistently with the
+task-space ones."""
 
 import math
 
@@ -7,13 +8,12 @@ import numpy as np
 import pytest
 
 from dsc_framework import IKError, InputError, RobotModel, urdf_path
-from dsc_framework.references.trajectory import (
-    DampedLeastSquaresIK,
-    PaperReference,
-    TwoLinkIK,
-    exp_profile,
-    tabulate_joint_reference,
-)
+from dsc_framework.errors import SettingError
+from dsc_framework.references.ik import TwoLinkIK
+from dsc_framework.references.joint import JointSpaceReference, joint_space_reference
+from dsc_framework.references.paper import PaperReference
+from dsc_framework.references.paths import exp_profile
+from dsc_framework.references.tabulate import joint_space_tabulate, limit_violations, tabulate_joint_reference
 
 SEED = np.array([0.0, 5 * math.pi / 6, math.pi, -5 * math.pi / 6])
 FRAMES = ["arm1_tip", "arm2_tip"]
@@ -77,61 +77,6 @@ def test_arc_stays_on_the_circle() -> None:
     assert np.all(s.load[:, 1] >= 1.4 - 1e-12)
 
 
-def test_two_link_ik_round_trip(robot: RobotModel, chains: list[TwoLinkIK]) -> None:
-    rng = np.random.default_rng(0)
-    for _ in range(100):
-        q = np.array([rng.uniform(-3, 3), rng.uniform(0.2, 2.9), rng.uniform(-3, 3), rng.uniform(-2.9, -0.2)])
-        for chain, sl in zip(chains, (slice(0, 2), slice(2, 4)), strict=True):
-            target = robot.frame_position(q, chain.frame)
-            sol = chain.solve(target, q_near=q[sl])
-            assert sol == pytest.approx(q[sl], abs=1e-9)
-
-
-def test_initial_reference_configuration_is_5pi_over_6(robot: RobotModel, chains: list[TwoLinkIK]) -> None:
-    # SCENARIO.md errata 5: the start points correspond to (0, 5 pi/6, pi, -5 pi/6).
-    s = PaperReference().sample(np.array([0.0]))
-    q1 = chains[0].solve(s.p[0, 0])
-    q2 = chains[1].solve(s.p[0, 1], q_near=[math.pi, 0])
-    assert q1 == pytest.approx([0.0, 5 * math.pi / 6], abs=2e-3)
-    assert q2 == pytest.approx([math.pi, -5 * math.pi / 6], abs=2e-3)
-
-
-def test_dls_ik_round_trip(robot: RobotModel) -> None:
-    ik = DampedLeastSquaresIK(robot, FRAMES)
-    rng = np.random.default_rng(3)
-    for _ in range(20):
-        q = SEED + rng.normal(size=4) * 0.3
-        targets = np.array([robot.frame_position(q, f) for f in FRAMES])
-        sol = ik.solve(targets, SEED)
-        reached = np.array([robot.frame_position(sol, f) for f in FRAMES])
-        assert reached == pytest.approx(targets, abs=1e-10)
-
-
-def test_ik_out_of_reach_says_where_and_why(robot: RobotModel, chains: list[TwoLinkIK]) -> None:
-    with pytest.raises(IKError, match=r"out of reach.*arm1_tip.*reach \[0, 2\.4\] m"):
-        chains[0].solve([3.5, 1.0, 0.0])
-    ik = DampedLeastSquaresIK(robot, FRAMES, max_iter=30)
-    with pytest.raises(IKError, match="did not converge"):
-        ik.solve(np.array([[3.5, 1.0, 0.0], [-0.5, 1.0, 0.0]]), SEED)
-
-
-def test_two_link_ik_refuses_a_non_planar_chain() -> None:
-    urdf = """<robot name="bent"><link name="base"/>
-    <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/>
-      <limit lower="-3" upper="3" effort="10" velocity="5"/></joint>
-    <link name="l1"><inertial><mass value="1"/>
-      <inertia ixx="0.1" iyy="0.1" izz="0.1" ixy="0" ixz="0" iyz="0"/></inertial></link>
-    <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="1 0 0"/><axis xyz="0 1 0"/>
-      <limit lower="-3" upper="3" effort="10" velocity="5"/></joint>
-    <link name="l2"><inertial><mass value="1"/>
-      <inertia ixx="0.1" iyy="0.1" izz="0.1" ixy="0" ixz="0" iyz="0"/></inertial></link>
-    <joint name="tip_joint" type="fixed"><parent link="l2"/><child link="tip"/><origin xyz="1 0 0"/></joint>
-    <link name="tip"/></robot>"""
-    robot = RobotModel.from_urdf(urdf)
-    with pytest.raises(IKError, match="parallel axes"):
-        TwoLinkIK(robot, ["j1", "j2"], "tip")
-
-
 @pytest.mark.parametrize("path", ["line", "arc"])
 def test_joint_reference_is_consistent(robot: RobotModel, chains: list[TwoLinkIK], path: str) -> None:
     t = np.arange(0, 4.0 + 1e-9, 1e-3)
@@ -157,3 +102,54 @@ def test_bad_reference_settings() -> None:
         PaperReference(path="circle")
     with pytest.raises(InputError, match="radius must be"):
         PaperReference(radius=-1)
+
+
+def test_tabulation_failure_says_when_and_which_frame(robot: RobotModel, chains: list[TwoLinkIK]) -> None:
+    t = np.arange(0.0, 0.05, 0.01)
+    task = PaperReference(p_i=((3.0, 0.6), (-0.76, 0.6))).sample(t)  # tip 1 starts 3.0 m out: beyond its 2.4 m
+    for with_chains in (chains, None):
+        with pytest.raises(IKError, match=r"^inverse kinematics failed at t = 0 s: .*'arm1_tip'") as info:
+            tabulate_joint_reference(robot, FRAMES, t, task, SEED, with_chains)
+        err = info.value
+        assert err.time == 0.0 and err.frame == "arm1_tip"
+        assert err.target == pytest.approx([3.0, 0.6, 0.0])
+        assert err.residual is not None and err.residual > 0
+
+
+def test_joint_sine_takes_numbers_or_one_per_joint() -> None:
+    t = np.linspace(0.0, 2.0, 201)
+    theta0 = np.array([0.1, 0.2, 0.3, 0.4])
+    scalar = joint_space_reference({"kind": "joint", "amplitude": 0.2, "frequency": 0.5}, 4)
+    listed = joint_space_reference({"kind": "joint", "amplitude": [0.2] * 4, "frequency": [0.5] * 4}, 4)
+    unsized = joint_space_reference({"kind": "joint", "amplitude": 0.2, "frequency": 0.5})
+    expect = listed.sample(t, theta0)
+    for ref in (scalar, unsized):
+        got = ref.sample(t, theta0)
+        for a, b in zip(got, expect, strict=True):
+            assert a.shape == (t.size, 4)
+            assert a == pytest.approx(b, abs=1e-15)
+    th, thd, thdd = expect
+    assert th[:, 2] == pytest.approx(0.3 + 0.2 * np.sin(math.pi * t))
+    assert thd[:, 2] == pytest.approx(0.2 * math.pi * np.cos(math.pi * t))
+    assert thdd[:, 2] == pytest.approx(-0.2 * math.pi**2 * np.sin(math.pi * t))
+
+
+def test_joint_sine_sizes_are_checked() -> None:
+    with pytest.raises(SettingError, match=r"^reference\.amplitude: has 3 entries; the robot has 4 controlled joints$"):
+        joint_space_reference({"kind": "joint", "amplitude": [0.1, 0.2, 0.3]}, 4)
+    ref = JointSpaceReference("sine", amplitude=np.ones(3))
+    with pytest.raises(
+        InputError, match=r"^joint reference amplitude has 3 entries; the robot has 4 joint coordinates$"
+    ):
+        ref.sample(np.zeros(2), np.zeros(4))
+
+
+def test_scalar_joint_sine_tabulates_on_the_paper_robot(robot: RobotModel) -> None:
+    t = np.arange(0.0, 1.0 + 1e-9, 1e-3)
+    ref = joint_space_reference({"kind": "joint", "amplitude": 0.2, "frequency": 0.5}, robot.nv)
+    jr = joint_space_tabulate(robot, ref, t, np.zeros(4))  # arm 2's elbow at its upper limit 0
+    assert jr.q.shape == (t.size, robot.nq) and jr.v.shape == jr.a.shape == (t.size, robot.nv)
+    assert jr.v[1:-1] == pytest.approx((jr.q[2:] - jr.q[:-2]) / 2e-3, abs=1e-5)
+    found = limit_violations(robot, jr)
+    assert found and all("the reference" in msg for msg in found)
+    assert any("'arm2_joint2'" in msg and "above its upper limit" in msg for msg in found)

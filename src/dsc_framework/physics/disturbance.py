@@ -9,10 +9,18 @@ it at every integrator stage (SCENARIO.md: W acts on the continuous plant).
 * :class:`BandLimitedNoise` — seeded sum of random sinusoids below a cut-off,
   scaled to a given RMS (our choice of a smooth, reproducible "noise").
 * :class:`NoDisturbance`.
+
+Sizes per joint: every size option (multisine ``scale``, step and pulse
+``amplitude``, noise ``rms``) and the noise's ``bandwidth`` take a number (the
+same for every joint) or one number per joint velocity (nv numbers), so that a
+size that matters at the shoulder need not spin the wrist. With
+:func:`make_disturbance`'s ``relative_to = "effort_limit"`` (our choice) the
+size is a fraction of each joint's URDF effort limit.
 """
 
 from __future__ import annotations
 
+import inspect
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
@@ -21,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError, NameNotFound
+from ..model.robot import RobotModel
 
 __all__ = [
     "Disturbance",
@@ -30,27 +39,60 @@ __all__ = [
     "Pulse",
     "BandLimitedNoise",
     "DISTURBANCES",
+    "RELATIVE_TO",
     "make_disturbance",
 ]
 
+#: Values of :func:`make_disturbance`'s ``relative_to``.
+RELATIVE_TO = ("none", "effort_limit")
 
-def _finite(name: str, value: Any, positive: bool = False, nonneg: bool = False) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"disturbance {name} must be a number, got {value!r}") from None
+
+def _number(name: str, value: Any, *, positive: bool = False, nonneg: bool = False) -> float:
+    """``value`` as a finite float (> 0 if ``positive``, >= 0 if ``nonneg``), or a one-line error."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise InputError(f"disturbance {name} must be a number, got {value!r}", key=name, value=value, valid="a number")
+    x = float(value)
     if not math.isfinite(x) or (positive and x <= 0) or (nonneg and x < 0):
         need = "> 0" if positive else (">= 0" if nonneg else "finite")
-        raise InputError(f"disturbance {name} must be {need}, got {value!r}")
+        raise InputError(f"disturbance {name} must be {need}, got {value!r}", key=name, value=value, valid=need)
     return x
+
+
+def _per_joint(
+    name: str, value: Any, nv: int, unit: str, *, positive: bool = False, nonneg: bool = False
+) -> np.ndarray:
+    """A number (the same for every joint) or one number per joint velocity, as nv floats."""
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value.item()
+    if isinstance(value, (list, tuple, np.ndarray)):
+        items = list(value)
+        if len(items) != nv or (isinstance(value, np.ndarray) and value.ndim != 1):
+            raise InputError(
+                f"disturbance {name} takes a number or {nv} numbers{f' [{unit}]' if unit else ''} "
+                "(one per joint velocity), "
+                f"got {len(items)} numbers: {value!r}",
+                key=name,
+                value=value,
+                valid=f"a number or {nv} numbers",
+            )
+        return np.array([_number(f"{name}[{i}]", x, positive=positive, nonneg=nonneg) for i, x in enumerate(items)])
+    return np.full(nv, _number(name, value, positive=positive, nonneg=nonneg))
+
+
+def _plain(values: np.ndarray) -> float | list[float]:
+    """Per-joint values as plain data: one number when they are all equal."""
+    return float(values[0]) if np.all(values == values[0]) else values.tolist()
 
 
 class Disturbance(ABC):
     """W(t): a torque [N m] of size nv for every time t [s]."""
 
+    #: The option that sizes the disturbance (scaled by ``relative_to``), None if none does.
+    size_option: str | None = None
+
     def __init__(self, nv: int) -> None:
-        if int(nv) < 1:
-            raise InputError(f"disturbance needs nv >= 1, got {nv!r}")
+        if isinstance(nv, bool) or not isinstance(nv, (int, np.integer)) or nv < 1:
+            raise InputError(f"disturbance needs nv >= 1 (an integer), got {nv!r}", key="nv", value=nv, valid=">= 1")
         self.nv = int(nv)
 
     @abstractmethod
@@ -86,12 +128,15 @@ class MultiSine(Disturbance):
 
     w1(t) = 2 cos 5t - sin 8.1t - sin 2.5t cos 3.5t - sin(10.5t + 3)
     w2(t) = cos^2 8t + sin(4.5t - 2) + 3 sin 7t cos 2t sin t - cos 6.5t
-    W = scale (w1, w2, w1, w2, ...) (repeated over the joints).
+    W_j = scale_j (w1, w2, w1, w2, ...)_j (repeated over the joints; ``scale`` a
+    number or one per joint velocity).
     """
 
-    def __init__(self, nv: int, scale: float = 1.0) -> None:
+    size_option = "scale"
+
+    def __init__(self, nv: int, scale: float | Sequence[float] = 1.0) -> None:
         super().__init__(nv)
-        self.scale = _finite("scale", scale, nonneg=True)
+        self.scale = _per_joint("scale", scale, self.nv, "", nonneg=True)
         self._even = np.arange(0, self.nv, 2)
         self._odd = np.arange(1, self.nv, 2)
 
@@ -106,8 +151,8 @@ class MultiSine(Disturbance):
     def __call__(self, t: float) -> np.ndarray:
         w1, w2 = self.components(t)
         out = np.empty(self.nv)
-        out[self._even] = self.scale * w1
-        out[self._odd] = self.scale * w2
+        out[self._even] = self.scale[self._even] * w1
+        out[self._odd] = self.scale[self._odd] * w2
         return out
 
     def sample(self, t: np.ndarray) -> np.ndarray:
@@ -116,33 +161,23 @@ class MultiSine(Disturbance):
         w1 = 2 * c(5 * t) - s(8.1 * t) - s(2.5 * t) * c(3.5 * t) - s(10.5 * t + 3)
         w2 = c(8 * t) ** 2 + s(4.5 * t - 2) + 3 * s(7 * t) * c(2 * t) * s(t) - c(6.5 * t)
         out = np.empty((t.size, self.nv))
-        out[:, self._even] = self.scale * w1[:, None]
-        out[:, self._odd] = self.scale * w2[:, None]
+        out[:, self._even] = self.scale[self._even] * w1[:, None]
+        out[:, self._odd] = self.scale[self._odd] * w2[:, None]
         return out
 
     def describe(self) -> dict[str, Any]:
-        return {"kind": "multisine", "scale": self.scale}
-
-
-def _amplitude(nv: int, amplitude: float | Sequence[float]) -> np.ndarray:
-    try:
-        amp = np.asarray(amplitude, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(f"disturbance amplitude must be numbers [N m], got {amplitude!r}") from None
-    if amp.ndim == 0:
-        amp = np.full(nv, float(amp))
-    if amp.shape != (nv,) or not np.all(np.isfinite(amp)):
-        raise InputError(f"disturbance amplitude must be a number or {nv} finite numbers [N m], got {amplitude!r}")
-    return amp
+        return {"kind": "multisine", "scale": _plain(self.scale)}
 
 
 class Step(Disturbance):
     """W = amplitude for t >= t0, else 0."""
 
+    size_option = "amplitude"
+
     def __init__(self, nv: int, amplitude: float | Sequence[float] = 1.0, t0: float = 0.0) -> None:
         super().__init__(nv)
-        self.amplitude = _amplitude(self.nv, amplitude)
-        self.t0 = _finite("t0", t0)
+        self.amplitude = _per_joint("amplitude", amplitude, self.nv, "N m")
+        self.t0 = _number("t0", t0)
         self._zero = np.zeros(self.nv)
 
     def __call__(self, t: float) -> np.ndarray:
@@ -159,11 +194,13 @@ class Step(Disturbance):
 class Pulse(Disturbance):
     """W = amplitude for t0 <= t < t0 + width, else 0."""
 
+    size_option = "amplitude"
+
     def __init__(self, nv: int, amplitude: float | Sequence[float] = 1.0, t0: float = 0.0, width: float = 0.1) -> None:
         super().__init__(nv)
-        self.amplitude = _amplitude(self.nv, amplitude)
-        self.t0 = _finite("t0", t0)
-        self.width = _finite("width", width, positive=True)
+        self.amplitude = _per_joint("amplitude", amplitude, self.nv, "N m")
+        self.t0 = _number("t0", t0)
+        self.width = _number("width", width, positive=True)
         self._zero = np.zeros(self.nv)
 
     def __call__(self, t: float) -> np.ndarray:
@@ -181,22 +218,29 @@ class Pulse(Disturbance):
 class BandLimitedNoise(Disturbance):
     r"""Seeded band-limited noise: per joint, a sum of ``n_components`` sinusoids
     with frequencies uniform in (0, bandwidth] [Hz] and random phases, scaled so
-    that each joint's RMS is ``rms`` [N m] (our choice of construction)."""
+    that each joint's RMS is ``rms`` [N m] (our choice of construction). ``rms``
+    and ``bandwidth``: a number or one per joint velocity; ``seed``: an integer >= 0."""
+
+    size_option = "rms"
 
     def __init__(
-        self, nv: int, rms: float = 1.0, bandwidth: float = 5.0, seed: int = 0, n_components: int = 32
+        self,
+        nv: int,
+        rms: float | Sequence[float] = 1.0,
+        bandwidth: float | Sequence[float] = 5.0,
+        seed: int = 0,
+        n_components: int = 32,
     ) -> None:
         super().__init__(nv)
-        self.rms = _finite("rms", rms, nonneg=True)
-        self.bandwidth = _finite("bandwidth", bandwidth, positive=True)
-        if int(n_components) < 1:
-            raise InputError(f"disturbance n_components must be >= 1, got {n_components!r}")
-        self.seed = int(seed)
+        self.rms = _per_joint("rms", rms, self.nv, "N m", nonneg=True)
+        self.bandwidth = _per_joint("bandwidth", bandwidth, self.nv, "Hz", positive=True)
+        self.seed = _integer("seed", seed, 0)
+        n = _integer("n_components", n_components, 1)
         rng = np.random.default_rng(self.seed)
-        self._omega = 2 * math.pi * rng.uniform(0.0, self.bandwidth, (self.nv, int(n_components)))
-        self._phase = rng.uniform(0.0, 2 * math.pi, (self.nv, int(n_components)))
+        self._omega = 2 * math.pi * rng.uniform(0.0, self.bandwidth[:, None], (self.nv, n))
+        self._phase = rng.uniform(0.0, 2 * math.pi, (self.nv, n))
         # Each unit sinusoid has RMS 1/sqrt(2); n of them with random phases sum to RMS sqrt(n/2).
-        self._gain = self.rms / math.sqrt(int(n_components) / 2.0)
+        self._gain = self.rms / math.sqrt(n / 2.0)
 
     def __call__(self, t: float) -> np.ndarray:
         return self._gain * np.sin(self._omega * t + self._phase).sum(axis=1)
@@ -205,11 +249,23 @@ class BandLimitedNoise(Disturbance):
         t = np.asarray(t, dtype=float).reshape(-1)
         out = np.empty((t.size, self.nv))
         for i in range(self.nv):  # one joint at a time keeps memory at (n_components x len(t))
-            out[:, i] = self._gain * np.sin(np.outer(t, self._omega[i]) + self._phase[i]).sum(axis=1)
+            out[:, i] = self._gain[i] * np.sin(np.outer(t, self._omega[i]) + self._phase[i]).sum(axis=1)
         return out
 
     def describe(self) -> dict[str, Any]:
-        return {"kind": "noise", "rms": self.rms, "bandwidth": self.bandwidth, "seed": self.seed}
+        return {"kind": "noise", "rms": _plain(self.rms), "bandwidth": _plain(self.bandwidth), "seed": self.seed}
+
+
+def _integer(name: str, value: Any, low: int) -> int:
+    """``value`` as an integer >= ``low``, or a one-line error."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+        raise InputError(
+            f"disturbance {name} must be an integer >= {low}, got {value!r}",
+            key=name,
+            value=value,
+            valid=f"an integer >= {low}",
+        )
+    return int(value)
 
 
 #: Disturbances by name: the scenario's ``disturbance.kind``.
@@ -222,11 +278,66 @@ DISTURBANCES: dict[str, Callable[..., Disturbance]] = {
 }
 
 
-def make_disturbance(kind: str, nv: int, **options: Any) -> Disturbance:
-    """A disturbance by name (see :data:`DISTURBANCES`) with its options."""
+def make_disturbance(kind: str, model: RobotModel | int, **options: Any) -> Disturbance:
+    """A disturbance by name (see :data:`DISTURBANCES`) with its options.
+
+    ``model``: the robot, or only its number of joint velocities nv.
+    ``options``: the kind's constructor options (checked by name: an unknown one
+    is refused with the valid ones), and for kinds with a size option
+    (``size_option``: multisine ``scale``, step and pulse ``amplitude``, noise
+    ``rms``) ``relative_to``: ``"none"`` (default, the size in N m, or a plain
+    factor for multisine) or ``"effort_limit"`` (our choice: the size is a
+    fraction of each joint's URDF effort limit, ``model.effort_limits``; needs
+    the model, and an effort limit > 0 for every joint).
+    """
     if kind not in DISTURBANCES:
         raise NameNotFound(kind, DISTURBANCES, kind="disturbance")
-    try:
-        return DISTURBANCES[kind](nv, **options)
-    except TypeError as err:
-        raise InputError(f"bad options for disturbance {kind!r}: {err}") from None
+    cls = DISTURBANCES[kind]
+    params = inspect.signature(cls).parameters
+    size = getattr(cls, "size_option", None)
+    valid = [p for p in params if p != "nv"] + (["relative_to"] if size else [])
+    unknown = [k for k in options if k not in valid]
+    if unknown:
+        raise InputError(
+            f"unknown option {unknown[0]!r} for disturbance {kind!r}; valid options: {valid}",
+            key=unknown[0],
+            value=options[unknown[0]],
+            valid=valid,
+        )
+    relative = options.pop("relative_to", "none")
+    if relative not in RELATIVE_TO:
+        raise InputError(
+            f"disturbance relative_to must be one of {list(RELATIVE_TO)}, got {relative!r}",
+            key="relative_to",
+            value=relative,
+            valid=list(RELATIVE_TO),
+        )
+    nv = model.nv if isinstance(model, RobotModel) else model
+    dist = cls(nv, **options)  # checks every option as given
+    if relative == "none":
+        return dist
+    assert size is not None
+    fraction = options.get(size, params[size].default)
+    options[size] = _per_joint(size, fraction, dist.nv, "") * _effort_limits(model)
+    return cls(nv, **options)
+
+
+def _effort_limits(model: RobotModel | int) -> np.ndarray:
+    """Every joint's effort limit [N m] (> 0), for ``relative_to = "effort_limit"``."""
+    if not isinstance(model, RobotModel):
+        raise InputError(
+            "disturbance relative_to = 'effort_limit' needs the robot's effort limits: pass the RobotModel, not nv",
+            key="relative_to",
+            value="effort_limit",
+        )
+    eff = model.effort_limits
+    ok = np.isfinite(eff) & (eff > 0)
+    bad = [n for n in model.joint_names if not np.all(ok[model.joint_velocity_slice(n)])]
+    if bad:
+        raise InputError(
+            f"disturbance relative_to = 'effort_limit': the URDF gives no effort limit (> 0) for joints {bad}",
+            key="relative_to",
+            value="effort_limit",
+            valid="a URDF with <limit effort> > 0 on every joint",
+        )
+    return eff

@@ -14,7 +14,8 @@ from conftest import PLANAR_2LINK_URDF, SPATIAL_3DOF_URDF
 
 from dsc_framework import InputError, ModelError, RobotModel
 from dsc_framework.model.compose import ArmPlacement, base_placement, compose_arms
-from dsc_framework.model.robots import has_example_robot_data
+from dsc_framework.model.description import urdf_origin
+from dsc_framework.model.robots import has_example_robot_data, resolve_mesh
 
 needs_erd = pytest.mark.skipif(
     not has_example_robot_data(),
@@ -118,3 +119,23 @@ def test_prefixes_and_names() -> None:
     # a prefix that makes two names equal is refused with the name
     with pytest.raises(ModelError, match="two links named 'world'|two joints"):
         compose_arms([ArmPlacement('<robot name="w"><link name="orld"/></robot>', "w")])
+
+
+def test_urdf_origin_is_pinocchios_rpy() -> None:
+    rng = np.random.default_rng(2)
+    for _ in range(10):
+        xyz, rpy = tuple(rng.normal(size=3)), tuple(rng.uniform(-3, 3, 3))
+        T = urdf_origin(xyz, rpy)
+        assert T[:3, :3] == pytest.approx(pin.rpy.rpyToMatrix(*rpy), abs=1e-12)
+        assert T[:3, 3] == pytest.approx(xyz) and T[3] == pytest.approx([0, 0, 0, 1])
+
+
+def test_resolve_mesh(tmp_path) -> None:
+    mesh = tmp_path / "pkg" / "meshes" / "link.stl"
+    mesh.parent.mkdir(parents=True)
+    mesh.write_text("solid x\nendsolid x\n")
+    found = str(mesh.resolve())
+    assert resolve_mesh("package://pkg/meshes/link.stl", None, [tmp_path]) == found
+    assert resolve_mesh("meshes/link.stl", tmp_path / "pkg", []) == found
+    assert resolve_mesh("file:///abs/link.stl", None, []) == "/abs/link.stl"
+    assert resolve_mesh("package://other/link.stl", None, [tmp_path]) == "package://other/link.stl"  # not found

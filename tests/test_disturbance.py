@@ -56,10 +56,13 @@ def test_unknown_options_are_listed_with_the_valid_ones() -> None:
     with pytest.raises(InputError) as info:
         make_disturbance("pulse", 4, height=3)
     assert str(info.value) == (
-        "unknown option 'height' for disturbance 'pulse'; valid options: ['amplitude', 't0', 'width', 'relative_to']"
+        "bad options for disturbance 'pulse': unknown option 'height'; valid options: "
+        "['amplitude', 't0', 'width', 'relative_to']"
     )
     assert (info.value.key, info.value.value) == ("height", 3)
-    with pytest.raises(InputError, match=r"^unknown option 'scale' for disturbance 'none'; valid options: \[\]$"):
+    with pytest.raises(
+        InputError, match=r"^bad options for disturbance 'none': unknown option 'scale'; valid options: \[\]$"
+    ):
         make_disturbance("none", 4, scale=1.0)
 
 

@@ -299,7 +299,7 @@ def make_disturbance(kind: str, model: RobotModel | int, **options: Any) -> Dist
     unknown = [k for k in options if k not in valid]
     if unknown:
         raise InputError(
-            f"unknown option {unknown[0]!r} for disturbance {kind!r}; valid options: {valid}",
+            f"bad options for disturbance {kind!r}: unknown option {unknown[0]!r}; valid options: {valid}",
             key=unknown[0],
             value=options[unknown[0]],
             valid=valid,

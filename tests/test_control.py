@@ -29,7 +29,7 @@ def wrench_and_jt(robot: RobotModel, q: np.ndarray, rng: np.random.Generator) ->
 
 
 def test_registry_lists_valid_names(robot: RobotModel) -> None:
-    assert set(CONTROLLERS) == {"dsc", "smc", "ctc"}
+    assert {"dsc", "smc", "ctc", "adaptive", "rbf_dsc"} <= set(CONTROLLERS)
     with pytest.raises(NameNotFound, match=r"unknown controller 'pid'; valid controllers: 'dsc', 'smc', 'ctc'"):
         make_controller("pid", robot, DT)
     with pytest.raises(LookupError):  # also a builtin LookupError
@@ -41,12 +41,14 @@ def test_registry_lists_valid_names(robot: RobotModel) -> None:
     [
         ("dsc", {"c1": -50}, "gain c1 must be finite and > 0"),
         ("dsc", {"c2": [50, 50, 50]}, "gain c2 must be a number or 4 numbers"),
-        ("dsc", {"tau_f": 0.0}, "tau_f must be a finite number > 0"),
-        ("dsc", {"tau_f": -0.005}, "tau_f must be a finite number > 0"),
+        ("dsc", {"tau_f": 0.0}, "gain tau_f must be finite and > 0"),
+        ("dsc", {"tau_f": -0.005}, "gain tau_f must be finite and > 0"),
+        ("dsc", {"tau_f": [0.005, 0.005]}, "gain tau_f must be a number or 4 numbers"),
         ("dsc", {"tau_f": 4e-4}, "forward-Euler filter is unstable"),
         ("dsc", {"discretization": "rk4"}, "unknown discretization 'rk4'"),
         ("smc", {"k": float("nan")}, "gain k must be finite and > 0"),
-        ("smc", {"phi": 0}, "boundary layer phi"),
+        ("smc", {"phi": 0}, "gain phi must be finite and > 0"),
+        ("smc", {"phi": [1, 2, 3]}, "gain phi must be a number or 4 numbers"),
         ("ctc", {"kp": 0}, "gain kp must be finite and > 0"),
         ("ctc", {"gain": 3}, r"unknown gain\(s\) \['gain'\] for controller 'ctc'; valid gains: \['kp', 'kd'\]"),
     ],
@@ -69,6 +71,7 @@ def test_dsc_torque_is_eq_23(robot: RobotModel) -> None:
         q, v, q_ref, v_ref, a_ref = state(rng)
         w, jt = wrench_and_jt(robot, q, rng)
         u = ctrl.torque(q, v, q_ref, v_ref, a_ref, w)
+        ctrl.advance(q, v, q_ref, v_ref, a_ref)  # the loop's order: torque, advance, lyapunov
         S1 = q - q_ref  # eq. 18
         x_bar2 = v_ref - 50 * S1  # eq. 13 (erratum 6)
         if x2d is None:
@@ -86,10 +89,10 @@ def test_dsc_torque_is_eq_23(robot: RobotModel) -> None:
 def test_dsc_exact_filter_discretisation(robot: RobotModel) -> None:
     ctrl = DynamicSurface(robot, DT, tau_f=0.005, discretization="exact")
     q = np.array([0.3, 2.0, 2.5, -2.0])
-    ctrl.outer_law(q, np.zeros(4), q, np.zeros(4), np.zeros(4))
+    ctrl.advance(q, np.zeros(4), q, np.zeros(4), np.zeros(4))
     # A step of x_bar2 (v_ref jumps to 1): x2d follows 1 - exp(-k dt / tau_f).
     for k in range(1, 6):
-        ctrl.outer_law(q, np.zeros(4), q, np.ones(4), np.zeros(4))
+        ctrl.advance(q, np.zeros(4), q, np.ones(4), np.zeros(4))
         assert ctrl.x2d == pytest.approx(np.full(4, 1 - math.exp(-k * DT / 0.005)))
 
 
@@ -118,6 +121,71 @@ def test_ctc_is_pd_plus_feedforward(robot: RobotModel) -> None:
     assert math.isnan(ctrl.lyapunov())
 
 
-def test_describe_reports_gains(robot: RobotModel) -> None:
-    d = make_controller("dsc", robot, DT, c1=30).describe()
-    assert d["name"] == "dsc" and d["c1"] == [30.0] * 4 and d["tau_f"] == 0.005
+def test_describe_reports_the_constructor_arguments(robot: RobotModel) -> None:
+    d = make_controller("dsc", robot, DT, c1=30, c2=np.array([1.0, 2, 3, 4])).describe()
+    assert d == {
+        "name": "dsc",
+        "dt": DT,
+        "c1": 30,
+        "c2": [1.0, 2.0, 3.0, 4.0],
+        "tau_f": 0.005,
+        "discretization": "euler",
+    }
+    # A user class that stores no attribute named after its gains is described too.
+
+    class Scaled(ComputedTorque):
+        def __init__(self, model, dt, scale=2.0):
+            super().__init__(model, dt, kp=100 * scale, kd=20 * scale)
+
+    assert Scaled(robot, DT, scale=3.0).describe() == {"name": "Scaled", "dt": DT, "scale": 3.0}
+
+
+def test_defaults_are_the_signature(robot: RobotModel) -> None:
+    assert DynamicSurface.defaults == {"c1": 50.0, "c2": 50.0, "tau_f": 0.005, "discretization": "euler"}
+    assert SlidingMode.defaults == {"lam": 10.0, "k": 20.0, "phi": 1e-10}
+    assert ComputedTorque.defaults == {"kp": 2500.0, "kd": 100.0}
+
+
+def test_outer_law_does_not_move_the_state(robot: RobotModel) -> None:
+    rng = np.random.default_rng(3)
+    ctrl = DynamicSurface(robot, DT)
+    x = state(rng)
+    ctrl.advance(*x)  # a filter state away from its initial value
+    x = state(rng)
+    before = ctrl.x2d.copy()
+    first, second = ctrl.outer_law(*x), ctrl.outer_law(*x)
+    assert np.array_equal(first, second) and np.array_equal(ctrl.x2d, before)
+    assert np.array_equal(ctrl.torque(*x), ctrl.torque(*x)) and np.array_equal(ctrl.x2d, before)
+    ctrl.advance(*x)
+    assert not np.array_equal(ctrl.x2d, before)
+    # reset() forgets it: the first tick's x2d is x_bar2 again.
+    ctrl.reset()
+    S1 = x[0] - x[2]
+    ctrl.advance(*x)
+    x_bar2 = x[3] - 50 * S1
+    assert ctrl.x2d == pytest.approx(x_bar2 + DT * (x_bar2 - x_bar2) / 0.005)
+
+
+def test_capability_is_declared_or_inferred(robot: RobotModel) -> None:
+    assert DynamicSurface.compiled_inverse_dynamics and SlidingMode.compiled_inverse_dynamics
+    assert ComputedTorque.compiled_inverse_dynamics
+
+    class OuterOnly(ComputedTorque):
+        def outer_law(self, q, v, q_ref, v_ref, a_ref):
+            return np.zeros(self.model.nv)
+
+    class OwnTorque(ComputedTorque):
+        def torque_unchecked(self, q, v, q_ref, v_ref, a_ref, items=()):
+            return np.zeros(self.model.nv)
+
+    assert OuterOnly.compiled_inverse_dynamics and not OwnTorque.compiled_inverse_dynamics
+    assert OuterOnly.name == "OuterOnly"  # a subclass gets its class name unless it sets one
+
+
+def test_per_joint_phi(robot: RobotModel) -> None:
+    rng = np.random.default_rng(4)
+    q, v, q_ref, v_ref, a_ref = state(rng)
+    phi = np.array([1e3, 2e3, 3e3, 4e3])
+    s = (v - v_ref) + 10 * (q - q_ref)
+    a = SlidingMode(robot, DT, phi=phi).outer_law(q, v, q_ref, v_ref, a_ref)
+    assert a == pytest.approx(a_ref - 10 * (v - v_ref) - 20 * s / phi)

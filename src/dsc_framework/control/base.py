@@ -1,17 +1,39 @@
-r"""The controller base: an outer law picks a desired joint acceleration, the
-model's inverse dynamics turns it into torque.
+r"""The controller interface.
 
-.. math::  \tau = \mathrm{RNEA}(q, v, a_{des}, \hat F) + B v
+A controller is called by the simulation loop once per control tick k:
+
+1. ``torque_unchecked(q, v, q_ref, v_ref, a_ref, items)`` — the torque u [N m]
+   held over the tick (zero-order hold). It must not move the controller's
+   state: evaluating it twice gives the same torque and leaves the same state.
+2. ``advance(q, v, q_ref, v_ref, a_ref)`` — with the same arguments, right
+   after the torque: move the internal state (filters, estimates) by one
+   period ``dt``. Default: nothing (a static law).
+3. ``lyapunov()`` and ``signals()`` — read after ``advance``: the values of
+   the tick just computed, recorded per tick.
+
+``reset()`` is called once before a run. The built-in laws are an outer law
+(a desired joint acceleration) through the model's inverse dynamics,
+
+.. math::  \tau = \mathrm{RNEA}(q, v, a_{des}) + B v - \sum J^T \hat F
    = M a_{des} + C v + g + B v - \sum J^T \hat F
 
 (eq. 8 solved for u, with the expected load wrenches F_hat, SCENARIO.md
-erratum 4: +J^T F). A subclass writes one method, :meth:`Controller.outer_law`.
+erratum 4: +J^T F); such a controller writes only :meth:`Controller.outer_law`
+and declares ``compiled_inverse_dynamics = True`` (inferred when it does not
+override ``torque`` or ``torque_unchecked``), so the native engine evaluates
+that inverse dynamics in compiled code. A controller with its own torque law
+overrides :meth:`Controller.torque_unchecked` (or :meth:`Controller.torque`).
+
+Gains are the keyword parameters of the subclass's ``__init__`` after
+``model`` and ``dt``: their defaults there are the only copy
+(:attr:`Controller.defaults` is derived from the signature), and
+:meth:`Controller.describe` reports the values the controller was built with.
 """
 
 from __future__ import annotations
 
+import inspect
 import math
-from abc import ABC, abstractmethod
 from typing import Any, ClassVar
 
 import numpy as np
@@ -20,67 +42,136 @@ import pinocchio as pin
 from ..errors import InputError
 from ..model.robot import RobotModel, Wrenches
 
-__all__ = ["Controller", "positive_gain"]
+__all__ = ["Controller", "gain_names", "positive_gain"]
+
+_NOT_GAINS = ("self", "model", "dt")
 
 
-def positive_gain(name: str, value: Any, nv: int) -> np.ndarray:
-    """A gain as an nv-vector (the diagonal of a diagonal matrix), each entry
-    finite and > 0; :class:`InputError` otherwise."""
+def positive_gain(name: str, value: Any, nv: int, *, zero: bool = False) -> np.ndarray:
+    """A gain as an nv-vector (the diagonal of a diagonal matrix): a number or
+    nv numbers, each finite and > 0 (>= 0 with ``zero=True``); :class:`InputError`
+    otherwise (strings and booleans are refused, not converted)."""
+    valid = f"a number or {nv} numbers (one per joint velocity)"
+    items = value if isinstance(value, (list, tuple, np.ndarray)) else [value]
+    if any(isinstance(x, (str, bytes, bool, np.bool_)) for x in np.ravel(np.asarray(items, dtype=object))):
+        raise InputError(f"gain {name} must be {valid}, got {value!r}", key=name, value=value, valid=valid)
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        raise InputError(f"gain {name} must be a number or {nv} numbers, got {value!r}") from None
+        raise InputError(f"gain {name} must be {valid}, got {value!r}", key=name, value=value, valid=valid) from None
     if arr.ndim == 0:
         arr = np.full(nv, float(arr))
     if arr.shape != (nv,):
-        raise InputError(f"gain {name} must be a number or {nv} numbers (one per joint velocity), got {value!r}")
-    if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
-        raise InputError(f"gain {name} must be finite and > 0, got {value!r}")
+        raise InputError(f"gain {name} must be {valid}, got {value!r}", key=name, value=value, valid=valid)
+    bound = ">= 0" if zero else "> 0"
+    if not np.all(np.isfinite(arr)) or np.any(arr < 0 if zero else arr <= 0):
+        raise InputError(f"gain {name} must be finite and {bound}, got {value!r}", key=name, value=value, valid=bound)
     return arr
 
 
-class Controller(ABC):
-    """A model-based joint-space tracking controller.
+def gain_names(cls: type) -> list[str]:
+    """The gain keywords of a controller class: its ``__init__`` parameters after ``model`` and ``dt``."""
+    params = inspect.signature(cls.__init__).parameters.values()
+    return [p.name for p in params if p.name not in _NOT_GAINS and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)]
+
+
+def _plain(value: Any) -> Any:
+    """A gain as plain data for metrics.json (arrays as lists)."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, (list, tuple)):
+        return [_plain(x) for x in value]
+    return value
+
+
+class Controller:
+    """A model-based joint-space tracking controller (see the module docstring
+    for the order of the calls in a tick).
 
     Args:
         model: the controller's own model (nominal; the plant may differ).
-        dt: control period [s] (the controller is called once per tick).
-
-    Call :meth:`reset` before a run, then :meth:`torque` once per tick.
+        dt: control period [s].
     """
 
-    #: Short registry name ("dsc", "smc", "ctc").
+    #: Short name in results (default: the class name).
     name: ClassVar[str] = ""
-    #: Default gains of the subclass; keys are its gain keywords.
+    #: The controller is outer law + the shared inverse dynamics (the native
+    #: engine may then compile that part). Inferred per class when not declared:
+    #: True unless the class overrides ``torque`` or ``torque_unchecked``.
+    compiled_inverse_dynamics: ClassVar[bool] = False
+    #: Default gains, derived from ``__init__``'s signature (read-only view).
     defaults: ClassVar[dict[str, Any]] = {}
 
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        if "name" not in cls.__dict__:
+            cls.name = cls.__name__
+        if "compiled_inverse_dynamics" not in cls.__dict__:
+            cls.compiled_inverse_dynamics = (
+                cls.torque is Controller.torque and cls.torque_unchecked is Controller.torque_unchecked
+            )
+        params = inspect.signature(cls.__init__).parameters
+        cls.defaults = {
+            k: params[k].default for k in gain_names(cls) if params[k].default is not inspect.Parameter.empty
+        }
+
+    def __new__(cls, *args: Any, **kwargs: Any) -> Controller:
+        self = super().__new__(cls)
+        # The constructor's arguments, kept for describe() (one source: the signature).
+        try:
+            bound = inspect.signature(cls.__init__).bind(self, *args, **kwargs)
+            bound.apply_defaults()
+        except TypeError:  # wrong arguments: __init__ raises the error
+            self._gains = {}
+            return self
+        self._gains = {}
+        for p in bound.signature.parameters.values():
+            if p.name in _NOT_GAINS or p.kind is p.VAR_POSITIONAL:
+                continue
+            value = bound.arguments.get(p.name)
+            if p.kind is p.VAR_KEYWORD:
+                self._gains.update(value or {})
+            else:
+                self._gains[p.name] = value
+        return self
+
     def __init__(self, model: RobotModel, dt: float) -> None:
-        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
-            raise InputError(f"control period dt must be a finite number > 0 [s], got {dt!r}")
+        if not isinstance(model, RobotModel):
+            raise InputError(f"model must be a RobotModel, got {type(model).__name__}", key="model", value=model)
+        if isinstance(dt, bool) or not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+            raise InputError(f"control period dt must be a finite number > 0 [s], got {dt!r}", key="dt", value=dt)
         self.model = model
         self.dt = float(dt)
         self._same_space = model.nq == model.nv
 
     # ------------------------------------------------------------ helpers
     def error(self, q: np.ndarray, q_ref: np.ndarray) -> np.ndarray:
-        """Position error e = q - q_ref [rad] (on the manifold for nq != nv)."""
+        """Position error e = q - q_ref [rad] (on the manifold for nq != nv), shape (nv,)."""
         if self._same_space:
             return q - q_ref
         return np.array(pin.difference(self.model.model, q_ref, q))
 
     # ------------------------------------------------------------ the interface
-    def reset(self) -> None:  # noqa: B027 - a no-op for stateless controllers, by design
-        """Forget internal state; the next tick starts a run."""
+    def reset(self) -> None:
+        """Forget internal state; the next tick starts a run (called once before a run)."""
 
-    @abstractmethod
     def outer_law(
         self, q: np.ndarray, v: np.ndarray, q_ref: np.ndarray, v_ref: np.ndarray, a_ref: np.ndarray
     ) -> np.ndarray:
-        """Desired joint acceleration a_des [rad/s^2] at this tick.
+        """Desired joint acceleration a_des [rad/s^2], shape (nv,), at this tick.
 
-        Called once per control tick; a controller with internal state (the
-        dynamic surface's filter) advances it by ``dt`` here.
+        Shapes: q, q_ref (nq,); v, v_ref, a_ref (nv,). Must not move the
+        controller's state (that is :meth:`advance`'s job).
         """
+        raise NotImplementedError(
+            f"{type(self).__name__} must define outer_law(q, v, q_ref, v_ref, a_ref) or torque_unchecked(...)"
+        )
+
+    def advance(self, q: np.ndarray, v: np.ndarray, q_ref: np.ndarray, v_ref: np.ndarray, a_ref: np.ndarray) -> None:
+        """Move the internal state by one period ``dt``; called once per tick,
+        right after the torque, with the same arguments. Default: nothing."""
 
     def torque(
         self,
@@ -91,8 +182,9 @@ class Controller(ABC):
         a_ref: np.ndarray,
         wrenches: Wrenches | None = None,
     ) -> np.ndarray:
-        """Joint torque u [N m] for this tick: the outer law's acceleration
-        through the model's inverse dynamics with the expected load wrenches."""
+        """Joint torque u [N m], shape (nv,), with input checks; ``wrenches``
+        are the expected load wrenches {frame: force (3) or force+torque (6)}
+        [N, N m] in the world frame."""
         m = self.model
         q, v = m.check_q(q), m.check_v(v)
         q_ref, v_ref, a_ref = m.check_q(q_ref), m.check_v(v_ref, "v_ref"), m.check_v(a_ref, "a_ref")
@@ -108,19 +200,21 @@ class Controller(ABC):
         a_ref: np.ndarray,
         items: Any = (),
     ) -> np.ndarray:
-        """:meth:`torque` without input checks (the simulation loop); wrenches
-        as ``RobotModel.wrench_items``."""
+        """:meth:`torque` without input checks (the simulation loop calls this);
+        ``items`` the expected wrenches as ``RobotModel.wrench_items``:
+        (frame id, 6-vector) pairs. Default: the outer law through the inverse dynamics."""
         a_des = self.outer_law(q, v, q_ref, v_ref, a_ref)
         return self.model.inverse_dynamics_unchecked(q, v, a_des, items)
 
     def lyapunov(self) -> float:
-        """The controller's Lyapunov function at the last tick (NaN if it has none)."""
+        """The controller's Lyapunov function at the last advanced tick (NaN if it has none)."""
         return math.nan
 
+    def signals(self) -> dict[str, np.ndarray]:
+        """Extra signals of the last advanced tick, recorded per tick: name ->
+        array of a fixed shape over the run. Default: none."""
+        return {}
+
     def describe(self) -> dict[str, Any]:
-        """Name and gains as plain data (for metrics.json)."""
-        out: dict[str, Any] = {"name": self.name, "dt": self.dt}
-        for key in self.defaults:
-            value = getattr(self, key)
-            out[key] = value.tolist() if isinstance(value, np.ndarray) else value
-        return out
+        """Name, period and the gains the controller was built with, as plain data (for metrics.json)."""
+        return {"name": self.name, "dt": self.dt, **{k: _plain(v) for k, v in self._gains.items()}}

@@ -31,7 +31,7 @@ class ComputedTorque(Controller):
     """
 
     name: ClassVar[str] = "ctc"
-    defaults: ClassVar[dict[str, Any]] = {"kp": 2500.0, "kd": 100.0}
+    compiled_inverse_dynamics: ClassVar[bool] = True
 
     def __init__(self, model: RobotModel, dt: float, kp: Any = 2500.0, kd: Any = 100.0) -> None:
         super().__init__(model, dt)

@@ -37,12 +37,12 @@ class DynamicSurface(Controller):
         model: the controller's model.
         dt: control period [s].
         c1, c2: surface gains [1/s] (Table 1: diag(50)); a number or nv numbers.
-        tau_f: filter time constant [s] (our choice: 0.005; the paper gives none).
+        tau_f: filter time constant [s] (our choice: 0.005; the paper gives none); a number or nv numbers.
         discretization: "euler" (SCENARIO.md's choice) or "exact".
     """
 
     name: ClassVar[str] = "dsc"
-    defaults: ClassVar[dict[str, Any]] = {"c1": 50.0, "c2": 50.0, "tau_f": 0.005, "discretization": "euler"}
+    compiled_inverse_dynamics: ClassVar[bool] = True
 
     def __init__(
         self,
@@ -50,48 +50,63 @@ class DynamicSurface(Controller):
         dt: float,
         c1: Any = 50.0,
         c2: Any = 50.0,
-        tau_f: float = 0.005,
+        tau_f: Any = 0.005,
         discretization: str = "euler",
     ) -> None:
         super().__init__(model, dt)
         self.c1 = positive_gain("c1", c1, model.nv)
         self.c2 = positive_gain("c2", c2, model.nv)
-        if not (isinstance(tau_f, (int, float)) and math.isfinite(tau_f) and tau_f > 0):
-            raise InputError(f"filter time constant tau_f must be a finite number > 0 [s], got {tau_f!r}")
+        self.tau_f = positive_gain("tau_f", tau_f, model.nv)
         if discretization not in ("euler", "exact"):
-            raise InputError(f"unknown discretization {discretization!r}; valid: 'euler', 'exact'")
-        if discretization == "euler" and self.dt >= 2.0 * tau_f:
             raise InputError(
-                f"forward-Euler filter is unstable for dt = {self.dt} s >= 2 tau_f = {2 * tau_f} s; "
-                "use a smaller dt, a larger tau_f or discretization = 'exact'"
+                f"unknown discretization {discretization!r}; valid: 'euler', 'exact'",
+                key="discretization",
+                value=discretization,
+                valid=["euler", "exact"],
             )
-        self.tau_f = float(tau_f)
+        if discretization == "euler" and np.any(self.dt >= 2.0 * self.tau_f):
+            raise InputError(
+                f"forward-Euler filter is unstable for dt = {self.dt} s >= 2 tau_f = {2 * self.tau_f.min()} s; "
+                "use a smaller dt, a larger tau_f or discretization = 'exact'",
+                key="tau_f",
+                value=tau_f,
+                valid=f"> dt / 2 = {self.dt / 2} s",
+            )
         self.discretization = discretization
-        self._decay = math.exp(-self.dt / self.tau_f)
+        self._decay = np.exp(-self.dt / self.tau_f)
         self.reset()
 
     def reset(self) -> None:
         self.x2d: np.ndarray | None = None
         self._V = math.nan
 
+    def surfaces(
+        self, q: np.ndarray, v: np.ndarray, q_ref: np.ndarray, v_ref: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(S1, S2, x_bar2, x2d') at this tick, from the current filter state (no state change)."""
+        S1 = self.error(q, q_ref)  # eq. 18
+        x_bar2 = v_ref - self.c1 * S1  # eq. 13 (erratum 6)
+        x2d = x_bar2 if self.x2d is None else self.x2d  # x2d(0) = x_bar2(0), eq. 14
+        x2d_dot = (x_bar2 - x2d) / self.tau_f  # eq. 14
+        S2 = v - x2d  # eq. 20
+        return S1, S2, x_bar2, x2d_dot
+
     def outer_law(
         self, q: np.ndarray, v: np.ndarray, q_ref: np.ndarray, v_ref: np.ndarray, a_ref: np.ndarray
     ) -> np.ndarray:
-        S1 = self.error(q, q_ref)  # eq. 18
-        x_bar2 = v_ref - self.c1 * S1  # eq. 13 (erratum 6)
-        if self.x2d is None:
-            self.x2d = x_bar2.copy()  # x2d(0) = x_bar2(0), eq. 14
-        x2d = self.x2d
-        x2d_dot = (x_bar2 - x2d) / self.tau_f  # eq. 14
-        S2 = v - x2d  # eq. 20
+        S1, S2, _, x2d_dot = self.surfaces(q, v, q_ref, v_ref)
+        return x2d_dot - S1 - self.c2 * S2  # eq. 23
+
+    def advance(self, q: np.ndarray, v: np.ndarray, q_ref: np.ndarray, v_ref: np.ndarray, a_ref: np.ndarray) -> None:
+        """Record V (eq. 21) of this tick and move the filter state x2d by one period."""
+        S1, S2, x_bar2, x2d_dot = self.surfaces(q, v, q_ref, v_ref)
         self._V = 0.5 * (float(S1 @ S1) + float(S2 @ S2))  # eq. 21
-        a_des = x2d_dot - S1 - self.c2 * S2  # eq. 23
+        x2d = x_bar2 if self.x2d is None else self.x2d
         if self.discretization == "euler":
             self.x2d = x2d + self.dt * x2d_dot
         else:
             self.x2d = x_bar2 + (x2d - x_bar2) * self._decay
-        return a_des
 
     def lyapunov(self) -> float:
-        """V = (S1^T S1 + S2^T S2) / 2 at the last tick (eq. 21)."""
+        """V = (S1^T S1 + S2^T S2) / 2 at the last advanced tick (eq. 21)."""
         return self._V

@@ -13,12 +13,10 @@ layer that removes the chattering.
 
 from __future__ import annotations
 
-import math
 from typing import Any, ClassVar
 
 import numpy as np
 
-from ..errors import InputError
 from ..model.robot import RobotModel
 from .base import Controller, positive_gain
 
@@ -33,19 +31,17 @@ class SlidingMode(Controller):
         dt: control period [s].
         lam: surface slope lambda [1/s] (Table 1: 10).
         k: switching gain [rad/s^2] (SCENARIO.md: 20).
-        phi: boundary layer width [rad/s] (Table 1's sigma = 1e-10: a sign function).
+        phi: boundary layer width [rad/s] (Table 1's sigma = 1e-10: a sign function); a number or nv numbers.
     """
 
     name: ClassVar[str] = "smc"
-    defaults: ClassVar[dict[str, Any]] = {"lam": 10.0, "k": 20.0, "phi": 1e-10}
+    compiled_inverse_dynamics: ClassVar[bool] = True
 
-    def __init__(self, model: RobotModel, dt: float, lam: Any = 10.0, k: Any = 20.0, phi: float = 1e-10) -> None:
+    def __init__(self, model: RobotModel, dt: float, lam: Any = 10.0, k: Any = 20.0, phi: Any = 1e-10) -> None:
         super().__init__(model, dt)
         self.lam = positive_gain("lam", lam, model.nv)
         self.k = positive_gain("k", k, model.nv)
-        if not (isinstance(phi, (int, float)) and math.isfinite(phi) and phi > 0):
-            raise InputError(f"boundary layer phi must be a finite number > 0 [rad/s], got {phi!r}")
-        self.phi = float(phi)
+        self.phi = positive_gain("phi", phi, model.nv)
 
     def outer_law(
         self, q: np.ndarray, v: np.ndarray, q_ref: np.ndarray, v_ref: np.ndarray, a_ref: np.ndarray

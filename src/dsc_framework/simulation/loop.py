@@ -295,6 +295,7 @@ def simulate(
     def integrate(qx: np.ndarray, dv: np.ndarray) -> np.ndarray:
         return qx + dv if same_space else np.array(pin.integrate(pm, qx, dv))
 
+    advance = getattr(controller, "advance", None)
     if native is None:
         accel = plant._accel
         for k in range(N):
@@ -306,6 +307,8 @@ def simulate(
                 rec_tips[k, i] = pin.updateFramePlacement(pm, data, f).translation
             tau = controller.torque_unchecked(q, v, ref_q[k], ref_v[k], ref_a[k], hat[k])
             rec_tau[k] = tau
+            if advance is not None:  # the controller's state moves once per tick, after the torque
+                advance(q, v, ref_q[k], ref_v[k], ref_a[k])
             rec_V[k] = controller.lyapunov()
             u = tau if limit is None else np.clip(tau, -limit, limit)
             if k + 1 == N:  # the last tick: record the forces, no step
@@ -454,10 +457,11 @@ def _native_loop(
     ref_q, ref_v, ref_a = reference.q, reference.v, reference.a
     limit = plant.torque_limit
     torque, lyapunov, tick = controller.torque_unchecked, controller.lyapunov, native.tick
+    advance = getattr(controller, "advance", None)
     # A controller that composes outer law + the shared inverse dynamics (every
     # registered one) gets the inverse dynamics compiled too, on its own model.
     idyn = None
-    if type(controller).torque_unchecked is Controller.torque_unchecked:
+    if getattr(controller, "compiled_inverse_dynamics", False):
         cm = controller.model
         idyn = module.NativeInverseDynamics(cm.model, np.ascontiguousarray(cm.damping, dtype=float), *hat_fids)
         held_hat = np.array([1.0 if h else 0.0 for h in hat])
@@ -472,6 +476,8 @@ def _native_loop(
             else:
                 tau = torque(q, v, ref_q[k], ref_v[k], ref_a[k], hat[k])
                 rec_tau[k] = tau
+            if advance is not None:  # the controller's state moves once per tick, after the torque
+                advance(q, v, ref_q[k], ref_v[k], ref_a[k])
             rec_V[k] = lyapunov()
             u = np.asarray(tau if limit is None else np.clip(tau, -limit, limit), dtype=float)
             status = tick(k, u)

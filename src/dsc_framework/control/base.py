@@ -11,7 +11,7 @@ A controller is called by the simulation loop once per control tick k:
 3. ``lyapunov()`` and ``signals()`` — read after ``advance``: the values of
    the tick just computed, recorded per tick.
 
-``reset()`` is called once before a run. The built-in laws are an outer law
+``reset()`` is called once before a run. The built-in dsc, smc, ctc and rbf_dsc are an outer law
 (a desired joint acceleration) through the model's inverse dynamics,
 
 .. math::  \tau = \mathrm{RNEA}(q, v, a_{des}) + B v - \sum J^T \hat F
@@ -20,9 +20,10 @@ A controller is called by the simulation loop once per control tick k:
 (eq. 8 solved for u, with the expected load wrenches F_hat, SCENARIO.md
 erratum 4: +J^T F); such a controller writes only :meth:`Controller.outer_law`
 and declares ``compiled_inverse_dynamics = True`` (inferred when it does not
-override ``torque`` or ``torque_unchecked``), so the native engine evaluates
+override ``torque_unchecked``), so the native engine evaluates
 that inverse dynamics in compiled code. A controller with its own torque law
-overrides :meth:`Controller.torque_unchecked` (or :meth:`Controller.torque`).
+overrides :meth:`Controller.torque_unchecked` (:meth:`Controller.torque` is its
+checked wrapper; overriding only ``torque`` is refused, since the loop would not call it).
 
 Gains are the keyword parameters of the subclass's ``__init__`` after
 ``model`` and ``dt``: their defaults there are the only copy
@@ -42,7 +43,7 @@ import pinocchio as pin
 from ..errors import InputError
 from ..model.robot import RobotModel, Wrenches
 
-__all__ = ["Controller", "gain_names", "positive_gain"]
+__all__ = ["Controller", "gain_defaults", "gain_names", "positive_gain"]
 
 _NOT_GAINS = ("self", "model", "dt")
 
@@ -69,10 +70,28 @@ def positive_gain(name: str, value: Any, nv: int, *, zero: bool = False) -> np.n
     return arr
 
 
+def gain_defaults(cls: type) -> dict[str, Any]:
+    """A controller class's gain keywords and their defaults (``inspect.Parameter.empty``
+    when required): its ``__init__`` parameters after ``model`` and ``dt``. A
+    ``**kwargs`` parameter stands for the parent class's gains (passed on to its ``__init__``)."""
+    out: dict[str, Any] = {}
+    forwards = False
+    for p in inspect.signature(cls.__init__).parameters.values():
+        if p.kind is p.VAR_KEYWORD:
+            forwards = True
+        elif p.name not in _NOT_GAINS and p.kind is not p.VAR_POSITIONAL:
+            out[p.name] = p.default
+    if forwards:
+        owner = next(c for c in cls.__mro__ if "__init__" in c.__dict__)
+        parent = next(c for c in owner.__mro__[1:] if "__init__" in c.__dict__)
+        if issubclass(parent, Controller) and parent is not Controller:
+            out.update({k: v for k, v in gain_defaults(parent).items() if k not in out})
+    return out
+
+
 def gain_names(cls: type) -> list[str]:
-    """The gain keywords of a controller class: its ``__init__`` parameters after ``model`` and ``dt``."""
-    params = inspect.signature(cls.__init__).parameters.values()
-    return [p.name for p in params if p.name not in _NOT_GAINS and p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)]
+    """The gain keywords of a controller class (see :func:`gain_defaults`)."""
+    return list(gain_defaults(cls))
 
 
 def _plain(value: Any) -> Any:
@@ -99,7 +118,7 @@ class Controller:
     name: ClassVar[str] = ""
     #: The controller is outer law + the shared inverse dynamics (the native
     #: engine may then compile that part). Inferred per class when not declared:
-    #: True unless the class overrides ``torque`` or ``torque_unchecked``.
+    #: True unless the class overrides ``torque_unchecked``.
     compiled_inverse_dynamics: ClassVar[bool] = False
     #: Default gains, derived from ``__init__``'s signature (read-only view).
     defaults: ClassVar[dict[str, Any]] = {}
@@ -108,14 +127,14 @@ class Controller:
         super().__init_subclass__(**kwargs)
         if "name" not in cls.__dict__:
             cls.name = cls.__name__
-        if "compiled_inverse_dynamics" not in cls.__dict__:
-            cls.compiled_inverse_dynamics = (
-                cls.torque is Controller.torque and cls.torque_unchecked is Controller.torque_unchecked
+        if "torque" in cls.__dict__ and "torque_unchecked" not in cls.__dict__:
+            raise TypeError(
+                f"{cls.__name__} overrides torque(); override torque_unchecked(q, v, q_ref, v_ref, a_ref, items), "
+                "the method the simulation calls (torque is its checked wrapper)"
             )
-        params = inspect.signature(cls.__init__).parameters
-        cls.defaults = {
-            k: params[k].default for k in gain_names(cls) if params[k].default is not inspect.Parameter.empty
-        }
+        if "compiled_inverse_dynamics" not in cls.__dict__:
+            cls.compiled_inverse_dynamics = cls.torque_unchecked is Controller.torque_unchecked
+        cls.defaults = {k: v for k, v in gain_defaults(cls).items() if v is not inspect.Parameter.empty}
 
     def __new__(cls, *args: Any, **kwargs: Any) -> Controller:
         self = super().__new__(cls)
@@ -126,7 +145,7 @@ class Controller:
         except TypeError:  # wrong arguments: __init__ raises the error
             self._gains = {}
             return self
-        self._gains = {}
+        self._gains = dict(cls.defaults)  # a parent's gains behind **kwargs included
         for p in bound.signature.parameters.values():
             if p.name in _NOT_GAINS or p.kind is p.VAR_POSITIONAL:
                 continue

@@ -21,7 +21,6 @@ from __future__ import annotations
 import importlib
 import importlib.machinery
 import importlib.metadata
-import inspect
 import os
 import sys
 import traceback
@@ -33,9 +32,11 @@ import numpy as np
 
 from ..errors import InputError, NameNotFound
 from ..model.robot import RobotModel
+from .adaptive import SlotineLi
 from .base import Controller, gain_names
 from .computed_torque import ComputedTorque
 from .dynamic_surface import DynamicSurface
+from .rbf_dsc import NeuralDynamicSurface
 from .sliding_mode import SlidingMode
 
 __all__ = ["BUILTIN", "CONTROLLERS", "ENTRY_POINT_GROUP", "controller_spec", "make_controller", "resolve_controller"]
@@ -44,7 +45,9 @@ __all__ = ["BUILTIN", "CONTROLLERS", "ENTRY_POINT_GROUP", "controller_spec", "ma
 ENTRY_POINT_GROUP = "dsc_framework.controllers"
 
 #: The controllers shipped with the package, by registry name.
-BUILTIN: dict[str, type[Controller]] = {cls.name: cls for cls in (DynamicSurface, SlidingMode, ComputedTorque)}
+BUILTIN: dict[str, type[Controller]] = {
+    cls.name: cls for cls in (DynamicSurface, SlidingMode, ComputedTorque, SlotineLi, NeuralDynamicSurface)
+}
 
 _MAIN_HINT = (
     "a class defined in the script being run (__main__) or inside a function has no importable name, "
@@ -283,10 +286,9 @@ def make_controller(
             )
         return spec
     cls = resolve_controller(spec, search_dir=search_dir)
-    takes_any = any(p.kind is p.VAR_KEYWORD for p in inspect.signature(cls.__init__).parameters.values())
     valid = gain_names(cls)
     unknown = sorted(set(gains) - set(valid))
-    if unknown and not takes_any:
+    if unknown:
         raise InputError(
             f"unknown gain(s) {unknown} for controller {cls.name!r}; valid gains: {valid}",
             key=unknown[0],

@@ -228,11 +228,10 @@ def _check_gain_types(cls: type[Controller], gains: dict[str, Any]) -> None:
         values = np.ravel(np.asarray(value, dtype=object)) if isinstance(value, (list, tuple, np.ndarray)) else [value]
         if not all(_is_number(x) for x in values):
             raise InputError(
-                f"gain {key} of controller {cls.name!r} must be a number or one number per joint velocity, "
-                f"got {value!r}",
+                f"gain {key} of controller {cls.name!r} must be a number or a list of numbers, got {value!r}",
                 key=key,
                 value=value,
-                valid="a number or nv numbers",
+                valid="a number or a list of numbers",
             )
 
 

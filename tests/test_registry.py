@@ -265,3 +265,22 @@ def test_overriding_only_torque_is_refused() -> None:
         class OnlyTorque(Controller):
             def torque(self, q, v, q_ref, v_ref, a_ref, wrenches=None):
                 return np.zeros(self.model.nv)
+
+
+def test_the_tutorial_controllers_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import dataclasses
+    import re
+
+    from dsc_framework.config.scenario import Scenario, prepare, run
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "controllers.md").read_text(encoding="utf-8")
+    blocks = re.findall(r"```python\n(.*?)```", doc, flags=re.S)
+    mod = _module(tmp_path, blocks[0] + "\n" + blocks[1])  # the PD + gravity module, then the outer law
+    monkeypatch.syspath_prepend(str(tmp_path))
+    p = prepare(dataclasses.replace(Scenario(), duration=0.3))
+    for cls, compiled in (("MyController", False), ("MyOuterLaw", True)):
+        py, native = (run(p, f"{mod}:{cls}", engine=e) for e in ("python", "auto"))
+        assert type(make_controller(f"{mod}:{cls}", p.model, DT)).compiled_inverse_dynamics is compiled
+        assert np.allclose(py.tau, native.tau, rtol=1e-9, atol=1e-9)
+        assert np.abs(py.q - py.q_ref).max() < 0.1  # it tracks (measured over 4 s: 84 and 18 mrad)
+    assert py.meta["gains"] == {"name": "MyOuterLaw", "dt": DT, "kp": 400.0, "kd": 40.0}

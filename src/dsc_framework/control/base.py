@@ -76,7 +76,7 @@ def gain_defaults(cls: type) -> dict[str, Any]:
     ``**kwargs`` parameter stands for the parent class's gains (passed on to its ``__init__``)."""
     out: dict[str, Any] = {}
     forwards = False
-    for p in inspect.signature(cls.__init__).parameters.values():
+    for p in inspect.signature(cls.__init__).parameters.values():  # type: ignore[misc]
         if p.kind is p.VAR_KEYWORD:
             forwards = True
         elif p.name not in _NOT_GAINS and p.kind is not p.VAR_POSITIONAL:
@@ -122,6 +122,8 @@ class Controller:
     compiled_inverse_dynamics: ClassVar[bool] = False
     #: Default gains, derived from ``__init__``'s signature (read-only view).
     defaults: ClassVar[dict[str, Any]] = {}
+    #: The gains this instance was built with (set in ``__new__``, read by describe()).
+    _gains: dict[str, Any]
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)

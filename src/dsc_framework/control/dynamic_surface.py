@@ -9,7 +9,8 @@ Per tick, with the filter state x2d (SCENARIO.md's sampled form):
 * a_des = x2d' - S1 - c2 S2                        (eq. 23: u = -K - M (S1 + c2 S2 - x2d'))
 * V = (S1^T S1 + S2^T S2) / 2                      (eq. 21)
 
-The filter state then advances over one period: forward Euler
+The outer law reads the filter state; :meth:`DynamicSurface.advance` (called
+by the loop after the tick's torque) records V and moves it over one period: forward Euler
 ``x2d <- x2d + dt x2d'`` (SCENARIO.md, our choice) or the exact
 discretisation of the first-order filter with x_bar2 held,
 ``x2d <- x_bar2 + (x2d - x_bar2) exp(-dt / tau_f)`` (option).

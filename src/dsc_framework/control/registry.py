@@ -141,7 +141,7 @@ def _import(module: str, search_dir: str | os.PathLike[str] | None, spec: str) -
     except Exception as exc:  # the user's module raised while importing: report it in one line
         raise _import_failed(spec, exc) from None
     finally:
-        if local:
+        if local and folder is not None:
             sys.path.remove(folder)
 
 

@@ -161,7 +161,9 @@ def test_adaptive_torque_does_not_move_the_estimates(paper_robot: RobotModel) ->
     x = (q, rng.normal(size=4), q + 0.01, rng.normal(size=4), rng.normal(size=4))
     first, second = ctrl.torque(*x), ctrl.torque(*x)
     assert np.array_equal(first, second) and np.array_equal(ctrl.theta_hat, ctrl.theta0)
+    shapes = {k: s.shape for k, s in ctrl.signals().items()}
     ctrl.advance(*x)
+    assert {k: s.shape for k, s in ctrl.signals().items()} == shapes == {"theta_hat": (40,), "load_scale": ()}
     assert not np.array_equal(ctrl.theta_hat, ctrl.theta0)
     ctrl.reset()
     assert np.array_equal(ctrl.theta_hat, ctrl.theta0)

@@ -118,7 +118,7 @@ def test_ctc_is_pd_plus_feedforward(robot: RobotModel) -> None:
     q, v, q_ref, v_ref, a_ref = state(rng)
     a = ctrl.outer_law(q, v, q_ref, v_ref, a_ref)
     assert a == pytest.approx(a_ref - 20 * (v - v_ref) - 100 * (q - q_ref))
-    assert math.isnan(ctrl.lyapunov())
+    assert math.isnan(ctrl.lyapunov()) and ctrl.signals() == {}
 
 
 def test_describe_reports_the_constructor_arguments(robot: RobotModel) -> None:

@@ -330,6 +330,28 @@ def test_urdf_pinocchio_rejects() -> None:
         RobotModel.from_urdf(bad)
 
 
+def test_empty_urdf_argument_file_and_folder(tmp_path) -> None:
+    with pytest.raises(ModelError, match=r"no URDF given \(got ''\)"):
+        RobotModel.from_urdf("")
+    empty = tmp_path / "empty.urdf"
+    empty.write_text("  \n", encoding="utf-8")
+    with pytest.raises(ModelError, match="empty.urdf' is empty"):
+        RobotModel.from_urdf(empty)
+    with pytest.raises(ModelError, match="is a folder, not a URDF file"):
+        RobotModel.from_urdf(tmp_path)
+
+
+@pytest.mark.parametrize("mass", ["-1", "nan", "inf", "heavy"])
+def test_bad_link_mass_is_named(mass: str) -> None:
+    urdf = f"""<robot name="m"><link name="a"/>
+      <link name="b"><inertial><mass value="{mass}"/>
+        <inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>
+      <joint name="j" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/>
+        <limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>"""
+    with pytest.raises(ModelError, match=f"link 'b' in <string> has mass value='{mass}'; a mass must be a finite"):
+        RobotModel.from_urdf(urdf)
+
+
 def test_robot_without_moving_joint() -> None:
     with pytest.raises(ModelError, match="no moving joint"):
         RobotModel.from_urdf('<robot name="static"><link name="a"/></robot>')

@@ -25,6 +25,7 @@ Conventions
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 import xml.etree.ElementTree as ET
@@ -48,13 +49,20 @@ def _read_urdf_text(urdf: str | os.PathLike[str]) -> tuple[str, str | None]:
     """Return (xml_text, path or None) for a URDF path or XML string."""
     if isinstance(urdf, str) and "<robot" in urdf:
         return urdf, None
+    if isinstance(urdf, str) and not urdf.strip():
+        raise ModelError(f"no URDF given (got {urdf!r}): give a URDF file path or the URDF's XML text")
     path = Path(urdf)
+    if path.is_dir():
+        raise ModelError(f"{str(path)!r} is a folder, not a URDF file")
     if not path.is_file():
         raise URDFNotFound(str(path))
     try:
-        return path.read_text(encoding="utf-8"), str(path)
+        text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as err:
         raise ModelError(f"cannot read URDF {str(path)!r}: {err}") from err
+    if not text.strip():
+        raise ModelError(f"URDF file {str(path)!r} is empty")
+    return text, str(path)
 
 
 class _StderrCapture:
@@ -95,6 +103,19 @@ def _check_structure(root: ET.Element, where: str) -> None:
         if name in seen:
             raise ModelError(f"URDF {where} has two links named {name!r}")
         seen.add(name)
+    for link in root.findall("link"):
+        mass = link.find("inertial/mass")
+        if mass is None:
+            continue
+        text = mass.get("value")
+        try:
+            value = float(text) if text is not None else math.nan
+        except ValueError:
+            value = math.nan
+        if not value >= 0.0 or math.isinf(value):
+            raise ModelError(
+                f"link {link.get('name')!r} in {where} has mass value={text!r}; a mass must be a finite number >= 0 [kg]"
+            )
     joint_names: set[str] = set()
     for joint in root.findall("joint"):
         jname = joint.get("name")

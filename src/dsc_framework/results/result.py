@@ -139,23 +139,44 @@ class SimulationResult:
         is missing, corrupt or not a saved run."""
         path = Path(path)
         if not path.is_file():
-            raise InputError(f"run file not found: {str(path)!r}")
+            raise InputError(f"run file not found: {str(path)!r}", key="run", value=str(path), valid="a saved run (.npz)")
+
+        def not_a_run(why: str) -> InputError:
+            return InputError(
+                f"{str(path)!r} is not a saved run ({why})", key="run", value=str(path), valid="a run file of dsc-sim"
+            )
+
         try:
+            if not zipfile.is_zipfile(path):
+                raise not_a_run("not an .npz archive")
             with np.load(path, allow_pickle=False) as z:
                 missing = [n for n in (*_ARRAYS, "meta") if n not in z.files]
                 if missing:
-                    raise InputError(f"{str(path)!r} is not a saved run: missing {missing}")
+                    raise not_a_run(f"missing {missing}")
                 arrays = {n: np.array(z[n]) for n in _ARRAYS}
                 if "q_error" in z.files:
                     arrays["q_error"] = np.array(z["q_error"])
                 meta = json.loads(str(z["meta"]))
         except InputError:
             raise
-        except (OSError, ValueError, zipfile.BadZipFile, EOFError, json.JSONDecodeError) as err:
-            raise InputError(f"cannot read run file {str(path)!r}: {err}") from err
+        except ValueError as err:
+            if "allow_pickle" in str(err):  # numpy's hint would invite loading untrusted pickles
+                raise not_a_run("it holds Python objects, which a saved run never does") from None
+            raise not_a_run(str(err)) from None
+        except (OSError, zipfile.BadZipFile, EOFError, json.JSONDecodeError) as err:
+            raise InputError(
+                f"cannot read run file {str(path)!r}: {err}", key="run", value=str(path), valid="a saved run (.npz)"
+            ) from None
+        if not isinstance(meta, dict):
+            raise not_a_run(f"its meta is a JSON {type(meta).__name__}, not an object")
         version = meta.pop("format_version", None)
         if version != FORMAT_VERSION:
-            raise InputError(f"{str(path)!r} has run format {version!r}; this version reads {FORMAT_VERSION}")
+            raise InputError(
+                f"{str(path)!r} has run format {version!r}; this version reads {FORMAT_VERSION}",
+                key="format_version",
+                value=version,
+                valid=FORMAT_VERSION,
+            )
         return cls(**arrays, meta=meta)
 
     def to_csv(self, path: str | os.PathLike[str]) -> Path:

@@ -52,8 +52,10 @@ def test_run_writes_every_output(tmp_path: Path, capsys: pytest.CaptureFixture[s
     assert m["max_joint_error_rad"] == pytest.approx(np.abs(r.q - r.q_ref).max(axis=0).tolist())
     header = (out / "dsc.csv").read_text().splitlines()[0]
     assert header.startswith("t,q[arm1_joint1]")
-    # No temporary files left behind.
-    assert not [p for p in out.iterdir() if p.name.startswith(".")]
+    # No temporary files left behind; the manifest lists every file written.
+    assert [p.name for p in out.iterdir() if p.name.startswith(".")] == [".dsc-sim-files.json"]
+    listed = set(json.loads((out / ".dsc-sim-files.json").read_text())["files"])
+    assert listed == {p.name for p in out.iterdir()} - {".dsc-sim-files.json"}
 
 
 def test_run_from_a_scenario_file(tmp_path: Path) -> None:
@@ -128,5 +130,137 @@ def test_export_html_from_saved_runs(tmp_path: Path, capsys: pytest.CaptureFixtu
     bad = tmp_path / "bad.npz"
     bad.write_bytes(b"junk")
     assert main(["export-html", str(bad), str(tmp_path / "x.html")]) == 2
-    assert "cannot read run file" in capsys.readouterr().err
+    assert "is not a saved run (not an .npz archive)" in capsys.readouterr().err
+    assert not (tmp_path / "x.html").exists()
+
+
+# ---------------------------------------------------------------- output safety
+QUICK = ["run", "--duration", "0.1", "--controller", "dsc", "--no-figures", "--quiet"]
+
+
+def _one_line_error(capsys: pytest.CaptureFixture[str], rc: int, match: str) -> None:
+    err = capsys.readouterr().err
+    assert rc == 2, err
+    assert err.count("\n") == 1 and err.startswith("dsc-sim: error: "), err
+    assert match in err, err
+
+
+@pytest.fixture(scope="module")
+def saved_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("saved")
+    assert main([*QUICK, "--controller", "smc", "--no-html", "--out", str(out)]) == 0
+    return out
+
+
+def _read_only_folder(tmp_path: Path) -> Path:
+    """A folder this process cannot write (root ignores permissions: /proc/sys is read-only for it)."""
+    import os
+
+    if os.geteuid() != 0:
+        ro = tmp_path / "ro"
+        ro.mkdir()
+        ro.chmod(0o555)
+        return ro
+    if not os.access("/proc/sys", os.W_OK):
+        return Path("/proc/sys")
+    pytest.skip("no read-only folder for this user")
+
+
+def test_export_html_refuses_a_page_name_without_html(saved_run: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    before = (saved_run / "smc.npz").read_bytes()
+    # The page name forgotten: the second run file would be the page.
+    rc = main(["export-html", str(saved_run / "dsc.npz"), str(saved_run / "smc.npz")])
+    _one_line_error(capsys, rc, "does not end in .html")
+    assert (saved_run / "smc.npz").read_bytes() == before
+
+
+def test_run_html_must_be_a_page(saved_run: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    before = (saved_run / "dsc.npz").read_bytes()
+    rc = main([*QUICK, "--out", str(tmp_path / "o"), "--html", str(saved_run / "dsc.npz")])
+    _one_line_error(capsys, rc, "--html")
+    assert (saved_run / "dsc.npz").read_bytes() == before
+    rc = main([*QUICK, "--out", str(tmp_path / "o"), "--html", str(tmp_path)])
+    _one_line_error(capsys, rc, "is a folder; give a file name ending in .html")
+    assert not (tmp_path / "o").exists()  # refused before any run
+
+
+def test_run_out_that_is_a_file_or_under_one(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    f = tmp_path / "afile"
+    f.write_text("mine")
+    _one_line_error(capsys, main([*QUICK, "--out", str(f)]), f"--out {str(f)!r} is a file, not a folder")
+    rc = main([*QUICK, "--out", str(f / "sub")])
+    _one_line_error(capsys, rc, f"lies under {str(f)!r}, which is a file")
+    assert f.read_text() == "mine"
+
+
+def test_run_out_read_only(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    ro = _read_only_folder(tmp_path)
+    _one_line_error(capsys, main([*QUICK, "--out", str(ro / "x")]), "is not writable")
+    rc = main(["export-html", str(tmp_path / "none.npz"), str(ro / "p.html")])
+    _one_line_error(capsys, rc, f"FILE {str(ro / 'p.html')!r} cannot be written")
+
+
+def test_run_keeps_the_users_files_unless_forced(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    (tmp_path / "dsc.csv").write_text("my own table\n")
+    (tmp_path / "notes.txt").write_text("keep\n")
+    rc = main([*QUICK, "--no-html", "--out", str(tmp_path)])
+    _one_line_error(capsys, rc, "dsc.csv' exists and was not written by dsc-sim; use --force")
+    assert (tmp_path / "dsc.csv").read_text() == "my own table\n" and not (tmp_path / "dsc.npz").exists()
+    assert main([*QUICK, "--no-html", "--out", str(tmp_path), "--force"]) == 0
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "warning: replacing" in err and "dsc.csv" in err
+    assert (tmp_path / "dsc.csv").read_text().startswith("t,q[")
+    # dsc-sim's own files are replaced without a word; other files are left alone.
+    assert main([*QUICK, "--no-html", "--out", str(tmp_path)]) == 0
+    assert capsys.readouterr().err == ""
+    assert (tmp_path / "notes.txt").read_text() == "keep\n"
+    manifest = json.loads((tmp_path / ".dsc-sim-files.json").read_text())
+    assert set(manifest["files"]) == {"dsc.npz", "dsc.csv", "metrics.json"}
+    # A file of dsc-sim's that the user changed since is the user's.
+    (tmp_path / "metrics.json").write_text("{}\n")
+    _one_line_error(capsys, main([*QUICK, "--no-html", "--out", str(tmp_path)]), "metrics.json' exists")
+
+
+def test_export_html_replaces_only_its_own_page(saved_run: Path, tmp_path: Path, capsys) -> None:
+    page = tmp_path / "p.html"
+    page.write_text("<p>mine</p>")
+    _one_line_error(capsys, main(["export-html", str(saved_run / "smc.npz"), str(page)]), "use --force")
+    assert page.read_text() == "<p>mine</p>"
+    assert main(["export-html", str(saved_run / "smc.npz"), str(page), "--force"]) == 0
+    assert "warning: replacing" in capsys.readouterr().err
+    assert main(["export-html", str(saved_run / "smc.npz"), str(page)]) == 0
+    assert "warning" not in capsys.readouterr().err
+
+
+def test_export_html_pages_are_byte_identical(saved_run: Path, tmp_path: Path) -> None:
+    a, b = tmp_path / "a.html", tmp_path / "b.html"
+    assert main(["export-html", str(saved_run / "smc.npz"), str(a)]) == 0
+    assert main(["export-html", str(saved_run / "smc.npz"), str(b)]) == 0
+    assert a.read_bytes() == b.read_bytes()
+
+
+@pytest.mark.parametrize(
+    "content, match",
+    [
+        (None, "its meta is a JSON list, not an object"),
+        (b"random bytes", "is not a saved run (not an .npz archive)"),
+        ("objects", "holds Python objects"),
+        ("other", "is not a saved run (missing ["),
+    ],
+)
+def test_bad_run_files_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str], content, match: str) -> None:
+    from dsc_framework.results.result import _ARRAYS  # noqa: PLC2701 - the test builds look-alike files
+
+    bad = tmp_path / "bad.npz"
+    if content is None:
+        np.savez(bad, **{n: np.zeros(2) for n in _ARRAYS}, meta=np.array("[1, 2]"))
+    elif content == "objects":
+        np.savez(bad, **{n: np.array([{"a": 1}], dtype=object) for n in _ARRAYS}, meta=np.array("{}"))
+    elif content == "other":
+        np.savez(bad, x=np.zeros(3))
+    else:
+        bad.write_bytes(content)
+    rc = main(["export-html", str(bad), str(tmp_path / "x.html")])
+    _one_line_error(capsys, rc, match)
+    assert "allow_pickle" not in capsys.readouterr().err
     assert not (tmp_path / "x.html").exists()

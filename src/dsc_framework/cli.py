@@ -27,6 +27,7 @@ from typing import Any
 
 from . import __version__
 from .errors import DSCError
+from .fileio import OutputFiles, atomic_write_text, check_folder, check_page
 from .simulation.native import ENGINES
 
 ENGINE_HELP = (
@@ -35,6 +36,13 @@ ENGINE_HELP = (
 )
 
 __all__ = ["main"]
+
+#: The figures ``dsc-sim run`` may write (results.figures.write_figures), claimed before the runs.
+FIGURES = ("fig3_disturbance", "fig4_joints", "fig5_tip_paths", "torques", "errors", "friction_use", "lyapunov")
+
+
+def _warn(message: str) -> None:
+    print(f"dsc-sim: warning: {message}", file=sys.stderr)
 
 
 class _Progress:
@@ -85,7 +93,7 @@ def _engine(name: str | None, quiet: bool) -> str:
         warnings.simplefilter("always")
         engine, _ = resolve_engine(name, verbose=not quiet)
     for w in caught:
-        print(f"dsc-sim: warning: {w.message}", file=sys.stderr)
+        _warn(str(w.message))
     return engine
 
 
@@ -100,7 +108,6 @@ def _cmd_build_native(args: argparse.Namespace) -> int:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from .config.scenario import Scenario, load_scenario, prepare, run
-    from .fileio import atomic_write_text
     from .results import metrics as mt
 
     scn = load_scenario(args.scenario) if args.scenario else Scenario()
@@ -122,37 +129,39 @@ def _cmd_run(args: argparse.Namespace) -> int:
         changes["disturbance"] = {**scn.disturbance, "scale": args.disturbance_scale}
     if changes:
         scn = scn.with_options(**changes)
-    out = Path(args.out)
+    out = check_folder(args.out)
+    html = None if args.no_html else check_page(args.html or out / "playback.html", "--html")
+    files = OutputFiles(force=args.force, warn=_warn)
+    files.claim(*(out / f"{name}.{ext}" for name in scn.controllers for ext in ("npz", "csv")), out / "metrics.json")
+    if not args.no_figures:
+        files.claim(*(out / f"{name}.png" for name in FIGURES))
+    if html is not None:
+        files.claim(html, option="--html")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         prepared = prepare(scn)
     for w in caught:
-        print(f"dsc-sim: warning: {w.message}", file=sys.stderr)
+        _warn(str(w.message))
     engine = _engine(args.engine, args.quiet)
     results = []
     report: dict[str, Any] = {}
     for name in scn.controllers:
         res = run(prepared, name, progress=_Progress(name, not args.quiet), engine=engine)
         results.append(res)
-        res.save(out / f"{name}.npz")
-        res.to_csv(out / f"{name}.csv")
+        files.record(res.save(out / f"{name}.npz"), res.to_csv(out / f"{name}.csv"))
         report[name] = mt.summary(res, scn.transient)
     if not args.no_figures:
         from .results.figures import write_figures
 
-        write_figures(results, out)
+        files.record(*write_figures(results, out))
     doc = {"scenario": scn.to_dict(), "controllers": report}
-    atomic_write_text(out / "metrics.json", json.dumps(doc, indent=2) + "\n")
+    files.record(atomic_write_text(out / "metrics.json", json.dumps(doc, indent=2) + "\n"))
     html_note = ""
-    if not args.no_html:
-        html = Path(args.html) if args.html else out / "playback.html"
-        try:
-            from .visualization import export_html
+    if html is not None:
+        from .visualization import export_html
 
-            export_html(results, html)
-            html_note = f", playback {html}"
-        except ImportError as err:  # pragma: no cover - visualization is part of the package
-            html_note = f" (no playback: {err})"
+        files.record(export_html(results, html))
+        html_note = f", playback {html}"
     if not args.quiet:
         kind = scn.reference_kind
         ref = f"path {scn.path}" if kind == "paper" else f"{kind} reference"
@@ -185,9 +194,13 @@ def _cmd_export_html(args: argparse.Namespace) -> int:
     from .results.result import SimulationResult
     from .visualization import export_html
 
+    page = check_page(args.file, "FILE")
+    files = OutputFiles(force=args.force, warn=_warn)
+    files.claim(page, option="FILE")
     results = [SimulationResult.load(p) for p in args.run]
     t0 = time.perf_counter()
-    path = export_html(results if len(results) > 1 else results[0], args.file, fps=args.fps, urdf=args.urdf)
+    path = export_html(results if len(results) > 1 else results[0], page, fps=args.fps, urdf=args.urdf)
+    files.record(path)
     size = Path(path).stat().st_size
     print(f"wrote {path} ({size / 1e6:.2f} MB in {time.perf_counter() - t0:.1f} s)")
     return 0
@@ -274,6 +287,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--html", help="playback HTML file (default: OUT/playback.html)")
     r.add_argument("--no-html", action="store_true", help="do not write the playback HTML")
     r.add_argument("--no-figures", action="store_true", help="do not draw the figures")
+    r.add_argument("--force", action="store_true", help="replace files in OUT that dsc-sim did not write")
     r.add_argument("--quiet", action="store_true", help="print nothing")
     r.add_argument("--engine", choices=list(ENGINES), help=ENGINE_HELP)
     r.set_defaults(func=_cmd_run)
@@ -286,7 +300,8 @@ def _parser() -> argparse.ArgumentParser:
 
     e = sub.add_parser("export-html", help="write a saved run's self-contained HTML playback")
     e.add_argument("run", nargs="+", help="saved run file(s) (.npz); several are shown side by side")
-    e.add_argument("file", help="HTML file to write")
+    e.add_argument("file", help="HTML file to write (its name ends in .html)")
+    e.add_argument("--force", action="store_true", help="replace FILE even if dsc-sim did not write it")
     e.add_argument("--fps", type=float, default=30.0, help="animation frames per second of motion")
     e.add_argument("--urdf", help="URDF to draw (default: the one stored in the run)")
     e.set_defaults(func=_cmd_export_html)
@@ -325,6 +340,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args.func(args))
     except DSCError as err:
         print(f"dsc-sim: error: {err}", file=sys.stderr)
+        return 2
+    except OSError as err:  # a file system refusal the checks could not foresee (disk full, a race ...)
+        where = f" {err.filename!r}" if err.filename else ""
+        print(f"dsc-sim: error: cannot write or read{where}: {err.strerror or err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("dsc-sim: interrupted", file=sys.stderr)

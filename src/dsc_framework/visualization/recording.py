@@ -2,8 +2,31 @@
 
 from __future__ import annotations
 
+import re
 from collections import Counter
 from typing import Any
+
+#: meshcat names every scene element by ``uuid.uuid1()`` (the host's MAC
+#: address and the time); recorded commands get deterministic ids instead.
+_UUID1 = re.compile(r"^[0-9a-f]{8}-[0-9a-f]{4}-1[0-9a-f]{3}-[0-9a-f]{4}-[0-9a-f]{12}$")
+
+
+def _stable_ids(obj: Any, ids: dict[str, str]) -> Any:
+    """``obj`` with every uuid1 string replaced by ``00000000-0000-4000-8000-<n>``,
+    ``n`` counting the distinct ones in order of appearance (the same uuid, the
+    same id: references between elements stay intact). Our choice, so that
+    identical runs give byte-identical pages that do not reveal the machine."""
+    if isinstance(obj, str):
+        if _UUID1.match(obj):
+            return ids.setdefault(obj, f"00000000-0000-4000-8000-{len(ids):012x}")
+        return obj
+    if isinstance(obj, dict):
+        return {_stable_ids(k, ids): _stable_ids(v, ids) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_stable_ids(v, ids) for v in obj]
+    if isinstance(obj, tuple):
+        return tuple(_stable_ids(v, ids) for v in obj)
+    return obj
 
 
 class _RecordingWindow:
@@ -13,11 +36,12 @@ class _RecordingWindow:
     def __init__(self) -> None:
         self.commands: list[bytes] = []
         self.payloads: list[list[bytes]] = []  # the large binary leaves of each command, in packing order
+        self.ids: dict[str, str] = {}  # meshcat's uuid1 ids -> deterministic ones
 
     def send(self, command: Any) -> None:
         import umsgpack
 
-        data = command.lower()
+        data = _stable_ids(command.lower(), self.ids)
         self.commands.append(umsgpack.packb(data))
         self.payloads.append(_large_payloads(data))
 

@@ -264,3 +264,14 @@ def test_bad_run_files_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixtur
     _one_line_error(capsys, rc, match)
     assert "allow_pickle" not in capsys.readouterr().err
     assert not (tmp_path / "x.html").exists()
+
+
+def test_play_says_what_it_plays_and_serves_this_machine(saved_run: Path, capsys) -> None:
+    assert main(["play", str(saved_run / "smc.npz"), "--loop", "--speed", "0.5", "--timeout", "0"]) == 0
+    out = capsys.readouterr().out
+    assert "(looping 0.2 s; Ctrl-C stops)" in out and "inf" not in out
+    assert "http://127.0.0.1:" in out
+    assert main(["play", str(saved_run / "smc.npz"), "--timeout", "0"]) == 0
+    assert "(playing 0.1 s;" in capsys.readouterr().out
+    rc = main(["play", str(saved_run / "smc.npz"), "--host", "no such host!", "--timeout", "0"])
+    _one_line_error(capsys, rc, "host 'no such host!' is not an address of this machine")

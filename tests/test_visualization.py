@@ -27,9 +27,6 @@ from dsc_framework.visualization import (
     LivePlayer,
     Playback,
     ViewerError,
-    _box_corners,
-    _read_collada,
-    _segments,
     check_robot_matches,
     export_html,
     frame_box,
@@ -38,6 +35,10 @@ from dsc_framework.visualization import (
     play,
     stop_all,
 )
+from dsc_framework.visualization.collada import read_collada
+from dsc_framework.visualization.geometry import box_corners
+from dsc_framework.visualization.live import LIVE_PLAYERS
+from dsc_framework.visualization.paths import path_segments
 
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM = "/usr/bin/chromium" if os.access("/usr/bin/chromium", os.X_OK) else shutil.which("chromium")
@@ -419,14 +420,14 @@ def test_collada_meshes_are_read_with_their_colours(tmp_path: Path) -> None:
     transforms applied, each material's diffuse colour kept."""
     dae = tmp_path / "part.dae"
     dae.write_text(_COLLADA)
-    read = _read_collada(str(dae))
+    read = read_collada(str(dae))
     assert read is not None
     vertices, faces, rgb = read
     assert faces.shape == (4, 3)  # the quad as two triangles, then two triangles
     # translate 1 m along x, then turn 90 deg about z: (x, y, z) -> (1 - y, x, z)
     np.testing.assert_allclose(vertices[faces[0]], [[1, 0, 0], [1, 0.1, 0], [0.9, 0.1, 0]], atol=1e-12)
     np.testing.assert_allclose(rgb, [[1, 0, 0]] * 2 + [[0.25, 0.25, 0.25]] * 2)
-    assert _read_collada(str(tmp_path / "missing.dae")) is None
+    assert read_collada(str(tmp_path / "missing.dae")) is None
     # drawn as one object per colour, in the file's colours (the URDF gives no material) ...
     import umsgpack
 
@@ -493,7 +494,7 @@ def test_frame_box_sees_the_whole_box(seed: int) -> None:
             right = np.cross(forward, [0.0, 0.0, 1.0])
             right = right / np.linalg.norm(right) if np.linalg.norm(right) > 1e-9 else np.array([1.0, 0.0, 0.0])
             up = np.cross(right, forward)
-            rel = _box_corners(lo, hi) - eye
+            rel = box_corners(lo, hi) - eye
             depth = rel @ forward
             assert np.all(depth > 0), "a corner is behind the camera"
             x, y = np.abs(rel @ right) / (depth * tan_v * 4 / 3), np.abs(rel @ up) / (depth * tan_v)
@@ -512,7 +513,7 @@ def test_playback_camera_frames_the_scene(run2s: SimulationResult) -> None:
         forward = (aim - eye) / np.linalg.norm(aim - eye)
         assert forward[2] < -0.7  # a planar (xy) robot is seen from above ...
         assert forward[1] > 0.3  # ... tilted, from its front (-y)
-        depth = (_box_corners(lo, hi) - eye) @ forward
+        depth = (box_corners(lo, hi) - eye) @ forward
         assert np.all(depth > 0)
 
 
@@ -524,7 +525,7 @@ def test_tool_paths_are_thinned_within_tolerance() -> None:
     path = np.column_stack([0.3 * np.cos(2 * np.pi * s), 0.3 * np.sin(2 * np.pi * s) + wobble, 0.1 * s])
     path[700:710] = np.nan  # a gap: two stretches
     tol = 1e-5
-    seg = _segments(path, None, tol)
+    seg = path_segments(path, None, tol)
     assert seg is not None
     pairs = seg.T.reshape(-1, 2, 3).astype(float)
     assert len(pairs) < 0.3 * 2000
@@ -534,7 +535,7 @@ def test_tool_paths_are_thinned_within_tolerance() -> None:
         t = np.clip(np.einsum("ij,ij->i", p - a, b - a) / np.einsum("ij,ij->i", b - a, b - a), 0, 1)
         assert np.min(np.linalg.norm(a + t[:, None] * (b - a) - p, axis=1)) < tol + 1e-6
     assert not np.any(np.all(np.isclose(pairs, path[705]), axis=(1, 2)))  # nothing drawn across the gap
-    full = _segments(path, None)  # without a tolerance: every sample
+    full = path_segments(path, None)  # without a tolerance: every sample
     assert full is not None and full.shape[1] == 2 * (699 + 1290)
 
 
@@ -740,9 +741,7 @@ def test_live_player_serves_and_stops(run2s: SimulationResult) -> None:
 def test_play_returns_the_url_and_stop_all_ends_the_server(run2s: SimulationResult, capsys) -> None:
     url = play(run2s, loop=True, speed=0.5)
     assert capsys.readouterr().out == ""  # prints nothing
-    from dsc_framework import visualization
-
-    procs = [p.server_process for p in visualization._LIVE]
+    procs = [p.server_process for p in LIVE_PLAYERS]
     assert len(procs) == 1
     with urllib.request.urlopen(url, timeout=10) as resp:
         assert resp.status == 200
@@ -750,13 +749,68 @@ def test_play_returns_the_url_and_stop_all_ends_the_server(run2s: SimulationResu
     assert all(p is not None and _gone(p) for p in procs)
 
 
-def test_live_player_bad_input_leaves_no_server(tmp_path: Path) -> None:
-    from dsc_framework import visualization
+def _listening(port: int) -> set[str]:
+    """The local addresses listening on TCP ``port`` (Linux: /proc/net/tcp, tcp6)."""
+    found = set()
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        with open(table, encoding="ascii") as fh:
+            for line in fh.readlines()[1:]:
+                local, state = line.split()[1], line.split()[3]
+                address, hexport = local.split(":")
+                if state == "0A" and int(hexport, 16) == port:  # 0A: LISTEN
+                    raw = bytes.fromhex(address)
+                    if len(raw) == 4:
+                        found.add(".".join(str(b) for b in raw[::-1]))
+                    else:  # four little-endian 32-bit words
+                        words = b"".join(raw[i : i + 4][::-1] for i in range(0, 16, 4))
+                        import ipaddress
 
-    before = set(visualization._LIVE)
+                        found.add(str(ipaddress.IPv6Address(words)))
+    return found
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc/net")
+def test_live_viewer_listens_on_loopback_only_unless_asked(run2s: SimulationResult) -> None:
+    with LivePlayer() as player:
+        web_port = int(re.search(r":(\d+)/static/$", player.url).group(1))  # type: ignore[union-attr]
+        zmq_port = int(player.zmq_url.rsplit(":", 1)[1])
+        assert _listening(web_port) == {"127.0.0.1"}
+        assert _listening(zmq_port) == {"127.0.0.1"}
+    with LivePlayer(host="0.0.0.0") as player:  # asked for: every interface; commands stay local
+        web_port = int(re.search(r":(\d+)/static/$", player.url).group(1))  # type: ignore[union-attr]
+        assert _listening(web_port) == {"0.0.0.0"}
+        assert _listening(int(player.zmq_url.rsplit(":", 1)[1])) == {"127.0.0.1"}
+
+
+def test_bad_viewer_host_is_input_error() -> None:
+    with pytest.raises(InputError, match="host 'no such host!' is not an address") as info:
+        LivePlayer(host="no such host!")
+    assert info.value.key == "host" and info.value.value == "no such host!"
+
+
+def test_pages_of_one_run_are_byte_identical_and_anonymous(tmp_path: Path, run2s: SimulationResult) -> None:
+    import uuid
+
+    a = export_html(run2s, tmp_path / "a.html")
+    b = export_html(make_fake_result(2.0), tmp_path / "b.html")
+    assert a.read_bytes() == b.read_bytes()
+    text = a.read_text()
+    node = f"{uuid.getnode():012x}"
+    assert node not in text and node.upper() not in text  # meshcat's uuid1 carries the MAC address
+    import umsgpack
+
+    ids = set()
+    for command in Playback(run2s).commands():
+        ids.update(re.findall(rb"[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12}", command))
+        umsgpack.unpackb(command)  # still valid msgpack
+    assert ids and all(i.startswith(b"00000000-0000-4000-8000-") for i in ids)
+
+
+def test_live_player_bad_input_leaves_no_server(tmp_path: Path) -> None:
+    before = set(LIVE_PLAYERS)
     with pytest.raises(InputError, match="not found"):
         play(tmp_path / "missing.npz")
-    assert set(visualization._LIVE) == before
+    assert set(LIVE_PLAYERS) == before
     with LivePlayer() as player:
         proc = player.server_process
         with pytest.raises(InputError, match="show"):
@@ -806,7 +860,7 @@ def test_missing_run_file(tmp_path: Path) -> None:
 def test_corrupt_run_file(tmp_path: Path) -> None:
     bad = tmp_path / "corrupt.npz"
     bad.write_bytes(np.random.default_rng(0).bytes(4096))
-    with pytest.raises(InputError, match=r"cannot read run file .*corrupt\.npz"):
+    with pytest.raises(InputError, match=r"corrupt\.npz. is not a saved run \(not an .npz archive\)"):
         export_html(bad, tmp_path / "x.html")
     with pytest.raises(InputError, match="corrupt"):
         Playback([bad])

@@ -209,12 +209,17 @@ def _cmd_export_html(args: argparse.Namespace) -> int:
 def _cmd_play(args: argparse.Namespace) -> int:
     from .results.result import SimulationResult
     from .visualization import LivePlayer
+    from .visualization.server import LOOPBACK
 
     results = [SimulationResult.load(p) for p in args.run]
-    with LivePlayer(zmq_url=args.zmq_url) as player:
-        player.show(results)
-        length = player.play(loop=args.loop, speed=args.speed)
-        print(f"meshcat viewer: {player.url}  (playing {length:g} s; Ctrl-C stops)", flush=True)
+    if args.zmq_url and args.host:
+        _warn("--host applies to a server dsc-sim starts; ignored with --zmq-url")
+    with LivePlayer(zmq_url=args.zmq_url, host=args.host or LOOPBACK) as player:
+        playback = player.show(results)
+        player.play(loop=args.loop, speed=args.speed)
+        length = playback.duration / args.speed
+        what = f"looping {length:g} s" if args.loop else f"playing {length:g} s"
+        print(f"meshcat viewer: {player.url}  ({what}; Ctrl-C stops)", flush=True)
         try:
             player.wait(timeout=args.timeout)
         except KeyboardInterrupt:
@@ -311,6 +316,11 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("--loop", action="store_true", help="loop the animation")
     pl.add_argument("--speed", type=float, default=1.0, help="playback speed factor")
     pl.add_argument("--zmq-url", help="connect to a running meshcat server instead of starting one")
+    pl.add_argument(
+        "--host",
+        help="address the viewer's web page listens on (default 127.0.0.1: this machine only; "
+        "0.0.0.0: every network interface, anyone on the network can watch)",
+    )
     pl.add_argument("--timeout", type=float, help="stop serving after this many seconds (default: until Ctrl-C)")
     pl.set_defaults(func=_cmd_play)
 

@@ -17,7 +17,7 @@ from ..fileio import atomic_path
 from .errors import SweepError
 from .executors import make_executor
 from .report import SweepReport
-from .results import COLUMNS, _clean, _csv_line, _fsync_dir, _recover, _ResultsWriter
+from .results import COLUMNS, ResultsWriter, clean_field, csv_line, fsync_dir, recover
 from .runner import execute_run
 from .runs import RunSpec, Sweep
 
@@ -73,12 +73,12 @@ def run_sweep(
     if path.exists():
         if not resume:
             raise SweepError(f"{path} exists: continue that sweep with --resume, or choose another --out")
-        rows, report.dropped = _recover(path)
+        rows, report.dropped = recover(path)
     else:
         path.parent.mkdir(parents=True, exist_ok=True)
         with atomic_path(path) as tmp:
-            tmp.write_text(_csv_line(COLUMNS), encoding="utf-8")
-        _fsync_dir(path.parent)
+            tmp.write_text(csv_line(COLUMNS), encoding="utf-8")
+        fsync_dir(path.parent)
         rows = []
     ours = set(sweep.run_ids())
     recorded = {r["run_id"] for r in rows}
@@ -96,7 +96,7 @@ def run_sweep(
     start = time.perf_counter()  # the session's time includes starting the workers
     ex = make_executor(name, n_workers, address if name == "dask" else "")
     report.executor = ex.describe()
-    writer = _ResultsWriter(path)
+    writer = ResultsWriter(path)
     pending: dict[Any, RunSpec] = {}
     infra_error: str | None = None
     window = 2 * ex.workers + 2
@@ -149,7 +149,7 @@ def run_sweep(
         report.elapsed = time.perf_counter() - start
     if infra_error and not report.interrupted:
         raise SweepError(
-            f"the {report.executor} executor failed ({_clean(infra_error, 300)}); {report.done} runs "
+            f"the {report.executor} executor failed ({clean_field(infra_error, 300)}); {report.done} runs "
             f"of this session are recorded in {path}; continue with --resume"
         )
     return report

@@ -34,7 +34,7 @@ def _executor_available(name: str) -> str | None:
     return None
 
 
-def _check_executor(name: Any, reader: _Reader | None) -> str:
+def check_executor(name: Any, reader: _Reader | None) -> str:
     def fail(msg: str) -> ConfigError:
         return reader.fail(msg, "executor", "sweep") if reader else ConfigError(msg)
 
@@ -196,5 +196,5 @@ EXECUTORS: dict[str, Callable[[int, str], Any]] = {"local": LocalExecutor, "dask
 def make_executor(name: str, workers: int = 0, scheduler: str = "") -> Any:
     """An executor by registry name; :class:`ConfigError` lists the available
     ones (and how to install dask when it is missing)."""
-    _check_executor(name, None)
+    check_executor(name, None)
     return EXECUTORS[name](workers, scheduler)

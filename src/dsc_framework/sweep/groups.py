@@ -10,14 +10,14 @@ from typing import Any
 from .runs import _json
 
 
-def _float(x: str) -> float:
+def to_float(x: str) -> float:
     try:
         return float(x)
     except ValueError:
         return float("nan")
 
 
-def _labels(rows: list[dict[str, str]]) -> list[str]:
+def group_labels(rows: list[dict[str, str]]) -> list[str]:
     """Group labels: the controller, with the gains that vary across its runs."""
     varying: dict[str, set[str]] = {}
     seen: dict[str, dict[str, set[str]]] = {}
@@ -35,7 +35,7 @@ def _labels(rows: list[dict[str, str]]) -> list[str]:
     return labels
 
 
-def _natural(label: str) -> list[Any]:
+def natural_key(label: str) -> list[Any]:
     """Sort key that orders the numbers inside a label by value ("c1=25" before "c1=100")."""
     parts = re.split(r"(\d+(?:\.\d*)?(?:e[-+]?\d+)?)", label)
     return [(0, float(p), "") if i % 2 else (1, 0.0, p) for i, p in enumerate(parts)]

@@ -8,15 +8,15 @@ from pathlib import Path
 import numpy as np
 
 from ..fileio import atomic_path
-from .groups import _float, _labels, _natural
+from .groups import group_labels, natural_key, to_float
 
 
-def _plots(rows: list[dict[str, str]], out: Path) -> list[Path]:
+def write_plots(rows: list[dict[str, str]], out: Path) -> list[Path]:
     """Max tip error and torque TV vs disturbance scale per group, and friction use."""
     from matplotlib.figure import Figure
 
-    labels = _labels(rows)
-    groups = sorted(set(labels), key=_natural)
+    labels = group_labels(rows)
+    groups = sorted(set(labels), key=natural_key)
     ok = [(lab, r) for lab, r in zip(labels, rows, strict=True) if r["status"] == "ok"]
     colors = [f"C{i % 10}" for i in range(len(groups))]
     written = []
@@ -25,8 +25,8 @@ def _plots(rows: list[dict[str, str]], out: Path) -> list[Path]:
         fig = Figure(figsize=(7, 4.5), layout="constrained")
         ax = fig.add_subplot()
         for g, color in zip(groups, colors, strict=True):
-            x = np.array([_float(r["disturbance_scale"]) for lab, r in ok if lab == g])
-            y = np.array([_float(r[key]) * unit for lab, r in ok if lab == g])
+            x = np.array([to_float(r["disturbance_scale"]) for lab, r in ok if lab == g])
+            y = np.array([to_float(r[key]) * unit for lab, r in ok if lab == g])
             if x.size == 0:
                 continue
             ax.scatter(x, y, s=12, alpha=0.6, color=color, label=g)
@@ -50,11 +50,11 @@ def _plots(rows: list[dict[str, str]], out: Path) -> list[Path]:
     ax1, ax2 = fig.subplots(1, 2, width_ratios=[2, 1])
     shares = []
     for g, color in zip(groups, colors, strict=True):
-        x = np.array([_float(r["disturbance_scale"]) for lab, r in ok if lab == g])
-        y = np.array([_float(r["max_friction_use"]) for lab, r in ok if lab == g])
+        x = np.array([to_float(r["disturbance_scale"]) for lab, r in ok if lab == g])
+        y = np.array([to_float(r["max_friction_use"]) for lab, r in ok if lab == g])
         if x.size:
             ax1.scatter(x, y, s=12, alpha=0.6, color=color, label=g)
-        slipped = [_float(r["slip_ticks"]) > 0 for lab, r in ok if lab == g]
+        slipped = [to_float(r["slip_ticks"]) > 0 for lab, r in ok if lab == g]
         shares.append(100.0 * sum(slipped) / len(slipped) if slipped else 0.0)
     ax1.axhline(1.0, color="k", lw=1, ls="--")
     ax1.set_xlabel("disturbance scale")

@@ -57,13 +57,13 @@ COLUMNS = SETTING_COLUMNS + METRIC_COLUMNS
 STATUSES = ("ok", "failed", "error")
 
 
-def _clean(text: str, limit: int = 500) -> str:
+def clean_field(text: str, limit: int = 500) -> str:
     """A message as one CSV field on one line."""
     one = " ".join(str(text).split())
     return one if len(one) <= limit else one[: limit - 3] + "..."
 
 
-def _csv_line(values: Sequence[str]) -> str:
+def csv_line(values: Sequence[str]) -> str:
     buf = io.StringIO()
     csv.writer(buf, lineterminator="\n").writerow(values)
     return buf.getvalue()
@@ -89,7 +89,7 @@ def _valid_row(fields: list[str] | None) -> bool:
     )
 
 
-def _recover(path: Path) -> tuple[list[dict[str, str]], int]:
+def recover(path: Path) -> tuple[list[dict[str, str]], int]:
     """Read a results file, dropping a trailing partial line (a crash in the
     middle of a write) by rewriting the file atomically without it.
 
@@ -120,17 +120,17 @@ def _recover(path: Path) -> tuple[list[dict[str, str]], int]:
         assert fields is not None
         rows.append(dict(zip(COLUMNS, fields, strict=True)))
     if dropped or not lines:
-        text = _csv_line(COLUMNS) + "".join(line + "\n" for line in body)
+        text = csv_line(COLUMNS) + "".join(line + "\n" for line in body)
         with atomic_path(path) as tmp:
             with open(tmp, "w", encoding="utf-8", newline="") as fh:
                 fh.write(text)
                 fh.flush()
                 os.fsync(fh.fileno())
-        _fsync_dir(path.parent)
+        fsync_dir(path.parent)
     return rows, dropped
 
 
-def _fsync_dir(folder: Path) -> None:
+def fsync_dir(folder: Path) -> None:
     try:
         fd = os.open(folder, os.O_RDONLY)
     except OSError:  # pragma: no cover - not on every platform
@@ -143,7 +143,7 @@ def _fsync_dir(folder: Path) -> None:
         os.close(fd)
 
 
-class _ResultsWriter:
+class ResultsWriter:
     """Appends one line at a time: a single write, then fsync."""
 
     def __init__(self, path: Path) -> None:
@@ -151,7 +151,7 @@ class _ResultsWriter:
         self._fd = os.open(path, os.O_WRONLY | os.O_APPEND)
 
     def append(self, row: dict[str, str]) -> None:
-        data = _csv_line([_clean(row.get(c, ""), 10_000) for c in COLUMNS]).encode("utf-8")
+        data = csv_line([clean_field(row.get(c, ""), 10_000) for c in COLUMNS]).encode("utf-8")
         view = memoryview(data)
         while view:
             n = os.write(self._fd, view)

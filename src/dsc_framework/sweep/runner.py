@@ -10,7 +10,7 @@ from ..config.scenario import Prepared, Scenario, prepare, run
 from ..errors import DSCError
 from ..physics.perturb import perturb_load, perturbed_model
 from ..results.metrics import summary as metrics_summary
-from .results import _clean
+from .results import clean_field
 from .runs import RunSpec, _json
 
 __all__ = ["execute_run"]
@@ -54,7 +54,7 @@ def execute_run(base: Scenario, spec: RunSpec) -> dict[str, str]:
         if not result.meta.get("success", True):
             row.update(
                 status="failed",
-                message=_clean(result.meta.get("message", "diverged")),
+                message=clean_field(result.meta.get("message", "diverged")),
                 diverged_at_s=repr(float(result.t[-1])),
             )
         else:
@@ -76,8 +76,8 @@ def execute_run(base: Scenario, spec: RunSpec) -> dict[str, str]:
                 }
             )
     except DSCError as e:
-        row.update(status="failed", message=_clean(f"{type(e).__name__}: {e}"))
+        row.update(status="failed", message=clean_field(f"{type(e).__name__}: {e}"))
     except Exception as e:  # a bug, not the run's physics: recorded, the sweep goes on
-        row.update(status="error", message=_clean(f"{type(e).__name__}: {e}"))
+        row.update(status="error", message=clean_field(f"{type(e).__name__}: {e}"))
     row["wall_time_s"] = repr(time.perf_counter() - t0)
     return row

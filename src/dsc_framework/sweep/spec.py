@@ -20,7 +20,7 @@ from ..control import CONTROLLERS
 from ..errors import ConfigError
 from ..physics.disturbance import DISTURBANCES
 from ..physics.perturb import Perturbation, combine
-from .executors import _check_executor
+from .executors import check_executor
 from .reader import _line_of, _Reader
 from .runs import RunSpec, Sweep, _run_id
 from .sections import (
@@ -93,7 +93,7 @@ def load_sweep(path: str | os.PathLike[str]) -> Sweep:
     sw = raw.get("sweep", {})
     rd.keys(sw, _SWEEP_KEYS, "sweep")
     name = rd.string(sw.get("name", path.stem), "sweep name", "name", "sweep")
-    executor = _check_executor(sw.get("executor", "local"), rd)
+    executor = check_executor(sw.get("executor", "local"), rd)
     workers = rd.integer(sw.get("workers", 0), "workers", "workers", "sweep")
     scheduler = rd.string(sw.get("scheduler", ""), "scheduler address", "scheduler", "sweep")
     if scheduler and executor != "dask":

@@ -12,9 +12,9 @@ from typing import Any
 import numpy as np
 
 from ..fileio import atomic_write_text
-from .groups import _float, _labels, _natural
-from .plots import _plots
-from .results import _csv_line, read_results
+from .groups import group_labels, natural_key, to_float
+from .plots import write_plots
+from .results import csv_line, read_results
 from .runs import Sweep
 
 __all__ = ["format_table", "summarize", "write_summary"]
@@ -43,15 +43,15 @@ def summarize(rows: list[dict[str, str]]) -> list[dict[str, Any]]:
     """
     if not rows:
         return []
-    labels = _labels(rows)
-    scales = {_float(r["disturbance_scale"]) for r in rows}
+    labels = group_labels(rows)
+    scales = {to_float(r["disturbance_scale"]) for r in rows}
     by_scale = 1 < len(scales) <= 12 and all(r["draw"] == "" for r in rows)  # a grid axis, not random draws
     groups: dict[tuple[str, float], list[dict[str, str]]] = {}  # scale -inf: not grouped by it
     for label, r in zip(labels, rows, strict=True):
-        gkey = (label, _float(r["disturbance_scale"]) if by_scale else -math.inf)
+        gkey = (label, to_float(r["disturbance_scale"]) if by_scale else -math.inf)
         groups.setdefault(gkey, []).append(r)
     out = []
-    for (label, scale), members in sorted(groups.items(), key=lambda kv: (_natural(kv[0][0]), kv[0][1])):
+    for (label, scale), members in sorted(groups.items(), key=lambda kv: (natural_key(kv[0][0]), kv[0][1])):
         ok = [r for r in members if r["status"] == "ok"]
         entry: dict[str, Any] = {
             "group": label,
@@ -59,10 +59,10 @@ def summarize(rows: list[dict[str, str]]) -> list[dict[str, Any]]:
             "runs": len(members),
             "ok": len(ok),
             "failed": len(members) - len(ok),
-            "slipped share": (sum(_float(r["slip_ticks"]) > 0 for r in ok) / len(ok)) if ok else float("nan"),
+            "slipped share": (sum(to_float(r["slip_ticks"]) > 0 for r in ok) / len(ok)) if ok else float("nan"),
         }
         for title, key, how, unit, _ in _SUMMARY_STATS:
-            vals = np.array([_float(r[key]) for r in ok])
+            vals = np.array([to_float(r[key]) for r in ok])
             vals = vals[np.isfinite(vals)]
             if vals.size == 0:
                 entry[title] = float("nan")
@@ -122,8 +122,8 @@ def write_summary(sweep: Sweep, out: str | os.PathLike[str]) -> tuple[list[dict[
     table = summarize(rows)
     written = []
     cols = _summary_columns(table)
-    text = _csv_line([c for c, _ in cols]) + "".join(
-        _csv_line([repr(e[c]) if isinstance(e[c], float) else str(e[c]) for c, _ in cols]) for e in table
+    text = csv_line([c for c, _ in cols]) + "".join(
+        csv_line([repr(e[c]) if isinstance(e[c], float) else str(e[c]) for c, _ in cols]) for e in table
     )
     written.append(atomic_write_text(out / "summary.csv", text))
     n_ok = sum(r["status"] == "ok" for r in rows)
@@ -137,5 +137,5 @@ def write_summary(sweep: Sweep, out: str | os.PathLike[str]) -> tuple[list[dict[
     )
     written.append(atomic_write_text(out / "summary.md", md))
     if rows:
-        written += _plots(rows, out)
+        written += write_plots(rows, out)
     return table, written

@@ -64,14 +64,10 @@ The package's modules, from the bottom up:
 
 from ..errors import ViewerError
 from .camera import frame_box
-from .collada import _read_collada as _read_collada
 from .export import export_html
 from .frames import DEFAULT_FPS, frame_samples, frame_times
-from .geometry import _box_corners as _box_corners
 from .inputs import check_robot_matches
-from .live import _LIVE as _LIVE
 from .live import LivePlayer, play, stop_all
-from .paths import _segments as _segments
 from .scene import Playback
 
 __all__ = [

@@ -6,7 +6,7 @@ import warnings
 from typing import Any
 
 
-def _meshcat() -> Any:
+def load_meshcat() -> Any:
     """meshcat, imported on first use (without the DeprecationWarning its
     server module emits under pyzmq >= 17)."""
     with warnings.catch_warnings():

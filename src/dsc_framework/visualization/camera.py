@@ -7,7 +7,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .geometry import _box_corners
+from .geometry import box_corners
 
 _CAMERA_FOV = 75.0  # meshcat's default camera: vertical field of view [deg]
 _CAMERA_ASPECT = 4.0 / 3.0  # the views are framed for windows at least this wide (width / height)
@@ -39,7 +39,7 @@ def frame_box(
     right = np.cross(forward, [0.0, 0.0, 1.0])
     right = right / np.linalg.norm(right) if np.linalg.norm(right) > 1e-9 else np.array([1.0, 0.0, 0.0])
     up = np.cross(right, forward)
-    corners = _box_corners(lo, hi)
+    corners = box_corners(lo, hi)
     tan_v = math.tan(math.radians(fov) / 2.0) / margin
     tan_h = tan_v * aspect
     near = 0.05 * max(float(np.max(hi - lo)), 1e-3)  # the closest a corner may come to the camera
@@ -72,6 +72,6 @@ def frame_box(
     return position + float((centre - position) @ forward) * forward, position
 
 
-def _three(p: Sequence[float]) -> list[float]:
+def to_three(p: Sequence[float]) -> list[float]:
     """World (z up) coordinates as the viewer's camera coordinates (three.js, y up)."""
     return [float(p[0]), float(p[2]), float(-p[1])]

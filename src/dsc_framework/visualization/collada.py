@@ -9,7 +9,7 @@ import numpy as np
 import pinocchio as pin
 
 
-def _read_collada(path: str) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+def read_collada(path: str) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """The triangles of a COLLADA (.dae) file: ``(vertices, faces, face_rgb)``,
     ``face_rgb`` the diffuse colour of each triangle's material (NaN where it
     has none), or None when the file cannot be read this way.

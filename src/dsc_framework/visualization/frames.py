@@ -21,7 +21,7 @@ def frame_times(duration: float, fps: float = DEFAULT_FPS) -> np.ndarray:
     rounding keeps its last frame (``1999 * 0.001 * 1000`` is
     ``1998.9999999999998``, still 2000 frames at 1000 fps).
     """
-    fps = _check_fps(fps)
+    fps = check_fps(fps)
     duration = float(duration)
     if not math.isfinite(duration) or duration < 0.0:
         raise InputError(f"duration must be a finite number >= 0 [s], got {duration!r}")
@@ -64,9 +64,9 @@ def _positive(name: str, x: float) -> float:
     return value
 
 
-def _check_fps(fps: float) -> float:
+def check_fps(fps: float) -> float:
     return _positive("fps", fps)
 
 
-def _check_speed(speed: float) -> float:
+def check_speed(speed: float) -> float:
     return _positive("speed", speed)

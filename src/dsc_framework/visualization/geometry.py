@@ -15,10 +15,10 @@ import pinocchio as pin
 
 from ..errors import InputError, ModelError
 from ..results.result import SimulationResult
-from .backend import _meshcat
-from .collada import _read_collada
-from .inputs import PathsLike, _build_model, _compare_robot, _package_dirs, _robot_meta, _urdf_text
-from .meshes import _pack_mesh, _Part
+from .backend import load_meshcat
+from .collada import read_collada
+from .inputs import PathsLike, build_model, compare_robot, resolve_package_dirs, robot_meta, urdf_text
+from .meshes import Part, pack_mesh
 
 
 @dataclass
@@ -33,14 +33,14 @@ class _Shape:
 
 
 @dataclass
-class _RobotScene:
+class RobotScene:
     name: str
     model: pin.Model
     data: pin.Data
     shapes_by_joint: dict[int, list[_Shape]]
 
 
-def _sanitize(name: str) -> str:
+def sanitize(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.\-]", "_", name) or "_"
 
 
@@ -49,7 +49,7 @@ _CYLINDER_Y_TO_Z = np.array(  # meshcat / three.js cylinders run along y; URDF's
 )
 
 
-def _box_corners(lo: Sequence[float] | np.ndarray, hi: Sequence[float] | np.ndarray) -> np.ndarray:
+def box_corners(lo: Sequence[float] | np.ndarray, hi: Sequence[float] | np.ndarray) -> np.ndarray:
     """The 8 corners (8, 3) of the axis-aligned box ``lo .. hi``."""
     lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
     pick = np.array([[(k >> i) & 1 for i in range(3)] for k in range(8)], dtype=bool)
@@ -69,14 +69,14 @@ def _mesh_triangles(geom: Any) -> tuple[np.ndarray, np.ndarray] | None:
     return vertices, faces
 
 
-def _shapes_of(obj: pin.GeometryObject, meshes: dict[Any, list[_Part]]) -> list[_Part]:
+def _shapes_of(obj: pin.GeometryObject, meshes: dict[Any, list[Part]]) -> list[Part]:
     """The meshcat parts of a Pinocchio geometry object, or [] when its
     geometry type is not supported (a warning is issued). ``meshes`` caches
     the packed mesh of each (mesh file, scale, colouring) already seen.
 
     A mesh's triangles come from the file for COLLADA (with its materials'
     colours unless the URDF gives the visual a material), else from Coal."""
-    mg = _meshcat().geometry
+    mg = load_meshcat().geometry
 
     geom = obj.geometry
     kind = type(geom).__name__
@@ -84,41 +84,41 @@ def _shapes_of(obj: pin.GeometryObject, meshes: dict[Any, list[_Part]]) -> list[
     mesh_path = str(getattr(obj, "meshPath", "") or "")
     if kind == "Box":
         half = np.asarray(geom.halfSide, dtype=float)
-        return [_Part("", mg.Box([float(x) for x in 2.0 * half]), eye, _box_corners(-half, half))]
+        return [Part("", mg.Box([float(x) for x in 2.0 * half]), eye, box_corners(-half, half))]
     if kind == "Sphere":
         r = float(geom.radius)
-        return [_Part("", mg.Sphere(r), eye, _box_corners([-r] * 3, [r] * 3))]
+        return [Part("", mg.Sphere(r), eye, box_corners([-r] * 3, [r] * 3))]
     if kind == "Ellipsoid":
         radii = np.asarray(geom.radii, dtype=float)
-        return [_Part("", mg.Ellipsoid([float(x) for x in radii]), eye, _box_corners(-radii, radii))]
+        return [Part("", mg.Ellipsoid([float(x) for x in radii]), eye, box_corners(-radii, radii))]
     if kind in ("Cylinder", "Cone", "Capsule"):
         r, h = float(geom.radius), float(geom.halfLength)
-        along_y = _box_corners([-r, -h, -r], [r, h, r])  # meshcat's cylinders run along y
+        along_y = box_corners([-r, -h, -r], [r, h, r])  # meshcat's cylinders run along y
         if kind == "Cone":
-            return [_Part("", mg.Cylinder(2.0 * h, radiusTop=0.0, radiusBottom=r), _CYLINDER_Y_TO_Z, along_y)]
-        parts = [_Part("", mg.Cylinder(2.0 * h, r), _CYLINDER_Y_TO_Z, along_y)]
+            return [Part("", mg.Cylinder(2.0 * h, radiusTop=0.0, radiusBottom=r), _CYLINDER_Y_TO_Z, along_y)]
+        parts = [Part("", mg.Cylinder(2.0 * h, r), _CYLINDER_Y_TO_Z, along_y)]
         if kind == "Capsule":
             top, bottom = np.eye(4), np.eye(4)
             top[2, 3], bottom[2, 3] = h, -h
-            ball = _box_corners([-r] * 3, [r] * 3)
-            parts += [_Part("_cap0", mg.Sphere(r), top, ball), _Part("_cap1", mg.Sphere(r), bottom, ball)]
+            ball = box_corners([-r] * 3, [r] * 3)
+            parts += [Part("_cap0", mg.Sphere(r), top, ball), Part("_cap1", mg.Sphere(r), bottom, ball)]
         return parts
     scale = np.asarray(obj.meshScale, dtype=float)
     fill = None if obj.overrideMaterial else tuple(float(c) for c in np.asarray(obj.meshColor)[:3])
     key = (mesh_path, tuple(scale), fill) if mesh_path else id(geom)
     if key not in meshes:
-        collada = _read_collada(mesh_path) if Path(mesh_path).suffix.lower() == ".dae" else None
+        collada = read_collada(mesh_path) if Path(mesh_path).suffix.lower() == ".dae" else None
         triangles = _mesh_triangles(geom) if collada is None else None
         if collada is not None:
             vertices, faces, rgb = collada
             colours = None
             if fill is not None and not np.all(np.isnan(rgb)):  # materials without a colour: the URDF's
                 colours = np.where(np.isnan(rgb), np.asarray(fill), rgb)
-            meshes[key] = _pack_mesh(vertices, faces, colours)
+            meshes[key] = pack_mesh(vertices, faces, colours)
         elif triangles is not None:
             # Coal's triangles are already scaled by meshScale: undo it (the placement applies it)
             vertices, faces = triangles
-            meshes[key] = _pack_mesh(vertices / np.where(scale == 0.0, 1.0, scale), faces)
+            meshes[key] = pack_mesh(vertices / np.where(scale == 0.0, 1.0, scale), faces)
         else:
             meshes[key] = []
     if meshes[key]:
@@ -131,29 +131,29 @@ def _shapes_of(obj: pin.GeometryObject, meshes: dict[Any, list[_Part]]) -> list[
     return []
 
 
-def _robot_scene(
+def robot_scene(
     result: SimulationResult,
     urdf: str | os.PathLike[str] | None,
     package_dirs: PathsLike,
-    built: dict[tuple[str, tuple[str, ...]], _RobotScene],
-) -> _RobotScene:
+    built: dict[tuple[str, tuple[str, ...]], RobotScene],
+) -> RobotScene:
     """The robot of a run; ``built`` caches the scenes of the URDFs already
     loaded, so runs of the same robot share one model and one set of shapes."""
-    robot = _robot_meta(result)
+    robot = robot_meta(result)
     if urdf is not None:
-        text, path = _urdf_text(urdf)
+        text, path = urdf_text(urdf)
         where = str(path) if path else "<string>"
     else:
         text, path, where = robot["urdf"], None, f"run meta of robot {robot.get('name', '?')!r}"
-    dirs = _package_dirs(package_dirs, path.parent if path is not None else None)
+    dirs = resolve_package_dirs(package_dirs, path.parent if path is not None else None)
     scene = built.get((text, tuple(dirs)))
     if scene is None:
-        model, name = _build_model(text, where)
-        _compare_robot(result, robot, model, name, where)
-        scene = _RobotScene(name, model, model.createData(), _visual_shapes(model, text, dirs, name))
+        model, name = build_model(text, where)
+        compare_robot(result, robot, model, name, where)
+        scene = RobotScene(name, model, model.createData(), _visual_shapes(model, text, dirs, name))
         built[text, tuple(dirs)] = scene
     else:
-        _compare_robot(result, robot, scene.model, scene.name, where)
+        compare_robot(result, robot, scene.model, scene.name, where)
     q = np.asarray(result.q)
     if q.ndim != 2 or q.shape[1] != scene.model.nq:
         raise InputError(f"the run's q has shape {q.shape}; robot {scene.name!r} needs (N, {scene.model.nq})")
@@ -170,12 +170,12 @@ def _visual_shapes(model: pin.Model, text: str, dirs: list[str], name: str) -> d
         ) from err
     shapes: dict[int, list[_Shape]] = {}
     used: set[str] = set()
-    meshes: dict[Any, list[_Part]] = {}
+    meshes: dict[Any, list[Part]] = {}
     for obj in gmodel.geometryObjects:
         scale = np.diag([*np.asarray(obj.meshScale, dtype=float), 1.0])
         r, g, b, a = (float(c) for c in np.asarray(obj.meshColor, dtype=float))
         for part in _shapes_of(obj, meshes):
-            base = _sanitize(obj.name + part.suffix)
+            base = sanitize(obj.name + part.suffix)
             node, k = base, 1
             while node in used:
                 k += 1

@@ -18,7 +18,7 @@ RunLike = SimulationResult | str | os.PathLike
 PathsLike = str | os.PathLike | Sequence[str | os.PathLike] | None
 
 
-def _as_results(results: RunLike | Iterable[RunLike]) -> list[SimulationResult]:
+def as_results(results: RunLike | Iterable[RunLike]) -> list[SimulationResult]:
     """One or several runs given as results or run-file paths."""
     if isinstance(results, (SimulationResult, str, os.PathLike)):
         items: list[Any] = [results]
@@ -42,7 +42,7 @@ def _as_results(results: RunLike | Iterable[RunLike]) -> list[SimulationResult]:
     return out
 
 
-def _robot_meta(result: SimulationResult) -> dict[str, Any]:
+def robot_meta(result: SimulationResult) -> dict[str, Any]:
     robot = result.meta.get("robot")
     if not isinstance(robot, dict) or not isinstance(robot.get("urdf"), str) or "<robot" not in robot["urdf"]:
         raise InputError(
@@ -52,7 +52,7 @@ def _robot_meta(result: SimulationResult) -> dict[str, Any]:
     return robot
 
 
-def _urdf_text(urdf: str | os.PathLike[str]) -> tuple[str, Path | None]:
+def urdf_text(urdf: str | os.PathLike[str]) -> tuple[str, Path | None]:
     if isinstance(urdf, str) and "<robot" in urdf:
         return urdf, None
     path = Path(urdf)
@@ -64,7 +64,7 @@ def _urdf_text(urdf: str | os.PathLike[str]) -> tuple[str, Path | None]:
         raise InputError(f"cannot read URDF {str(path)!r}: {err}") from err
 
 
-def _build_model(text: str, where: str) -> tuple[pin.Model, str]:
+def build_model(text: str, where: str) -> tuple[pin.Model, str]:
     try:
         root = ET.fromstring(text)
     except ET.ParseError as err:
@@ -81,13 +81,13 @@ def _build_model(text: str, where: str) -> tuple[pin.Model, str]:
 def check_robot_matches(result: SimulationResult, urdf: str | os.PathLike[str]) -> None:
     """:class:`InputError` unless the robot of ``urdf`` (a path or XML text)
     has the run's joint names and ``nq``; the message names both robots."""
-    robot = _robot_meta(result)
-    text, path = _urdf_text(urdf)
-    model, name = _build_model(text, str(path) if path else "<string>")
-    _compare_robot(result, robot, model, name, str(path) if path else "<string>")
+    robot = robot_meta(result)
+    text, path = urdf_text(urdf)
+    model, name = build_model(text, str(path) if path else "<string>")
+    compare_robot(result, robot, model, name, str(path) if path else "<string>")
 
 
-def _compare_robot(result: SimulationResult, robot: dict[str, Any], model: pin.Model, name: str, where: str) -> None:
+def compare_robot(result: SimulationResult, robot: dict[str, Any], model: pin.Model, name: str, where: str) -> None:
     run_joints = [str(j) for j in robot.get("joint_names") or []]
     nq = robot.get("nq")
     if nq is None:
@@ -105,7 +105,7 @@ def _compare_robot(result: SimulationResult, robot: dict[str, Any], model: pin.M
         )
 
 
-def _package_dirs(package_dirs: PathsLike, extra: Path | None = None) -> list[str]:
+def resolve_package_dirs(package_dirs: PathsLike, extra: Path | None = None) -> list[str]:
     if package_dirs is None:
         dirs: list[str] = []
     elif isinstance(package_dirs, (str, os.PathLike)):

@@ -11,11 +11,11 @@ import weakref
 from collections.abc import Iterable
 
 from ..errors import InputError, ViewerError
-from .backend import _meshcat
-from .frames import DEFAULT_FPS, _check_speed
+from .backend import load_meshcat
+from .frames import DEFAULT_FPS, check_speed
 from .inputs import PathsLike, RunLike
-from .scene import _SCENE_ROOT, Playback
-from .server import _start_server, _stop_process, _ZmqWindow
+from .scene import SCENE_ROOT, Playback
+from .server import LOOPBACK, ZmqWindow, start_server, stop_process
 
 
 class LivePlayer:
@@ -23,7 +23,8 @@ class LivePlayer:
 
     With ``zmq_url=None`` it starts its own meshcat server (a subprocess,
     stopped by :meth:`close`, at interpreter exit, and - on Linux - when this
-    process dies); otherwise it connects to the running server at ``zmq_url``
+    process dies), its web page served on ``host`` only (default 127.0.0.1:
+    this machine; ``"0.0.0.0"`` opens it to the network); otherwise it connects to the running server at ``zmq_url``
     (e.g. ``"tcp://127.0.0.1:6000"``) and leaves it running. Nothing is
     printed; the browser address is :attr:`url`.
 
@@ -36,18 +37,25 @@ class LivePlayer:
             player.wait()              # serve until Ctrl-C
     """
 
-    def __init__(self, zmq_url: str | None = None, *, open_browser: bool = False, timeout: float = 20.0) -> None:
-        meshcat = _meshcat()
+    def __init__(
+        self,
+        zmq_url: str | None = None,
+        *,
+        open_browser: bool = False,
+        timeout: float = 20.0,
+        host: str = LOOPBACK,
+    ) -> None:
+        meshcat = load_meshcat()
 
         self._proc: subprocess.Popen[bytes] | None = None
-        self._window: _ZmqWindow | None = None
+        self._window: ZmqWindow | None = None
         self._finalizer: weakref.finalize | None = None
         self._playback: Playback | None = None
         if zmq_url is None:
-            self._proc, zmq_url, web_url = _start_server(timeout)
-            self._finalizer = weakref.finalize(self, _stop_process, self._proc)
+            self._proc, zmq_url, web_url = start_server(timeout, host)
+            self._finalizer = weakref.finalize(self, stop_process, self._proc)
         try:
-            self._window = _ZmqWindow(zmq_url, timeout)
+            self._window = ZmqWindow(zmq_url, timeout)
             self.url: str = web_url if self._proc is not None else self._window.web_url()
             self.zmq_url: str = zmq_url
             self.vis = meshcat.Visualizer(window=self._window)
@@ -90,9 +98,9 @@ class LivePlayer:
         self._check_open()
         if self._playback is None:
             raise InputError("nothing to play: call show(results) first")
-        speed = _check_speed(speed)
+        speed = check_speed(speed)
         repetitions = float("inf") if loop else 1
-        animation = self._playback.animation(speed, root=self.vis[_SCENE_ROOT].path.entries)
+        animation = self._playback.animation(speed, root=self.vis[SCENE_ROOT].path.entries)
         self.vis.set_animation(animation, play=True, repetitions=repetitions)
         return float("inf") if loop else self._playback.duration / speed
 
@@ -115,7 +123,7 @@ class LivePlayer:
         if self._finalizer is not None:
             self._finalizer()  # stops the server once
             self._finalizer = None
-        _LIVE.discard(self)
+        LIVE_PLAYERS.discard(self)
 
     def _check_open(self) -> None:
         if self._window is None:
@@ -132,7 +140,7 @@ class LivePlayer:
         return f"LivePlayer({state})"
 
 
-_LIVE: set[LivePlayer] = set()
+LIVE_PLAYERS: set[LivePlayer] = set()
 
 
 def play(
@@ -145,22 +153,23 @@ def play(
     fps: float = DEFAULT_FPS,
     urdf: str | os.PathLike[str] | None = None,
     package_dirs: PathsLike = None,
+    host: str = LOOPBACK,
 ) -> str:
     """Show and play runs (results or run files) in a live meshcat viewer and
     return its web URL at once (nothing is printed).
 
-    The viewer keeps serving after the call - until :func:`stop_all` or the
+    ``host``: see :class:`LivePlayer`. The viewer keeps serving after the call - until :func:`stop_all` or the
     interpreter exits - so a browser opened later still plays the runs from
     the start. For a blocking CLI use :class:`LivePlayer` and its ``wait``.
     """
-    player = LivePlayer(zmq_url)
+    player = LivePlayer(zmq_url, host=host)
     try:
         player.show(results, fps=fps, urdf=urdf, package_dirs=package_dirs)
         player.play(loop=loop, speed=speed)
     except BaseException:
         player.close()
         raise
-    _LIVE.add(player)
+    LIVE_PLAYERS.add(player)
     if open_browser:
         import webbrowser
 
@@ -170,5 +179,5 @@ def play(
 
 def stop_all() -> None:
     """Close every viewer :func:`play` left running (and their servers)."""
-    for player in list(_LIVE):
+    for player in list(LIVE_PLAYERS):
         player.close()

@@ -9,10 +9,10 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .backend import _meshcat
+from .backend import load_meshcat
 
 
-class _Part(NamedTuple):
+class Part(NamedTuple):
     """A meshcat geometry for (part of) a Pinocchio geometry object."""
 
     suffix: str  # added to the object's name
@@ -33,7 +33,7 @@ def _buffer_geometry_class() -> type:
     """A meshcat geometry that lowers to a prepared three.js ``BufferGeometry``
     (meshcat's own ``TriangularMeshGeometry`` only sends float32 positions and
     uint32 indices, without normals)."""
-    mg = _meshcat().geometry
+    mg = load_meshcat().geometry
 
     class BufferGeometry(mg.Geometry):  # type: ignore[misc, name-defined]
         def __init__(self, data: dict[str, Any]) -> None:
@@ -106,7 +106,7 @@ def _packed(columns: np.ndarray, bits: int) -> np.ndarray:
     return out
 
 
-def _pack_mesh(vertices: np.ndarray, faces: np.ndarray, face_rgb: np.ndarray | None = None) -> list[_Part]:
+def pack_mesh(vertices: np.ndarray, faces: np.ndarray, face_rgb: np.ndarray | None = None) -> list[Part]:
     """A triangle mesh as compact meshcat geometries: one part per colour of
     ``face_rgb`` (M, 3) in [0, 1] (the part's ``rgb``), or one part in the
     material's colour without it; [] when no triangle has an area.
@@ -159,7 +159,7 @@ def _pack_mesh(vertices: np.ndarray, faces: np.ndarray, face_rgb: np.ndarray | N
         used = points[corners[first]]
         outline = q[corners[first]][np.unique(np.argmax(used @ directions.T, axis=0))] / _QUANT
         parts.append(
-            _Part(
+            Part(
                 f"_{k}" if k else "",
                 _buffer_geometry_class()(data),
                 intrinsic,

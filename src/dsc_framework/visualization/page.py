@@ -9,17 +9,17 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..errors import ViewerError
-from .backend import _meshcat
-from .camera import _three
-from .recording import _share_payloads
-from .style import _PATH_COLORS, _REFERENCE_COLOR
+from .backend import load_meshcat
+from .camera import to_three
+from .recording import share_payloads
+from .style import PATH_COLORS, REFERENCE_COLOR
 
 if TYPE_CHECKING:
     from .scene import Playback
 
 
 def _viewer_js() -> str:
-    meshcat = _meshcat()
+    meshcat = load_meshcat()
 
     path = Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js"
     try:
@@ -93,27 +93,27 @@ var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
 """
 
 
-def _page(playback: Playback, commands: list[bytes], payloads: list[list[bytes]], *, title: str | None) -> str:
+def page_html(playback: Playback, commands: list[bytes], payloads: list[list[bytes]], *, title: str | None) -> str:
     names = ", ".join(playback.labels)
     robot = playback.runs[0].robot.name
     title = title or f"{names} - {robot} playback"
     legend = " ".join(
-        f'<span style="color:#{_PATH_COLORS[i % len(_PATH_COLORS)]:06x}">&#9632;</span> {html_lib.escape(label)}'
+        f'<span style="color:#{PATH_COLORS[i % len(PATH_COLORS)]:06x}">&#9632;</span> {html_lib.escape(label)}'
         + (" (faded)" if i else "")
         for i, label in enumerate(playback.labels)
     )
     info = (
         f"{legend} &middot; {html_lib.escape(robot)} &middot; {playback.duration:.3g} s &middot; "
-        f'tool paths: actual solid, <span style="color:#{_REFERENCE_COLOR:06x}">reference dashed</span>'
+        f'tool paths: actual solid, <span style="color:#{REFERENCE_COLOR:06x}">reference dashed</span>'
     )
     facts = {
         "runs": playback.labels,
         "duration": playback.duration,
         "fps": playback.fps,
         "frames": playback.frame_count,
-        "camera": {k: _three(v) for k, v in playback.camera().items()},  # three.js axes (y up)
+        "camera": {k: to_three(v) for k, v in playback.camera().items()},  # three.js axes (y up)
     }
-    shared, pieces = _share_payloads(commands, payloads)
+    shared, pieces = share_payloads(commands, payloads)
 
     def b64(data: bytes) -> str:
         return f'"{base64.b64encode(data).decode("ascii")}"'

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 
-def _fill_nan_rows(points: np.ndarray) -> np.ndarray | None:
+def fill_nan_rows(points: np.ndarray) -> np.ndarray | None:
     """Rows with NaN replaced by the nearest finite row (None if none is finite)."""
     ok = np.all(np.isfinite(points), axis=1)
     if not np.any(ok):
@@ -17,7 +17,7 @@ def _fill_nan_rows(points: np.ndarray) -> np.ndarray | None:
     return points[idx]
 
 
-def _segments(points: np.ndarray, dash: float | None, tolerance: float = 0.0) -> np.ndarray | None:
+def path_segments(points: np.ndarray, dash: float | None, tolerance: float = 0.0) -> np.ndarray | None:
     """Line-segment vertex pairs, shape (3, 2 M), along the finite stretches of a
     path: every consecutive pair (solid line) of the points that keep it within
     ``tolerance`` [m] (:func:`_simplify`) or, with ``dash`` [m], dashes of that

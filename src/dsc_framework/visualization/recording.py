@@ -29,7 +29,7 @@ def _stable_ids(obj: Any, ids: dict[str, str]) -> Any:
     return obj
 
 
-class _RecordingWindow:
+class RecordingWindow:
     """Stands in for meshcat's ``ViewerWindow``: keeps the packed commands
     (the bytes a meshcat server would store) instead of sending them."""
 
@@ -64,7 +64,7 @@ def _large_payloads(obj: Any) -> list[bytes]:
     return [bytes(obj)] if isinstance(obj, (bytes, bytearray)) and len(obj) >= _SHARED_MIN else []
 
 
-def _share_payloads(commands: list[bytes], payloads: list[list[bytes]]) -> tuple[list[bytes], list[list[bytes | int]]]:
+def share_payloads(commands: list[bytes], payloads: list[list[bytes]]) -> tuple[list[bytes], list[list[bytes | int]]]:
     """``(shared, parts)``: every payload that occurs more than once goes once
     into ``shared``, and each command becomes a list of byte strings and
     indices into ``shared`` that concatenate back to exactly its bytes."""

@@ -13,17 +13,17 @@ import pinocchio as pin
 
 from ..errors import InputError
 from ..results.result import SimulationResult
-from .backend import _meshcat
-from .camera import _three, frame_box
-from .frames import DEFAULT_FPS, _check_fps, _check_speed, frame_samples
-from .geometry import _robot_scene, _RobotScene, _sanitize
-from .inputs import PathsLike, RunLike, _as_results
-from .page import _page
-from .paths import _fill_nan_rows, _segments
-from .recording import _RecordingWindow
-from .style import _LOAD_COLOR, _LOAD_GHOST_OPACITY, _PATH_COLORS, _REFERENCE_COLOR, FADED_OPACITY, _material, _rgb
+from .backend import load_meshcat
+from .camera import frame_box, to_three
+from .frames import DEFAULT_FPS, check_fps, check_speed, frame_samples
+from .geometry import RobotScene, robot_scene, sanitize
+from .inputs import PathsLike, RunLike, as_results
+from .page import page_html
+from .paths import fill_nan_rows, path_segments
+from .recording import RecordingWindow
+from .style import FADED_OPACITY, LOAD_COLOR, LOAD_GHOST_OPACITY, PATH_COLORS, REFERENCE_COLOR, hex_rgb, make_material
 
-_SCENE_ROOT = "dsc"
+SCENE_ROOT = "dsc"
 #: The tool paths are drawn through the samples that keep them within this
 #: fraction of the scene's size of the recorded path (10 um in a 1 m scene).
 _PATH_TOLERANCE = 1e-5
@@ -33,7 +33,7 @@ _PATH_TOLERANCE = 1e-5
 class _Run:
     label: str
     result: SimulationResult
-    robot: _RobotScene
+    robot: RobotScene
     times: np.ndarray  # frame times relative to the run start [s]
     indices: np.ndarray  # sample index of each frame
     joint_poses: dict[int, np.ndarray] = field(default_factory=dict)  # joint -> (F, 4, 4)
@@ -42,7 +42,7 @@ class _Run:
 def _unique_labels(results: Sequence[SimulationResult]) -> list[str]:
     labels: list[str] = []
     for i, r in enumerate(results):
-        base = _sanitize(r.controller) if r.controller not in ("", "?") else f"run{i + 1}"
+        base = sanitize(r.controller) if r.controller not in ("", "?") else f"run{i + 1}"
         label, k = base, 1
         while label in labels:
             k += 1
@@ -80,15 +80,15 @@ class Playback:
         urdf: str | os.PathLike[str] | None = None,
         package_dirs: PathsLike = None,
     ) -> None:
-        self.fps = _check_fps(fps)
-        runs = _as_results(results)
+        self.fps = check_fps(fps)
+        runs = as_results(results)
         self.runs: list[_Run] = []
-        built: dict[tuple[str, tuple[str, ...]], _RobotScene] = {}
+        built: dict[tuple[str, tuple[str, ...]], RobotScene] = {}
         for label, result in zip(_unique_labels(runs), runs, strict=True):
             t = np.asarray(result.t, dtype=float)
             if np.asarray(result.q).shape[:1] != t.shape:
                 raise InputError(f"run {label!r}: q has {np.asarray(result.q).shape[0]} rows but t has {t.size}")
-            robot = _robot_scene(result, urdf, package_dirs, built)
+            robot = robot_scene(result, urdf, package_dirs, built)
             _load_size(result)  # InputError for a bad load size
             times, indices = frame_samples(t, self.fps)
             run = _Run(label, result, robot, times, indices)
@@ -150,15 +150,15 @@ class Playback:
         return allp.min(axis=0), allp.max(axis=0)
 
     # ------------------------------------------------------------ animation
-    def animation(self, speed: float = 1.0, *, root: Sequence[str] = ("meshcat", _SCENE_ROOT)) -> Any:
+    def animation(self, speed: float = 1.0, *, root: Sequence[str] = ("meshcat", SCENE_ROOT)) -> Any:
         """The meshcat ``Animation`` of all runs: frame ``k`` of a run is at
         ``k / fps`` seconds of motion time, played back at ``speed`` times
         real time (the clips' rate is ``fps * speed``). ``root`` is the scene
         path the runs are drawn under (a ``Visualizer``'s ``vis["dsc"]``)."""
-        meshcat = _meshcat()
+        meshcat = load_meshcat()
         ma, MPath = meshcat.animation, meshcat.path.Path
 
-        rate = self.fps * _check_speed(speed)
+        rate = self.fps * check_speed(speed)
         anim = ma.Animation(default_framerate=rate)
         for run in self.runs:
             frames = list(range(run.times.size))
@@ -199,7 +199,7 @@ class Playback:
         pos = np.asarray(run.result.load_position, dtype=float)
         if pos.ndim != 2 or pos.shape[1] != 3:
             return None
-        filled = _fill_nan_rows(pos[run.indices])
+        filled = fill_nan_rows(pos[run.indices])
         if filled is None:
             return None
         exists = np.all(np.isfinite(pos[run.indices]), axis=1)
@@ -210,13 +210,13 @@ class Playback:
     # ------------------------------------------------------------ drawing
     def draw(self, vis: Any, *, speed: float = 1.0, loop: bool = False, play: bool = True) -> None:
         """Send the scene and its animation to a meshcat ``Visualizer``."""
-        mg, mtf = _meshcat().geometry, _meshcat().transformations
+        mg, mtf = load_meshcat().geometry, load_meshcat().transformations
 
-        vis[_SCENE_ROOT].delete()
+        vis[SCENE_ROOT].delete()
         lo, hi = self.bounds()
         self._set_camera(vis)
         for i, run in enumerate(self.runs):
-            node = vis[_SCENE_ROOT][run.label]
+            node = vis[SCENE_ROOT][run.label]
             fade = 1.0 if i == 0 else FADED_OPACITY
             model = run.robot.model
             for j, shapes in run.robot.shapes_by_joint.items():
@@ -225,26 +225,26 @@ class Playback:
                     jnode.set_transform(run.joint_poses[j][0])
                 for s in shapes:
                     snode = jnode[s.name]
-                    snode.set_object(s.geometry, _material(s.rgba, fade))
+                    snode.set_object(s.geometry, make_material(s.rgba, fade))
                     snode.set_transform(s.placement)
             tips = np.asarray(run.result.tip_positions, dtype=float)
             refs = np.asarray(run.result.tip_references, dtype=float)
-            color = _PATH_COLORS[i % len(_PATH_COLORS)]
+            color = PATH_COLORS[i % len(PATH_COLORS)]
             dash = max(0.01, 0.015 * float(np.max(hi - lo)))
             path_tolerance = _PATH_TOLERANCE * float(np.max(hi - lo))
             for k, frame in enumerate(_tool_frames(run.result, tips)):
-                fnode = node["paths"][_sanitize(frame)]
-                actual = _segments(tips[:, k, :], None, path_tolerance) if tips.ndim == 3 else None
+                fnode = node["paths"][sanitize(frame)]
+                actual = path_segments(tips[:, k, :], None, path_tolerance) if tips.ndim == 3 else None
                 if actual is not None:
                     fnode["actual"].set_object(
                         mg.LineSegments(mg.PointsGeometry(actual), mg.LineBasicMaterial(color=color))
                     )
-                ref = _segments(refs[:, k, :], dash) if refs.ndim == 3 and refs.shape[1] > k else None
+                ref = path_segments(refs[:, k, :], dash) if refs.ndim == 3 and refs.shape[1] > k else None
                 if ref is not None:
                     fnode["reference"].set_object(
                         mg.LineSegments(
                             mg.PointsGeometry(ref),
-                            mg.LineBasicMaterial(color=_REFERENCE_COLOR, opacity=0.9 * fade, transparent=fade < 1),
+                            mg.LineBasicMaterial(color=REFERENCE_COLOR, opacity=0.9 * fade, transparent=fade < 1),
                         )
                     )
             load = self._load_series(run)
@@ -253,12 +253,12 @@ class Playback:
                 lnode = node["load"]
                 lnode.set_transform(mtf.translation_matrix(load[0][0]))
                 box = mg.Box(size)
-                lnode["held"]["box"].set_object(box, _material((*_rgb(_LOAD_COLOR), 1.0), fade))
-                lnode["free"]["box"].set_object(box, _material((*_rgb(_LOAD_COLOR), _LOAD_GHOST_OPACITY), fade))
+                lnode["held"]["box"].set_object(box, make_material((*hex_rgb(LOAD_COLOR), 1.0), fade))
+                lnode["free"]["box"].set_object(box, make_material((*hex_rgb(LOAD_COLOR), LOAD_GHOST_OPACITY), fade))
                 lnode["held"].set_property("visible", bool(load[1][0]))
                 lnode["free"].set_property("visible", not bool(load[1][0]))
         repetitions = float("inf") if loop else 1
-        vis.set_animation(self.animation(speed, root=vis[_SCENE_ROOT].path.entries), play=play, repetitions=repetitions)
+        vis.set_animation(self.animation(speed, root=vis[SCENE_ROOT].path.entries), play=play, repetitions=repetitions)
 
     def camera(self, *, target: Sequence[float] | None = None) -> dict[str, list[float]]:
         """A view that frames the whole scene (:meth:`bounds`, see
@@ -280,30 +280,30 @@ class Playback:
         # meshcat's orbit controls always look at the world origin (moving
         # "/Cameras/default" moves the camera but not the point it looks at),
         # so the live view frames the scene as seen looking at the origin; the
-        # HTML page sets its own target and position, in JavaScript (see _page).
+        # HTML page sets its own target and position, in JavaScript (see page_html).
         position = self.camera(target=(0.0, 0.0, 0.0))["position"]
-        vis["/Cameras/default/rotated/<object>"].set_property("position", _three(position))
+        vis["/Cameras/default/rotated/<object>"].set_property("position", to_three(position))
 
     # ------------------------------------------------------------ HTML
     def commands(self, *, speed: float = 1.0, loop: bool = False) -> list[bytes]:
         """The scene as meshcat commands (msgpack bytes), in order."""
         return self._record(speed=speed, loop=loop).commands
 
-    def _record(self, *, speed: float = 1.0, loop: bool = False) -> _RecordingWindow:
-        meshcat = _meshcat()
+    def _record(self, *, speed: float = 1.0, loop: bool = False) -> RecordingWindow:
+        meshcat = load_meshcat()
 
-        window = _RecordingWindow()
+        window = RecordingWindow()
         self.draw(meshcat.Visualizer(window=window), speed=speed, loop=loop)
         return window
 
     def html(self, *, loop: bool = False, title: str | None = None) -> str:
         """A self-contained HTML page that plays the runs (see :func:`export_html`)."""
         window = self._record(loop=loop)
-        return _page(self, window.commands, window.payloads, title=title)
+        return page_html(self, window.commands, window.payloads, title=title)
 
 
 def _joint_node(model: pin.Model, j: int) -> str:
-    return _sanitize(model.names[j]) if j else "universe"
+    return sanitize(model.names[j]) if j else "universe"
 
 
 def _tool_frames(result: SimulationResult, tips: np.ndarray) -> list[str]:

@@ -10,7 +10,7 @@ import sys
 import threading
 from typing import Any
 
-from ..errors import ViewerError
+from ..errors import InputError, ViewerError
 
 
 def _free_port() -> int:
@@ -21,10 +21,13 @@ def _free_port() -> int:
 
 #: Runs meshcat's server in the child. On Linux it first asks the kernel to
 #: SIGTERM it when its parent dies (PR_SET_PDEATHSIG, set after exec so no
-#: preexec_fn is needed), and quits if the parent is already gone.
+#: preexec_fn is needed), and quits if the parent is already gone. meshcat's
+#: own ``meshcat-server`` binds its web server to every interface; here it
+#: listens on the given host only (loopback unless asked: our choice), and the
+#: ZeroMQ command socket stays on 127.0.0.1.
 _SERVER_BOOT = """
 import os, sys
-parent = int(sys.argv[1])
+parent, zmq_url, host = int(sys.argv[1]), sys.argv[2], sys.argv[3]
 if sys.platform.startswith("linux"):
     try:
         import ctypes, signal
@@ -33,13 +36,44 @@ if sys.platform.startswith("linux"):
         pass
 if os.getppid() != parent:
     sys.exit(0)
-sys.argv = ["meshcat-server", "--zmq-url", sys.argv[2]]
-import runpy
-runpy.run_module("meshcat.servers.zmqserver", run_name="__main__")
+import warnings
+warnings.filterwarnings("ignore", category=DeprecationWarning)
+import tornado.web
+from meshcat.servers.zmqserver import ZMQWebSocketBridge
+listen = tornado.web.Application.listen
+def listen_on_host(self, port, address=host, **kwargs):
+    return listen(self, port, address=address, **kwargs)
+tornado.web.Application.listen = listen_on_host
+bridge = ZMQWebSocketBridge(zmq_url=zmq_url, host=host)
+print("zmq_url=" + bridge.zmq_url, flush=True)
+print("web_url=" + bridge.web_url, flush=True)
+try:
+    bridge.run()
+except KeyboardInterrupt:
+    pass
 """
 
+#: The viewer's default web host: this machine only.
+LOOPBACK = "127.0.0.1"
 
-def _stop_process(proc: subprocess.Popen[bytes]) -> None:
+
+def check_host(host: str) -> str:
+    """``host`` as an address the web server can listen on (an IP address, or
+    a host name that resolves); :class:`InputError` names it otherwise."""
+    try:
+        socket.getaddrinfo(host, None, proto=socket.IPPROTO_TCP)
+    except (socket.gaierror, UnicodeError, ValueError) as err:
+        raise InputError(
+            f"host {host!r} is not an address of this machine ({err}); use 127.0.0.1 (this machine only, "
+            "the default), 0.0.0.0 (every network interface) or one of this machine's addresses",
+            key="host",
+            value=host,
+            valid="an IP address or host name",
+        ) from None
+    return host
+
+
+def stop_process(proc: subprocess.Popen[bytes]) -> None:
     if proc.poll() is None:
         proc.terminate()
         try:
@@ -53,10 +87,10 @@ def _stop_process(proc: subprocess.Popen[bytes]) -> None:
                 stream.close()
 
 
-def _start_server(timeout: float) -> tuple[subprocess.Popen[bytes], str, str]:
-    """Start ``meshcat.servers.zmqserver`` on 127.0.0.1: (process, zmq_url, web_url)."""
+def start_server(timeout: float, host: str = LOOPBACK) -> tuple[subprocess.Popen[bytes], str, str]:
+    """Start meshcat's server, its web page on ``host``: (process, zmq_url, web_url)."""
     zmq_url = f"tcp://127.0.0.1:{_free_port()}"
-    args = [sys.executable, "-u", "-c", _SERVER_BOOT, str(os.getpid()), zmq_url]
+    args = [sys.executable, "-u", "-c", _SERVER_BOOT, str(os.getpid()), zmq_url, check_host(host)]
     proc = subprocess.Popen(args, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
     lines: list[str] = []
     done = threading.Event()
@@ -80,12 +114,12 @@ def _start_server(timeout: float) -> tuple[subprocess.Popen[bytes], str, str]:
         if "zmq_url" not in urls or "web_url" not in urls:
             raise ViewerError(f"unexpected meshcat server output {lines!r}")
     except BaseException:
-        _stop_process(proc)
+        stop_process(proc)
         raise
     return proc, urls["zmq_url"], urls["web_url"]
 
 
-class _ZmqWindow:
+class ZmqWindow:
     """A meshcat window over ZeroMQ with timeouts (meshcat's own blocks forever
     when the server is gone) and no printing."""
 

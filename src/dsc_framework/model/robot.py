@@ -114,7 +114,8 @@ def _check_structure(root: ET.Element, where: str) -> None:
             value = math.nan
         if not value >= 0.0 or math.isinf(value):
             raise ModelError(
-                f"link {link.get('name')!r} in {where} has mass value={text!r}; a mass must be a finite number >= 0 [kg]"
+                f"link {link.get('name')!r} in {where} has mass value={text!r}; "
+                "a mass must be a finite number >= 0 [kg]"
             )
     joint_names: set[str] = set()
     for joint in root.findall("joint"):

@@ -1,6 +1,7 @@
 """Sweeps (dsc_framework.sweep, ``dsc-sim sweep``): validation with file and
 line, executors giving identical results, the crash-safe results file
-(SIGINT, SIGKILL, a torn last line) and --resume, failures recorded, summaries."""
+(SIGKILL) and --resume, failures recorded, summaries. The results file's own
+checks, the folder lock and Ctrl-C: tests/test_sweep_files.py."""
 
 from __future__ import annotations
 
@@ -169,7 +170,9 @@ def test_local_and_dask_give_identical_metrics(tmp_path: Path) -> None:
 
 
 def test_unknown_executor_lists_the_available_ones(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    with pytest.raises(ConfigError, match=r"unknown executor 'ray'; available executors: \['local', 'dask'\]"):
+    with pytest.raises(
+        ConfigError, match=r"unknown executor 'ray'; available executors: \['local', 'dask', 'inline'\]"
+    ):
         sw.make_executor("ray")
     sweep = load_sweep(write(tmp_path, SMALL))
     with pytest.raises(ConfigError, match="pip install"):
@@ -221,22 +224,6 @@ def resume_and_check(toml: Path, out: Path, sweep: sw.Sweep, capsys: pytest.Capt
     assert sorted(ids) == sorted(sweep.run_ids())  # every run exactly once
 
 
-def test_sigint_records_what_finished_and_resume_completes(tmp_path: Path, capsys) -> None:
-    toml = write(tmp_path, LONG)
-    sweep = load_sweep(toml)
-    out = tmp_path / "out"
-    proc = start_cli(toml, out)
-    wait_for_rows(out / "results.csv", 3, proc)
-    proc.send_signal(signal.SIGINT)
-    _, stderr = proc.communicate(timeout=60)
-    text = stderr.decode()
-    assert proc.returncode == 130, text
-    assert "sweep interrupted" in text and "--resume" in text and f"--out {out}" in text
-    before = parse_strictly(out / "results.csv")
-    assert 3 <= len(before) < len(sweep.runs)
-    resume_and_check(toml, out, sweep, capsys)
-
-
 def test_sigkill_then_resume_every_run_once(tmp_path: Path, capsys) -> None:
     toml = write(tmp_path, LONG)
     sweep = load_sweep(toml)
@@ -273,54 +260,6 @@ def test_killing_only_the_parent_leaves_no_worker_behind(tmp_path: Path) -> None
     for pid in alive:  # do not leave them to the rest of the suite
         os.kill(int(pid), signal.SIGKILL)
     assert not alive, f"worker processes {alive} outlived the killed sweep"
-
-
-def test_a_torn_last_line_is_dropped_at_start(tmp_path: Path) -> None:
-    sweep = load_sweep(write(tmp_path, SMALL))
-    out = tmp_path / "out"
-    first = run_sweep(sweep, out, workers=2)
-    path = first.results
-    full = path.read_bytes()
-    lines = full.split(b"\n")
-    # Keep the header and 3 rows, then half of the 4th row: a crash mid-write.
-    torn = b"\n".join(lines[:4]) + b"\n" + lines[4][: len(lines[4]) // 2]
-    path.write_bytes(torn)
-    with pytest.raises(sw.SweepError, match="exists: continue that sweep with --resume"):
-        run_sweep(sweep, out)
-    report = run_sweep(sweep, out, resume=True, workers=2)
-    assert (report.recorded_before, report.done, report.dropped) == (3, 5, 1)
-    assert metrics_by_id(path) == metrics_by_id_from_bytes(full, tmp_path)
-    # A NUL-filled tail (a file extended by a crash before its data reached the disk) goes too.
-    path.write_bytes(b"\n".join(lines[:6]) + b"\n" + b"\0" * 40 + b"\n")
-    report = run_sweep(sweep, out, resume=True, workers=2)
-    assert (report.recorded_before, report.done, report.dropped) == (5, 3, 1)
-    assert len(parse_strictly(path)) == 8
-    # A corrupt line before the last is not guessed at.
-    path.write_bytes(b"\n".join(lines[:2]) + b"\nnot,a,row\n" + b"\n".join(lines[2:]))
-    with pytest.raises(sw.SweepError, match=r"line 3: corrupt row"):
-        run_sweep(sweep, out, resume=True)
-    path.write_text("a,b,c\n", encoding="utf-8")
-    with pytest.raises(sw.SweepError, match="header"):
-        run_sweep(sweep, out, resume=True)
-
-
-def metrics_by_id_from_bytes(data: bytes, tmp_path: Path) -> dict[str, dict[str, str]]:
-    p = tmp_path / "copy.csv"
-    p.write_bytes(data)
-    return metrics_by_id(p)
-
-
-def test_existing_results_need_resume_on_the_command_line(tmp_path: Path, capsys) -> None:
-    toml = write(tmp_path, SMALL)
-    out = tmp_path / "out"
-    assert main(["sweep", str(toml), "--out", str(out), "--quiet"]) == 0
-    err = capsys.readouterr().err
-    assert "sweep complete: 8 runs (8 ok, 0 failed)" in err and "runs/s" in err
-    assert main(["sweep", str(toml), "--out", str(out), "--quiet"]) == 2
-    assert "exists: continue that sweep with --resume" in capsys.readouterr().err
-    assert main(["sweep", str(toml), "--out", str(out), "--resume"]) == 0  # nothing left: just the summaries
-    text = capsys.readouterr()
-    assert "8 recorded before" in text.err and "0 runs" in text.err and "dsc" in text.out
 
 
 # ---------------------------------------------------------------------- failures and summaries
@@ -460,7 +399,7 @@ BAD = [
         r"'load_mass' is in both \[grid\] and \[random\]",
         4,
     ),
-    ('[sweep]\nexecutor = "ray"\n', r"unknown executor 'ray'; available executors: \['local', 'dask'\]", 2),
+    ('[sweep]\nexecutor = "ray"\n', r"unknown executor 'ray'; available executors: \['local', 'dask', 'inline'\]", 2),
     ('[sweep]\nscheduler = "tcp://127.0.0.1:8786"\n', r"scheduler applies to the 'dask' executor only", 2),
     ('[base]\nscenario = "nowhere.toml"\n', r"base scenario file not found: .*nowhere.toml", 2),
     ("[base]\nscenario = 3\n", r"base scenario must be a string, got 3", 2),

@@ -230,46 +230,49 @@ def _cmd_play(args: argparse.Namespace) -> int:
 def _cmd_sweep(args: argparse.Namespace) -> int:
     import shlex
 
-    from .sweep import SweepProgress, format_table, load_sweep, run_sweep, write_summary
+    from .fileio import folder_lock
+    from .sweep import SUMMARY_FILES, SweepProgress, format_table, load_sweep, run_sweep, write_summary
 
     sweep = load_sweep(args.file)
-    out = Path(args.out) if args.out else Path("results") / sweep.name
-    # Built (if needed) once here, before the workers start; they inherit the choice.
-    os.environ["DSC_FRAMEWORK_ENGINE"] = _engine(args.engine, args.quiet)
-    progress = SweepProgress(sys.stderr, enabled=not args.quiet)
-    try:
-        report = run_sweep(
-            sweep,
-            out,
-            resume=args.resume,
-            executor=args.executor,
-            workers=args.workers,
-            scheduler=args.scheduler,
-            progress=progress,
-        )
-    finally:
-        progress.close()
-    print(report.line(), file=sys.stderr)
-    if report.foreign:
-        print(
-            f"note: {report.results} also holds {report.foreign} runs that are not in this sweep "
-            "(left out of the summaries)",
-            file=sys.stderr,
-        )
-    if report.interrupted:
-        again = f"dsc-sim sweep {shlex.quote(str(args.file))} --out {shlex.quote(str(out))} --resume"
-        left = f"; {report.abandoned} unfinished runs abandoned" if report.abandoned else ""
-        print(
-            f"dsc-sim: sweep interrupted: {report.recorded_before + report.done} of {report.total} runs are "
-            f"recorded in {report.results}{left}; continue with: {again}",
-            file=sys.stderr,
-        )
-        return 130
+    out = check_folder(Path(args.out) if args.out else Path("results") / sweep.name)
+    files = OutputFiles(force=args.force, warn=_warn)
     if not args.no_summary:
-        table, written = write_summary(sweep, out)
-        if not args.quiet:
-            print(format_table(table))
-            print(f"wrote {out}/ ({', '.join(p.name for p in written)})")
+        files.claim(*(out / name for name in SUMMARY_FILES))
+    again = f"dsc-sim sweep {shlex.quote(str(args.file))} --out {shlex.quote(str(out))} --resume"
+    with folder_lock(out, "dsc-sim sweep"):  # held through the summaries, too
+        # Built (if needed) once here, before the workers start; they inherit the choice.
+        os.environ["DSC_FRAMEWORK_ENGINE"] = _engine(args.engine, args.quiet)
+        progress = SweepProgress(sys.stderr, enabled=not args.quiet)
+        try:
+            report = run_sweep(
+                sweep,
+                out,
+                resume=args.resume,
+                executor=args.executor,
+                workers=args.workers,
+                scheduler=args.scheduler,
+                progress=progress,
+            )
+        except KeyboardInterrupt:  # before the sweep's own Ctrl-C handling took over
+            print(f"dsc-sim: sweep interrupted; continue with: {again}", file=sys.stderr)
+            return 130
+        finally:
+            progress.close()
+        print(report.line(), file=sys.stderr)
+        if report.interrupted:
+            left = f"; {report.abandoned} unfinished runs abandoned" if report.abandoned else ""
+            print(
+                f"dsc-sim: sweep interrupted: {report.recorded_before + report.done} of {report.total} runs are "
+                f"recorded in {report.results}{left}; continue with: {again}",
+                file=sys.stderr,
+            )
+            return 130
+        if not args.no_summary:
+            table, written = write_summary(sweep, out)
+            files.record(*written)
+            if not args.quiet:
+                print(format_table(table))
+                print(f"wrote {out}/ ({', '.join(p.name for p in written)})")
     return 0
 
 
@@ -328,10 +331,11 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("file", help="sweep TOML file (format: docs/sweeps.md)")
     sw.add_argument("--out", help="output folder (default: results/<sweep name>)")
     sw.add_argument("--resume", action="store_true", help="continue a sweep: skip the runs already recorded")
-    sw.add_argument("--executor", help="executor: local (default) or dask; overrides the file's")
+    sw.add_argument("--executor", help="executor: local (default), dask, or inline (one run at a time in this process)")
     sw.add_argument("--workers", type=int, help="worker processes (0 = every core); overrides the file's")
     sw.add_argument("--scheduler", help="dask scheduler address (tcp://host:port); default: a LocalCluster")
     sw.add_argument("--no-summary", action="store_true", help="do not write the summary tables and plots")
+    sw.add_argument("--force", action="store_true", help="replace summary files in OUT that dsc-sim did not write")
     sw.add_argument("--quiet", action="store_true", help="no progress bar or table (the one-line summary stays)")
     sw.add_argument("--engine", choices=list(ENGINES), help=ENGINE_HELP)
     sw.set_defaults(func=_cmd_sweep)

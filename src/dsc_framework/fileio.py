@@ -15,11 +15,11 @@ import tempfile
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
 
 from .errors import InputError
 
 __all__ = [
+    "LOCK_OWNER",
     "MANIFEST",
     "OutputFiles",
     "atomic_path",
@@ -185,15 +185,18 @@ class OutputFiles:
 
 
 # ---------------------------------------------------------------- folder locks
-_HELD: dict[Path, list[Any]] = {}  # lock file -> [open file, depth]: re-entrant within a process
+#: While a process holds a folder's lock, this file in the folder names its process id.
+LOCK_OWNER = ".dsc-sim.lock"
+_HELD: dict[Path, list[int]] = {}  # folder -> [descriptor, depth]: re-entrant within a process
 
 
 @contextmanager
 def folder_lock(folder: str | os.PathLike[str], what: str = "dsc-sim") -> Iterator[None]:
-    """Hold an exclusive lock (``fcntl.flock`` on ``folder/.dsc-sim.lock``)
-    for the block; re-entrant within a process. If another process holds it,
-    :class:`InputError` names that process's id. Without ``fcntl`` (not a
-    POSIX system) no lock is taken."""
+    """Hold an exclusive lock on ``folder`` for the block (``fcntl.flock`` on
+    the folder itself, so no lock file is left behind; re-entrant within a
+    process); :data:`LOCK_OWNER` names the holder's process id meanwhile. If
+    another process holds it, :class:`InputError` names that process's id.
+    Without ``fcntl`` (not a POSIX system) no lock is taken."""
     try:
         import fcntl
     except ImportError:  # pragma: no cover - not POSIX
@@ -201,7 +204,7 @@ def folder_lock(folder: str | os.PathLike[str], what: str = "dsc-sim") -> Iterat
         return
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    key = (folder / ".dsc-sim.lock").resolve()
+    key = folder.resolve()
     if key in _HELD:
         _HELD[key][1] += 1
         try:
@@ -209,26 +212,27 @@ def folder_lock(folder: str | os.PathLike[str], what: str = "dsc-sim") -> Iterat
         finally:
             _HELD[key][1] -= 1
         return
-    fh = open(key, "a+", encoding="utf-8")  # noqa: SIM115 - held for the block
+    fd = os.open(key, os.O_RDONLY)
     try:
-        fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError:
-        fh.seek(0)
-        pid = fh.read().strip() or "?"
-        fh.close()
+        os.close(fd)
+        try:
+            pid = (key / LOCK_OWNER).read_text(encoding="utf-8").strip()
+        except OSError:  # it is just ending
+            pid = "?"
         raise InputError(
             f"another {what} (pid {pid}) is writing {str(folder)!r}; wait for it to end, or choose another --out",
             key="--out",
             value=str(folder),
             valid="a folder no other dsc-sim process is writing",
         ) from None
+    owner = key / LOCK_OWNER
     try:
-        fh.seek(0)
-        fh.truncate()
-        fh.write(f"{os.getpid()}\n")
-        fh.flush()
-        _HELD[key] = [fh, 1]
+        owner.write_text(f"{os.getpid()}\n", encoding="utf-8")
+        _HELD[key] = [fd, 1]
         yield
     finally:
         _HELD.pop(key, None)
-        fh.close()  # releases the lock
+        owner.unlink(missing_ok=True)
+        os.close(fd)  # releases the lock

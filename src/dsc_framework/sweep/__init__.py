@@ -112,7 +112,7 @@ from .results import COLUMNS, read_results
 from .runner import execute_run
 from .runs import RunSpec, Sweep
 from .spec import load_sweep
-from .summary import format_table, summarize, write_summary
+from .summary import SUMMARY_FILES, format_table, summarize, write_summary
 
 __all__ = [
     "COLUMNS",
@@ -121,6 +121,7 @@ __all__ = [
     "Sweep",
     "SweepError",
     "SweepProgress",
+    "SUMMARY_FILES",
     "SweepReport",
     "execute_run",
     "format_table",

@@ -1,5 +1,6 @@
-"""The driver: :func:`run_sweep` submits the runs not yet recorded, records
-each as it finishes and handles Ctrl-C (stop submitting, then abandon)."""
+"""The driver: :func:`run_sweep` locks the output folder, checks what is
+recorded, submits the runs not yet recorded, records each as it finishes and
+handles Ctrl-C (stop submitting, then abandon)."""
 
 from __future__ import annotations
 
@@ -13,32 +14,46 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigError
-from ..fileio import atomic_path
+from ..fileio import atomic_path, check_folder, folder_lock
 from .errors import SweepError
 from .executors import make_executor
 from .report import SweepReport
-from .results import COLUMNS, ResultsWriter, clean_field, csv_line, fsync_dir, recover
+from .results import COLUMNS, ResultsWriter, check_rows, clean_field, csv_line, fsync_dir, recover
 from .runner import execute_run
 from .runs import RunSpec, Sweep
+from .summary import check_results_name
 
 __all__ = ["run_sweep"]
 
 
+class _Interrupts:
+    """Ctrl-C while a sweep runs: the first sets :attr:`stop` (stop
+    submitting), a second raises KeyboardInterrupt (abandon the running runs),
+    later ones - while the session winds up - are ignored, so that the report
+    (and its resume hint) is never lost."""
+
+    def __init__(self) -> None:
+        self.stop = threading.Event()
+        self.closing = False
+
+    def __call__(self, signum: int, frame: Any) -> None:
+        if self.closing:
+            return
+        if self.stop.is_set():
+            self.closing = True
+            raise KeyboardInterrupt
+        self.stop.set()
+
+
 @contextmanager
-def _interrupt_flag() -> Iterator[threading.Event]:
-    """First Ctrl-C sets the event (stop submitting), a second one raises
-    KeyboardInterrupt. Only in the main thread; elsewhere the event is never set."""
-    flag = threading.Event()
+def _interrupts() -> Iterator[_Interrupts]:
+    """Install :class:`_Interrupts` as the SIGINT handler for the block (in the
+    main thread only; elsewhere it is never triggered)."""
+    flag = _Interrupts()
     if threading.current_thread() is not threading.main_thread():
         yield flag
         return
-
-    def handler(signum: int, frame: Any) -> None:
-        if flag.is_set():
-            raise KeyboardInterrupt
-        flag.set()
-
-    old = signal.signal(signal.SIGINT, handler)
+    old = signal.signal(signal.SIGINT, flag)
     try:
         yield flag
     finally:
@@ -59,97 +74,138 @@ def run_sweep(
 
     Args:
         sweep: from :func:`load_sweep`.
-        out: output folder (created).
-        resume: continue an existing results file (else it must not exist).
+        out: output folder (created). It is locked for the session
+            (:func:`~dsc_framework.fileio.folder_lock`): a second sweep on it
+            fails at once, naming this one's process id.
+        resume: continue an existing results file (else it must not exist,
+            or hold no run).
         executor, workers, scheduler: override the sweep file's.
         progress: called with the report after every finished run.
 
     Returns the session's :class:`SweepReport` (``interrupted`` after Ctrl-C).
+
+    Raises:
+        SweepError: the results file is not this sweep's (another sweep's runs,
+            an edited row, a corrupt line) or the executor failed.
+        InputError: ``out`` cannot be written, or another sweep writes it.
     """
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / sweep.results
-    report = SweepReport(total=len(sweep.runs), results=path)
-    if path.exists():
-        if not resume:
-            raise SweepError(f"{path} exists: continue that sweep with --resume, or choose another --out")
-        rows, report.dropped = recover(path)
-    else:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with atomic_path(path) as tmp:
-            tmp.write_text(csv_line(COLUMNS), encoding="utf-8")
-        fsync_dir(path.parent)
-        rows = []
-    ours = set(sweep.run_ids())
-    recorded = {r["run_id"] for r in rows}
-    report.foreign = len(recorded - ours)
-    report.recorded_before = len(recorded & ours)
-    todo = [r for r in sweep.runs if r.run_id not in recorded]
+    out = check_folder(out)
+    check_results_name(sweep.results)
     name = executor or sweep.executor
     n_workers = sweep.workers if workers is None else workers
     if isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 0:
         raise ConfigError(f"workers must be an integer >= 0 (0 = every core), got {n_workers!r}")
     address = sweep.scheduler if scheduler is None else scheduler
+    with folder_lock(out, "dsc-sim sweep"):
+        return _session(sweep, out, resume, name, n_workers, address, progress)
+
+
+def _session(
+    sweep: Sweep,
+    out: Path,
+    resume: bool,
+    name: str,
+    n_workers: int,
+    address: str,
+    progress: Callable[[SweepReport], None] | None,
+) -> SweepReport:
+    path = out / sweep.results
+    report = SweepReport(total=len(sweep.runs), results=path)
+    rows: list[dict[str, str]] = []
+    if path.exists():
+        if not resume and path.read_bytes().count(b"\n") > 1:  # more than a header: refused before any change
+            raise SweepError(f"{path} exists: continue that sweep with --resume, or choose another --out")
+        rows, report.dropped = recover(path)
+        check_rows(rows, {r.run_id: r.settings_row() for r in sweep.runs}, path)
+    recorded = {r["run_id"] for r in rows}
+    report.recorded_before = len(recorded)
+    todo = [r for r in sweep.runs if r.run_id not in recorded]
+    report.executor = name
     if not todo:
-        report.executor = name
         return report
     start = time.perf_counter()  # the session's time includes starting the workers
-    ex = make_executor(name, n_workers, address if name == "dask" else "")
-    report.executor = ex.describe()
-    writer = ResultsWriter(path)
-    pending: dict[Any, RunSpec] = {}
-    infra_error: str | None = None
-    window = 2 * ex.workers + 2
-    queue = iter(todo)
-    exhausted = False
-    if progress is not None:
-        progress(report)
-    try:
-        with _interrupt_flag() as stop:
-            try:
-                while True:
-                    while not (stop.is_set() or infra_error or exhausted) and len(pending) < window:
-                        spec = next(queue, None)
-                        if spec is None:
-                            exhausted = True
-                            break
-                        pending[ex.submit(execute_run, sweep.base, spec)] = spec
-                    if (stop.is_set() or infra_error) and pending:
-                        for fut in ex.cancel(list(pending)):
-                            pending.pop(fut, None)
-                    if not pending:
-                        break
-                    for fut in ex.wait(list(pending), 0.25):
-                        spec = pending.pop(fut)
-                        try:
-                            result = fut.result()
-                        except Exception as e:  # the executor's failure, not the run's: not recorded
-                            infra_error = infra_error or f"{type(e).__name__}: {e}"
-                            continue
-                        row = {**spec.settings_row(), **result}
-                        writer.append(row)
-                        report.done += 1
-                        if row["status"] == "ok":
-                            report.ok += 1
-                        else:
-                            report.failed += 1
-                        report.elapsed = time.perf_counter() - start
-                        if progress is not None:
-                            progress(report)
-            except KeyboardInterrupt:
-                report.abandoned = len(pending)
-                ex.abort()
-                ex = None
-                stop.set()
-            report.interrupted = stop.is_set()
-    finally:
-        writer.close()
-        if ex is not None:
+    with _interrupts() as flag:
+        ex = make_executor(name, n_workers, address if name == "dask" else "")
+        try:
+            if not path.exists():  # only now: an executor that fails to start leaves no file behind
+                with atomic_path(path) as tmp:
+                    tmp.write_text(csv_line(COLUMNS), encoding="utf-8")
+                fsync_dir(path.parent)
+            writer = ResultsWriter(path)
+        except BaseException:
             ex.close()
-        report.elapsed = time.perf_counter() - start
+            raise
+        report.executor = ex.describe()
+        if progress is not None:
+            progress(report)
+        try:
+            infra_error, ex = _drive(sweep, todo, ex, writer, flag, report, start, progress)
+        finally:
+            flag.closing = True
+            writer.close()
+            if ex is not None:
+                ex.close()
+            report.elapsed = time.perf_counter() - start
     if infra_error and not report.interrupted:
         raise SweepError(
             f"the {report.executor} executor failed ({clean_field(infra_error, 300)}); {report.done} runs "
             f"of this session are recorded in {path}; continue with --resume"
         )
     return report
+
+
+def _drive(
+    sweep: Sweep,
+    todo: list[RunSpec],
+    ex: Any,
+    writer: ResultsWriter,
+    flag: _Interrupts,
+    report: SweepReport,
+    start: float,
+    progress: Callable[[SweepReport], None] | None,
+) -> tuple[str | None, Any]:
+    """Submit (a window of ``2 workers + 2`` at a time) and record the runs
+    until done, Ctrl-C or an executor failure. Returns the failure's text (or
+    None) and the executor (None once aborted by a second Ctrl-C)."""
+    pending: dict[Any, RunSpec] = {}
+    infra_error: str | None = None
+    window = 2 * ex.workers + 2
+    queue = iter(todo)
+    exhausted = False
+    try:
+        while True:
+            while not (flag.stop.is_set() or infra_error or exhausted) and len(pending) < window:
+                spec = next(queue, None)
+                if spec is None:
+                    exhausted = True
+                    break
+                pending[ex.submit(execute_run, sweep.base, spec)] = spec
+            if (flag.stop.is_set() or infra_error) and pending:
+                for fut in ex.cancel(list(pending)):
+                    pending.pop(fut, None)
+            if not pending:
+                break
+            for fut in ex.wait(list(pending), 0.25):
+                spec = pending.pop(fut)
+                try:
+                    result = fut.result()
+                except Exception as e:  # the executor's failure, not the run's: not recorded
+                    infra_error = infra_error or f"{type(e).__name__}: {e}"
+                    continue
+                row = {**spec.settings_row(), **result}
+                writer.append(row)
+                report.done += 1
+                if row["status"] == "ok":
+                    report.ok += 1
+                else:
+                    report.failed += 1
+                report.elapsed = time.perf_counter() - start
+                if progress is not None:
+                    progress(report)
+    except KeyboardInterrupt:
+        flag.closing = True
+        report.abandoned = len(pending)
+        ex.abort()
+        ex = None
+    report.interrupted = flag.stop.is_set()
+    return infra_error, ex

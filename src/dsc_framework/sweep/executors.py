@@ -1,5 +1,7 @@
 """Executors by name (a plain registry, :data:`EXECUTORS`): a local process
-pool whose workers end when the parent dies, and dask distributed."""
+pool whose workers end when the parent dies, dask distributed, and
+``inline`` (the runs one after the other in this process: no start-up, for
+small sweeps, debugging and tests)."""
 
 from __future__ import annotations
 
@@ -10,7 +12,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor
 from concurrent.futures import wait as _futures_wait
 from typing import Any
 
@@ -18,7 +20,7 @@ from ..errors import ConfigError
 from .errors import SweepError
 from .reader import _Reader
 
-__all__ = ["EXECUTORS", "DaskExecutor", "LocalExecutor", "make_executor"]
+__all__ = ["EXECUTORS", "DaskExecutor", "InlineExecutor", "LocalExecutor", "check_executor", "make_executor"]
 
 
 def _install_hint(name: str) -> str:
@@ -119,6 +121,54 @@ class LocalExecutor:
         self._pool.shutdown(wait=True, cancel_futures=True)
 
 
+class InlineExecutor:
+    """The runs one at a time in this process, each when it is waited for (a
+    run is not interrupted: Ctrl-C takes effect between runs)."""
+
+    def __init__(self, workers: int = 0, scheduler: str = "") -> None:
+        if scheduler:
+            raise ConfigError("a scheduler address applies to the 'dask' executor only")
+        self.workers = 1
+        self._queue: list[tuple[Future[Any], Callable[..., Any], tuple[Any, ...]]] = []
+
+    def describe(self) -> str:
+        return "inline"
+
+    def submit(self, fn: Callable[..., Any], *args: Any) -> Future[Any]:
+        fut: Future[Any] = Future()
+        self._queue.append((fut, fn, args))
+        return fut
+
+    def wait(self, futures: list[Any], timeout: float) -> list[Any]:
+        """Run the oldest submitted run among ``futures`` (``timeout`` does not apply)."""
+        done = [f for f in futures if f.done()]
+        if done:
+            return done
+        for k, (fut, fn, args) in enumerate(self._queue):
+            if fut in futures and fut.set_running_or_notify_cancel():
+                del self._queue[k]
+                try:
+                    fut.set_result(fn(*args))
+                except Exception as e:  # delivered through the future, as a pool would
+                    fut.set_exception(e)
+                return [fut]
+        return []
+
+    def cancel(self, futures: list[Any]) -> list[Any]:
+        """Cancel every run not started (here: all not finished)."""
+        cancelled = [f for f in futures if f.cancel()]
+        self._queue = [q for q in self._queue if not q[0].cancelled()]
+        return cancelled
+
+    def abort(self) -> None:
+        self.close()
+
+    def close(self) -> None:
+        for fut, _, _ in self._queue:
+            fut.cancel()
+        self._queue.clear()
+
+
 class DaskExecutor:
     """Dask distributed: a ``LocalCluster`` of ``workers`` single-threaded
     worker processes, or the cluster of an existing scheduler."""
@@ -190,7 +240,11 @@ class DaskExecutor:
 
 
 #: Executors by name (a plain registry).
-EXECUTORS: dict[str, Callable[[int, str], Any]] = {"local": LocalExecutor, "dask": DaskExecutor}
+EXECUTORS: dict[str, Callable[[int, str], Any]] = {
+    "local": LocalExecutor,
+    "dask": DaskExecutor,
+    "inline": InlineExecutor,
+}
 
 
 def make_executor(name: str, workers: int = 0, scheduler: str = "") -> Any:

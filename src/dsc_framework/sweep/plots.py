@@ -10,6 +10,11 @@ import numpy as np
 from ..fileio import atomic_path
 from .groups import group_labels, natural_key, to_float
 
+__all__ = ["PLOT_FILES", "write_plots"]
+
+#: The plot files :func:`write_plots` writes.
+PLOT_FILES = ("tip_error_vs_disturbance.png", "torque_tv_vs_disturbance.png", "friction_use.png")
+
 
 def write_plots(rows: list[dict[str, str]], out: Path) -> list[Path]:
     """Max tip error and torque TV vs disturbance scale per group, and friction use."""
@@ -44,8 +49,8 @@ def write_plots(rows: list[dict[str, str]], out: Path) -> list[Path]:
             fig.savefig(tmp, format="png", dpi=110)
         return path
 
-    written.append(scatter("max_tip_error_m", 1e3, "max tip error [mm]", "tip_error_vs_disturbance.png", True))
-    written.append(scatter("torque_tv_Nm", 1.0, "torque total variation [N m]", "torque_tv_vs_disturbance.png", True))
+    written.append(scatter("max_tip_error_m", 1e3, "max tip error [mm]", PLOT_FILES[0], True))
+    written.append(scatter("torque_tv_Nm", 1.0, "torque total variation [N m]", PLOT_FILES[1], True))
     fig = Figure(figsize=(9, 4), layout="constrained")
     ax1, ax2 = fig.subplots(1, 2, width_ratios=[2, 1])
     shares = []
@@ -65,7 +70,7 @@ def write_plots(rows: list[dict[str, str]], out: Path) -> list[Path]:
     ax2.set_xticks(range(len(groups)), groups, rotation=30, ha="right", fontsize=8)
     ax2.set_ylabel("runs whose grasp slipped [%]")
     ax2.set_ylim(0, 100)
-    path = out / "friction_use.png"
+    path = out / PLOT_FILES[2]
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=110)
     written.append(path)

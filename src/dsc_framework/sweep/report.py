@@ -19,7 +19,6 @@ class SweepReport:
         elapsed: wall time of this session [s].
         interrupted: Ctrl-C stopped the session.
         abandoned: unfinished runs left at a second Ctrl-C (not recorded).
-        foreign: rows of the results file that are not runs of this sweep.
         dropped: trailing partial lines removed from the results file.
         results: the results file.
         executor: what ran the runs.
@@ -33,7 +32,6 @@ class SweepReport:
     elapsed: float = 0.0
     interrupted: bool = False
     abandoned: int = 0
-    foreign: int = 0
     dropped: int = 0
     results: Path = field(default_factory=Path)
     executor: str = ""

@@ -13,7 +13,19 @@ from pathlib import Path
 from ..fileio import atomic_path
 from .errors import SweepError
 
-__all__ = ["COLUMNS", "METRIC_COLUMNS", "SETTING_COLUMNS", "STATUSES", "read_results"]
+__all__ = [
+    "COLUMNS",
+    "METRIC_COLUMNS",
+    "SETTING_COLUMNS",
+    "STATUSES",
+    "ResultsWriter",
+    "check_rows",
+    "clean_field",
+    "csv_line",
+    "fsync_dir",
+    "read_results",
+    "recover",
+]
 
 #: Settings columns of the results file.
 SETTING_COLUMNS = (
@@ -91,11 +103,12 @@ def _valid_row(fields: list[str] | None) -> bool:
 
 def recover(path: Path) -> tuple[list[dict[str, str]], int]:
     """Read a results file, dropping a trailing partial line (a crash in the
-    middle of a write) by rewriting the file atomically without it.
+    middle of a write: no newline, or a NUL-filled line - the file extended
+    before its data reached the disk) by rewriting the file atomically without it.
 
-    Returns the recorded rows and how many trailing lines were dropped.
-    Raises :class:`SweepError` for a header that is not :data:`COLUMNS` or a
-    corrupt line before the last one.
+    Returns the recorded rows (row ``i`` is on line ``i + 2``) and how many
+    trailing lines were dropped. Raises :class:`SweepError` for a header that
+    is not :data:`COLUMNS` or any other line that is not a run's row.
     """
     data = path.read_bytes()
     complete, sep, tail = data.rpartition(b"\n")
@@ -104,17 +117,16 @@ def recover(path: Path) -> tuple[list[dict[str, str]], int]:
     lines = kept.decode("utf-8", errors="replace").split("\n")[:-1] if kept else []
     if lines and _parse_line(lines[0]) != list(COLUMNS):
         raise SweepError(f"{path}: its header is not this version's results header; use another --out")
-    rows: list[dict[str, str]] = []
     body = lines[1:]
+    if body and not body[-1].strip("\0"):  # an empty or NUL-filled last line (a crash): no data lost
+        body = body[:-1]
+        dropped += 1
+    rows: list[dict[str, str]] = []
     for i, line in enumerate(body):
         fields = _parse_line(line)
         if not _valid_row(fields):
-            if i == len(body) - 1:  # the last line: a torn write whose newline reached the disk
-                dropped += 1
-                body = body[:-1]
-                break
             raise SweepError(
-                f"{path}, line {i + 2}: corrupt row (not {len(COLUMNS)} fields of a run); "
+                f"{path}, line {i + 2}: corrupt row (not {len(COLUMNS)} fields of a run: {clean_field(line, 60)!r}); "
                 "repair or delete that line, then --resume"
             )
         assert fields is not None
@@ -128,6 +140,46 @@ def recover(path: Path) -> tuple[list[dict[str, str]], int]:
                 os.fsync(fh.fileno())
         fsync_dir(path.parent)
     return rows, dropped
+
+
+def check_rows(rows: list[dict[str, str]], expected: dict[str, dict[str, str]], path: Path) -> None:
+    """Check recorded rows (from :func:`recover`) against the sweep's runs:
+    ``expected`` maps each run id to its settings columns. Raises
+    :class:`SweepError` naming the line for a run that is not the sweep's (the
+    sweep file changed since it was recorded), a settings column that is not
+    the run's (an edit), or a metric that is not a number."""
+    foreign = [(i, r["run_id"]) for i, r in enumerate(rows) if r["run_id"] not in expected]
+    if foreign:
+        i, run_id = foreign[0]
+        raise SweepError(
+            f"{path}: {len(foreign)} recorded runs are not runs of this sweep (the first, {run_id}, on line "
+            f"{i + 2}): the sweep file changed since they were recorded; run it with another --out, or "
+            "restore the sweep file"
+        )
+    for i, row in enumerate(rows):
+        settings = expected[row["run_id"]]
+        for col, want in settings.items():
+            if row.get(col, want) != want:
+                raise SweepError(
+                    f"{path}, line {i + 2}: column {col!r} is {clean_field(row[col], 80)!r}, but run "
+                    f"{row['run_id']} has {clean_field(want, 80)!r} (an edited row?); repair or delete that line"
+                )
+        for col in METRIC_COLUMNS:
+            text = row[col]
+            needed = row["status"] == "ok" and col != "diverged_at_s"
+            if (text or needed) and not _is_number(text):
+                raise SweepError(
+                    f"{path}, line {i + 2}: metric {col!r} is {clean_field(text, 80)!r}, not a number; "
+                    "repair or delete that line"
+                )
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def fsync_dir(folder: Path) -> None:

@@ -11,25 +11,48 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import ConfigError
 from ..fileio import atomic_write_text
 from .groups import group_labels, natural_key, to_float
-from .plots import write_plots
+from .plots import PLOT_FILES, write_plots
 from .results import csv_line, read_results
 from .runs import Sweep
 
-__all__ = ["format_table", "summarize", "write_summary"]
+__all__ = ["SUMMARY_FILES", "check_results_name", "format_table", "summarize", "write_summary"]
 
+#: The files :func:`write_summary` writes beside the results file.
+SUMMARY_FILES = ("summary.csv", "summary.md", *PLOT_FILES)
+
+#: (title, results column, statistic, unit factor, format, short title of the text table)
 _SUMMARY_STATS = (
-    ("max tip err median [mm]", "max_tip_error_m", "median", 1e3, ".3f"),
-    ("max tip err p90 [mm]", "max_tip_error_m", "p90", 1e3, ".3f"),
-    ("max tip err max [mm]", "max_tip_error_m", "max", 1e3, ".3f"),
-    ("steady tip err median [mm]", "steady_max_tip_error_m", "median", 1e3, ".3f"),
-    ("rms joint err median [mrad]", "rms_joint_error_rad", "median", 1e3, ".3f"),
-    ("TV(u) median [N m]", "torque_tv_Nm", "median", 1.0, ".4g"),
-    ("peak u median [N m]", "peak_torque_Nm", "median", 1.0, ".4g"),
-    ("max friction use median", "max_friction_use", "median", 1.0, ".4f"),
-    ("max friction use max", "max_friction_use", "max", 1.0, ".4f"),
+    ("max tip err median [mm]", "max_tip_error_m", "median", 1e3, ".3f", "tip med"),
+    ("max tip err p90 [mm]", "max_tip_error_m", "p90", 1e3, ".3f", "tip p90"),
+    ("max tip err max [mm]", "max_tip_error_m", "max", 1e3, ".3f", "tip max"),
+    ("steady tip err median [mm]", "steady_max_tip_error_m", "median", 1e3, ".3f", "steady tip"),
+    ("rms joint err median [mrad]", "rms_joint_error_rad", "median", 1e3, ".3f", "rms joint"),
+    ("TV(u) median [N m]", "torque_tv_Nm", "median", 1.0, ".4g", "TV(u)"),
+    ("peak u median [N m]", "peak_torque_Nm", "median", 1.0, ".4g", "peak u"),
+    ("max friction use median", "max_friction_use", "median", 1.0, ".4f", "fric med"),
+    ("max friction use max", "max_friction_use", "max", 1.0, ".4f", "fric max"),
 )
+#: Short titles of the text table's other columns, and the legend printed under it.
+_SHORT = {"disturbance_scale": "scale", "slipped share": "slipped", **{s[0]: s[5] for s in _SUMMARY_STATS}}
+_LEGEND = (
+    "tip: max tip error [mm], median/p90/max over the ok runs (steady: after the transient);\n"
+    "rms joint [mrad], TV(u) and peak u [N m]: medians; fric: max friction use (> 1: slip)"
+)
+
+
+def check_results_name(name: str) -> None:
+    """:class:`ConfigError` if the results file ``name`` is one the summary writes."""
+    if name in SUMMARY_FILES:
+        raise ConfigError(
+            f"the results file {name!r} would be overwritten by the summary; "
+            f"choose a [sweep] results name other than {', '.join(SUMMARY_FILES)}",
+            key="sweep.results",
+            value=name,
+            valid=f"a file name other than {', '.join(SUMMARY_FILES)}",
+        )
 
 
 def summarize(rows: list[dict[str, str]]) -> list[dict[str, Any]]:
@@ -61,7 +84,7 @@ def summarize(rows: list[dict[str, str]]) -> list[dict[str, Any]]:
             "failed": len(members) - len(ok),
             "slipped share": (sum(to_float(r["slip_ticks"]) > 0 for r in ok) / len(ok)) if ok else float("nan"),
         }
-        for title, key, how, unit, _ in _SUMMARY_STATS:
+        for title, key, how, unit, *_ in _SUMMARY_STATS:
             vals = np.array([to_float(r[key]) for r in ok])
             vals = vals[np.isfinite(vals)]
             if vals.size == 0:
@@ -81,7 +104,7 @@ def _summary_columns(summary: list[dict[str, Any]]) -> list[tuple[str, str]]:
     if summary and any(math.isfinite(e["disturbance_scale"]) for e in summary):
         cols.append(("disturbance_scale", "g"))
     cols += [("runs", "d"), ("ok", "d"), ("failed", "d"), ("slipped share", ".3f")]
-    cols += [(title, fmt) for title, _, _, _, fmt in _SUMMARY_STATS]
+    cols += [(title, fmt) for title, _, _, _, fmt, _ in _SUMMARY_STATS]
     return cols
 
 
@@ -91,23 +114,39 @@ def _fmt(value: Any, fmt: str) -> str:
     return format(value, fmt)
 
 
-def format_table(summary: list[dict[str, Any]], markdown: bool = False) -> str:
-    """The summary as an aligned text table (or a markdown table)."""
+def format_table(summary: list[dict[str, Any]], markdown: bool = False, width: int = 100) -> str:
+    """The summary as a markdown table (full titles), or as aligned text in
+    short titles, split into blocks of at most ``width`` columns that each
+    repeat the group (and scale) columns, with a legend (our layout)."""
     cols = _summary_columns(summary)
     cells = [[_fmt(e[c], f) for c, f in cols] for e in summary]
-    heads = [c for c, _ in cols]
     if markdown:
+        heads = [c for c, _ in cols]
         lines = ["| " + " | ".join(heads) + " |", "|" + "|".join("---" for _ in heads) + "|"]
         lines += ["| " + " | ".join(row) + " |" for row in cells]
         return "\n".join(lines)
+    heads = [_SHORT.get(c, c) for c, _ in cols]
     widths = [max(len(h), *(len(r[i]) for r in cells)) if cells else len(h) for i, h in enumerate(heads)]
-    lines = ["  ".join(h.rjust(w) if i else h.ljust(w) for i, (h, w) in enumerate(zip(heads, widths, strict=True)))]
-    lines.append("-" * len(lines[0]))
-    for row in cells:
-        lines.append(
-            "  ".join(c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(row, widths, strict=True)))
-        )
-    return "\n".join(lines)
+    n_keys = 2 if cols[1][0] == "disturbance_scale" else 1
+    blocks: list[list[int]] = []
+    for i in range(n_keys, len(cols)):
+        block = blocks[-1] if blocks else None
+        used = sum(widths[j] + 2 for j in range(n_keys)) + sum(widths[j] + 2 for j in block or [])
+        if block is None or used + widths[i] > width:
+            blocks.append([i])
+        else:
+            block.append(i)
+    out: list[str] = []
+    for block in blocks:
+        idx = [*range(n_keys), *block]
+        row_lines = [
+            "  ".join(row[j].rjust(widths[j]) if j else row[j].ljust(widths[j]) for j in idx) for row in [heads, *cells]
+        ]
+        if out:
+            out.append("")
+        out += [row_lines[0], "-" * len(row_lines[0]), *row_lines[1:]]
+    out.append(_LEGEND)
+    return "\n".join(out)
 
 
 def write_summary(sweep: Sweep, out: str | os.PathLike[str]) -> tuple[list[dict[str, Any]], list[Path]]:
@@ -117,6 +156,7 @@ def write_summary(sweep: Sweep, out: str | os.PathLike[str]) -> tuple[list[dict[
     Returns the summary (see :func:`summarize`) and the files written.
     """
     out = Path(out)
+    check_results_name(sweep.results)
     ours = set(sweep.run_ids())
     rows = [r for r in read_results(out / sweep.results) if r["run_id"] in ours]
     table = summarize(rows)

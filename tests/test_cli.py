@@ -248,14 +248,16 @@ def test_export_html_pages_are_byte_identical(saved_run: Path, tmp_path: Path) -
         ("other", "is not a saved run (missing ["),
     ],
 )
-def test_bad_run_files_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str], content, match: str) -> None:
-    from dsc_framework.results.result import _ARRAYS  # noqa: PLC2701 - the test builds look-alike files
-
+def test_bad_run_files_are_one_line(
+    saved_run: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], content, match: str
+) -> None:
+    with np.load(saved_run / "smc.npz") as z:
+        arrays = {n: z[n] for n in z.files if n != "meta"}
     bad = tmp_path / "bad.npz"
-    if content is None:
-        np.savez(bad, **{n: np.zeros(2) for n in _ARRAYS}, meta=np.array("[1, 2]"))
+    if content is None:  # a saved run's arrays, but its meta a JSON list
+        np.savez(bad, **arrays, meta=np.array("[1, 2]"))
     elif content == "objects":
-        np.savez(bad, **{n: np.array([{"a": 1}], dtype=object) for n in _ARRAYS}, meta=np.array("{}"))
+        np.savez(bad, **{n: np.array([{"a": 1}], dtype=object) for n in arrays}, meta=np.array("{}"))
     elif content == "other":
         np.savez(bad, x=np.zeros(3))
     else:

@@ -15,12 +15,13 @@ relative to the sweep file.
 
     [sweep]
     name = "my_sweep"        # default: the file's stem
-    executor = "local"       # "local" (processes on this machine) or "dask"
+    executor = "local"       # "local" (processes on this machine), "dask", or
+                             #   "inline" (one run at a time in this process)
     workers = 0              # processes / LocalCluster workers; 0 = every core
     scheduler = "tcp://host:8786"   # dask only: an existing scheduler (default: a LocalCluster)
     samples = 50             # random draws (0, default: none, the grid only)
     seed = 1                 # master seed of the random draws (default 0)
-    results = "results.csv"  # results file name inside the output folder
+    results = "results.csv"  # results file name inside the output folder (not a summary file's)
 
     [base]                   # the scenario every run starts from
     scenario = "paper"       # "paper" (the built-in one, default) or a scenario TOML file
@@ -85,13 +86,21 @@ Results file
 ------------
 One CSV line per finished run (columns :data:`COLUMNS`), written and
 flushed and fsynced by the parent process alone, one line at a time, as the
-run finishes. ``--resume`` skips the run ids already recorded (failed ones
-too: a run is deterministic). At start a trailing partial line (a crash in
-the middle of a write) is dropped by rewriting the file atomically without
-it. A run that diverges or raises a :class:`DSCError` is recorded with status
-``failed`` and its message; an unexpected exception in a run as ``error``; the
-sweep goes on. Ctrl-C stops submitting, records the runs still running when
-they finish (a second Ctrl-C abandons them) and reports how to resume.
+run finishes. A sweep locks its output folder for its session
+(:func:`dsc_framework.fileio.folder_lock`): a second sweep on it fails at
+once, naming the first's process id. ``--resume`` skips the run ids already
+recorded (failed ones too: a run is deterministic); without it a results file
+that holds runs is an error. At start a trailing partial line (a crash in the
+middle of a write: no newline, or NUL bytes) is dropped by rewriting the file
+atomically without it; any other line that is not a run's row is an error
+naming it, and so is a recorded row that is not this sweep's (an unknown run
+id: the sweep file changed; a settings column that differs from the run's; a
+metric that is not a number). The results file is created only once the
+executor has started. A run that diverges or raises a :class:`DSCError` is
+recorded with status ``failed`` and its message; an unexpected exception in a
+run as ``error``; the sweep goes on. Ctrl-C stops submitting, records the runs
+still running when they finish (a second Ctrl-C abandons them; later ones are
+ignored while the session winds up) and reports how to resume.
 
 Summaries (:func:`write_summary`): ``summary.csv`` and ``summary.md`` (per
 controller and varied gains, and per disturbance scale when it is a grid axis

@@ -138,11 +138,12 @@ def test_export_html_from_saved_runs(tmp_path: Path, capsys: pytest.CaptureFixtu
 QUICK = ["run", "--duration", "0.1", "--controller", "dsc", "--no-figures", "--quiet"]
 
 
-def _one_line_error(capsys: pytest.CaptureFixture[str], rc: int, match: str) -> None:
+def _one_line_error(capsys: pytest.CaptureFixture[str], rc: int, match: str) -> str:
     err = capsys.readouterr().err
     assert rc == 2, err
     assert err.count("\n") == 1 and err.startswith("dsc-sim: error: "), err
     assert match in err, err
+    return err
 
 
 @pytest.fixture(scope="module")
@@ -263,8 +264,9 @@ def test_bad_run_files_are_one_line(
     else:
         bad.write_bytes(content)
     rc = main(["export-html", str(bad), str(tmp_path / "x.html")])
-    _one_line_error(capsys, rc, match)
-    assert "allow_pickle" not in capsys.readouterr().err
+    assert "allow_pickle" not in _one_line_error(capsys, rc, match)
+    rc = main(["export-html", str(tmp_path), str(tmp_path / "x.html")])
+    _one_line_error(capsys, rc, "is a folder, not a run file")
     assert not (tmp_path / "x.html").exists()
 
 

@@ -138,8 +138,14 @@ class SimulationResult:
         """Read a run written by :meth:`save`; :class:`InputError` if the file
         is missing, corrupt or not a saved run."""
         path = Path(path)
+        if path.is_dir():
+            raise InputError(
+                f"{str(path)!r} is a folder, not a run file", key="run", value=str(path), valid="a saved run (.npz)"
+            )
         if not path.is_file():
-            raise InputError(f"run file not found: {str(path)!r}", key="run", value=str(path), valid="a saved run (.npz)")
+            raise InputError(
+                f"run file not found: {str(path)!r}", key="run", value=str(path), valid="a saved run (.npz)"
+            )
 
         def not_a_run(why: str) -> InputError:
             return InputError(

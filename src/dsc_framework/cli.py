@@ -236,10 +236,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     sweep = load_sweep(args.file)
     out = check_folder(Path(args.out) if args.out else Path("results") / sweep.name)
     files = OutputFiles(force=args.force, warn=_warn)
-    if not args.no_summary:
-        files.claim(*(out / name for name in SUMMARY_FILES))
     again = f"dsc-sim sweep {shlex.quote(str(args.file))} --out {shlex.quote(str(out))} --resume"
     with folder_lock(out, "dsc-sim sweep"):  # held through the summaries, too
+        if not args.no_summary:
+            files.claim(*(out / name for name in SUMMARY_FILES))
         # Built (if needed) once here, before the workers start; they inherit the choice.
         os.environ["DSC_FRAMEWORK_ENGINE"] = _engine(args.engine, args.quiet)
         progress = SweepProgress(sys.stderr, enabled=not args.quiet)

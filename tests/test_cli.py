@@ -130,7 +130,7 @@ def test_export_html_from_saved_runs(tmp_path: Path, capsys: pytest.CaptureFixtu
     bad = tmp_path / "bad.npz"
     bad.write_bytes(b"junk")
     assert main(["export-html", str(bad), str(tmp_path / "x.html")]) == 2
-    assert "is not a saved run (not an .npz archive)" in capsys.readouterr().err
+    assert "cannot read run file" in capsys.readouterr().err
     assert not (tmp_path / "x.html").exists()
 
 
@@ -243,10 +243,10 @@ def test_export_html_pages_are_byte_identical(saved_run: Path, tmp_path: Path) -
 @pytest.mark.parametrize(
     "content, match",
     [
-        (None, "its meta is a JSON list, not an object"),
-        (b"random bytes", "is not a saved run (not an .npz archive)"),
+        (None, "is not a saved run: its meta is a JSON list, not an object"),
+        (b"random bytes", "bad.npz': not an .npz archive"),
         ("objects", "holds Python objects"),
-        ("other", "is not a saved run (missing ["),
+        ("other", "is not a saved run: missing ["),
     ],
 )
 def test_bad_run_files_are_one_line(

@@ -860,7 +860,7 @@ def test_missing_run_file(tmp_path: Path) -> None:
 def test_corrupt_run_file(tmp_path: Path) -> None:
     bad = tmp_path / "corrupt.npz"
     bad.write_bytes(np.random.default_rng(0).bytes(4096))
-    with pytest.raises(InputError, match=r"corrupt\.npz. is not a saved run \(not an .npz archive\)"):
+    with pytest.raises(InputError, match=r"cannot read run file .*corrupt\.npz.: not an .npz archive"):
         export_html(bad, tmp_path / "x.html")
     with pytest.raises(InputError, match="corrupt"):
         Playback([bad])

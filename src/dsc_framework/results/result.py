@@ -149,12 +149,17 @@ class SimulationResult:
 
         def not_a_run(why: str) -> InputError:
             return InputError(
-                f"{str(path)!r} is not a saved run ({why})", key="run", value=str(path), valid="a run file of dsc-sim"
+                f"{str(path)!r} is not a saved run: {why}", key="run", value=str(path), valid="a run file of dsc-sim"
             )
 
         try:
             if not zipfile.is_zipfile(path):
-                raise not_a_run("not an .npz archive")
+                raise InputError(
+                    f"cannot read run file {str(path)!r}: not an .npz archive",
+                    key="run",
+                    value=str(path),
+                    valid="a saved run (.npz)",
+                )
             with np.load(path, allow_pickle=False) as z:
                 missing = [n for n in (*_ARRAYS, "meta") if n not in z.files]
                 if missing:

@@ -1,0 +1,505 @@
+r"""``ContactPlant``: the load as a rigid body held by two frictional contacts.
+
+The robot of a :class:`~dsc_framework.model.robot.RobotModel` and a
+free-floating box (the load) form one Pinocchio model (``pin.appendModel``).
+Each tool frame of a :class:`~dsc_framework.physics.grasp.FrictionGrasp`
+touches its face of the box through a small patch of point contacts with
+Coulomb friction (the friction cone of eq. 4-5, here a law of the contact
+rather than a bound on a planned squeeze); Pinocchio's constraint solver finds
+the contact impulses each step. The robot part obeys the paper's eq. 8,
+
+.. math::  M q'' + C(q, q') q' + G + B q' = u + J^T F - W,
+
+with ``J^T F`` now the contacts' forces instead of eq. 6-7's planned ones.
+
+Model (our choices, not the paper's; docs/contact.md has the measurements):
+
+* The box: ``Inertia.FromBox(m, x, y, z)`` (uniform density). Its body axes are
+  ``e1`` = the grasp normal (from contact 2 to contact 1), ``e3`` = the part of
+  ``-gravity`` across ``e1`` ("up"; any unit vector across ``e1`` when gravity
+  is along it), ``e2 = e3 x e1``; ``grasp.size`` is its extent along
+  ``(e1, e2, e3)``. Contact 1 touches the ``+e1`` face, contact 2 the ``-e1``
+  face (the normal points from contact 2 to contact 1, as in ``FrictionGrasp``).
+* Its pose at rest: centred between the two tool frames in the grasp
+  configuration (the robot's configuration at the grasp start).
+* A support holds the box fixed there (its velocity zero; the tips may still
+  touch it) until the grasp start; from then on it is released as soon as both
+  contacts carry a normal force, or at the latest ``release_window`` seconds
+  after the grasp start.
+* A contact patch: ``patch_points`` points on a circle of radius
+  ``patch_radius`` in the face plane, centred on the tip's projection onto the
+  face (one point at the projection when the radius is 0). The box-side points
+  follow the tip along the face and the tip-side points are placed on the
+  face's plane around the tip each step (a pad that conforms to the face between
+  steps, rigid within one). The patch gives the torsional friction a point
+  contact lacks (without it a held box rolls freely about the line through the
+  two contacts). The contact is *lost* while the tip's projection lies outside
+  its face (the box's size); it is then left out of the solve.
+* Friction: static = kinetic = ``mu`` (Coulomb), solved as the exact
+  nonlinear complementarity problem (``solve_ncp = True``: the convex
+  relaxation lets a sliding contact separate).
+* Time stepping: velocity level (semi-implicit Euler), the torque held over the
+  control period, the disturbance ``W(t)`` and the damping ``B v`` (Pinocchio
+  reads ``model.damping`` but applies it nowhere) evaluated at each step's
+  start. Drift: a gap ``phi > 0`` enters the free constraint velocity as
+  ``phi / h`` (a contact closes only when the tip would reach the face within
+  the step); a penetration ``phi < 0`` as ``baumgarte * phi / h`` (that
+  fraction of it is removed per step).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import InputError, PhysicsError
+from ..model.robot import RobotModel
+from .grasp import FrictionGrasp
+
+__all__ = ["ContactPlant", "ContactRecord", "SOLVERS", "STATES", "load_axes"]
+
+#: The constraint solvers of Pinocchio a plant can use.
+SOLVERS = ("admm", "pgs")
+#: A contact's states: stick, slip, open (no normal force), lost (the tip left its face).
+STATES = ("stick", "slip", "open", "lost")
+#: Relative slip speed [m/s] below which a loaded contact counts as sticking (our choice).
+STICK_SPEED = 1e-6
+
+
+@dataclass(frozen=True)
+class ContactRecord:
+    """The plant's state at the end of a control period.
+
+    Attributes:
+        time: the time [s] at the period's end.
+        position: the box's centre [m], world frame.
+        quaternion: the box's orientation (x, y, z, w), world frame.
+        twist: the box's linear [m/s] and angular [rad/s] velocity, world axes, shape (6,).
+        normal: each contact's normal force [N] (on the box, along its face's inward normal), shape (2,).
+        tangential: each contact's friction force on the box [N], world axes, shape (2, 3).
+        tangential_norm: the friction forces' magnitudes [N], shape (2,).
+        friction_use: |f_t| / (mu f_n) per contact (0 when open or lost).
+        slip_speed: each contact's largest tangential slip speed over its patch [m/s].
+        states: each contact's state, one of :data:`STATES`.
+        violation: the deepest penetration of a tip into its face [m] (0 when none).
+        iterations: the solver's largest iteration count over the period's steps.
+        residual: the solver's largest residual (feasibility, complementarity) over the period.
+        unconverged: the steps of the period whose solve did not converge.
+        supported: whether the support still held the box at the period's end.
+    """
+
+    time: float
+    position: np.ndarray
+    quaternion: np.ndarray
+    twist: np.ndarray
+    normal: np.ndarray
+    tangential: np.ndarray
+    tangential_norm: np.ndarray
+    friction_use: np.ndarray
+    slip_speed: np.ndarray
+    states: tuple[str, str]
+    violation: float
+    iterations: int
+    residual: float
+    unconverged: int
+    supported: bool
+
+
+def load_axes(normal: np.ndarray, gravity: np.ndarray) -> np.ndarray:
+    """The box's body axes (e1, e2, e3) as the columns of a rotation matrix: e1
+    the grasp normal, e3 "up" (``-gravity`` made orthogonal to e1), e2 = e3 x e1."""
+    e1 = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
+    up = -np.asarray(gravity, dtype=float)
+    up = up - (up @ e1) * e1
+    if np.linalg.norm(up) < 1e-9:  # gravity along the normal (or none): any axis across e1
+        trial = np.eye(3)[int(np.argmin(np.abs(e1)))]
+        up = trial - (trial @ e1) * e1
+    e3 = up / np.linalg.norm(up)
+    return np.column_stack([e1, np.cross(e3, e1), e3])
+
+
+def _positive(key: str, value: object, valid: str, *, allow_zero: bool = False) -> float:
+    try:
+        x = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        x = math.nan
+    if not math.isfinite(x) or x < 0 or (x == 0 and not allow_zero):
+        raise InputError(f"contact plant {key} must be {valid}, got {value!r}", key=key, value=value, valid=valid)
+    return x
+
+
+class ContactPlant:
+    """The robot and its load as one multibody system with frictional contacts.
+
+    Args:
+        robot: the robot (copied).
+        grasp: the load's mass, size and friction, and the two tool frames.
+        step: the plant's time step h [s] (it must divide every control period).
+        grasp_start: the time [s] from which the support may release the box.
+        grasp_q: the robot configuration at the grasp start (puts the box);
+            None: the configuration given to :meth:`reset`.
+        mass, size, mu: override the grasp's load mass [kg], size [m] and friction coefficient.
+        baumgarte: the fraction of a penetration removed per step, in (0, 1].
+        solver: "admm" (default) or "pgs", Pinocchio's ADMM or projected Gauss-Seidel.
+        tolerance: the solver's absolute and relative tolerance (> 0).
+        max_iterations: the solver's iteration limit per step (>= 1).
+        max_unconverged: consecutive unconverged steps after which
+            :meth:`advance` raises :class:`PhysicsError` (>= 1).
+        patch_radius: the contact patch's radius [m] (0: a single point contact).
+        patch_points: the number of points on the patch's circle (>= 3 with a radius).
+        release_window: the longest time [s] after the grasp start that the
+            support waits for both contacts to close.
+    """
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        grasp: FrictionGrasp,
+        *,
+        step: float,
+        grasp_start: float,
+        grasp_q: np.ndarray | None = None,
+        mass: float | None = None,
+        size: tuple[float, float, float] | None = None,
+        mu: float | None = None,
+        baumgarte: float = 0.2,
+        solver: str = "admm",
+        tolerance: float = 1e-7,
+        max_iterations: int = 1000,
+        max_unconverged: int = 20,
+        patch_radius: float = 0.003,
+        patch_points: int = 4,
+        release_window: float = 0.05,
+    ) -> None:
+        self.step = _positive("step", step, "a time step > 0 [s]")
+        self.grasp_start = float(grasp_start)
+        if not math.isfinite(self.grasp_start):
+            raise InputError(
+                f"contact plant grasp_start must be a finite time [s], got {grasp_start!r}",
+                key="grasp_start",
+                value=grasp_start,
+                valid="a finite time [s]",
+            )
+        self.mass = _positive("mass", grasp.mass if mass is None else mass, "a mass > 0 [kg]")
+        self.mu = _positive("mu", grasp.mu if mu is None else mu, "a friction coefficient > 0")
+        raw = grasp.size if size is None else size
+        if np.shape(raw) != (3,):
+            raise InputError(
+                f"contact plant size must be 3 lengths > 0 [m], got {raw!r}",
+                key="size",
+                value=raw,
+                valid="3 lengths > 0 [m]",
+            )
+        self.size = tuple(_positive("size", s, "3 lengths > 0 [m]") for s in raw)
+        self.baumgarte = _positive("baumgarte", baumgarte, "a fraction in (0, 1]")
+        if self.baumgarte > 1:
+            raise InputError(
+                f"contact plant baumgarte must be a fraction in (0, 1], got {baumgarte!r}",
+                key="baumgarte",
+                value=baumgarte,
+                valid="a fraction in (0, 1]",
+            )
+        if solver not in SOLVERS:
+            raise InputError(
+                f"unknown contact solver {solver!r}; valid: {list(SOLVERS)}", key="solver", value=solver, valid=SOLVERS
+            )
+        self.solver = solver
+        self.tolerance = _positive("tolerance", tolerance, "a tolerance > 0")
+        self.max_iterations = int(_positive("max_iterations", max_iterations, "an integer >= 1"))
+        self.max_unconverged = int(_positive("max_unconverged", max_unconverged, "an integer >= 1"))
+        self.patch_radius = _positive("patch_radius", patch_radius, "a radius >= 0 [m]", allow_zero=True)
+        points = 1 if self.patch_radius == 0 else patch_points
+        if not isinstance(points, int) or points < (1 if self.patch_radius == 0 else 3):
+            raise InputError(
+                f"contact plant patch_points must be an integer >= 3 for a patch, got {patch_points!r}",
+                key="patch_points",
+                value=patch_points,
+                valid="an integer >= 3",
+            )
+        self.release_window = _positive("release_window", release_window, "a time >= 0 [s]", allow_zero=True)
+        self.robot = robot.copy()
+        self.frames = tuple(grasp.frames)
+        self._fids = [self.robot.frame_id(f) for f in self.frames]
+        self.axes = load_axes(grasp.normal, self.robot.gravity)
+        self._grasp_q = None if grasp_q is None else self.robot.check_q(grasp_q)
+        self._build_model()
+        self._build_contacts(points)
+        self._settings = self._make_settings()
+        self._solvers: dict[int, object] = {}
+        self.q = pin.neutral(self.model)
+        self.v = np.zeros(self.model.nv)
+
+    # ------------------------------------------------------------ building
+    def _build_model(self) -> None:
+        box = pin.Model()
+        joint = box.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "load_joint")
+        box.appendBodyToJoint(joint, pin.Inertia.FromBox(self.mass, *self.size), pin.SE3.Identity())
+        box.addBodyFrame("load", joint, pin.SE3.Identity(), 0)
+        self.model = pin.appendModel(self.robot.model, box, 0, pin.SE3.Identity())
+        self.data = self.model.createData()
+        self.nq_robot, self.nv_robot = self.robot.nq, self.robot.nv
+        self._box_joint = self.model.getJointId("load_joint")
+        self._tip_frames = [self.model.getFrameId(f) for f in self.frames]
+        self._tip_joints = [self.model.frames[f].parentJoint for f in self._tip_frames]
+        self._damping = np.zeros(self.model.nv)
+        self._damping[: self.nv_robot] = self.robot.damping
+
+    def _build_contacts(self, points: int) -> None:
+        # Face frames in the box's body frame: z = the face's outward normal (the cone's axis).
+        e1, e2, e3 = np.eye(3)
+        self._face_R = [np.column_stack([e2, e3, e1]), np.column_stack([e3, e2, -e1])]
+        angles = 2.0 * np.pi * np.arange(points) / points
+        self._offsets = [self.patch_radius * (np.cos(a) * e2 + np.sin(a) * e3) for a in angles]
+        self._contacts: list[list[pin.ConstraintModel]] = []
+        self._cdatas: list[list[pin.ConstraintData]] = []
+        for i in range(2):
+            models, datas = [], []
+            for _ in range(points):
+                pc = pin.PointContactConstraintModel(
+                    self.model, self._box_joint, pin.SE3.Identity(), self._tip_joints[i], pin.SE3.Identity()
+                )
+                pc.setFriction(self.mu)
+                cm = pin.ConstraintModel(pc)
+                models.append(cm)
+                datas.append(cm.createData())
+            self._contacts.append(models)
+            self._cdatas.append(datas)
+
+    def _make_settings(self) -> object:
+        s = pin.ADMMSolverSettings() if self.solver == "admm" else pin.PGSSolverSettings()
+        s.solve_ncp = True
+        s.max_iterations = self.max_iterations
+        for name in ("absolute_feasibility_tol", "relative_feasibility_tol"):
+            setattr(s, name, self.tolerance)
+        for name in ("absolute_complementarity_tol", "relative_complementarity_tol"):
+            setattr(s, name, self.tolerance)
+        return s
+
+    def _solver(self, size: int) -> tuple[object, object]:
+        if size not in self._solvers:
+            if self.solver == "admm":
+                self._solvers[size] = (pin.ADMMConstraintSolver(size), pin.ADMMSolverResult())
+            else:
+                self._solvers[size] = (pin.PGSConstraintSolver(size), pin.PGSSolverResult())
+        return self._solvers[size]  # type: ignore[return-value]
+
+    # ------------------------------------------------------------ state
+    def reset(self, q0: np.ndarray, v0: np.ndarray, load_twist: np.ndarray | None = None) -> None:
+        """Put the robot at (q0, v0) and the box at rest at its support pose.
+
+        ``load_twist`` (world-aligned linear and angular velocity, 6 numbers)
+        starts the box moving instead (for studies); it is kept only once the
+        support has released the box.
+        """
+        q0 = self.robot.check_q(q0)
+        v0 = self.robot.check_v(v0, "v0")
+        qg = q0 if self._grasp_q is None else self._grasp_q
+        tips = [self.robot.frame_position(qg, f) for f in self.frames]
+        quat = pin.Quaternion(self.axes).coeffs()  # (x, y, z, w)
+        self._support_pose = np.concatenate([0.5 * (tips[0] + tips[1]), quat])
+        self.q = np.concatenate([q0, self._support_pose])
+        self.v = np.concatenate([v0, np.zeros(6)])
+        self._initial_twist = None
+        if load_twist is not None:
+            tw = np.asarray(load_twist, dtype=float).reshape(-1)
+            if tw.shape != (6,) or not np.all(np.isfinite(tw)):
+                raise InputError(
+                    f"load_twist must be 6 finite numbers, got {load_twist!r}",
+                    key="load_twist",
+                    value=load_twist,
+                    valid="6 finite numbers (linear [m/s], angular [rad/s])",
+                )
+            self._initial_twist = tw
+        self.supported = True
+        self._streak = 0
+        self._guess: dict[int, np.ndarray] = {}
+
+    @property
+    def q_robot(self) -> np.ndarray:
+        """The robot's configuration [nq] (a copy)."""
+        return self.q[: self.nq_robot].copy()
+
+    @property
+    def v_robot(self) -> np.ndarray:
+        """The robot's velocity [nv] (a copy)."""
+        return self.v[: self.nv_robot].copy()
+
+    def load_twist(self) -> np.ndarray:
+        """The box's linear and angular velocity, world axes (6)."""
+        R = pin.Quaternion(self.q[self.nq_robot + 6], *self.q[self.nq_robot + 3 : self.nq_robot + 6]).matrix()
+        return np.concatenate([R @ self.v[self.nv_robot : self.nv_robot + 3], R @ self.v[self.nv_robot + 3 :]])
+
+    def _release(self) -> None:
+        self.supported = False
+        if self._initial_twist is not None:
+            R = pin.Quaternion(self.q[self.nq_robot + 6], *self.q[self.nq_robot + 3 : self.nq_robot + 6]).matrix()
+            self.v[self.nv_robot :] = np.concatenate([R.T @ self._initial_twist[:3], R.T @ self._initial_twist[3:]])
+
+    def energy(self) -> float:
+        """The whole system's kinetic plus potential energy [J] (robot and box)."""
+        pin.computeAllTerms(self.model, self.data, self.q, self.v)
+        return float(pin.computeKineticEnergy(self.model, self.data, self.q, self.v)) + float(
+            pin.computePotentialEnergy(self.model, self.data, self.q)
+        )
+
+    # ------------------------------------------------------------ stepping
+    def advance(self, t0: float, period: float, u: np.ndarray, disturbance: object | None = None) -> ContactRecord:
+        """Integrate one control period from ``t0`` with the torque ``u`` held.
+
+        ``disturbance`` is a callable ``W(t)`` [N m] (nv of the robot) subtracted
+        from the torque (eq. 8), or None. Returns the record at ``t0 + period``.
+        Raises :class:`PhysicsError` when the contact solve fails to converge
+        for ``max_unconverged`` steps in a row.
+        """
+        period = _positive("period", period, "a control period > 0 [s]")
+        n = round(period / self.step)
+        if n < 1 or abs(n * self.step - period) > 1e-9 * period:
+            raise InputError(
+                f"the plant step {self.step!r} s does not divide the control period {period!r} s",
+                key="step",
+                value=self.step,
+                valid=f"a step h with period / h a whole number (e.g. {period / max(n, 1)!r} s)",
+            )
+        u = self.robot.check_v(u, "u")
+        stats = [0, 0.0, 0]  # largest iterations, largest residual, unconverged steps
+        for k in range(n):
+            t = t0 + k * self.step
+            w = np.zeros(self.nv_robot) if disturbance is None else self.robot.check_v(disturbance(t), "W(t)")  # type: ignore[operator]
+            out = self._substep(t, u - w, stats)
+        return ContactRecord(
+            time=t0 + period,
+            supported=self.supported,
+            iterations=stats[0],
+            residual=stats[1],
+            unconverged=stats[2],
+            **out,
+        )
+
+    def _contact_points(self, i: int, oMb: pin.SE3) -> tuple[float, bool]:
+        """Place contact i's patch at its tip; return (gap [m], lost)."""
+        d = self.data
+        p = d.oMf[self._tip_frames[i]].translation
+        pb = oMb.rotation.T @ (p - oMb.translation)
+        sign = 1.0 if i == 0 else -1.0
+        gap = sign * pb[0] - 0.5 * self.size[0]
+        lost = abs(pb[1]) > 0.5 * self.size[1] or abs(pb[2]) > 0.5 * self.size[2]
+        if lost:
+            return gap, True
+        oMj = d.oMi[self._tip_joints[i]]
+        R1 = self._face_R[i]
+        R2 = oMj.rotation.T @ oMb.rotation @ R1
+        centre = np.array([sign * 0.5 * self.size[0], pb[1], pb[2]])
+        for cm, cd, o in zip(self._contacts[i], self._cdatas[i], self._offsets, strict=True):
+            pc = cm.extract()
+            pc.joint1_placement = pin.SE3(R1, centre + o)
+            pc.joint2_placement = pin.SE3(R2, oMj.rotation.T @ (p + oMb.rotation @ o - oMj.translation))
+            cm.calc(self.model, d, cd)
+        return gap, False
+
+    def _substep(self, t: float, tau_robot: np.ndarray, stats: list) -> dict:
+        m, d, h, nvr = self.model, self.data, self.step, self.nv_robot
+        q, v = self.q, self.v
+        pin.computeJointJacobians(m, d, q)
+        pin.updateFramePlacements(m, d)
+        pin.crba(m, d, q)
+        Minv = pin.computeMinverse(m, d, q)
+        Minv = np.triu(Minv) + np.triu(Minv, 1).T
+        if self.supported:
+            Minv[nvr:, :] = 0.0
+            Minv[:, nvr:] = 0.0
+        tau = np.zeros(m.nv)
+        tau[:nvr] = tau_robot
+        tau -= self._damping * v  # B v, applied here (eq. 8)
+        v_free = v + h * (Minv @ (tau - pin.nle(m, d, q, v)))
+        if self.supported:
+            v_free[nvr:] = 0.0
+        oMb = d.oMi[self._box_joint]
+        gaps, lost = [0.0, 0.0], [True, True]
+        models, datas, active = [], [], []
+        for i in range(2):
+            gaps[i], lost[i] = self._contact_points(i, oMb)
+            if not lost[i]:
+                models += self._contacts[i]
+                datas += self._cdatas[i]
+                active.append(i)
+        normal, tangential, slip = np.zeros(2), np.zeros((2, 3)), np.zeros(2)
+        v_next = v_free
+        if models:
+            J = pin.getConstraintsJacobian(m, d, models, datas)
+            MJt = Minv @ J.T
+            g = J @ v_free
+            per = [gaps[i] for i in active for _ in self._offsets]
+            corr = np.array([phi / h if phi > 0 else self.baumgarte * phi / h for phi in per])
+            g[2::3] += corr
+            lam = self._solve(t, J @ MJt, g, models, datas, tuple(active), stats)
+            v_next = v_free + MJt @ lam
+            sigma = (J @ v_next).reshape(-1, 3)
+            lam3 = lam.reshape(-1, 3)
+            npts = len(self._offsets)
+            for j, i in enumerate(active):
+                block = slice(j * npts, (j + 1) * npts)
+                # The impulse acts on the tip (body 2); the box gets its opposite.
+                normal[i] = lam3[block, 2].sum() / h
+                ft_face = -lam3[block, :2].sum(axis=0) / h
+                tangential[i] = oMb.rotation @ self._face_R[i][:, :2] @ ft_face
+                slip[i] = float(np.max(np.linalg.norm(sigma[block, :2], axis=1)))
+        self.v = v_next
+        self.q = pin.integrate(m, q, h * v_next)
+        if self.supported and t >= self.grasp_start - 1e-12:
+            if (normal > 1e-6).all() or t + h >= self.grasp_start + self.release_window - 1e-12:
+                self._release()
+        return self._outputs(normal, tangential, slip, gaps, lost)
+
+    def _solve(self, t: float, G: np.ndarray, g: np.ndarray, models: list, datas: list, key: tuple, stats: list):
+        solver, result = self._solver(g.size)
+        if key in self._guess:
+            result.setConstraintImpulseGuess(self._guess[key])
+        else:
+            result.clearConstraintImpulseGuess()
+        ok = solver.solve(pin.DelassusOperatorDense(G), g, models, datas, self._settings, result)
+        lam = np.array(result.retrieveConstraintImpulses())
+        self._guess = {key: lam}
+        residual = max(result.primal_feasibility, result.dual_feasibility, result.complementarity)
+        stats[0] = max(stats[0], int(result.iterations))
+        stats[1] = max(stats[1], float(residual))
+        if ok:
+            self._streak = 0
+        else:
+            stats[2] += 1
+            self._streak += 1
+            if self._streak >= self.max_unconverged:
+                raise PhysicsError(
+                    f"the contact solver did not converge for {self._streak} steps in a row "
+                    f"(residual {residual:.3g} at t = {t:.6g} s)",
+                    time=t,
+                )
+        return lam
+
+    def _outputs(self, normal, tangential, slip, gaps, lost) -> dict:
+        tn = np.linalg.norm(tangential, axis=1)
+        use = np.where(normal > 0, tn / (self.mu * np.maximum(normal, 1e-300)), 0.0)
+        states = []
+        for i in range(2):
+            if lost[i]:
+                states.append("lost")
+            elif normal[i] <= 1e-6:
+                states.append("open")
+            else:
+                states.append("slip" if slip[i] > STICK_SPEED else "stick")
+        depth = max([-gaps[i] for i in range(2) if not lost[i]] + [0.0])
+        nq = self.nq_robot
+        return dict(
+            position=self.q[nq : nq + 3].copy(),
+            quaternion=self.q[nq + 3 : nq + 7].copy(),
+            twist=self.load_twist(),
+            normal=normal,
+            tangential=tangential,
+            tangential_norm=tn,
+            friction_use=use,
+            slip_speed=slip,
+            states=tuple(states),
+            violation=float(depth),
+        )

@@ -65,8 +65,11 @@ __all__ = ["ContactPlant", "ContactRecord", "SOLVERS", "STATES", "load_axes"]
 SOLVERS = ("admm", "pgs")
 #: A contact's states: stick, slip, open (no normal force), lost (the tip left its face).
 STATES = ("stick", "slip", "open", "lost")
-#: Relative slip speed [m/s] below which a loaded contact counts as sticking (our choice).
+#: A contact point slides when it moves faster than STICK_SPEED [m/s] along the face
+#: with its friction at least CONE_EDGE times mu times its normal force (our choice:
+#: the solver's tolerance leaves sticking points creeping at up to a few um/s).
 STICK_SPEED = 1e-6
+CONE_EDGE = 0.99
 
 
 @dataclass(frozen=True)
@@ -138,7 +141,8 @@ class ContactPlant:
         robot: the robot (copied).
         grasp: the load's mass, size and friction, and the two tool frames.
         step: the plant's time step h [s] (it must divide every control period).
-        grasp_start: the time [s] from which the support may release the box.
+        grasp_start: the time [s] from which the support may release the box
+            (``inf``: never; the robot then moves alone beside a fixed box).
         grasp_q: the robot configuration at the grasp start (puts the box);
             None: the configuration given to :meth:`reset`.
         mass, size, mu: override the grasp's load mass [kg], size [m] and friction coefficient.
@@ -171,29 +175,33 @@ class ContactPlant:
         max_iterations: int = 1000,
         max_unconverged: int = 20,
         patch_radius: float = 0.003,
-        patch_points: int = 4,
+        patch_points: int = 3,
         release_window: float = 0.05,
     ) -> None:
         self.step = _positive("step", step, "a time step > 0 [s]")
         self.grasp_start = float(grasp_start)
-        if not math.isfinite(self.grasp_start):
+        if math.isnan(self.grasp_start) or self.grasp_start == -math.inf:
             raise InputError(
-                f"contact plant grasp_start must be a finite time [s], got {grasp_start!r}",
+                f"contact plant grasp_start must be a time [s] (inf: never), got {grasp_start!r}",
                 key="grasp_start",
                 value=grasp_start,
-                valid="a finite time [s]",
+                valid="a time [s] or inf",
             )
         self.mass = _positive("mass", grasp.mass if mass is None else mass, "a mass > 0 [kg]")
         self.mu = _positive("mu", grasp.mu if mu is None else mu, "a friction coefficient > 0")
         raw = grasp.size if size is None else size
-        if np.shape(raw) != (3,):
+        try:
+            sizes = tuple(float(x) for x in raw)
+        except (TypeError, ValueError):
+            sizes = ()
+        if len(sizes) != 3 or not all(math.isfinite(x) and x > 0 for x in sizes):
             raise InputError(
                 f"contact plant size must be 3 lengths > 0 [m], got {raw!r}",
                 key="size",
                 value=raw,
                 valid="3 lengths > 0 [m]",
             )
-        self.size = tuple(_positive("size", s, "3 lengths > 0 [m]") for s in raw)
+        self.size = sizes
         self.baumgarte = _positive("baumgarte", baumgarte, "a fraction in (0, 1]")
         if self.baumgarte > 1:
             raise InputError(
@@ -239,6 +247,7 @@ class ContactPlant:
         box.appendBodyToJoint(joint, pin.Inertia.FromBox(self.mass, *self.size), pin.SE3.Identity())
         box.addBodyFrame("load", joint, pin.SE3.Identity(), 0)
         self.model = pin.appendModel(self.robot.model, box, 0, pin.SE3.Identity())
+        self.model.gravity = self.robot.model.gravity  # appendModel does not keep the robot's gravity
         self.data = self.model.createData()
         self.nq_robot, self.nv_robot = self.robot.nq, self.robot.nv
         self._box_joint = self.model.getJointId("load_joint")
@@ -425,7 +434,7 @@ class ContactPlant:
                 models += self._contacts[i]
                 datas += self._cdatas[i]
                 active.append(i)
-        normal, tangential, slip = np.zeros(2), np.zeros((2, 3)), np.zeros(2)
+        normal, tangential, slip, sliding = np.zeros(2), np.zeros((2, 3)), np.zeros(2), [False, False]
         v_next = v_free
         if models:
             J = pin.getConstraintsJacobian(m, d, models, datas)
@@ -445,13 +454,17 @@ class ContactPlant:
                 normal[i] = lam3[block, 2].sum() / h
                 ft_face = -lam3[block, :2].sum(axis=0) / h
                 tangential[i] = oMb.rotation @ self._face_R[i][:, :2] @ ft_face
-                slip[i] = float(np.max(np.linalg.norm(sigma[block, :2], axis=1)))
+                speed = np.linalg.norm(sigma[block, :2], axis=1)
+                slip[i] = float(speed.max())
+                # Sliding: a point that moves and whose friction is on its cone's edge.
+                edge = np.linalg.norm(lam3[block, :2], axis=1) >= CONE_EDGE * self.mu * lam3[block, 2]
+                sliding[i] = bool(np.any((speed > STICK_SPEED) & edge & (lam3[block, 2] > 0)))
         self.v = v_next
         self.q = pin.integrate(m, q, h * v_next)
         if self.supported and t >= self.grasp_start - 1e-12:
             if (normal > 1e-6).all() or t + h >= self.grasp_start + self.release_window - 1e-12:
                 self._release()
-        return self._outputs(normal, tangential, slip, gaps, lost)
+        return self._outputs(normal, tangential, slip, sliding, gaps, lost)
 
     def _solve(self, t: float, G: np.ndarray, g: np.ndarray, models: list, datas: list, key: tuple, stats: list):
         solver, result = self._solver(g.size)
@@ -478,7 +491,7 @@ class ContactPlant:
                 )
         return lam
 
-    def _outputs(self, normal, tangential, slip, gaps, lost) -> dict:
+    def _outputs(self, normal, tangential, slip, sliding, gaps, lost) -> dict:
         tn = np.linalg.norm(tangential, axis=1)
         use = np.where(normal > 0, tn / (self.mu * np.maximum(normal, 1e-300)), 0.0)
         states = []
@@ -488,7 +501,7 @@ class ContactPlant:
             elif normal[i] <= 1e-6:
                 states.append("open")
             else:
-                states.append("slip" if slip[i] > STICK_SPEED else "stick")
+                states.append("slip" if sliding[i] else "stick")
         depth = max([-gaps[i] for i in range(2) if not lost[i]] + [0.0])
         nq = self.nq_robot
         return dict(

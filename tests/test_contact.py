@@ -1,0 +1,285 @@
+"""The contact plant: a free-floating box held by two frictional contacts.
+
+The arms hold the box in the paper's grasp configuration (the reference's
+configuration at the grasp start) with a joint PD plus a squeeze feed-forward
+``J_1^T (-N n) + J_2^T (N n)``; Coulomb's law then says the box sticks for a
+squeeze s >= 1 times the minimum ``N = s m g / (2 mu)`` and slides down with
+acceleration ``g (1 - s)`` for s < 1 (SCENARIO.md, "the load as a body").
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from dsc_framework.config.scenario import Scenario, prepare
+from dsc_framework.errors import InputError, PhysicsError
+from dsc_framework.model.robot import RobotModel
+from dsc_framework.physics.contact import ContactPlant, load_axes
+
+PERIOD = 1e-3  # the paper's control period (1 kHz)
+KP, KD = 2000.0, 100.0  # the holding PD's gains [N m/rad, N m s/rad] (our choice)
+
+
+@pytest.fixture(scope="module")
+def paper():
+    """The paper's scenario: its robot, grasp and the configuration at the grasp start."""
+    prep = prepare(Scenario())
+    start = int(np.argmax(prep.reference.grasp))
+    return prep.model, prep.grasp, prep.reference.q[start].copy()
+
+
+def hold_torque(robot: RobotModel, grasp, q_hold, q, v, squeeze: float) -> np.ndarray:
+    """Joint PD about ``q_hold`` plus the torque that squeezes the box with ``squeeze`` [N] per tip."""
+    n = grasp.normal
+    J1 = robot.frame_jacobian(q, grasp.frames[0])[:3]
+    J2 = robot.frame_jacobian(q, grasp.frames[1])[:3]
+    return KP * (q_hold - q) - KD * v + J1.T @ (-squeeze * n) + J2.T @ (squeeze * n)
+
+
+def tips_in_box(plant: ContactPlant, robot: RobotModel, rec) -> np.ndarray:
+    """The two tips' positions in the box's frame [m], shape (2, 3)."""
+    R = pin.Quaternion(rec.quaternion[3], *rec.quaternion[:3]).matrix()
+    q = plant.q_robot
+    return np.array([R.T @ (robot.frame_position(q, f) - rec.position) for f in plant.frames])
+
+
+def run_hold(robot, grasp, q_hold, s: float, duration: float, **kw):
+    """Hold the box with s times the minimal squeeze; the records until the box is lost or the end."""
+    plant = ContactPlant(robot, grasp, step=kw.pop("step", PERIOD), grasp_start=0.0, grasp_q=q_hold, **kw)
+    plant.reset(q_hold, np.zeros(robot.nv))
+    squeeze = s * grasp.mass * 9.81 / (2.0 * grasp.mu)
+    records, tips = [], []
+    for k in range(round(duration / PERIOD)):
+        u = hold_torque(robot, grasp, q_hold, plant.q_robot, plant.v_robot, squeeze)
+        rec = plant.advance(k * PERIOD, PERIOD, u)
+        if "lost" in rec.states:
+            break
+        records.append(rec)
+        tips.append(tips_in_box(plant, robot, rec))
+    return plant, records, np.array(tips)
+
+
+@pytest.mark.parametrize("mu", [0.35, 0.8])
+def test_twice_the_squeeze_holds_the_box(paper, mu):
+    robot, grasp, q_hold = paper
+    grasp = dataclasses.replace(grasp, mu=mu)
+    plant, records, tips = run_hold(robot, grasp, q_hold, 2.0, 2.0)
+    assert len(records) == 2000  # never lost
+    assert all(r.states == ("stick", "stick") for r in records[10:])
+    drift = np.linalg.norm(tips - tips[0], axis=2).max()
+    assert drift < 0.5e-3  # the box moves less than 0.5 mm against the tips
+    last = records[-1]
+    # Each contact carries half the weight (eq. 3) with the commanded squeeze as its normal force.
+    np.testing.assert_allclose(last.tangential_norm, 0.5 * grasp.mass * 9.81, rtol=0.02)
+    np.testing.assert_allclose(last.normal, 2.0 * grasp.mass * 9.81 / (2.0 * mu), rtol=0.02)
+    np.testing.assert_allclose(last.friction_use, 0.5, rtol=0.03)
+    assert last.violation < 1e-6 and sum(r.unconverged for r in records) == 0
+
+
+@pytest.mark.parametrize(("mu", "s"), [(0.35, 0.5), (0.8, 0.5), (0.35, 0.8)])
+def test_too_little_squeeze_slides_with_coulombs_acceleration(paper, mu, s):
+    robot, grasp, q_hold = paper
+    grasp = dataclasses.replace(grasp, mu=mu)
+    plant, records, tips = run_hold(robot, grasp, q_hold, s, 1.0)
+    assert len(records) < 1000  # the box slid off the tips
+    assert slide_acceleration(records) == pytest.approx(-9.81 * (1.0 - s), rel=0.05)
+    assert all(r.states == ("slip", "slip") for r in records[5:])
+    assert sum(r.unconverged for r in records) == 0
+    # Sliding friction sits on the cone's edge (Coulomb: |f_t| = mu f_n).
+    np.testing.assert_allclose(records[-1].friction_use, 1.0, rtol=1e-3)
+    # The box left the tips when a tip passed its face's upper edge.
+    assert tips[-1][:, 2].max() == pytest.approx(0.5 * grasp.size[2], abs=0.002)
+
+
+def slide_acceleration(records) -> float:
+    """The box's vertical acceleration [m/s^2]: a parabola fitted to its height after 10 ms."""
+    t = np.array([r.time for r in records])
+    z = np.array([r.position[2] for r in records])
+    keep = t > 0.01  # after the first steps of closing the contacts
+    return 2.0 * float(np.polyfit(t[keep], z[keep], 2)[0])
+
+
+def test_pgs_gives_the_same_slide(paper):
+    """PGS needs more than its 1000 iterations on the first, closing step
+    (measured: residual 3e-3 with the patch); from then on it agrees with ADMM."""
+    robot, grasp, q_hold = paper
+    _, admm, _ = run_hold(robot, grasp, q_hold, 0.5, 0.1)
+    _, pgs, _ = run_hold(robot, grasp, q_hold, 0.5, 0.1, solver="pgs")
+    assert slide_acceleration(pgs) == pytest.approx(slide_acceleration(admm), rel=1e-3)
+    assert sum(r.unconverged for r in admm) == 0
+    assert sum(r.unconverged for r in pgs[1:]) == 0
+
+
+@pytest.mark.parametrize("mu", [0.35, 1e-6])
+def test_energy_does_not_grow_without_damping_and_torque(paper, mu):
+    """No gravity (so the box stays between the tips), no damping, zero torque:
+    the tips hit the box and move on; the energy may only fall."""
+    _, grasp, q_hold = paper
+    model = pin.Model(paper[0].model)
+    model.damping[:] = 0.0
+    model.gravity.linear = np.zeros(3)
+    robot = RobotModel(model)
+    plant = ContactPlant(robot, dataclasses.replace(grasp, mu=mu), step=PERIOD, grasp_start=0.0, grasp_q=q_hold)
+    J = np.vstack([robot.frame_jacobian(q_hold, f)[:2] for f in grasp.frames])
+    v0 = np.linalg.solve(J, [-0.2, 0.1, 0.2, 0.1])  # each tip into its face, both along +y [m/s]
+    plant.reset(q_hold, v0)
+    energy = [plant.energy()]
+    states = set()
+    for k in range(1000):
+        rec = plant.advance(k * PERIOD, PERIOD, np.zeros(robot.nv))
+        energy.append(plant.energy())
+        states.update(rec.states)
+    rise = np.diff(energy).max()
+    # Measured: the largest rise per step is 8e-10 J of 0.093 J (free motion's integrator error).
+    assert rise < 1e-7 * energy[0]
+    assert energy[-1] < energy[0]  # the impact is plastic
+    assert "stick" in states or "slip" in states  # the contacts did act
+
+
+def roll_after(paper, radius: float) -> tuple[float, float]:
+    """The box held with twice the squeeze and started rolling at 1 rad/s about
+    the line through the contacts: its roll [deg] and roll rate [rad/s] after 2 s."""
+    robot, grasp, q_hold = paper
+    plant = ContactPlant(robot, grasp, step=PERIOD, grasp_start=0.0, grasp_q=q_hold, patch_radius=radius)
+    plant.reset(q_hold, np.zeros(robot.nv), load_twist=[0, 0, 0, *grasp.normal])
+    squeeze = 2.0 * grasp.mass * 9.81 / (2.0 * grasp.mu)
+    for k in range(2000):
+        u = hold_torque(robot, grasp, q_hold, plant.q_robot, plant.v_robot, squeeze)
+        rec = plant.advance(k * PERIOD, PERIOD, u)
+    assert rec.states[0] != "lost" and rec.states[1] != "lost"
+    R0 = load_axes(grasp.normal, robot.gravity)
+    R = pin.Quaternion(rec.quaternion[3], *rec.quaternion[:3]).matrix()
+    roll = float(np.degrees(pin.log3(R0.T @ R) @ np.array([1.0, 0.0, 0.0])))
+    return roll, float(rec.twist[3:] @ grasp.normal)
+
+
+def test_point_contacts_let_a_held_box_roll(paper):
+    roll, rate = roll_after(paper, 0.0)
+    assert roll > 100.0  # no torsional friction: it keeps its 1 rad/s (114.6 deg in 2 s)
+    assert rate == pytest.approx(1.0, rel=0.01)
+
+
+def test_a_contact_patch_stops_the_roll(paper):
+    roll, rate = roll_after(paper, 0.003)
+    assert abs(roll) < 3.0
+    assert abs(rate) < 1e-3
+
+
+def test_the_support_holds_the_box_until_the_grasp_starts(paper):
+    robot, grasp, q_hold = paper
+    plant = ContactPlant(robot, grasp, step=PERIOD, grasp_start=0.1, grasp_q=q_hold)
+    plant.reset(q_hold, np.zeros(robot.nv))
+    start = plant.q[robot.nq :].copy()
+    for k in range(100):  # no squeeze before the grasp start: only the support holds the box
+        rec = plant.advance(k * PERIOD, PERIOD, np.zeros(robot.nv))
+        assert rec.supported
+    np.testing.assert_array_equal(plant.q[robot.nq :], start)
+    squeeze = 2.0 * grasp.mass * 9.81 / (2.0 * grasp.mu)
+    rec = plant.advance(0.1, PERIOD, hold_torque(robot, grasp, q_hold, plant.q_robot, plant.v_robot, squeeze))
+    assert not rec.supported and rec.states == ("stick", "stick")
+
+
+def test_an_empty_grasp_falls_after_the_release_window(paper):
+    robot, grasp, q_hold = paper
+    plant = ContactPlant(robot, grasp, step=PERIOD, grasp_start=0.0, grasp_q=q_hold, release_window=0.02)
+    plant.reset(q_hold, np.zeros(robot.nv))
+    u = np.zeros(robot.nv)
+    records = [plant.advance(k * PERIOD, PERIOD, u) for k in range(60)]
+    assert records[18].supported and not records[20].supported
+    assert records[-1].position[2] < -1e-3  # no squeeze: it falls
+
+
+def test_the_disturbance_enters_like_a_negative_torque(paper):
+    robot, grasp, q_hold = paper
+    runs = []
+    for u, w in ((np.array([1.0, -2.0, 0.5, 3.0]), None), (np.zeros(4), lambda t: -np.array([1.0, -2.0, 0.5, 3.0]))):
+        plant = ContactPlant(robot, grasp, step=1e-4, grasp_start=10.0, grasp_q=robot.neutral())
+        plant.reset(q_hold, np.zeros(robot.nv))
+        plant.advance(0.0, PERIOD, u, w)
+        runs.append(plant.v_robot)
+    np.testing.assert_allclose(runs[0], runs[1], rtol=1e-12)
+    assert np.abs(runs[0]).max() > 0
+
+
+def test_persistent_non_convergence_is_a_physics_error(paper):
+    """One solver iteration is too few to close the contacts: the first two
+    steps do not converge (the box then flies off and nothing is left to solve)."""
+    robot, grasp, q_hold = paper
+    squeeze = 2.0 * grasp.mass * 9.81 / (2.0 * grasp.mu)
+
+    def run(max_unconverged: int) -> list:
+        plant = ContactPlant(
+            robot,
+            grasp,
+            step=PERIOD,
+            grasp_start=0.0,
+            grasp_q=q_hold,
+            max_iterations=1,
+            max_unconverged=max_unconverged,
+        )
+        plant.reset(q_hold, np.zeros(robot.nv))
+        out = []
+        for k in range(5):
+            u = hold_torque(robot, grasp, q_hold, plant.q_robot, plant.v_robot, squeeze)
+            out.append(plant.advance(k * PERIOD, PERIOD, u))
+        return out
+
+    records = run(3)
+    assert [r.unconverged for r in records[:2]] == [1, 1] and records[0].residual > 1e-3
+    with pytest.raises(PhysicsError) as err:
+        run(2)
+    assert err.value.time == pytest.approx(PERIOD)
+    assert "did not converge for 2 steps" in str(err.value) and "residual" in str(err.value)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "key"),
+    [
+        ({"mu": 0.0}, "mu"),
+        ({"mu": -1.0}, "mu"),
+        ({"mass": float("nan")}, "mass"),
+        ({"size": (0.25, 0.0, 0.1)}, "size"),
+        ({"size": (0.25, 0.1)}, "size"),
+        ({"step": 0.0}, "step"),
+        ({"baumgarte": 1.5}, "baumgarte"),
+        ({"solver": "lcp"}, "solver"),
+        ({"tolerance": -1e-6}, "tolerance"),
+        ({"max_iterations": 0}, "max_iterations"),
+        ({"patch_radius": -0.001}, "patch_radius"),
+        ({"patch_points": 2}, "patch_points"),
+        ({"grasp_start": float("nan")}, "grasp_start"),
+    ],
+)
+def test_bad_settings_are_one_line_input_errors(paper, kwargs, key):
+    robot, grasp, q_hold = paper
+    args = {"step": PERIOD, "grasp_start": 0.0, **kwargs}
+    with pytest.raises(InputError) as err:
+        ContactPlant(robot, grasp, grasp_q=q_hold, **args)
+    assert err.value.key == key
+    assert "\n" not in str(err.value) and repr(kwargs[key]) in str(err.value)
+    assert err.value.valid
+
+
+def test_a_step_that_does_not_divide_the_period_is_refused(paper):
+    robot, grasp, q_hold = paper
+    plant = ContactPlant(robot, grasp, step=3e-4, grasp_start=0.0, grasp_q=q_hold)
+    plant.reset(q_hold, np.zeros(robot.nv))
+    with pytest.raises(InputError) as err:
+        plant.advance(0.0, PERIOD, np.zeros(robot.nv))
+    assert err.value.key == "step" and err.value.value == 3e-4
+    assert "0.0003" in str(err.value) and "0.001" in str(err.value)
+
+
+def test_a_wrong_torque_size_is_refused(paper):
+    robot, grasp, q_hold = paper
+    plant = ContactPlant(robot, grasp, step=PERIOD, grasp_start=0.0, grasp_q=q_hold)
+    plant.reset(q_hold, np.zeros(robot.nv))
+    with pytest.raises(InputError):
+        plant.advance(0.0, PERIOD, np.zeros(3))
+    with pytest.raises(InputError) as err:
+        plant.reset(q_hold, np.zeros(robot.nv), load_twist=[0, 0, 1])
+    assert err.value.key == "load_twist"

@@ -104,14 +104,14 @@ def slide_acceleration(records) -> float:
 
 
 def test_pgs_gives_the_same_slide(paper):
-    """PGS needs more than its 1000 iterations on the first, closing step
-    (measured: residual 3e-3 with the patch); from then on it agrees with ADMM."""
+    """PGS first (ADMM only where PGS reaches its iteration limit, as on the
+    step where the contacts close) gives the same slide as ADMM first."""
     robot, grasp, q_hold = paper
     _, admm, _ = run_hold(robot, grasp, q_hold, 0.5, 0.1)
     _, pgs, _ = run_hold(robot, grasp, q_hold, 0.5, 0.1, solver="pgs")
     assert slide_acceleration(pgs) == pytest.approx(slide_acceleration(admm), rel=1e-3)
     assert sum(r.unconverged for r in admm) == 0
-    assert sum(r.unconverged for r in pgs[1:]) == 0
+    assert sum(r.unconverged for r in pgs) == 0
 
 
 @pytest.mark.parametrize("mu", [0.35, 1e-6])
@@ -206,34 +206,22 @@ def test_the_disturbance_enters_like_a_negative_torque(paper):
 
 
 def test_persistent_non_convergence_is_a_physics_error(paper):
-    """One solver iteration is too few to close the contacts: the first two
-    steps do not converge (the box then flies off and nothing is left to solve)."""
+    """One iteration (of each solver) is too few to close the contacts: every
+    step fails, recorded in the records until the third in a row raises."""
     robot, grasp, q_hold = paper
     squeeze = 2.0 * grasp.mass * 9.81 / (2.0 * grasp.mu)
-
-    def run(max_unconverged: int) -> list:
-        plant = ContactPlant(
-            robot,
-            grasp,
-            step=PERIOD,
-            grasp_start=0.0,
-            grasp_q=q_hold,
-            max_iterations=1,
-            max_unconverged=max_unconverged,
-        )
-        plant.reset(q_hold, np.zeros(robot.nv))
-        out = []
+    plant = ContactPlant(
+        robot, grasp, step=PERIOD, grasp_start=0.0, grasp_q=q_hold, max_iterations=1, max_unconverged=3
+    )
+    plant.reset(q_hold, np.zeros(robot.nv))
+    records = []
+    with pytest.raises(PhysicsError) as err:
         for k in range(5):
             u = hold_torque(robot, grasp, q_hold, plant.q_robot, plant.v_robot, squeeze)
-            out.append(plant.advance(k * PERIOD, PERIOD, u))
-        return out
-
-    records = run(3)
-    assert [r.unconverged for r in records[:2]] == [1, 1] and records[0].residual > 1e-3
-    with pytest.raises(PhysicsError) as err:
-        run(2)
-    assert err.value.time == pytest.approx(PERIOD)
-    assert "did not converge for 2 steps" in str(err.value) and "residual" in str(err.value)
+            records.append(plant.advance(k * PERIOD, PERIOD, u))
+    assert [r.unconverged for r in records] == [1, 1] and records[0].residual > 1e-4
+    assert err.value.time == pytest.approx(2 * PERIOD)
+    assert "did not converge for 3 steps" in str(err.value) and "residual" in str(err.value)
 
 
 @pytest.mark.parametrize(

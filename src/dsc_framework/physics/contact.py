@@ -235,8 +235,7 @@ class ContactPlant:
         self._grasp_q = None if grasp_q is None else self.robot.check_q(grasp_q)
         self._build_model()
         self._build_contacts(points)
-        self._settings = self._make_settings()
-        self._solvers: dict[int, object] = {}
+        self._solvers: dict[tuple[str, int], tuple[object, object, object]] = {}
         self.q = pin.neutral(self.model)
         self.v = np.zeros(self.model.nv)
 
@@ -277,23 +276,24 @@ class ContactPlant:
             self._contacts.append(models)
             self._cdatas.append(datas)
 
-    def _make_settings(self) -> object:
-        s = pin.ADMMSolverSettings() if self.solver == "admm" else pin.PGSSolverSettings()
+    def _make_settings(self, name: str) -> object:
+        s = pin.ADMMSolverSettings() if name == "admm" else pin.PGSSolverSettings()
         s.solve_ncp = True
         s.max_iterations = self.max_iterations
-        for name in ("absolute_feasibility_tol", "relative_feasibility_tol"):
-            setattr(s, name, self.tolerance)
-        for name in ("absolute_complementarity_tol", "relative_complementarity_tol"):
-            setattr(s, name, self.tolerance)
+        for key in ("feasibility", "complementarity"):
+            setattr(s, f"absolute_{key}_tol", self.tolerance)
+            setattr(s, f"relative_{key}_tol", self.tolerance)
         return s
 
-    def _solver(self, size: int) -> tuple[object, object]:
-        if size not in self._solvers:
-            if self.solver == "admm":
-                self._solvers[size] = (pin.ADMMConstraintSolver(size), pin.ADMMSolverResult())
+    def _solver(self, name: str, size: int) -> tuple[object, object, object]:
+        """The solver, its result and settings for a problem of ``size`` rows."""
+        if (name, size) not in self._solvers:
+            if name == "admm":
+                made = (pin.ADMMConstraintSolver(size), pin.ADMMSolverResult())
             else:
-                self._solvers[size] = (pin.PGSConstraintSolver(size), pin.PGSSolverResult())
-        return self._solvers[size]  # type: ignore[return-value]
+                made = (pin.PGSConstraintSolver(size), pin.PGSSolverResult())
+            self._solvers[name, size] = (*made, self._make_settings(name))
+        return self._solvers[name, size]  # type: ignore[return-value]
 
     # ------------------------------------------------------------ state
     def reset(self, q0: np.ndarray, v0: np.ndarray, load_twist: np.ndarray | None = None) -> None:
@@ -467,16 +467,27 @@ class ContactPlant:
         return self._outputs(normal, tangential, slip, sliding, gaps, lost)
 
     def _solve(self, t: float, G: np.ndarray, g: np.ndarray, models: list, datas: list, key: tuple, stats: list):
-        solver, result = self._solver(g.size)
-        if key in self._guess:
-            result.setConstraintImpulseGuess(self._guess[key])
-        else:
-            result.clearConstraintImpulseGuess()
-        ok = solver.solve(pin.DelassusOperatorDense(G), g, models, datas, self._settings, result)
-        lam = np.array(result.retrieveConstraintImpulses())
-        self._guess = {key: lam}
+        """The contact impulses: the chosen solver warm-started from the last
+        step's impulses; if it reaches its iteration limit, the other solver
+        warm-started from its last iterate (our choice: ADMM alone stalls on
+        a few sliding steps of the patch's redundant points, PGS alone on the
+        step where the contacts close)."""
+        delassus = pin.DelassusOperatorDense(G)
+        guess = self._guess.get(key)
+        other = SOLVERS[1] if self.solver == SOLVERS[0] else SOLVERS[0]
+        for name in (self.solver, other):
+            solver, result, settings = self._solver(name, g.size)
+            if guess is None:
+                result.clearConstraintImpulseGuess()
+            else:
+                result.setConstraintImpulseGuess(guess)
+            ok = solver.solve(delassus, g, models, datas, settings, result)
+            guess = np.array(result.retrieveConstraintImpulses())
+            stats[0] = max(stats[0], int(result.iterations))
+            if ok:
+                break
         residual = max(result.primal_feasibility, result.dual_feasibility, result.complementarity)
-        stats[0] = max(stats[0], int(result.iterations))
+        self._guess = {key: guess}
         stats[1] = max(stats[1], float(residual))
         if ok:
             self._streak = 0
@@ -489,7 +500,7 @@ class ContactPlant:
                     f"(residual {residual:.3g} at t = {t:.6g} s)",
                     time=t,
                 )
-        return lam
+        return guess
 
     def _outputs(self, normal, tangential, slip, sliding, gaps, lost) -> dict:
         tn = np.linalg.norm(tangential, axis=1)

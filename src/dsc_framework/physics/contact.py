@@ -254,20 +254,23 @@ class ContactPlant:
         self._tip_joints = [self.model.frames[f].parentJoint for f in self._tip_frames]
         self._damping = np.zeros(self.model.nv)
         self._damping[: self.nv_robot] = self.robot.damping
+        self._lower = np.tril_indices(self.model.nv, -1)
 
     def _build_contacts(self, points: int) -> None:
         # Face frames in the box's body frame: z = the face's outward normal (the cone's axis).
         e1, e2, e3 = np.eye(3)
         self._face_R = [np.column_stack([e2, e3, e1]), np.column_stack([e3, e2, -e1])]
         angles = 2.0 * np.pi * np.arange(points) / points
-        self._offsets = [self.patch_radius * (np.cos(a) * e2 + np.sin(a) * e3) for a in angles]
+        #: The patch's points in the face plane, box axes, shape (points, 3).
+        self._offsets = self.patch_radius * (np.cos(angles)[:, None] * e2 + np.sin(angles)[:, None] * e3)
         self._contacts: list[list[pin.ConstraintModel]] = []
         self._cdatas: list[list[pin.ConstraintData]] = []
         for i in range(2):
             models, datas = [], []
             for _ in range(points):
+                face = pin.SE3(self._face_R[i], np.zeros(3))
                 pc = pin.PointContactConstraintModel(
-                    self.model, self._box_joint, pin.SE3.Identity(), self._tip_joints[i], pin.SE3.Identity()
+                    self.model, self._box_joint, face, self._tip_joints[i], pin.SE3.Identity()
                 )
                 pc.setFriction(self.mu)
                 cm = pin.ConstraintModel(pc)
@@ -275,6 +278,11 @@ class ContactPlant:
                 datas.append(cm.createData())
             self._contacts.append(models)
             self._cdatas.append(datas)
+        # (model, data, the model's point contact by reference) of each patch point.
+        self._points = [
+            [(cm, cd, cm.extract()) for cm, cd in zip(self._contacts[i], self._cdatas[i], strict=True)]
+            for i in range(2)
+        ]
 
     def _make_settings(self, name: str) -> object:
         s = pin.ADMMSolverSettings() if name == "admm" else pin.PGSSolverSettings()
@@ -377,7 +385,8 @@ class ContactPlant:
         for k in range(n):
             t = t0 + k * self.step
             w = np.zeros(self.nv_robot) if disturbance is None else self.robot.check_v(disturbance(t), "W(t)")  # type: ignore[operator]
-            out = self._substep(t, u - w, stats)
+            raw = self._substep(t, u - w, stats)
+        out = self._outputs(*raw)  # the period's last step
         return ContactRecord(
             time=t0 + period,
             supported=self.supported,
@@ -387,35 +396,39 @@ class ContactPlant:
             **out,
         )
 
-    def _contact_points(self, i: int, oMb: pin.SE3) -> tuple[float, bool]:
-        """Place contact i's patch at its tip; return (gap [m], lost)."""
+    def _contact_points(self, i: int, R_box: np.ndarray, p_box: np.ndarray) -> tuple[float, bool]:
+        """Place contact i's patch at its tip (the box at ``p_box``, rotated by
+        ``R_box``) and compute its constraint; return (gap [m], lost)."""
         d = self.data
         p = d.oMf[self._tip_frames[i]].translation
-        pb = oMb.rotation.T @ (p - oMb.translation)
+        pb = R_box.T @ (p - p_box)
         sign = 1.0 if i == 0 else -1.0
         gap = sign * pb[0] - 0.5 * self.size[0]
-        lost = abs(pb[1]) > 0.5 * self.size[1] or abs(pb[2]) > 0.5 * self.size[2]
-        if lost:
+        if abs(pb[1]) > 0.5 * self.size[1] or abs(pb[2]) > 0.5 * self.size[2]:
             return gap, True
         oMj = d.oMi[self._tip_joints[i]]
-        R1 = self._face_R[i]
-        R2 = oMj.rotation.T @ oMb.rotation @ R1
-        centre = np.array([sign * 0.5 * self.size[0], pb[1], pb[2]])
-        for cm, cd, o in zip(self._contacts[i], self._cdatas[i], self._offsets, strict=True):
-            pc = cm.extract()
-            pc.joint1_placement = pin.SE3(R1, centre + o)
-            pc.joint2_placement = pin.SE3(R2, oMj.rotation.T @ (p + oMb.rotation @ o - oMj.translation))
+        Rj = oMj.rotation
+        R_jb = Rj.T @ R_box
+        R2 = R_jb @ self._face_R[i]
+        box_side = np.array([sign * 0.5 * self.size[0], pb[1], pb[2]]) + self._offsets
+        tip_side = Rj.T @ (p - oMj.translation) + self._offsets @ R_jb.T
+        # In place: the placements' translation and rotation are references into the constraint.
+        for k, (cm, cd, pc) in enumerate(self._points[i]):
+            pc.joint1_placement.translation[:] = box_side[k]
+            second = pc.joint2_placement
+            second.translation[:] = tip_side[k]
+            second.rotation[:] = R2
             cm.calc(self.model, d, cd)
         return gap, False
 
-    def _substep(self, t: float, tau_robot: np.ndarray, stats: list) -> dict:
+    def _substep(self, t: float, tau_robot: np.ndarray, stats: list) -> tuple:
         m, d, h, nvr = self.model, self.data, self.step, self.nv_robot
         q, v = self.q, self.v
         pin.computeJointJacobians(m, d, q)
         pin.updateFramePlacements(m, d)
         pin.crba(m, d, q)
-        Minv = pin.computeMinverse(m, d, q)
-        Minv = np.triu(Minv) + np.triu(Minv, 1).T
+        Minv = np.array(pin.computeMinverse(m, d, q))
+        Minv[self._lower] = Minv.T[self._lower]  # Pinocchio fills the upper triangle
         if self.supported:
             Minv[nvr:, :] = 0.0
             Minv[:, nvr:] = 0.0
@@ -426,10 +439,11 @@ class ContactPlant:
         if self.supported:
             v_free[nvr:] = 0.0
         oMb = d.oMi[self._box_joint]
+        R_box, p_box = oMb.rotation, oMb.translation
         gaps, lost = [0.0, 0.0], [True, True]
         models, datas, active = [], [], []
         for i in range(2):
-            gaps[i], lost[i] = self._contact_points(i, oMb)
+            gaps[i], lost[i] = self._contact_points(i, R_box, p_box)
             if not lost[i]:
                 models += self._contacts[i]
                 datas += self._cdatas[i]
@@ -453,7 +467,7 @@ class ContactPlant:
                 # The impulse acts on the tip (body 2); the box gets its opposite.
                 normal[i] = lam3[block, 2].sum() / h
                 ft_face = -lam3[block, :2].sum(axis=0) / h
-                tangential[i] = oMb.rotation @ self._face_R[i][:, :2] @ ft_face
+                tangential[i] = R_box @ self._face_R[i][:, :2] @ ft_face
                 speed = np.linalg.norm(sigma[block, :2], axis=1)
                 slip[i] = float(speed.max())
                 # Sliding: a point that moves and whose friction is on its cone's edge.
@@ -464,7 +478,7 @@ class ContactPlant:
         if self.supported and t >= self.grasp_start - 1e-12:
             if (normal > 1e-6).all() or t + h >= self.grasp_start + self.release_window - 1e-12:
                 self._release()
-        return self._outputs(normal, tangential, slip, sliding, gaps, lost)
+        return normal, tangential, slip, sliding, gaps, lost
 
     def _solve(self, t: float, G: np.ndarray, g: np.ndarray, models: list, datas: list, key: tuple, stats: list):
         """The contact impulses: the chosen solver warm-started from the last

@@ -55,14 +55,13 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ..errors import InputError, PhysicsError
+from ..errors import InputError
 from ..model.robot import RobotModel
 from .grasp import FrictionGrasp
+from .impulses import SOLVERS, ImpulseSolver, positive_setting
 
 __all__ = ["ContactPlant", "ContactRecord", "SOLVERS", "STATES", "load_axes"]
 
-#: The constraint solvers of Pinocchio a plant can use.
-SOLVERS = ("admm", "pgs")
 #: A contact's states: stick, slip, open (no normal force), lost (the tip left its face).
 STATES = ("stick", "slip", "open", "lost")
 #: A contact point slides when it moves faster than STICK_SPEED [m/s] along the face
@@ -124,16 +123,6 @@ def load_axes(normal: np.ndarray, gravity: np.ndarray) -> np.ndarray:
     return np.column_stack([e1, np.cross(e3, e1), e3])
 
 
-def _positive(key: str, value: object, valid: str, *, allow_zero: bool = False) -> float:
-    try:
-        x = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        x = math.nan
-    if not math.isfinite(x) or x < 0 or (x == 0 and not allow_zero):
-        raise InputError(f"contact plant {key} must be {valid}, got {value!r}", key=key, value=value, valid=valid)
-    return x
-
-
 class ContactPlant:
     """The robot and its load as one multibody system with frictional contacts.
 
@@ -178,7 +167,7 @@ class ContactPlant:
         patch_points: int = 3,
         release_window: float = 0.05,
     ) -> None:
-        self.step = _positive("step", step, "a time step > 0 [s]")
+        self.step = positive_setting("step", step, "a time step > 0 [s]")
         self.grasp_start = float(grasp_start)
         if math.isnan(self.grasp_start) or self.grasp_start == -math.inf:
             raise InputError(
@@ -187,8 +176,8 @@ class ContactPlant:
                 value=grasp_start,
                 valid="a time [s] or inf",
             )
-        self.mass = _positive("mass", grasp.mass if mass is None else mass, "a mass > 0 [kg]")
-        self.mu = _positive("mu", grasp.mu if mu is None else mu, "a friction coefficient > 0")
+        self.mass = positive_setting("mass", grasp.mass if mass is None else mass, "a mass > 0 [kg]")
+        self.mu = positive_setting("mu", grasp.mu if mu is None else mu, "a friction coefficient > 0")
         raw = grasp.size if size is None else size
         try:
             sizes = tuple(float(x) for x in raw)
@@ -202,7 +191,7 @@ class ContactPlant:
                 valid="3 lengths > 0 [m]",
             )
         self.size = sizes
-        self.baumgarte = _positive("baumgarte", baumgarte, "a fraction in (0, 1]")
+        self.baumgarte = positive_setting("baumgarte", baumgarte, "a fraction in (0, 1]")
         if self.baumgarte > 1:
             raise InputError(
                 f"contact plant baumgarte must be a fraction in (0, 1], got {baumgarte!r}",
@@ -210,15 +199,9 @@ class ContactPlant:
                 value=baumgarte,
                 valid="a fraction in (0, 1]",
             )
-        if solver not in SOLVERS:
-            raise InputError(
-                f"unknown contact solver {solver!r}; valid: {list(SOLVERS)}", key="solver", value=solver, valid=SOLVERS
-            )
         self.solver = solver
-        self.tolerance = _positive("tolerance", tolerance, "a tolerance > 0")
-        self.max_iterations = int(_positive("max_iterations", max_iterations, "an integer >= 1"))
-        self.max_unconverged = int(_positive("max_unconverged", max_unconverged, "an integer >= 1"))
-        self.patch_radius = _positive("patch_radius", patch_radius, "a radius >= 0 [m]", allow_zero=True)
+        self._impulses = ImpulseSolver(solver, tolerance, max_iterations, max_unconverged)
+        self.patch_radius = positive_setting("patch_radius", patch_radius, "a radius >= 0 [m]", allow_zero=True)
         points = 1 if self.patch_radius == 0 else patch_points
         if not isinstance(points, int) or points < (1 if self.patch_radius == 0 else 3):
             raise InputError(
@@ -227,7 +210,7 @@ class ContactPlant:
                 value=patch_points,
                 valid="an integer >= 3",
             )
-        self.release_window = _positive("release_window", release_window, "a time >= 0 [s]", allow_zero=True)
+        self.release_window = positive_setting("release_window", release_window, "a time >= 0 [s]", allow_zero=True)
         self.robot = robot.copy()
         self.frames = tuple(grasp.frames)
         self._fids = [self.robot.frame_id(f) for f in self.frames]
@@ -235,7 +218,6 @@ class ContactPlant:
         self._grasp_q = None if grasp_q is None else self.robot.check_q(grasp_q)
         self._build_model()
         self._build_contacts(points)
-        self._solvers: dict[tuple[str, int], tuple[object, object, object]] = {}
         self.q = pin.neutral(self.model)
         self.v = np.zeros(self.model.nv)
 
@@ -284,25 +266,6 @@ class ContactPlant:
             for i in range(2)
         ]
 
-    def _make_settings(self, name: str) -> object:
-        s = pin.ADMMSolverSettings() if name == "admm" else pin.PGSSolverSettings()
-        s.solve_ncp = True
-        s.max_iterations = self.max_iterations
-        for key in ("feasibility", "complementarity"):
-            setattr(s, f"absolute_{key}_tol", self.tolerance)
-            setattr(s, f"relative_{key}_tol", self.tolerance)
-        return s
-
-    def _solver(self, name: str, size: int) -> tuple[object, object, object]:
-        """The solver, its result and settings for a problem of ``size`` rows."""
-        if (name, size) not in self._solvers:
-            if name == "admm":
-                made = (pin.ADMMConstraintSolver(size), pin.ADMMSolverResult())
-            else:
-                made = (pin.PGSConstraintSolver(size), pin.PGSSolverResult())
-            self._solvers[name, size] = (*made, self._make_settings(name))
-        return self._solvers[name, size]  # type: ignore[return-value]
-
     # ------------------------------------------------------------ state
     def reset(self, q0: np.ndarray, v0: np.ndarray, load_twist: np.ndarray | None = None) -> None:
         """Put the robot at (q0, v0) and the box at rest at its support pose.
@@ -331,8 +294,7 @@ class ContactPlant:
                 )
             self._initial_twist = tw
         self.supported = True
-        self._streak = 0
-        self._guess: dict[int, np.ndarray] = {}
+        self._impulses.reset()
 
     @property
     def q_robot(self) -> np.ndarray:
@@ -371,7 +333,7 @@ class ContactPlant:
         Raises :class:`PhysicsError` when the contact solve fails to converge
         for ``max_unconverged`` steps in a row.
         """
-        period = _positive("period", period, "a control period > 0 [s]")
+        period = positive_setting("period", period, "a control period > 0 [s]")
         n = round(period / self.step)
         if n < 1 or abs(n * self.step - period) > 1e-9 * period:
             raise InputError(
@@ -457,7 +419,7 @@ class ContactPlant:
             per = [gaps[i] for i in active for _ in self._offsets]
             corr = np.array([phi / h if phi > 0 else self.baumgarte * phi / h for phi in per])
             g[2::3] += corr
-            lam = self._solve(t, J @ MJt, g, models, datas, tuple(active), stats)
+            lam = self._impulses.solve(t, J @ MJt, g, models, datas, tuple(active), stats)
             v_next = v_free + MJt @ lam
             sigma = (J @ v_next).reshape(-1, 3)
             lam3 = lam.reshape(-1, 3)
@@ -479,42 +441,6 @@ class ContactPlant:
             if (normal > 1e-6).all() or t + h >= self.grasp_start + self.release_window - 1e-12:
                 self._release()
         return normal, tangential, slip, sliding, gaps, lost
-
-    def _solve(self, t: float, G: np.ndarray, g: np.ndarray, models: list, datas: list, key: tuple, stats: list):
-        """The contact impulses: the chosen solver warm-started from the last
-        step's impulses; if it reaches its iteration limit, the other solver
-        warm-started from its last iterate (our choice: ADMM alone stalls on
-        a few sliding steps of the patch's redundant points, PGS alone on the
-        step where the contacts close)."""
-        delassus = pin.DelassusOperatorDense(G)
-        guess = self._guess.get(key)
-        other = SOLVERS[1] if self.solver == SOLVERS[0] else SOLVERS[0]
-        for name in (self.solver, other):
-            solver, result, settings = self._solver(name, g.size)
-            if guess is None:
-                result.clearConstraintImpulseGuess()
-            else:
-                result.setConstraintImpulseGuess(guess)
-            ok = solver.solve(delassus, g, models, datas, settings, result)
-            guess = np.array(result.retrieveConstraintImpulses())
-            stats[0] = max(stats[0], int(result.iterations))
-            if ok:
-                break
-        residual = max(result.primal_feasibility, result.dual_feasibility, result.complementarity)
-        self._guess = {key: guess}
-        stats[1] = max(stats[1], float(residual))
-        if ok:
-            self._streak = 0
-        else:
-            stats[2] += 1
-            self._streak += 1
-            if self._streak >= self.max_unconverged:
-                raise PhysicsError(
-                    f"the contact solver did not converge for {self._streak} steps in a row "
-                    f"(residual {residual:.3g} at t = {t:.6g} s)",
-                    time=t,
-                )
-        return guess
 
     def _outputs(self, normal, tangential, slip, sliding, gaps, lost) -> dict:
         tn = np.linalg.norm(tangential, axis=1)

@@ -1,0 +1,125 @@
+"""The contact impulses of one time step, from Pinocchio's constraint solvers.
+
+:class:`ImpulseSolver` solves the frictional contact problem of a velocity-level
+step: find impulses ``lam`` in the friction cones (the NCP with De Saxce's
+correction, ``solve_ncp = True``) such that the constraint velocity
+``G lam + g`` complements them, with ``G = J M^-1 J^T`` (the Delassus matrix)
+and ``g`` the free constraint velocity. It warm-starts each solve from the last
+step's impulses, falls back to the other solver when one reaches its iteration
+limit, and raises :class:`PhysicsError` after ``max_unconverged`` failed steps
+in a row. Used by :mod:`dsc_framework.physics.contact`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import InputError, PhysicsError
+
+__all__ = ["SOLVERS", "ImpulseSolver", "positive_setting"]
+
+#: The constraint solvers of Pinocchio: ADMM and projected Gauss-Seidel.
+SOLVERS = ("admm", "pgs")
+
+
+def positive_setting(key: str, value: object, valid: str, *, allow_zero: bool = False) -> float:
+    """``value`` as a finite float > 0 (>= 0 with ``allow_zero``); else an
+    :class:`InputError` naming ``key``, the value and ``valid``."""
+    try:
+        x = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        x = math.nan
+    if not math.isfinite(x) or x < 0 or (x == 0 and not allow_zero):
+        raise InputError(f"contact plant {key} must be {valid}, got {value!r}", key=key, value=value, valid=valid)
+    return x
+
+
+class ImpulseSolver:
+    """Pinocchio's ADMM or PGS solver with warm start and fallback.
+
+    Args:
+        solver: "admm" or "pgs": the solver tried first.
+        tolerance: absolute and relative tolerance of feasibility and complementarity (> 0).
+        max_iterations: each solver's iteration limit per step (>= 1).
+        max_unconverged: failed steps in a row that raise :class:`PhysicsError` (>= 1).
+    """
+
+    def __init__(self, solver: str, tolerance: float, max_iterations: int, max_unconverged: int) -> None:
+        if solver not in SOLVERS:
+            raise InputError(
+                f"unknown contact solver {solver!r}; valid: {list(SOLVERS)}", key="solver", value=solver, valid=SOLVERS
+            )
+        self.order = (solver, SOLVERS[1] if solver == SOLVERS[0] else SOLVERS[0])
+        self.tolerance = positive_setting("tolerance", tolerance, "a tolerance > 0")
+        self.max_iterations = int(positive_setting("max_iterations", max_iterations, "an integer >= 1"))
+        self.max_unconverged = int(positive_setting("max_unconverged", max_unconverged, "an integer >= 1"))
+        self._solvers: dict[tuple[str, int], tuple[object, object, object]] = {}
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the warm start and the count of failed steps."""
+        self._guess: dict[tuple, np.ndarray] = {}
+        self._streak = 0
+
+    def _settings(self, name: str) -> object:
+        s = pin.ADMMSolverSettings() if name == "admm" else pin.PGSSolverSettings()
+        s.solve_ncp = True  # the exact Coulomb problem (the convex relaxation lets a sliding contact separate)
+        s.max_iterations = self.max_iterations
+        for key in ("feasibility", "complementarity"):
+            setattr(s, f"absolute_{key}_tol", self.tolerance)
+            setattr(s, f"relative_{key}_tol", self.tolerance)
+        return s
+
+    def _solver(self, name: str, size: int) -> tuple[object, object, object]:
+        """The solver, its result and settings for a problem of ``size`` rows (made once)."""
+        if (name, size) not in self._solvers:
+            if name == "admm":
+                made = (pin.ADMMConstraintSolver(size), pin.ADMMSolverResult())
+            else:
+                made = (pin.PGSConstraintSolver(size), pin.PGSSolverResult())
+            self._solvers[name, size] = (*made, self._settings(name))
+        return self._solvers[name, size]
+
+    def solve(
+        self, t: float, G: np.ndarray, g: np.ndarray, models: list, datas: list, key: tuple, stats: list
+    ) -> np.ndarray:
+        """The impulses of the constraints ``models`` (the active set ``key``).
+
+        The first solver is warm-started from the last impulses of the same
+        active set; if it reaches its iteration limit, the other one from its
+        last iterate (our choice: ADMM alone stalls on a few sliding steps of a
+        patch's redundant points, PGS alone on the step where contacts close).
+        ``stats`` (largest iterations, largest residual, failed steps) is
+        updated; :class:`PhysicsError` after ``max_unconverged`` failures in a row.
+        """
+        delassus = pin.DelassusOperatorDense(G)
+        guess = self._guess.get(key)
+        for name in self.order:
+            solver, result, settings = self._solver(name, g.size)
+            if guess is None:
+                result.clearConstraintImpulseGuess()
+            else:
+                result.setConstraintImpulseGuess(guess)
+            ok = solver.solve(delassus, g, models, datas, settings, result)
+            guess = np.array(result.retrieveConstraintImpulses())
+            stats[0] = max(stats[0], int(result.iterations))
+            if ok:
+                break
+        residual = float(max(result.primal_feasibility, result.dual_feasibility, result.complementarity))
+        self._guess = {key: guess}
+        stats[1] = max(stats[1], residual)
+        if ok:
+            self._streak = 0
+            return guess
+        stats[2] += 1
+        self._streak += 1
+        if self._streak >= self.max_unconverged:
+            raise PhysicsError(
+                f"the contact solver did not converge for {self._streak} steps in a row "
+                f"(residual {residual:.3g} at t = {t:.6g} s)",
+                time=t,
+            )
+        return guess

@@ -37,7 +37,9 @@ Model (our choices, not the paper's; docs/contact.md has the measurements):
   its face (the box's size); it is then left out of the solve.
 * Friction: static = kinetic = ``mu`` (Coulomb), solved as the exact
   nonlinear complementarity problem (``solve_ncp = True``: the convex
-  relaxation lets a sliding contact separate).
+  relaxation lets a sliding contact separate) by Pinocchio's ADMM solver
+  (default; it handles the patch's redundant points), warm-started from the
+  last step, with PGS as the fallback (:mod:`~dsc_framework.physics.impulses`).
 * Time stepping: velocity level (semi-implicit Euler), the torque held over the
   control period, the disturbance ``W(t)`` and the damping ``B v`` (Pinocchio
   reads ``model.damping`` but applies it nowhere) evaluated at each step's
@@ -213,7 +215,6 @@ class ContactPlant:
         self.release_window = positive_setting("release_window", release_window, "a time >= 0 [s]", allow_zero=True)
         self.robot = robot.copy()
         self.frames = tuple(grasp.frames)
-        self._fids = [self.robot.frame_id(f) for f in self.frames]
         self.axes = load_axes(grasp.normal, self.robot.gravity)
         self._grasp_q = None if grasp_q is None else self.robot.check_q(grasp_q)
         self._build_model()
@@ -270,9 +271,9 @@ class ContactPlant:
     def reset(self, q0: np.ndarray, v0: np.ndarray, load_twist: np.ndarray | None = None) -> None:
         """Put the robot at (q0, v0) and the box at rest at its support pose.
 
-        ``load_twist`` (world-aligned linear and angular velocity, 6 numbers)
-        starts the box moving instead (for studies); it is kept only once the
-        support has released the box.
+        ``load_twist`` (world-aligned linear [m/s] and angular [rad/s]
+        velocity, 6 numbers) is given to the box when the support releases it
+        (for studies; default: at rest).
         """
         q0 = self.robot.check_q(q0)
         v0 = self.robot.check_v(v0, "v0")
@@ -306,20 +307,24 @@ class ContactPlant:
         """The robot's velocity [nv] (a copy)."""
         return self.v[: self.nv_robot].copy()
 
+    def _box_rotation(self) -> np.ndarray:
+        x, y, z, w = self.q[self.nq_robot + 3 : self.nq_robot + 7]
+        return pin.Quaternion(w, x, y, z).matrix()
+
     def load_twist(self) -> np.ndarray:
-        """The box's linear and angular velocity, world axes (6)."""
-        R = pin.Quaternion(self.q[self.nq_robot + 6], *self.q[self.nq_robot + 3 : self.nq_robot + 6]).matrix()
+        """The box's linear and angular velocity, world axes (6). (The free
+        flyer's velocity is in the box's own frame: rotated here.)"""
+        R = self._box_rotation()
         return np.concatenate([R @ self.v[self.nv_robot : self.nv_robot + 3], R @ self.v[self.nv_robot + 3 :]])
 
     def _release(self) -> None:
         self.supported = False
         if self._initial_twist is not None:
-            R = pin.Quaternion(self.q[self.nq_robot + 6], *self.q[self.nq_robot + 3 : self.nq_robot + 6]).matrix()
+            R = self._box_rotation()
             self.v[self.nv_robot :] = np.concatenate([R.T @ self._initial_twist[:3], R.T @ self._initial_twist[3:]])
 
     def energy(self) -> float:
         """The whole system's kinetic plus potential energy [J] (robot and box)."""
-        pin.computeAllTerms(self.model, self.data, self.q, self.v)
         return float(pin.computeKineticEnergy(self.model, self.data, self.q, self.v)) + float(
             pin.computePotentialEnergy(self.model, self.data, self.q)
         )

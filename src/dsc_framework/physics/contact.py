@@ -60,7 +60,7 @@ import pinocchio as pin
 from ..errors import InputError
 from ..model.robot import RobotModel
 from .grasp import FrictionGrasp
-from .impulses import SOLVERS, ImpulseSolver, positive_setting
+from .impulses import SOLVERS, ImpulseSolver, SolveStats, positive_setting
 
 __all__ = ["ContactPlant", "ContactRecord", "SOLVERS", "STATES", "load_axes"]
 
@@ -348,7 +348,7 @@ class ContactPlant:
                 valid=f"a step h with period / h a whole number (e.g. {period / max(n, 1)!r} s)",
             )
         u = self.robot.check_v(u, "u")
-        stats = [0, 0.0, 0]  # largest iterations, largest residual, unconverged steps
+        stats = SolveStats()
         for k in range(n):
             t = t0 + k * self.step
             w = np.zeros(self.nv_robot) if disturbance is None else self.robot.check_v(disturbance(t), "W(t)")  # type: ignore[operator]
@@ -357,9 +357,9 @@ class ContactPlant:
         return ContactRecord(
             time=t0 + period,
             supported=self.supported,
-            iterations=stats[0],
-            residual=stats[1],
-            unconverged=stats[2],
+            iterations=stats.iterations,
+            residual=stats.residual,
+            unconverged=stats.unconverged,
             **out,
         )
 
@@ -388,7 +388,7 @@ class ContactPlant:
             cm.calc(self.model, d, cd)
         return gap, False
 
-    def _substep(self, t: float, tau_robot: np.ndarray, stats: list) -> tuple:
+    def _substep(self, t: float, tau_robot: np.ndarray, stats: SolveStats) -> tuple:
         m, d, h, nvr = self.model, self.data, self.step, self.nv_robot
         q, v = self.q, self.v
         pin.computeJointJacobians(m, d, q)

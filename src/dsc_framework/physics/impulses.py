@@ -13,16 +13,28 @@ in a row. Used by :mod:`dsc_framework.physics.contact`.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
 from ..errors import InputError, PhysicsError
 
-__all__ = ["SOLVERS", "ImpulseSolver", "positive_setting"]
+__all__ = ["SOLVERS", "ImpulseSolver", "SolveStats", "positive_setting"]
 
 #: The constraint solvers of Pinocchio: ADMM and projected Gauss-Seidel.
 SOLVERS = ("admm", "pgs")
+
+
+@dataclass
+class SolveStats:
+    """What the solves of one control period did: the largest iteration count,
+    the largest residual, and the number of steps that did not converge."""
+
+    iterations: int = 0
+    residual: float = 0.0
+    unconverged: int = 0
 
 
 def positive_setting(key: str, value: object, valid: str, *, allow_zero: bool = False) -> float:
@@ -56,7 +68,7 @@ class ImpulseSolver:
         self.tolerance = positive_setting("tolerance", tolerance, "a tolerance > 0")
         self.max_iterations = int(positive_setting("max_iterations", max_iterations, "an integer >= 1"))
         self.max_unconverged = int(positive_setting("max_unconverged", max_unconverged, "an integer >= 1"))
-        self._solvers: dict[tuple[str, int], tuple[object, object, object]] = {}
+        self._solvers: dict[tuple[str, int], tuple[Any, Any, Any]] = {}
         self.reset()
 
     def reset(self) -> None:
@@ -64,7 +76,7 @@ class ImpulseSolver:
         self._guess: dict[tuple, np.ndarray] = {}
         self._streak = 0
 
-    def _settings(self, name: str) -> object:
+    def _settings(self, name: str) -> Any:
         s = pin.ADMMSolverSettings() if name == "admm" else pin.PGSSolverSettings()
         s.solve_ncp = True  # the exact Coulomb problem (the convex relaxation lets a sliding contact separate)
         s.max_iterations = self.max_iterations
@@ -73,7 +85,7 @@ class ImpulseSolver:
             setattr(s, f"relative_{key}_tol", self.tolerance)
         return s
 
-    def _solver(self, name: str, size: int) -> tuple[object, object, object]:
+    def _solver(self, name: str, size: int) -> tuple[Any, Any, Any]:
         """The solver, its result and settings for a problem of ``size`` rows (made once)."""
         if (name, size) not in self._solvers:
             if name == "admm":
@@ -84,7 +96,7 @@ class ImpulseSolver:
         return self._solvers[name, size]
 
     def solve(
-        self, t: float, G: np.ndarray, g: np.ndarray, models: list, datas: list, key: tuple, stats: list
+        self, t: float, G: np.ndarray, g: np.ndarray, models: list, datas: list, key: tuple, stats: SolveStats
     ) -> np.ndarray:
         """The impulses of the constraints ``models`` (the active set ``key``).
 
@@ -92,11 +104,11 @@ class ImpulseSolver:
         active set; if it reaches its iteration limit, the other one from its
         last iterate (our choice: ADMM alone stalls on a few sliding steps of a
         patch's redundant points, PGS alone on the step where contacts close).
-        ``stats`` (largest iterations, largest residual, failed steps) is
-        updated; :class:`PhysicsError` after ``max_unconverged`` failures in a row.
+        ``stats`` is updated; :class:`PhysicsError` after ``max_unconverged`` failures in a row.
         """
         delassus = pin.DelassusOperatorDense(G)
         guess = self._guess.get(key)
+        ok, result = False, None
         for name in self.order:
             solver, result, settings = self._solver(name, g.size)
             if guess is None:
@@ -105,16 +117,17 @@ class ImpulseSolver:
                 result.setConstraintImpulseGuess(guess)
             ok = solver.solve(delassus, g, models, datas, settings, result)
             guess = np.array(result.retrieveConstraintImpulses())
-            stats[0] = max(stats[0], int(result.iterations))
+            stats.iterations = max(stats.iterations, int(result.iterations))
             if ok:
                 break
+        assert result is not None and guess is not None
         residual = float(max(result.primal_feasibility, result.dual_feasibility, result.complementarity))
         self._guess = {key: guess}
-        stats[1] = max(stats[1], residual)
+        stats.residual = max(stats.residual, residual)
         if ok:
             self._streak = 0
             return guess
-        stats[2] += 1
+        stats.unconverged += 1
         self._streak += 1
         if self._streak >= self.max_unconverged:
             raise PhysicsError(

@@ -134,7 +134,7 @@ def test_energy_does_not_grow_without_damping_and_torque(paper, mu):
         energy.append(plant.energy())
         states.update(rec.states)
     rise = np.diff(energy).max()
-    # Measured: the largest rise per step is 8e-10 J of 0.093 J (free motion's integrator error).
+    # Measured: the energy falls at every step (by at least 2.6e-10 J); the margin allows 9e-9 J.
     assert rise < 1e-7 * energy[0]
     assert energy[-1] < energy[0]  # the impact is plastic
     assert "stick" in states or "slip" in states  # the contacts did act

@@ -205,6 +205,20 @@ def test_the_disturbance_enters_like_a_negative_torque(paper):
     assert np.abs(runs[0]).max() > 0
 
 
+def test_free_motion_is_eq_8(paper):
+    """Without contact, one step is v+ = v + h q'' with q'' from eq. 8 (ABA, B v, the disturbance)."""
+    robot, grasp, q_hold = paper
+    plant = ContactPlant(robot, grasp, step=1e-4, grasp_start=np.inf, grasp_q=robot.neutral())
+    q0, v0 = q_hold + 0.1, np.array([0.3, -0.2, 0.5, 0.1])
+    u, w = np.array([5.0, -3.0, 2.0, 1.0]), np.array([0.5, 0.2, -0.1, 0.3])
+    plant.reset(q0, v0)
+    rec = plant.advance(0.0, 1e-4, u, lambda t: w)
+    v1 = v0 + 1e-4 * robot.forward_dynamics(q0, v0, u - w)
+    np.testing.assert_allclose(plant.v_robot, v1, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(plant.q_robot, q0 + 1e-4 * v1, rtol=0, atol=1e-14)
+    assert rec.states == ("lost", "lost") and rec.supported
+
+
 def test_persistent_non_convergence_is_a_physics_error(paper):
     """One iteration (of each solver) is too few to close the contacts: every
     step fails, recorded in the records until the third in a row raises."""

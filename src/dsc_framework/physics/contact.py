@@ -219,8 +219,7 @@ class ContactPlant:
         self._grasp_q = None if grasp_q is None else self.robot.check_q(grasp_q)
         self._build_model()
         self._build_contacts(points)
-        self.q = pin.neutral(self.model)
-        self.v = np.zeros(self.model.nv)
+        self.reset(self.robot.neutral() if self._grasp_q is None else self._grasp_q, np.zeros(self.nv_robot))
 
     # ------------------------------------------------------------ building
     def _build_model(self) -> None:

@@ -1,0 +1,473 @@
+r"""``ContactPlant``: the load as a rigid body held by two frictional contacts.
+
+The robot of a :class:`~dsc_framework.model.robot.RobotModel` and a
+free-floating box (the load) form one Pinocchio model (``pin.appendModel``).
+Each tool frame of a :class:`~dsc_framework.physics.grasp.FrictionGrasp`
+touches its face of the box through a small patch of point contacts with
+Coulomb friction (the friction cone of eq. 4-5, here a law of the contact
+rather than a bound on a planned squeeze); Pinocchio's constraint solver finds
+the contact impulses each step. The robot part obeys the paper's eq. 8,
+
+.. math::  M q'' + C(q, q') q' + G + B q' = u + J^T F - W,
+
+with ``J^T F`` now the contacts' forces instead of eq. 6-7's planned ones.
+
+Model (our choices, not the paper's; docs/contact.md has the measurements):
+
+* The box: ``Inertia.FromBox(m, x, y, z)`` (uniform density). Its body axes are
+  ``e1`` = the grasp normal (from contact 2 to contact 1), ``e3`` = the part of
+  ``-gravity`` across ``e1`` ("up"; any unit vector across ``e1`` when gravity
+  is along it), ``e2 = e3 x e1``; ``grasp.size`` is its extent along
+  ``(e1, e2, e3)``. Contact 1 touches the ``+e1`` face, contact 2 the ``-e1``
+  face (the normal points from contact 2 to contact 1, as in ``FrictionGrasp``).
+* Its pose at rest: centred between the two tool frames in the grasp
+  configuration (the robot's configuration at the grasp start).
+* A support holds the box fixed there (its velocity zero; the tips may still
+  touch it) until the grasp start; from then on it is released as soon as both
+  contacts carry a normal force, or at the latest ``release_window`` seconds
+  after the grasp start.
+* A contact patch: ``patch_points`` points on a circle of radius
+  ``patch_radius`` in the face plane, centred on the tip's projection onto the
+  face (one point at the projection when the radius is 0). The box-side points
+  follow the tip along the face and the tip-side points are placed on the
+  face's plane around the tip each step (a pad that conforms to the face between
+  steps, rigid within one). The patch gives the torsional friction a point
+  contact lacks (without it a held box rolls freely about the line through the
+  two contacts). The contact is *lost* while the tip's projection lies outside
+  its face (the box's size); it is then left out of the solve.
+* Friction: static = kinetic = ``mu`` (Coulomb), solved as the exact
+  nonlinear complementarity problem (``solve_ncp = True``: the convex
+  relaxation lets a sliding contact separate) by Pinocchio's ADMM solver
+  (default; it handles the patch's redundant points), warm-started from the
+  last step, with PGS as the fallback (:mod:`~dsc_framework.physics.impulses`).
+* Time stepping: velocity level (semi-implicit Euler), the torque held over the
+  control period, the disturbance ``W(t)`` and the damping ``B v`` (Pinocchio
+  reads ``model.damping`` but applies it nowhere) evaluated at each step's
+  start. Drift: a gap ``phi > 0`` enters the free constraint velocity as
+  ``phi / h`` (a contact closes only when the tip would reach the face within
+  the step); a penetration ``phi < 0`` as ``baumgarte * phi / h`` (that
+  fraction of it is removed per step).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import InputError
+from ..model.robot import RobotModel
+from .grasp import FrictionGrasp
+from .impulses import SOLVERS, ImpulseSolver, SolveStats, positive_setting
+
+__all__ = ["ContactPlant", "ContactRecord", "SOLVERS", "STATES", "load_axes"]
+
+#: A contact's states: stick, slip, open (no normal force), lost (the tip left its face).
+STATES = ("stick", "slip", "open", "lost")
+#: A contact point slides when it moves faster than STICK_SPEED [m/s] along the face
+#: with its friction at least CONE_EDGE times mu times its normal force (our choice:
+#: the solver's tolerance leaves sticking points creeping at up to a few um/s).
+STICK_SPEED = 1e-6
+CONE_EDGE = 0.99
+
+
+@dataclass(frozen=True)
+class ContactRecord:
+    """The plant's state at the end of a control period.
+
+    Attributes:
+        time: the time [s] at the period's end.
+        position: the box's centre [m], world frame.
+        quaternion: the box's orientation (x, y, z, w), world frame.
+        twist: the box's linear [m/s] and angular [rad/s] velocity, world axes, shape (6,).
+        normal: each contact's normal force [N] (on the box, along its face's inward normal), shape (2,).
+        tangential: each contact's friction force on the box [N], world axes, shape (2, 3).
+        tangential_norm: the friction forces' magnitudes [N], shape (2,).
+        friction_use: |f_t| / (mu f_n) per contact (0 when open or lost).
+        slip_speed: each contact's largest tangential slip speed over its patch [m/s].
+        states: each contact's state, one of :data:`STATES`.
+        violation: the deepest penetration of a tip into its face [m] (0 when none).
+        iterations: the solver's largest iteration count over the period's steps.
+        residual: the solver's largest residual (feasibility, complementarity) over the period.
+        unconverged: the steps of the period whose solve did not converge.
+        supported: whether the support still held the box at the period's end.
+    """
+
+    time: float
+    position: np.ndarray
+    quaternion: np.ndarray
+    twist: np.ndarray
+    normal: np.ndarray
+    tangential: np.ndarray
+    tangential_norm: np.ndarray
+    friction_use: np.ndarray
+    slip_speed: np.ndarray
+    states: tuple[str, str]
+    violation: float
+    iterations: int
+    residual: float
+    unconverged: int
+    supported: bool
+
+
+def load_axes(normal: np.ndarray, gravity: np.ndarray) -> np.ndarray:
+    """The box's body axes (e1, e2, e3) as the columns of a rotation matrix: e1
+    the grasp normal, e3 "up" (``-gravity`` made orthogonal to e1), e2 = e3 x e1."""
+    e1 = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
+    up = -np.asarray(gravity, dtype=float)
+    up = up - (up @ e1) * e1
+    if np.linalg.norm(up) < 1e-9:  # gravity along the normal (or none): any axis across e1
+        trial = np.eye(3)[int(np.argmin(np.abs(e1)))]
+        up = trial - (trial @ e1) * e1
+    e3 = up / np.linalg.norm(up)
+    return np.column_stack([e1, np.cross(e3, e1), e3])
+
+
+class ContactPlant:
+    """The robot and its load as one multibody system with frictional contacts.
+
+    Args:
+        robot: the robot (copied).
+        grasp: the load's mass, size and friction, and the two tool frames.
+        step: the plant's time step h [s] (it must divide every control period).
+        grasp_start: the time [s] from which the support may release the box
+            (``inf``: never; the robot then moves alone beside a fixed box).
+        grasp_q: the robot configuration at the grasp start (puts the box);
+            None: the configuration given to :meth:`reset`.
+        mass, size, mu: override the grasp's load mass [kg], size [m] and friction coefficient.
+        baumgarte: the fraction of a penetration removed per step, in (0, 1].
+        solver: "admm" (default) or "pgs", Pinocchio's ADMM or projected Gauss-Seidel.
+        tolerance: the solver's absolute and relative tolerance (> 0).
+        max_iterations: the solver's iteration limit per step (>= 1).
+        max_unconverged: consecutive unconverged steps after which
+            :meth:`advance` raises :class:`PhysicsError` (>= 1).
+        patch_radius: the contact patch's radius [m] (0: a single point contact).
+        patch_points: the number of points on the patch's circle (>= 3 with a radius).
+        release_window: the longest time [s] after the grasp start that the
+            support waits for both contacts to close.
+    """
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        grasp: FrictionGrasp,
+        *,
+        step: float,
+        grasp_start: float,
+        grasp_q: np.ndarray | None = None,
+        mass: float | None = None,
+        size: tuple[float, float, float] | None = None,
+        mu: float | None = None,
+        baumgarte: float = 0.2,
+        solver: str = "admm",
+        tolerance: float = 1e-7,
+        max_iterations: int = 1000,
+        max_unconverged: int = 20,
+        patch_radius: float = 0.003,
+        patch_points: int = 3,
+        release_window: float = 0.05,
+    ) -> None:
+        self.step = positive_setting("step", step, "a time step > 0 [s]")
+        self.grasp_start = float(grasp_start)
+        if math.isnan(self.grasp_start) or self.grasp_start == -math.inf:
+            raise InputError(
+                f"contact plant grasp_start must be a time [s] (inf: never), got {grasp_start!r}",
+                key="grasp_start",
+                value=grasp_start,
+                valid="a time [s] or inf",
+            )
+        self.mass = positive_setting("mass", grasp.mass if mass is None else mass, "a mass > 0 [kg]")
+        self.mu = positive_setting("mu", grasp.mu if mu is None else mu, "a friction coefficient > 0")
+        raw = grasp.size if size is None else size
+        try:
+            sizes = tuple(float(x) for x in raw)
+        except (TypeError, ValueError):
+            sizes = ()
+        if len(sizes) != 3 or not all(math.isfinite(x) and x > 0 for x in sizes):
+            raise InputError(
+                f"contact plant size must be 3 lengths > 0 [m], got {raw!r}",
+                key="size",
+                value=raw,
+                valid="3 lengths > 0 [m]",
+            )
+        self.size = sizes
+        self.baumgarte = positive_setting("baumgarte", baumgarte, "a fraction in (0, 1]")
+        if self.baumgarte > 1:
+            raise InputError(
+                f"contact plant baumgarte must be a fraction in (0, 1], got {baumgarte!r}",
+                key="baumgarte",
+                value=baumgarte,
+                valid="a fraction in (0, 1]",
+            )
+        self.solver = solver
+        self._impulses = ImpulseSolver(solver, tolerance, max_iterations, max_unconverged)
+        self.patch_radius = positive_setting("patch_radius", patch_radius, "a radius >= 0 [m]", allow_zero=True)
+        points = 1 if self.patch_radius == 0 else patch_points
+        if not isinstance(points, int) or points < (1 if self.patch_radius == 0 else 3):
+            raise InputError(
+                f"contact plant patch_points must be an integer >= 3 for a patch, got {patch_points!r}",
+                key="patch_points",
+                value=patch_points,
+                valid="an integer >= 3",
+            )
+        self.release_window = positive_setting("release_window", release_window, "a time >= 0 [s]", allow_zero=True)
+        self.robot = robot.copy()
+        self.frames = tuple(grasp.frames)
+        self.axes = load_axes(grasp.normal, self.robot.gravity)
+        self._grasp_q = None if grasp_q is None else self.robot.check_q(grasp_q)
+        self._build_model()
+        self._build_contacts(points)
+        self.reset(self.robot.neutral() if self._grasp_q is None else self._grasp_q, np.zeros(self.nv_robot))
+
+    # ------------------------------------------------------------ building
+    def _build_model(self) -> None:
+        box = pin.Model()
+        joint = box.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "load_joint")
+        box.appendBodyToJoint(joint, pin.Inertia.FromBox(self.mass, *self.size), pin.SE3.Identity())
+        box.addBodyFrame("load", joint, pin.SE3.Identity(), 0)
+        self.model = pin.appendModel(self.robot.model, box, 0, pin.SE3.Identity())
+        self.model.gravity = self.robot.model.gravity  # appendModel does not keep the robot's gravity
+        self.data = self.model.createData()
+        self.nq_robot, self.nv_robot = self.robot.nq, self.robot.nv
+        self._box_joint = self.model.getJointId("load_joint")
+        self._tip_frames = [self.model.getFrameId(f) for f in self.frames]
+        self._tip_joints = [self.model.frames[f].parentJoint for f in self._tip_frames]
+        self._damping = np.zeros(self.model.nv)
+        self._damping[: self.nv_robot] = self.robot.damping
+        self._lower = np.tril_indices(self.model.nv, -1)
+
+    def _build_contacts(self, points: int) -> None:
+        # Face frames in the box's body frame: z = the face's outward normal (the cone's axis).
+        e1, e2, e3 = np.eye(3)
+        self._face_R = [np.column_stack([e2, e3, e1]), np.column_stack([e3, e2, -e1])]
+        angles = 2.0 * np.pi * np.arange(points) / points
+        #: The patch's points in the face plane, box axes, shape (points, 3).
+        self._offsets = self.patch_radius * (np.cos(angles)[:, None] * e2 + np.sin(angles)[:, None] * e3)
+        self._contacts: list[list[pin.ConstraintModel]] = []
+        self._cdatas: list[list[pin.ConstraintData]] = []
+        for i in range(2):
+            models, datas = [], []
+            for _ in range(points):
+                face = pin.SE3(self._face_R[i], np.zeros(3))
+                pc = pin.PointContactConstraintModel(
+                    self.model, self._box_joint, face, self._tip_joints[i], pin.SE3.Identity()
+                )
+                pc.setFriction(self.mu)
+                cm = pin.ConstraintModel(pc)
+                models.append(cm)
+                datas.append(cm.createData())
+            self._contacts.append(models)
+            self._cdatas.append(datas)
+        # (model, data, the model's point contact by reference) of each patch point.
+        self._points = [
+            [(cm, cd, cm.extract()) for cm, cd in zip(self._contacts[i], self._cdatas[i], strict=True)]
+            for i in range(2)
+        ]
+
+    # ------------------------------------------------------------ state
+    def reset(self, q0: np.ndarray, v0: np.ndarray, load_twist: np.ndarray | None = None) -> None:
+        """Put the robot at (q0, v0) and the box at rest at its support pose.
+
+        ``load_twist`` (world-aligned linear [m/s] and angular [rad/s]
+        velocity, 6 numbers) is given to the box when the support releases it
+        (for studies; default: at rest).
+        """
+        q0 = self.robot.check_q(q0)
+        v0 = self.robot.check_v(v0, "v0")
+        qg = q0 if self._grasp_q is None else self._grasp_q
+        tips = [self.robot.frame_position(qg, f) for f in self.frames]
+        quat = pin.Quaternion(self.axes).coeffs()  # (x, y, z, w)
+        self._support_pose = np.concatenate([0.5 * (tips[0] + tips[1]), quat])
+        self.q = np.concatenate([q0, self._support_pose])
+        self.v = np.concatenate([v0, np.zeros(6)])
+        self._initial_twist = None
+        if load_twist is not None:
+            tw = np.asarray(load_twist, dtype=float).reshape(-1)
+            if tw.shape != (6,) or not np.all(np.isfinite(tw)):
+                raise InputError(
+                    f"load_twist must be 6 finite numbers, got {load_twist!r}",
+                    key="load_twist",
+                    value=load_twist,
+                    valid="6 finite numbers (linear [m/s], angular [rad/s])",
+                )
+            self._initial_twist = tw
+        self.supported = True
+        self._impulses.reset()
+
+    @property
+    def q_robot(self) -> np.ndarray:
+        """The robot's configuration [nq] (a copy)."""
+        return self.q[: self.nq_robot].copy()
+
+    @property
+    def v_robot(self) -> np.ndarray:
+        """The robot's velocity [nv] (a copy)."""
+        return self.v[: self.nv_robot].copy()
+
+    def _box_rotation(self) -> np.ndarray:
+        x, y, z, w = self.q[self.nq_robot + 3 : self.nq_robot + 7]
+        return pin.Quaternion(w, x, y, z).matrix()
+
+    def load_twist(self) -> np.ndarray:
+        """The box's linear and angular velocity, world axes (6). (The free
+        flyer's velocity is in the box's own frame: rotated here.)"""
+        R = self._box_rotation()
+        return np.concatenate([R @ self.v[self.nv_robot : self.nv_robot + 3], R @ self.v[self.nv_robot + 3 :]])
+
+    def _release(self) -> None:
+        self.supported = False
+        if self._initial_twist is not None:
+            R = self._box_rotation()
+            self.v[self.nv_robot :] = np.concatenate([R.T @ self._initial_twist[:3], R.T @ self._initial_twist[3:]])
+
+    def energy(self) -> float:
+        """The whole system's kinetic plus potential energy [J] (robot and box)."""
+        return float(pin.computeKineticEnergy(self.model, self.data, self.q, self.v)) + float(
+            pin.computePotentialEnergy(self.model, self.data, self.q)
+        )
+
+    # ------------------------------------------------------------ stepping
+    def advance(self, t0: float, period: float, u: np.ndarray, disturbance: object | None = None) -> ContactRecord:
+        """Integrate one control period from ``t0`` with the torque ``u`` held.
+
+        ``disturbance`` is a callable ``W(t)`` [N m] (nv of the robot) subtracted
+        from the torque (eq. 8), or None. Returns the record at ``t0 + period``.
+        Raises :class:`PhysicsError` when the contact solve fails to converge
+        for ``max_unconverged`` steps in a row.
+        """
+        period = positive_setting("period", period, "a control period > 0 [s]")
+        n = round(period / self.step)
+        if n < 1 or abs(n * self.step - period) > 1e-9 * period:
+            raise InputError(
+                f"the plant step {self.step!r} s does not divide the control period {period!r} s",
+                key="step",
+                value=self.step,
+                valid=f"a step h with period / h a whole number (e.g. {period / max(n, 1)!r} s)",
+            )
+        u = self.robot.check_v(u, "u")
+        stats = SolveStats()
+        for k in range(n):
+            t = t0 + k * self.step
+            w = np.zeros(self.nv_robot) if disturbance is None else self.robot.check_v(disturbance(t), "W(t)")  # type: ignore[operator]
+            raw = self._substep(t, u - w, stats)
+        out = self._outputs(*raw)  # the period's last step
+        return ContactRecord(
+            time=t0 + period,
+            supported=self.supported,
+            iterations=stats.iterations,
+            residual=stats.residual,
+            unconverged=stats.unconverged,
+            **out,
+        )
+
+    def _contact_points(self, i: int, R_box: np.ndarray, p_box: np.ndarray) -> tuple[float, bool]:
+        """Place contact i's patch at its tip (the box at ``p_box``, rotated by
+        ``R_box``) and compute its constraint; return (gap [m], lost)."""
+        d = self.data
+        p = d.oMf[self._tip_frames[i]].translation
+        pb = R_box.T @ (p - p_box)
+        sign = 1.0 if i == 0 else -1.0
+        gap = sign * pb[0] - 0.5 * self.size[0]
+        if abs(pb[1]) > 0.5 * self.size[1] or abs(pb[2]) > 0.5 * self.size[2]:
+            return gap, True
+        oMj = d.oMi[self._tip_joints[i]]
+        Rj = oMj.rotation
+        R_jb = Rj.T @ R_box
+        R2 = R_jb @ self._face_R[i]
+        box_side = np.array([sign * 0.5 * self.size[0], pb[1], pb[2]]) + self._offsets
+        tip_side = Rj.T @ (p - oMj.translation) + self._offsets @ R_jb.T
+        # In place: the placements' translation and rotation are references into the constraint.
+        for k, (cm, cd, pc) in enumerate(self._points[i]):
+            pc.joint1_placement.translation[:] = box_side[k]
+            second = pc.joint2_placement
+            second.translation[:] = tip_side[k]
+            second.rotation[:] = R2
+            cm.calc(self.model, d, cd)
+        return gap, False
+
+    def _substep(self, t: float, tau_robot: np.ndarray, stats: SolveStats) -> tuple:
+        m, d, h, nvr = self.model, self.data, self.step, self.nv_robot
+        q, v = self.q, self.v
+        pin.computeJointJacobians(m, d, q)
+        pin.updateFramePlacements(m, d)
+        pin.crba(m, d, q)
+        Minv = np.array(pin.computeMinverse(m, d, q))
+        Minv[self._lower] = Minv.T[self._lower]  # Pinocchio fills the upper triangle
+        if self.supported:
+            Minv[nvr:, :] = 0.0
+            Minv[:, nvr:] = 0.0
+        tau = np.zeros(m.nv)
+        tau[:nvr] = tau_robot
+        tau -= self._damping * v  # B v, applied here (eq. 8)
+        v_free = v + h * (Minv @ (tau - pin.nle(m, d, q, v)))
+        if self.supported:
+            v_free[nvr:] = 0.0
+        oMb = d.oMi[self._box_joint]
+        R_box, p_box = oMb.rotation, oMb.translation
+        gaps, lost = [0.0, 0.0], [True, True]
+        models, datas, active = [], [], []
+        for i in range(2):
+            gaps[i], lost[i] = self._contact_points(i, R_box, p_box)
+            if not lost[i]:
+                models += self._contacts[i]
+                datas += self._cdatas[i]
+                active.append(i)
+        normal, tangential, slip, sliding = np.zeros(2), np.zeros((2, 3)), np.zeros(2), [False, False]
+        v_next = v_free
+        if models:
+            J = pin.getConstraintsJacobian(m, d, models, datas)
+            MJt = Minv @ J.T
+            g = J @ v_free
+            per = [gaps[i] for i in active for _ in self._offsets]
+            corr = np.array([phi / h if phi > 0 else self.baumgarte * phi / h for phi in per])
+            g[2::3] += corr
+            lam = self._impulses.solve(t, J @ MJt, g, models, datas, tuple(active), stats)
+            v_next = v_free + MJt @ lam
+            sigma = (J @ v_next).reshape(-1, 3)
+            lam3 = lam.reshape(-1, 3)
+            npts = len(self._offsets)
+            for j, i in enumerate(active):
+                block = slice(j * npts, (j + 1) * npts)
+                # The impulse acts on the tip (body 2); the box gets its opposite.
+                normal[i] = lam3[block, 2].sum() / h
+                ft_face = -lam3[block, :2].sum(axis=0) / h
+                tangential[i] = R_box @ self._face_R[i][:, :2] @ ft_face
+                speed = np.linalg.norm(sigma[block, :2], axis=1)
+                slip[i] = float(speed.max())
+                # Sliding: a point that moves and whose friction is on its cone's edge.
+                edge = np.linalg.norm(lam3[block, :2], axis=1) >= CONE_EDGE * self.mu * lam3[block, 2]
+                sliding[i] = bool(np.any((speed > STICK_SPEED) & edge & (lam3[block, 2] > 0)))
+        self.v = v_next
+        self.q = pin.integrate(m, q, h * v_next)
+        if self.supported and t >= self.grasp_start - 1e-12:
+            if (normal > 1e-6).all() or t + h >= self.grasp_start + self.release_window - 1e-12:
+                self._release()
+        return normal, tangential, slip, sliding, gaps, lost
+
+    def _outputs(self, normal, tangential, slip, sliding, gaps, lost) -> dict:
+        tn = np.linalg.norm(tangential, axis=1)
+        use = np.where(normal > 0, tn / (self.mu * np.maximum(normal, 1e-300)), 0.0)
+        states = []
+        for i in range(2):
+            if lost[i]:
+                states.append("lost")
+            elif normal[i] <= 1e-6:
+                states.append("open")
+            else:
+                states.append("slip" if sliding[i] else "stick")
+        depth = max([-gaps[i] for i in range(2) if not lost[i]] + [0.0])
+        nq = self.nq_robot
+        return dict(
+            position=self.q[nq : nq + 3].copy(),
+            quaternion=self.q[nq + 3 : nq + 7].copy(),
+            twist=self.load_twist(),
+            normal=normal,
+            tangential=tangential,
+            tangential_norm=tn,
+            friction_use=use,
+            slip_speed=slip,
+            states=tuple(states),
+            violation=float(depth),
+        )

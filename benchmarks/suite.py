@@ -38,8 +38,9 @@ from dsc_framework.config.scenario import Prepared, Scenario, prepare, run
 from dsc_framework.control import make_controller
 from dsc_framework.physics.disturbance import make_disturbance
 from dsc_framework.simulation import Plant, simulate
-from dsc_framework.simulation.native import NativeUnavailable, plant_step
+from dsc_framework.simulation.native import NativeStepper, NativeUnavailable
 from dsc_framework.simulation.native import load as load_native
+from dsc_framework.simulation.stepper import RunTables
 
 __all__ = ["Settings", "FULL", "QUICK", "paper_and_baselines", "micro", "scaling", "durations", "agreement"]
 
@@ -296,9 +297,9 @@ def micro(s: Settings, prepared: Prepared | None = None) -> dict[str, Any]:
     for mode in LOAD_MODES:
         plant = Plant(model, grasp, disturbance, mode)
         # The loop's entry (disturbance tabulated, reference forces once per tick) and the checked call.
-        rf = grasp._forces(a_load) if mode == "reference" else None
+        rf = grasp.forces(a_load).on_tips6 if mode == "reference" else None
         out["plant_evaluation"][mode] = _per_call_us(
-            lambda plant=plant, rf=rf: plant._accel(q, v, tau - w_t, True, rf), n, r
+            lambda plant=plant, rf=rf: plant.acceleration_unchecked(q, v, tau - w_t, True, rf), n, r
         )
         out["plant_evaluation"][f"{mode} (checked acceleration())"] = _per_call_us(
             lambda plant=plant: plant.acceleration(t, q, v, tau, True, a_load), n, r
@@ -354,19 +355,19 @@ def native_period(p: Prepared, q: np.ndarray, v: np.ndarray, tau: np.ndarray, k:
         ("no_grasp", "actual", False),
     ):
         plant = Plant(model, grasp, None, mode)
-        native = plant_step(plant, module)
-        rec_q, rec_v = np.zeros((2, model.nq)), np.zeros((2, model.nv))
-        rec_q[0], rec_v[0] = q, v
+        stepper = NativeStepper(plant, module)
         ref = np.zeros((2, 2, 3))
-        ref[:] = grasp.forces(p.reference.load_acc[k]).on_tips
-        native.bind(
-            rec_q, rec_v, np.zeros((1, 3, model.nv)), np.zeros(model.nv), np.array([1e-3]),
-            np.array([float(held), float(held)]), ref if mode == "reference" else np.zeros(0),
-            np.zeros((2, 2, 3)), fids, np.zeros((2, 2, 3)), np.zeros((2, 2)), 1, 1e8,
+        if mode == "reference":
+            ref[:] = grasp.forces(p.reference.load_acc[k]).on_tips
+        tables = RunTables(
+            W=np.zeros((1, 3, model.nv)), W_last=np.zeros(model.nv), H=np.array([1e-3]),
+            held=np.array([float(held), float(held)]), ref_forces=ref, ref_use=np.zeros((2, 2)),
+            tool_frames=fids, substeps=1, hat_forces=np.zeros((2, 2, 3)), hat_held=np.zeros(2),
         )  # fmt: skip
+        stepper.reset(q, v, tables)
         u = np.ascontiguousarray(tau, dtype=float)
-        out[label] = _per_call_us(lambda native=native, u=u: native.tick(0, u), n, r)
-        native.unbind()
+        out[label] = _per_call_us(lambda stepper=stepper, u=u: stepper.advance(0, u), n, r)
+        stepper.close()
     return out
 
 

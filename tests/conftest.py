@@ -9,6 +9,10 @@
 * ``floating_robot``: the spatial arm on a free-flyer root joint
   (``pin.JointModelFreeFlyer()``): nq = 7 + 4, nv = 6 + 3.
 * ``any_robot``: each of the four in turn.
+* ``native_build``: the compiled plant step, built once per session (the 20-70 s
+  compile is charged to this fixture's set-up, not to a test), or None with
+  the reason when it cannot be built here (e.g. no ``g++``);
+  ``native_module``: the same, skipping the test when there is none.
 """
 
 from __future__ import annotations
@@ -18,6 +22,7 @@ import pinocchio as pin
 import pytest
 
 from dsc_framework import RobotModel, urdf_path
+from dsc_framework.simulation import native
 
 PLANAR_2LINK_URDF = """<?xml version="1.0"?>
 <robot name="planar_2link">
@@ -183,3 +188,20 @@ def any_robot(request: pytest.FixtureRequest) -> RobotModel:
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(20240607)
+
+
+@pytest.fixture(scope="session")
+def native_build() -> tuple[object | None, str]:
+    """(the compiled module, "") or (None, why it cannot be built here)."""
+    try:
+        return native.load(), ""
+    except native.NativeUnavailable as exc:
+        return None, str(exc)
+
+
+@pytest.fixture
+def native_module(native_build: tuple[object | None, str]) -> object:
+    module, reason = native_build
+    if module is None:
+        pytest.skip(f"the native engine is not available here: {reason}")
+    return module

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from dsc_framework import InputError
+from dsc_framework.errors import GraspSingular, GraspUnbounded, PhysicsError
 from dsc_framework.physics.grasp import FrictionGrasp
 
 M, MU, G = 1.0, 0.35, 9.81
@@ -84,8 +85,18 @@ def test_solve_coupled_refuses_an_unbounded_squeeze() -> None:
     # Light arms whose normal push accelerates the load sideways: the squeeze
     # raises the tangential load it must hold, faster than it grows itself.
     G = 5.0 * np.outer([0.0, 1.0, 0.0], [1.0, 0.0, 0.0])
-    with pytest.raises(InputError, match="no bounded squeeze force"):
+    with pytest.raises(GraspUnbounded, match="no bounded squeeze force") as err:
         grasp.solve_coupled(np.array([0.0, 1.0, 0.0]), G, -G)
+    assert isinstance(err.value, PhysicsError) and not isinstance(err.value, InputError)
+    assert err.value.loop_gain >= 1.0 and (err.value.mu, err.value.safety) == (0.1, 1.0)
+
+
+def test_solve_coupled_reports_a_singular_relation() -> None:
+    grasp = FrictionGrasp(("a", "b"), mass=1.0, mu=0.35)
+    # Tip 2's normal push moves the load back by exactly what it asks for: I - G L is singular.
+    G2 = -np.outer(grasp.normal, grasp.normal) / grasp.mass
+    with pytest.raises(GraspSingular, match="singular"):
+        grasp.solve_coupled(np.zeros(3), np.zeros((3, 3)), G2)
 
 
 @pytest.mark.parametrize(

@@ -19,10 +19,12 @@ import pytest
 from dsc_framework import InputError, RobotModel, SimulationDiverged, urdf_path
 from dsc_framework.config.scenario import Scenario, prepare, run
 from dsc_framework.control import make_controller
+from dsc_framework.errors import GraspUnbounded
 from dsc_framework.physics.disturbance import MultiSine
 from dsc_framework.physics.grasp import FrictionGrasp
 from dsc_framework.physics.perturb import Perturbation, perturb_load, perturbed_model
 from dsc_framework.simulation import Plant, RunReference, native, simulate, tick_times
+from dsc_framework.simulation.stepper import RunTables, StepCode
 
 ARRAYS = (
     "q",
@@ -37,10 +39,10 @@ ARRAYS = (
 )
 
 
-@pytest.fixture(scope="module")
-def module():
-    """The compiled module (built here on a fresh machine: about 20-60 s, once)."""
-    return native.load()
+@pytest.fixture
+def module(native_module):
+    """The compiled module (built once per session by conftest's fixture; the test is skipped without it)."""
+    return native_module
 
 
 def assert_same(a, b, atol: float = 1e-9) -> None:
@@ -88,12 +90,15 @@ def test_torque_limit_and_model_mismatch_same(module) -> None:
 
 def test_unbounded_squeeze_same_error(module) -> None:
     p = prepare(Scenario(path="arc", duration=3.0, load_safety=1.6))
-    messages = []
+    errors = []
     for engine in ("python", "native"):
-        with pytest.raises(InputError, match="no bounded squeeze force") as err:
+        with pytest.raises(GraspUnbounded, match="no bounded squeeze force") as err:
             run(p, "dsc", engine=engine)
-        messages.append(str(err.value))
-    assert messages[0] == messages[1]
+        errors.append(err.value)
+    a, b = errors
+    assert str(a) == str(b) and a.time == b.time and a.time is not None and a.time >= 2.0  # while held
+    assert a.loop_gain == pytest.approx(b.loop_gain, rel=1e-9) and a.loop_gain >= 1.0
+    assert (a.mu, a.safety) == (b.mu, b.safety) == (0.35, 1.6)
 
 
 class HeldTorque:
@@ -174,39 +179,37 @@ def test_divergence_same(module, paper_robot: RobotModel) -> None:
     np.testing.assert_allclose(out[0].q, out[1].q, rtol=1e-12, atol=1e-12)
 
 
-def test_plant_step_checks_its_arrays(module, paper_robot: RobotModel) -> None:
+def test_native_stepper_checks_its_arrays(module, paper_robot: RobotModel) -> None:
     grasp = FrictionGrasp(("arm1_tip", "arm2_tip"), mass=1.0, mu=0.35)
-    step = native.plant_step(Plant(paper_robot, grasp), module)
+    stepper = native.NativeStepper(Plant(paper_robot, grasp), module)
     n, nv = 3, 4
     good = {
-        "rec_q": np.zeros((n, nv)),
-        "rec_v": np.zeros((n, nv)),
         "W": np.zeros((n - 1, 3, nv)),
         "W_last": np.zeros(nv),
         "H": np.full(n - 1, 1e-3),
         "held": np.zeros(n),
-        "ref": np.zeros(0),
-        "tips": np.zeros((n, 1, 3)),
-        "fids": [paper_robot.frame_id("arm1_tip")],
-        "fc": np.zeros((n, 2, 3)),
-        "use": np.zeros((n, 2)),
+        "ref_forces": np.zeros((n, 2, 3)),
+        "ref_use": np.zeros((n, 2)),
+        "tool_frames": [paper_robot.frame_id("arm1_tip")],
+        "substeps": 1,
+        "hat_forces": np.zeros((n, 2, 3)),
+        "hat_held": np.zeros(n),
     }
-    step.bind(*good.values(), 1, 1e8)
-    assert step.tick(0, np.zeros(4)) == 0
+    stepper.reset(np.zeros(nv), np.zeros(nv), RunTables(**good))
+    assert stepper.advance(0, np.zeros(4)).code == StepCode.OK
     with pytest.raises(ValueError, match="u: expected 4 numbers, got 3"):
-        step.tick(1, np.zeros(3))
+        stepper.advance(1, np.zeros(3))
     with pytest.raises(ValueError, match="tick index out of range"):
-        step.tick(7, np.zeros(4))
-    step.unbind()
-    bad = dict(good, rec_v=np.zeros((n, nv), dtype=np.float32))
-    with pytest.raises(ValueError, match="rec_v: expected float64 data"):
-        step.bind(*bad.values(), 1, 1e8)
-    bad = dict(good, W=np.zeros((n, 3, nv)))
-    with pytest.raises(ValueError, match=r"W: expected 24 numbers, got 36"):
-        step.bind(*bad.values(), 1, 1e8)
-    bad = dict(good, fids=[10_000])
-    with pytest.raises(ValueError, match="tip frame index out of range"):
-        step.bind(*bad.values(), 1, 1e8)
+        stepper.advance(7, np.zeros(4))
+    stepper.close()
+    for change, match in (
+        ({"H": np.full(n - 1, 1e-3, dtype=np.float32)}, "H: expected float64 data"),
+        ({"W": np.zeros((n, 3, nv))}, r"W: expected 24 numbers, got 36"),
+        ({"tool_frames": [10_000]}, "tip frame index out of range"),
+        ({"substeps": 0}, "substeps must be >= 1"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            stepper.reset(np.zeros(nv), np.zeros(nv), RunTables(**{**good, **change}))
 
 
 def test_engine_names_and_default(monkeypatch: pytest.MonkeyPatch) -> None:

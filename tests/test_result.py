@@ -1,5 +1,7 @@
 """SimulationResult: save/load round trip, CSV, bad files."""
 
+import dataclasses
+import json
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +24,23 @@ def test_round_trip(tmp_path: Path, short_run: SimulationResult) -> None:
         assert np.array_equal(getattr(back, name), getattr(short_run, name), equal_nan=True)
     assert back.meta == short_run.meta
     assert back.meta["robot"]["urdf"].startswith("<?xml")
+
+
+def test_success_and_message_are_saved_and_derived_for_old_files(tmp_path: Path, short_run: SimulationResult) -> None:
+    assert short_run.success is True and short_run.message == ""
+    failed = dataclasses.replace(short_run, success=False, message="simulation diverged at t = 0.05 s (...)")
+    back = SimulationResult.load(failed.save(tmp_path / "failed.npz"))
+    assert back.success is False and back.message.startswith("simulation diverged at t = 0.05 s")
+    # A file written before the fields existed: only meta["success"] / meta["message"].
+    path = failed.save(tmp_path / "old.npz")
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files if k not in ("success", "message")}
+    meta = json.loads(str(arrays["meta"]))
+    meta.update(success=False, message="diverged (old file)")
+    arrays["meta"] = np.array(json.dumps(meta))
+    np.savez_compressed(path, **arrays)
+    old = SimulationResult.load(path)
+    assert old.success is False and old.message == "diverged (old file)"
 
 
 def test_save_adds_the_suffix(tmp_path: Path, short_run: SimulationResult) -> None:

@@ -165,7 +165,8 @@ def test_divergence_stops_with_time_and_state(paper) -> None:
     with pytest.raises(SimulationDiverged, match=r"diverged at t = 0\.00\d+ s .*q = .*v = "):
         simulate(Plant(robot), ctrl, ref, np.zeros(4), np.zeros(4), max_velocity=100.0)
     r = simulate(Plant(robot), ctrl, ref, np.zeros(4), np.zeros(4), max_velocity=100.0, on_divergence="return")
-    assert r.meta["success"] is False and "diverged" in r.meta["message"]
+    assert r.success is False and r.message.startswith("simulation diverged at t = ")
+    assert r.meta["success"] is False and r.meta["message"] == r.message
     assert r.t.size < n
 
 

@@ -41,9 +41,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import GraspSingular, GraspUnbounded, InputError
 
-__all__ = ["FrictionGrasp", "ContactForces"]
+__all__ = ["FrictionGrasp", "ContactForces", "GraspLaw"]
 
 
 class ContactForces(NamedTuple):
@@ -64,8 +64,35 @@ class ContactForces(NamedTuple):
     friction_use: np.ndarray
 
 
-#: The error message when the arms cannot move the load (a singular grasp relation).
-SINGULAR = "the grasp relation is singular (the arms cannot move the load)"
+@dataclass(frozen=True)
+class GraspLaw:
+    """The constants of the force law (eq. 3-7), as the native engine reads them.
+
+    Attributes:
+        mass: load mass m [kg].
+        mu: the contacts' true friction coefficient (friction use is measured against it).
+        squeeze_constant: c = s / (2 mu_squeeze), so that N_min = 2 c |f_t / 2| (eq. 4-5 with the safety factor).
+        normal: unit contact normal, world axes (3,).
+        gravity: gravity vector [m/s^2] (3,).
+    """
+
+    mass: float
+    mu: float
+    squeeze_constant: float
+    normal: np.ndarray
+    gravity: np.ndarray
+
+
+def _positive_part(x: float) -> float:
+    return x if x > 0.0 else 0.0
+
+
+def _ratio(num: float, den: float) -> float:
+    return num / den if num != 0.0 else 0.0
+
+
+def _ratio_table(num: np.ndarray, den: np.ndarray) -> np.ndarray:
+    return np.divide(num, den, out=np.zeros_like(num), where=num != 0.0)
 
 
 def _inverse3(A: list[list[float]]) -> list[list[float]]:
@@ -74,7 +101,7 @@ def _inverse3(A: list[list[float]]) -> list[list[float]]:
     co0, co1, co2 = e * i - f * h, f * g - d * i, d * h - e * g
     det = a * co0 + b * co1 + c * co2
     if det == 0.0 or not math.isfinite(det):
-        raise InputError(SINGULAR)
+        raise GraspSingular()
     k = 1.0 / det
     return [
         [co0 * k, (c * h - b * i) * k, (b * f - c * e) * k],
@@ -138,8 +165,6 @@ class FrictionGrasp:
             raise InputError(f"load size must be 3 positive numbers [m], got {self.size!r}")
         object.__setattr__(self, "size", size)
         object.__setattr__(self, "frames", tuple(self.frames))
-        # Projector onto the tangent plane and the cone's constant (used in the hot path).
-        object.__setattr__(self, "_P", np.eye(3) - np.outer(n / norm, n / norm))
         if self.squeeze_mu is not None and not (math.isfinite(self.squeeze_mu) and self.squeeze_mu > 0):
             raise InputError(f"grasp squeeze_mu must be a finite number > 0, got {self.squeeze_mu!r}")
         object.__setattr__(self, "_c", self.safety / (2.0 * (self.squeeze_mu or self.mu)))
@@ -147,46 +172,62 @@ class FrictionGrasp:
         object.__setattr__(self, "_g", tuple(float(x) for x in self.gravity))
 
     # ------------------------------------------------------------ the force law
+    @property
+    def law(self) -> GraspLaw:
+        """The force law's constants (for the native engine)."""
+        return GraspLaw(self.mass, self.mu, self._c, self.normal.copy(), self.gravity.copy())  # type: ignore[attr-defined]
+
+    def _law(self, ax, ay, az, sqrt, pos, ratio):  # type: ignore[no-untyped-def]
+        """Eq. 3-7 on the load acceleration's components ``ax, ay, az``: floats
+        (one state, with ``math.sqrt``) or arrays (a table, with ``np.sqrt``), so
+        that one state and a table run the same arithmetic. ``pos(x)`` is
+        max(0, x), ``ratio(x, y)`` is x / y, and 0 where x = 0.
+
+        Returns (force on tip 1, force on tip 2, N_1, N_2, f_t / 2, friction use 1, 2),
+        vectors as (x, y, z) component triples."""
+        n0, n1, n2 = self._n  # type: ignore[attr-defined]
+        g0, g1, g2 = self._g  # type: ignore[attr-defined]
+        m, c = self.mass, self._c  # type: ignore[attr-defined]
+        f0, f1, f2 = m * (ax - g0), m * (ay - g1), m * (az - g2)  # eq. 3: what the arms supply
+        f_n = n0 * f0 + n1 * f1 + n2 * f2
+        t = (0.5 * (f0 - f_n * n0), 0.5 * (f1 - f_n * n1), 0.5 * (f2 - f_n * n2))  # each contact's tangential share
+        half = sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2])
+        n_min = 2.0 * c * half  # eq. 4-5 on the cone's edge (x s)
+        N1 = n_min + pos(-f_n)  # eq. 7 (x'' <= 0) / eq. 6 (x'' >= 0)
+        N2 = n_min + pos(f_n)
+        tip1 = (N1 * n0 - t[0], N1 * n1 - t[1], N1 * n2 - t[2])
+        tip2 = (-N2 * n0 - t[0], -N2 * n1 - t[1], -N2 * n2 - t[2])
+        return tip1, tip2, N1, N2, t, ratio(half, self.mu * N1), ratio(half, self.mu * N2)
+
     def forces(self, a_load: np.ndarray) -> ContactForces:
         """Contact forces for the load acceleration ``a_load`` [m/s^2] (eq. 3-7)."""
         a = _as_vec3(a_load, "load acceleration")
         return self._forces(a)
 
     def _forces(self, a: np.ndarray) -> ContactForces:
-        n = self.normal
-        f = self.mass * (a - self.gravity)  # eq. 3: what the arms supply
-        f_n = float(n @ f)
-        half_t = 0.5 * (f - f_n * n)  # each contact's share of the tangential load
-        half = math.sqrt(float(half_t @ half_t))
-        n_min = 2.0 * self._c * half  # type: ignore[attr-defined]  # eq. 4-5 on the cone's edge (x s)
-        N1 = n_min + max(0.0, -f_n)  # eq. 7 (x'' <= 0) / eq. 6 (x'' >= 0)
-        N2 = n_min + max(0.0, f_n)
-        on_tips6 = np.zeros((2, 6))
-        on_tips6[0, :3] = N1 * n - half_t
-        on_tips6[1, :3] = -N2 * n - half_t
-        mu = self.mu
-        use1 = half / (mu * N1) if N1 > 0 else (0.0 if half == 0 else math.inf)
-        use2 = half / (mu * N2) if N2 > 0 else (0.0 if half == 0 else math.inf)
-        return ContactForces(on_tips6[:, :3], on_tips6, np.array((N1, N2)), half_t, np.array((use1, use2)))
+        tip1, tip2, N1, N2, t, use1, use2 = self._law(*a.tolist(), math.sqrt, _positive_part, _ratio)
+        on_tips6 = np.array((tip1 + (0.0, 0.0, 0.0), tip2 + (0.0, 0.0, 0.0)))
+        return ContactForces(on_tips6[:, :3], on_tips6, np.array((N1, N2)), np.array(t), np.array((use1, use2)))
 
     def forces_table(self, a_load: np.ndarray) -> ContactForces:
         """:meth:`forces` of many load accelerations at once, shape (K, 3) [m/s^2]
-        (eq. 3-7, vectorised; used to tabulate a run's forces before its loop).
-        Every field of the result gets a leading axis of size K."""
+        (eq. 3-7, the same arithmetic on columns; used to tabulate a run's forces
+        before its loop). Every field of the result gets a leading axis of size K."""
         A = np.asarray(a_load, dtype=float).reshape(-1, 3)
-        n = self.normal
-        f = self.mass * (A - self.gravity)  # eq. 3
-        f_n = f @ n
-        half_t = 0.5 * (f - f_n[:, None] * n)
-        half = np.sqrt(np.einsum("ij,ij->i", half_t, half_t))
-        n_min = 2.0 * self._c * half  # type: ignore[attr-defined]  # eq. 4-5
-        N = np.stack([n_min + np.maximum(0.0, -f_n), n_min + np.maximum(0.0, f_n)], axis=1)  # eq. 6-7
-        on_tips6 = np.zeros((A.shape[0], 2, 6))
-        on_tips6[:, 0, :3] = N[:, :1] * n - half_t
-        on_tips6[:, 1, :3] = -N[:, 1:] * n - half_t
         with np.errstate(divide="ignore", invalid="ignore"):
-            use = np.where(N > 0, half[:, None] / (self.mu * N), np.where(half[:, None] == 0, 0.0, np.inf))
-        return ContactForces(on_tips6[:, :, :3], on_tips6, N, half_t, use)
+            tip1, tip2, N1, N2, t, use1, use2 = self._law(
+                A[:, 0], A[:, 1], A[:, 2], np.sqrt, lambda x: np.maximum(0.0, x), _ratio_table
+            )
+        on_tips6 = np.zeros((A.shape[0], 2, 6))
+        on_tips6[:, 0, :3] = np.stack(tip1, axis=1)
+        on_tips6[:, 1, :3] = np.stack(tip2, axis=1)
+        return ContactForces(
+            on_tips6[:, :, :3],
+            on_tips6,
+            np.stack((N1, N2), axis=1),
+            np.stack(t, axis=1),
+            np.stack((use1, use2), axis=1),
+        )
 
     def wrenches(self, forces: ContactForces) -> dict[str, np.ndarray]:
         """The forces on the tips as world-aligned wrenches at the tool frames."""
@@ -199,15 +240,6 @@ class FrictionGrasp:
         return np.array([c.normal[0], c.tangential[1], c.normal[1], c.tangential[1]])
 
     # ------------------------------------------------------------ coupled with the arms
-    def unbounded_error(self, loop_gain: float) -> InputError:
-        """The error of :meth:`solve_coupled` when no bounded squeeze exists."""
-        return InputError(
-            "the grasp relation has no bounded squeeze force: the squeeze moves the tips' mean "
-            f"acceleration sideways faster than friction can follow (loop gain {loop_gain:.3g} "
-            f">= 1 with mu = {self.mu}, safety = {self.safety}); use a smaller safety factor, a larger mu, "
-            "or the plant load mode 'reference'"
-        )
-
     def solve_coupled(
         self, a0: np.ndarray, G1: np.ndarray, G2: np.ndarray, first: float = 1.0
     ) -> tuple[np.ndarray, ContactForces]:
@@ -225,8 +257,9 @@ class FrictionGrasp:
 
         ``first`` (+1 or -1) is the branch tried first (e.g. the last one found).
         Returns the load acceleration and the contact forces. Raises
-        :class:`InputError` if the arms are so light that no bounded squeeze
-        exists (the quadratic's leading coefficient is not positive).
+        :class:`GraspUnbounded` if the arms are so light that no bounded squeeze
+        exists (the quadratic's leading coefficient is not positive) and
+        :class:`GraspSingular` if the relation cannot be solved.
         """
         # Plain floats: a 3 x 3 problem is cheaper in Python arithmetic than in
         # numpy calls (this runs at every plant evaluation of a held load).
@@ -260,7 +293,7 @@ class FrictionGrasp:
             qb = -2.0 * c * c * sum(u[i] * w[i] for i in r3)
             qc = -c * c * sum(x * x for x in u)
             if qa <= 0.0:
-                raise self.unbounded_error(math.sqrt(1.0 - qa))
+                raise GraspUnbounded(math.sqrt(1.0 - qa), self.mu, self.safety)
             N = (-qb + math.sqrt(max(qb * qb - 4.0 * qa * qc, 0.0))) / (2.0 * qa)
             a = [alpha[i] + beta[i] * N for i in r3]
             f_n = m * (dn_ + bn * N)  # m n . (a - g)

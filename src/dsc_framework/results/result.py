@@ -67,6 +67,10 @@ class SimulationResult:
         lyapunov: V of eq. 21 for the dynamic surface controller (NaN otherwise).
         meta: JSON-serialisable settings: controller, scenario, robot
             (name, joint names, URDF text), tool frames, load size ...
+        success: whether the run reached its last tick (False: it diverged and
+            was truncated); None on construction: ``meta["success"]`` (default True).
+        message: why the run stopped early ("" on success); None on
+            construction: ``meta["message"]`` (default "").
     """
 
     t: np.ndarray
@@ -89,6 +93,15 @@ class SimulationResult:
     #: q - q_ref on the configuration manifold [rad], shape (N, nv) (``pin.difference``;
     #: None: the plain difference, right when nq == nv).
     q_error: np.ndarray | None = None
+    success: bool | None = None
+    message: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.success is None:
+            self.success = bool(self.meta.get("success", True))
+        if self.message is None:
+            self.message = str(self.meta.get("message", ""))
+        self.success = bool(self.success)
 
     # ------------------------------------------------------------ derived series
     @property
@@ -128,6 +141,7 @@ class SimulationResult:
         arrays = {name: np.asarray(getattr(self, name)) for name in _ARRAYS}
         if self.q_error is not None:
             arrays["q_error"] = np.asarray(self.q_error)
+        arrays["success"], arrays["message"] = np.array(bool(self.success)), np.array(str(self.message))
         meta = json.dumps({"format_version": FORMAT_VERSION, **self.meta})
         with atomic_path(path, suffix=".npz") as tmp:
             np.savez_compressed(tmp, meta=np.array(meta), **arrays)  # type: ignore[arg-type]
@@ -148,6 +162,9 @@ class SimulationResult:
                 arrays = {n: np.array(z[n]) for n in _ARRAYS}
                 if "q_error" in z.files:
                     arrays["q_error"] = np.array(z["q_error"])
+                outcome: dict[str, Any] = {}  # files written before these fields: derived from meta
+                if "success" in z.files and "message" in z.files:
+                    outcome = {"success": bool(z["success"]), "message": str(z["message"])}
                 meta = json.loads(str(z["meta"]))
         except InputError:
             raise
@@ -156,7 +173,7 @@ class SimulationResult:
         version = meta.pop("format_version", None)
         if version != FORMAT_VERSION:
             raise InputError(f"{str(path)!r} has run format {version!r}; this version reads {FORMAT_VERSION}")
-        return cls(**arrays, meta=meta)
+        return cls(**arrays, meta=meta, **outcome)
 
     def to_csv(self, path: str | os.PathLike[str]) -> Path:
         """Export the time series as CSV (one row per tick, one column per scalar), atomically."""

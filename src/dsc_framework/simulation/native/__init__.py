@@ -5,15 +5,25 @@ outside Pinocchio: numpy calls on 3- and 6-vectors, the grasp solve in Python
 arithmetic, and the call overhead of four plant evaluations per tick. This
 module compiles ``plant_step.cpp`` — the same plant (eq. 8 by ABA, the grasp
 of eq. 3-7 and its "actual" load relation in closed form, RK4 with the torque
-held) on Pinocchio's C++ API — and the loop calls it once per tick. The
-controllers stay in Python. (Our design; ``tests/test_native.py`` checks the
-two engines agree.)
+held) on Pinocchio's C++ API — and the loop calls it once per tick through
+:class:`NativeStepper`, the same :class:`~dsc_framework.simulation.stepper.PlantStepper`
+interface as the Python engine's. The controllers stay in Python. (Our design;
+``tests/test_native.py`` checks the two engines agree run by run,
+``tests/test_native_twins.py`` law by law.)
 
 It is built on first use with the machine's C++ compiler against the headers
 and libraries of the installed ``pin`` wheel (Eigen's headers come from the
 ``cmeel-eigen`` package), and cached in ``$DSC_FRAMEWORK_CACHE`` or
 ``~/.cache/dsc_framework`` under a key of the source, the Pinocchio build and
 the Python version. ``dsc-sim build-native`` builds it ahead of time.
+
+A cache entry is trusted only if it matches the SHA-256 recorded beside it
+(``<module>.sha256``, written after a build whose module imported in a child
+process). An entry that does not match (truncated, overwritten, another
+library copied in) is removed and rebuilt; an entry without a checksum is
+first imported in a child process. A cache that cannot be written makes the
+native engine unavailable (engine "auto": the Python loop with one warning).
+The compiler is ``$CXX`` (default ``g++``).
 
 Engines (``engine=`` of :func:`dsc_framework.simulate`, ``--engine`` of the
 CLI; the default is ``$DSC_FRAMEWORK_ENGINE`` or "auto"):
@@ -44,6 +54,8 @@ from types import ModuleType
 from typing import Any
 
 from ...errors import InputError, NativeUnavailable
+from ...fileio import atomic_path, atomic_write_text
+from .stepper import NativeInverseDynamics, NativeStepper
 
 __all__ = [
     "ENGINES",
@@ -54,7 +66,9 @@ __all__ = [
     "resolve_engine",
     "default_engine",
     "cache_dir",
-    "plant_step",
+    "module_path",
+    "NativeStepper",
+    "NativeInverseDynamics",
 ]
 
 #: The simulation engines.
@@ -194,30 +208,106 @@ def _file_lock(path: Path):  # type: ignore[no-untyped-def]
         yield
 
 
+def checksum_path(path: Path) -> Path:
+    """Where the SHA-256 of a built module is kept (beside it)."""
+    return path.with_name(path.name + ".sha256")
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+# Imported in a child process first: a corrupt library may crash the importer
+# (SIGBUS, SIGILL) instead of raising ImportError.
+_CHECK = (
+    "import sys, importlib.machinery as m, importlib.util as u, pinocchio\n"
+    "loader = m.ExtensionFileLoader(sys.argv[1], sys.argv[2])\n"
+    "mod = u.module_from_spec(u.spec_from_file_location(sys.argv[1], sys.argv[2], loader=loader))\n"
+    "loader.exec_module(mod)\n"
+    "mod.NativePlant, mod.twin_forces\n"
+)
+
+
+def _imports_in_child(path: Path) -> str | None:
+    """None if ``path`` imports as the module in a fresh interpreter, else why not."""
+    try:
+        proc = subprocess.run(
+            [sys.executable, "-c", _CHECK, _MODULE, str(path)], capture_output=True, text=True, timeout=300
+        )
+    except (OSError, subprocess.SubprocessError) as exc:
+        return f"the import check could not run: {exc}"
+    if proc.returncode == 0:
+        return None
+    last = (proc.stderr.strip().splitlines() or [f"exit status {proc.returncode}"])[-1]
+    return last if proc.returncode > 0 else f"the importing process died with signal {-proc.returncode}"
+
+
+def _entry_problem(path: Path) -> str | None:
+    """None if the cached module at ``path`` can be loaded, else what is wrong with it."""
+    recorded = checksum_path(path)
+    if recorded.is_file():
+        if recorded.read_text().strip() == _sha256(path):
+            return None
+        return "it does not match its recorded SHA-256 (truncated or overwritten)"
+    problem = _imports_in_child(path)
+    if problem is None:
+        with contextlib.suppress(OSError):  # a read-only cache: checked again next time
+            atomic_write_text(recorded, _sha256(path) + "\n")
+        return None
+    return f"it does not import: {problem}"
+
+
+def _discard(path: Path, problem: str) -> None:
+    """Remove a bad cache entry (NativeUnavailable if it cannot be removed)."""
+    try:
+        for p in (path, checksum_path(path)):
+            p.unlink(missing_ok=True)
+    except OSError as exc:
+        raise NativeUnavailable(
+            f"the cached module {path} is unusable ({problem}) and cannot be removed: {exc}"
+        ) from exc
+    print(f"dsc_framework: removed the cached module {path}: {problem}", file=sys.stderr, flush=True)
+
+
 def build(*, force: bool = False, verbose: bool = True) -> Path:
-    """Compile the plant step if it is not in the cache; return the module's path.
+    """Compile the plant step if the cache has no good entry; return the module's path.
 
     Raises :class:`NativeUnavailable` with the reason (no compiler, headers
-    missing, the compiler's last lines of output) if it cannot be built.
+    missing, the compiler's last lines of output, a cache that cannot be
+    written) if it cannot be built.
     """
     out = module_path()
+    try:
+        return _build(out, force, verbose)
+    except OSError as exc:
+        raise NativeUnavailable(
+            f"the native module cache {out.parent} cannot be written ({exc}); set DSC_FRAMEWORK_CACHE "
+            "to a writable folder, or use engine 'python'"
+        ) from exc
+
+
+def _build(out: Path, force: bool, verbose: bool) -> Path:
     if out.is_file() and not force:
-        return out
-    with _file_lock(out.parent / ".lock"):
-        if out.is_file() and not force:  # built by another process meanwhile
+        problem = _entry_problem(out)
+        if problem is None:
             return out
-        fd, tmp_name = tempfile.mkstemp(prefix=f".{_MODULE}.", suffix=".so", dir=out.parent)
-        os.close(fd)
-        tmp = Path(tmp_name)
-        cmd = _command(tmp)
-        if verbose:
-            print(
-                f"dsc_framework: compiling the native plant step once (about 20-60 s) into {out.parent}",
-                file=sys.stderr,
-                flush=True,
-            )
-        t0 = time.perf_counter()
-        try:
+        _discard(out, problem)
+    with _file_lock(out.parent / ".lock"):
+        if out.is_file() and not force and checksum_path(out).is_file():  # built by another process meanwhile
+            return out
+        with atomic_path(out, suffix=".so") as tmp:
+            cmd = _command(tmp)
+            if verbose:
+                print(
+                    f"dsc_framework: compiling the native plant step once (about 20-60 s) into {out.parent}",
+                    file=sys.stderr,
+                    flush=True,
+                )
+            t0 = time.perf_counter()
             proc = subprocess.run(cmd, capture_output=True, text=True)
             if proc.returncode != 0:
                 log = out.parent / "build.log"
@@ -226,10 +316,11 @@ def build(*, force: bool = False, verbose: bool = True) -> Path:
                 raise NativeUnavailable(
                     f"compiling {SOURCE.name} failed (exit {proc.returncode}; full log: {log}):\n{tail}"
                 )
-            os.replace(tmp, out)
-        finally:
-            if tmp.exists():
-                tmp.unlink()
+            problem = _imports_in_child(tmp)
+            if problem is not None:
+                raise NativeUnavailable(f"the module built from {SOURCE.name} does not import: {problem}")
+            digest = _sha256(tmp)
+        atomic_write_text(checksum_path(out), digest + "\n")
         if verbose:
             print(f"dsc_framework: built {out.name} in {time.perf_counter() - t0:.0f} s", file=sys.stderr, flush=True)
     return out
@@ -251,7 +342,8 @@ def _import(path: Path) -> ModuleType:
 
 
 def load(*, build_if_missing: bool = True, verbose: bool = True) -> ModuleType:
-    """The compiled module (built first if needed); :class:`NativeUnavailable` if it cannot be."""
+    """The compiled module (built first if needed, a bad cache entry replaced);
+    :class:`NativeUnavailable` if it cannot be."""
     global _loaded, _failure
     with _lock:
         if _loaded is not None:
@@ -260,6 +352,10 @@ def load(*, build_if_missing: bool = True, verbose: bool = True) -> ModuleType:
             raise NativeUnavailable(_failure)
         try:
             path = module_path()
+            if path.is_file():
+                problem = _entry_problem(path)
+                if problem is not None:
+                    _discard(path, problem)
             if not path.is_file():
                 if not build_if_missing:
                     raise NativeUnavailable(f"the native plant step is not built (run `dsc-sim build-native`): {path}")
@@ -269,6 +365,9 @@ def load(*, build_if_missing: bool = True, verbose: bool = True) -> ModuleType:
             if build_if_missing:
                 _failure = str(exc)  # do not retry a failed build in every run
             raise
+        except OSError as exc:
+            _failure = f"the native module cache cannot be read ({exc}); use engine 'python'"
+            raise NativeUnavailable(_failure) from exc
         return _loaded
 
 
@@ -290,25 +389,3 @@ def resolve_engine(engine: str | None, *, verbose: bool = True) -> tuple[str, An
             _warned = True
             warnings.warn(f"using the Python engine: {exc}", NativeUnavailableWarning, stacklevel=3)
         return "python", None
-
-
-def plant_step(plant: Any, module: ModuleType | None = None) -> Any:
-    """The compiled twin of a :class:`dsc_framework.Plant` (its model, damping,
-    grasp and load mode; the disturbance and torque limit stay with the loop).
-
-    Its ``bind(...)`` takes a run's tables and record arrays and ``tick(k, u)``
-    steps one control period (see ``plant_step.cpp``); :func:`dsc_framework.simulate`
-    is its user. ``module``: from :func:`load` (default: loaded here).
-    """
-    import numpy as np
-
-    module = module or load()
-    g = plant.grasp
-    pm = plant.model.model
-    damping = np.ascontiguousarray(plant.model.damping, dtype=float)
-    if g is None:
-        zero = np.zeros(3)
-        return module.NativePlant(pm, damping, -1, -1, 1.0, 1.0, 0.0, zero, zero, True)
-    f1, f2 = plant._fids
-    c = float(g._c)  # the squeeze's constant s / (2 mu_squeeze) (FrictionGrasp, eq. 4-5)
-    return module.NativePlant(pm, damping, f1, f2, g.mass, g.mu, c, g.normal, g.gravity, plant.load == "actual")

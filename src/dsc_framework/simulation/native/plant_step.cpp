@@ -1,18 +1,21 @@
-// The compiled plant step of dsc_framework: one control period of the
-// sampled-data loop (dsc_framework.simulation) in a single call.
+// The compiled plant step of dsc_framework: the native engine of the
+// sampled-data loop (dsc_framework.simulation), one control period per call.
 //
-// It is the Python engine's Plant._accel / Plant._actual and the loop's RK4
-// written on Pinocchio's C++ API, with the same formulas in the same order:
-//   * eq. 8 of the paper: M q'' + C q' + G + B q' = u + J^T F - W, by ABA;
-//   * the grasp forces of eq. 3-7 (FrictionGrasp._forces) and the "actual"
-//     load relation solved in closed form (FrictionGrasp.solve_coupled);
-//   * classical RK4 with the torque held over the period (zero-order hold),
-//     the disturbance at every stage's time (tabulated by the caller).
-// Also the controllers' shared inverse dynamics (control/base.py):
-//   tau = RNEA(q, v, a_des) + B v - sum J^T F_hat  (eq. 8 solved for u, erratum 4),
-// with the expected load forces F_hat tabulated per tick.
-// Built and loaded by dsc_framework.native (our design choice: the Python
-// engine stays the reference, tests/test_native.py checks that both agree).
+// Each law is written once here, on Pinocchio's C++ API, with the formulas of
+// the Python engine (dsc_framework.simulation.python_plant) in the same order:
+//   * forces_of: the grasp forces of eq. 3-7 (FrictionGrasp.forces);
+//   * solve_coupled: the "actual" load relation in closed form (FrictionGrasp.solve_coupled);
+//   * NativePlant::accel: eq. 8, M q'' + C q' + G + B q' = u + J^T F - W, by ABA;
+//   * NativePlant::rk4_step: one classical RK4 step with the torque held
+//     (zero-order hold), the disturbance at every stage's time (tabulated by the caller);
+//   * inverse_dynamics: the controllers' shared inverse dynamics (control/base.py),
+//     tau = RNEA(q, v, a_des) + B v - sum J^T F_hat (eq. 8 solved for u, erratum 4).
+// The twin_* functions expose each law to the tests (tests/test_native_twins.py),
+// which compare them with the Python engine's on random states.
+// Parameters arrive as named Python objects (PlantParameters, GraspLaw, RunTables,
+// Records of dsc_framework.simulation.stepper), read once by attribute name.
+// Grasp failures come back as a status code (STATUS_*) with the loop gain.
+// Built and loaded by dsc_framework.simulation.native (our design choice).
 
 #if __has_include(<pinocchio/multibody/model.hpp>)
 #include <pinocchio/multibody/data.hpp>
@@ -38,10 +41,10 @@
 
 namespace bp = boost::python;
 using Vec = Eigen::VectorXd;
-using Mat = Eigen::MatrixXd;
 using Vec3 = Eigen::Vector3d;
 using Mat3 = Eigen::Matrix3d;
 using VecMap = Eigen::Map<Eigen::VectorXd>;
+using CVecMap = Eigen::Map<const Eigen::VectorXd>;
 // Arguments typed as Pinocchio's explicit instantiations take them (the
 // library's compiled algorithms are called, nothing is re-instantiated here).
 using CRef = Eigen::Ref<const Eigen::VectorXd>;
@@ -49,7 +52,16 @@ using Matrix6x = pinocchio::Data::Matrix6x;
 
 namespace {
 
-// A float64, C-contiguous numpy array held for the duration of a run.
+// The status codes of a step (dsc_framework.simulation.stepper.StepCode).
+enum Status { STATUS_OK = 0, STATUS_GRASP_UNBOUNDED = 1, STATUS_GRASP_SINGULAR = 2 };
+
+// A grasp failure inside a step; caught where a status is returned.
+struct GraspFailure {
+  int code;
+  double loop_gain;
+};
+
+// A float64, C-contiguous numpy array held while bound.
 struct Buffer {
   Py_buffer view{};
   bool held = false;
@@ -87,31 +99,143 @@ struct Buffer {
   ~Buffer() { release(); }
 };
 
-// The grasp forces of one load acceleration (FrictionGrasp._forces, eq. 3-7).
+// A copy of a float64 array of a known size.
+Vec copy_array(const bp::object &obj, Py_ssize_t n, const char *name) {
+  Buffer b;
+  b.bind(obj, n, name, false);
+  return CVecMap(b.data, n);
+}
+
+bp::list to_list(const double *x, int n) {
+  bp::list out;
+  for (int i = 0; i < n; ++i) out.append(x[i]);
+  return out;
+}
+
+// The grasp's constants (dsc_framework.physics.grasp.GraspLaw).
+struct GraspLaw {
+  double mass = 1, mu = 1, c = 0;  // c: the squeeze constant s / (2 mu_squeeze), eq. 4-5
+  Vec3 n = Vec3::UnitX(), g = Vec3::Zero();
+};
+
+GraspLaw law_from(const bp::object &obj) {
+  GraspLaw law;
+  law.mass = bp::extract<double>(obj.attr("mass"));
+  law.mu = bp::extract<double>(obj.attr("mu"));
+  law.c = bp::extract<double>(obj.attr("squeeze_constant"));
+  law.n = copy_array(obj.attr("normal"), 3, "normal");
+  law.g = copy_array(obj.attr("gravity"), 3, "gravity");
+  return law;
+}
+
+// The grasp forces of one load acceleration.
 struct Forces {
-  Vec3 tip1, tip2;  // force the load applies to tip 1 and tip 2 [N], world axes
+  Vec3 a = Vec3::Zero();  // the load acceleration they belong to [m/s^2]
+  Vec3 tip1 = Vec3::Zero(), tip2 = Vec3::Zero();  // force the load applies to tip 1 and tip 2 [N], world axes
   double N1 = 0, N2 = 0, use1 = 0, use2 = 0;
 };
 
+bp::tuple forces_tuple(const Forces &f) {
+  return bp::make_tuple(to_list(f.a.data(), 3), to_list(f.tip1.data(), 3), to_list(f.tip2.data(), 3),
+                        bp::make_tuple(f.N1, f.N2), bp::make_tuple(f.use1, f.use2));
+}
+
+// FrictionGrasp.forces: eq. 3 (f = m (a - g)), eq. 4-7 (the squeeze).
+Forces forces_of(const GraspLaw &law, const Vec3 &a) {
+  Forces out;
+  out.a = a;
+  const Vec3 f = law.mass * (a - law.g);
+  const double f_n = law.n.dot(f);
+  const Vec3 half_t = 0.5 * (f - f_n * law.n);
+  const double half = std::sqrt(half_t.dot(half_t));
+  const double n_min = 2.0 * law.c * half;
+  out.N1 = n_min + std::max(0.0, -f_n);
+  out.N2 = n_min + std::max(0.0, f_n);
+  out.tip1 = out.N1 * law.n - half_t;
+  out.tip2 = -out.N2 * law.n - half_t;
+  out.use1 = half == 0 ? 0.0 : half / (law.mu * out.N1);
+  out.use2 = half == 0 ? 0.0 : half / (law.mu * out.N2);
+  return out;
+}
+
+// FrictionGrasp.solve_coupled: a = a0 + G1 t1(a) + G2 t2(a), on each branch
+// of sign(f_n) a quadratic in the squeeze N (see its docstring).
+Forces solve_coupled(const GraspLaw &law, const Vec3 &a0, const Mat3 &G1, const Mat3 &G2, double first) {
+  const double m = law.mass, c = law.c;
+  const Vec3 &n = law.n, &g = law.g;
+  const Vec3 G1n = G1 * n, G2n = G2 * n;
+  const Mat3 GP = -0.5 * m * ((G1 + G2) - (G1n + G2n) * n.transpose());
+  const Vec3 dn = G1n - G2n;
+  double best_violation = -1.0;
+  Vec3 best = Vec3::Zero();
+  for (double sign : {first, -first}) {
+    const Vec3 &Gkn = sign > 0 ? G2n : G1n;
+    const Mat3 GL = GP - m * Gkn * n.transpose();
+    const Mat3 A = Mat3::Identity() - GL;
+    const Vec3 rhs = a0 - GL * g;
+    const double det = A.determinant();
+    if (det == 0.0 || !std::isfinite(det)) throw GraspFailure{STATUS_GRASP_SINGULAR, 0.0};
+    const Mat3 inv = A.inverse();
+    const Vec3 alpha = inv * rhs, beta = inv * dn;
+    const Vec3 d = alpha - g;
+    const double dn_ = d.dot(n), bn = beta.dot(n);
+    const Vec3 u = m * (d - dn_ * n), w = m * (beta - bn * n);
+    const double qa = 1.0 - c * c * w.squaredNorm();
+    const double qb = -2.0 * c * c * u.dot(w);
+    const double qc = -c * c * u.squaredNorm();
+    if (qa <= 0.0) throw GraspFailure{STATUS_GRASP_UNBOUNDED, std::sqrt(1.0 - qa)};
+    const double N = (-qb + std::sqrt(std::max(qb * qb - 4.0 * qa * qc, 0.0))) / (2.0 * qa);
+    const Vec3 a = alpha + beta * N;
+    const double f_n = m * (dn_ + bn * N);
+    const double violation = std::max(0.0, -sign * f_n);
+    if (violation == 0.0) return forces_of(law, a);
+    if (best_violation < 0 || violation < best_violation) {
+      best_violation = violation;
+      best = a;
+    }
+  }
+  return forces_of(law, best);
+}
+
+// The two grasp frames of a parameter object (attribute grasp_frames: None or (f1, f2)).
+bool frames_from(const bp::object &params, const pinocchio::Model &model, pinocchio::FrameIndex &f1,
+                 pinocchio::FrameIndex &f2) {
+  const bp::object frames = params.attr("grasp_frames");
+  if (frames.is_none()) return false;
+  const int a = bp::extract<int>(frames[0]), b = bp::extract<int>(frames[1]);
+  const int nf = static_cast<int>(model.nframes);
+  if (a < 0 || a >= nf || b < 0 || b >= nf) throw std::invalid_argument("grasp frame index out of range");
+  f1 = static_cast<pinocchio::FrameIndex>(a);
+  f2 = static_cast<pinocchio::FrameIndex>(b);
+  return true;
+}
+
+// RobotModel.inverse_dynamics_unchecked with the expected load forces:
+// out = RNEA(q, v, a) + B v - J_1^T F_hat_1 - J_2^T F_hat_2 (hat: 6 numbers, or null when not held).
+void inverse_dynamics(const pinocchio::Model &model, pinocchio::Data &data, const Vec &damping, const CRef &q,
+                      const CRef &v, const CRef &a, const pinocchio::FrameIndex *frames, const double *hat,
+                      Matrix6x &J6, Eigen::Ref<Vec> out) {
+  out = pinocchio::rnea(model, data, q, v, a);
+  out += damping.cwiseProduct(v);
+  if (hat == nullptr) return;
+  pinocchio::computeJointJacobians(model, data, q);
+  for (int i = 0; i < 2; ++i) {
+    J6.setZero();
+    pinocchio::getFrameJacobian(model, data, frames[i], pinocchio::LOCAL_WORLD_ALIGNED, J6);
+    out.noalias() -= J6.topRows<3>().transpose() * Eigen::Map<const Vec3>(hat + 3 * i);
+  }
+}
+
 class NativePlant {
  public:
-  NativePlant(const pinocchio::Model &model, bp::object damping, int frame1, int frame2, double mass, double mu,
-              double squeeze_c, bp::object normal, bp::object gravity, bool actual)
-      : model_(model), data_(model_), grasp_(frame1 >= 0), actual_(actual), mass_(mass), mu_(mu), c_(squeeze_c) {
+  // params: a PlantParameters (damping, grasp_frames, grasp, actual_load).
+  NativePlant(const pinocchio::Model &model, bp::object params) : model_(model), data_(model_) {
     const int nv = model_.nv;
-    Buffer b;
-    b.bind(damping, nv, "damping", false);
-    damping_ = VecMap(b.data, nv);
-    if (grasp_) {
-      if (frame1 >= static_cast<int>(model_.nframes) || frame2 < 0 || frame2 >= static_cast<int>(model_.nframes))
-        throw std::invalid_argument("grasp frame index out of range");
-      f1_ = static_cast<pinocchio::FrameIndex>(frame1);
-      f2_ = static_cast<pinocchio::FrameIndex>(frame2);
-      b.bind(normal, 3, "normal", false);
-      n_ = Eigen::Map<Vec3>(b.data);
-      b.bind(gravity, 3, "gravity", false);
-      g_ = Eigen::Map<Vec3>(b.data);
-    }
+    damping_ = copy_array(params.attr("damping"), nv, "damping");
+    const bp::object law = params.attr("grasp");
+    grasp_ = !law.is_none() && frames_from(params, model_, f1_, f2_);
+    if (grasp_) law_ = law_from(law);
+    actual_ = bp::extract<bool>(params.attr("actual_load"));
     J6_.setZero(6, nv);
     J_.setZero(6, nv);
     Y_.setZero(nv, 6);
@@ -126,35 +250,33 @@ class NativePlant {
 
   int nq() const { return model_.nq; }
   int nv() const { return model_.nv; }
+  double loop_gain() const { return loop_gain_; }
 
-  // Bind the run's tables and record arrays (all float64, C-contiguous; see
-  // dsc_framework.native.NativeStepper for their shapes).
-  void bind(bp::object rec_q, bp::object rec_v, bp::object W, bp::object W_last, bp::object H, bp::object held,
-            bp::object ref_forces, bp::object rec_tips, bp::list tip_frames, bp::object rec_fc, bp::object rec_use,
-            int substeps, double max_v2) {
+  // Bind a run: tables is a RunTables, records a Records (their arrays float64, C-contiguous).
+  void bind(bp::object tables, bp::object records) {
     const Py_ssize_t nq = model_.nq, nv = model_.nv;
+    const int substeps = bp::extract<int>(tables.attr("substeps"));
     if (substeps < 1) throw std::invalid_argument("substeps must be >= 1");
     substeps_ = substeps;
-    max_v2_ = max_v2;
-    rec_q_.bind(rec_q, -1, "rec_q", true);
-    N_ = rec_q_.size / nq;
-    if (N_ < 2 || N_ * nq != rec_q_.size) throw std::invalid_argument("rec_q: expected (N, nq) with N >= 2");
-    rec_v_.bind(rec_v, N_ * nv, "rec_v", true);
-    W_.bind(W, (N_ - 1) * (2 * substeps + 1) * nv, "W", false);
-    W_last_.bind(W_last, nv, "W_last", false);
-    H_.bind(H, N_ - 1, "H", false);
-    held_.bind(held, N_, "held", false);
-    ref_.bind(ref_forces, -1, "ref_forces", false);
-    if (ref_.size != 0 && ref_.size != N_ * 6) throw std::invalid_argument("ref_forces: expected (N, 2, 3) or empty");
+    rec_q_.bind(records.attr("q"), -1, "q", true);
+    N_ = static_cast<int>(rec_q_.size / nq);
+    if (N_ < 2 || N_ * nq != rec_q_.size) throw std::invalid_argument("q: expected (N, nq) with N >= 2");
+    rec_v_.bind(records.attr("v"), N_ * nv, "v", true);
+    W_.bind(tables.attr("W"), (N_ - 1) * (2 * substeps + 1) * nv, "W", false);
+    W_last_.bind(tables.attr("W_last"), nv, "W_last", false);
+    H_.bind(tables.attr("H"), N_ - 1, "H", false);
+    held_.bind(tables.attr("held"), N_, "held", false);
+    ref_.bind(tables.attr("ref_forces"), N_ * 6, "ref_forces", false);
     tips_.clear();
-    for (bp::ssize_t i = 0; i < bp::len(tip_frames); ++i) {
-      int fid = bp::extract<int>(tip_frames[i]);
+    const bp::object frames = tables.attr("tool_frames");
+    for (bp::ssize_t i = 0; i < bp::len(frames); ++i) {
+      int fid = bp::extract<int>(frames[i]);
       if (fid < 0 || fid >= static_cast<int>(model_.nframes)) throw std::invalid_argument("tip frame index out of range");
       tips_.push_back(static_cast<pinocchio::FrameIndex>(fid));
     }
-    rec_tips_.bind(rec_tips, N_ * static_cast<Py_ssize_t>(tips_.size()) * 3, "rec_tips", true);
-    rec_fc_.bind(rec_fc, N_ * 6, "rec_fc", true);
-    rec_use_.bind(rec_use, N_ * 2, "rec_use", true);
+    rec_tips_.bind(records.attr("tips"), N_ * static_cast<Py_ssize_t>(tips_.size()) * 3, "tips", true);
+    rec_fc_.bind(records.attr("contact_forces"), N_ * 6, "contact_forces", true);
+    rec_use_.bind(records.attr("friction_use"), N_ * 2, "friction_use", true);
     branch_ = 1.0;
   }
 
@@ -163,11 +285,11 @@ class NativePlant {
     N_ = 0;
   }
 
-  // One control period from tick k: records the tool frames at q_k (and the
-  // contact forces at the period's first stage, "actual" mode), integrates to tick k+1 into
-  // rec_q[k+1], rec_v[k+1]. Returns 0, or 1 if |v|^2 >= max_v2, 2 if the state
-  // is not finite. At the last tick only the records are made.
-  int tick(int k, bp::object u_obj) {
+  // One control period from tick k with the held torque u: records the tool
+  // frames at q_k (and the contact forces at the period's first stage, "actual"
+  // mode), integrates to tick k+1 into q[k+1], v[k+1]. At the last tick only
+  // the records are made. Returns a status code (loop_gain for an unbounded grasp).
+  int advance(int k, bp::object u_obj) {
     if (k < 0 || k >= N_) throw std::invalid_argument("tick index out of range (bind the run first)");
     const int nq = model_.nq, nv = model_.nv;
     u_.bind(u_obj, nv, "u", false);
@@ -184,68 +306,46 @@ class NativePlant {
       }
     }
     const bool held = grasp_ && held_.data[k] != 0.0;
-    const double *rf = (held && ref_.size != 0) ? ref_.data + static_cast<Py_ssize_t>(k) * 6 : nullptr;
+    const double *rf = held ? ref_.data + static_cast<Py_ssize_t>(k) * 6 : nullptr;
+    const bool record_forces = held && actual_;
     Forces forces;
-    if (k + 1 == N_) {
-      tau_ = un_ - VecMap(W_last_.data, nv);
-      accel(q, v, tau_, held, rf, a1_, held ? &forces : nullptr);
-      if (held && actual_) record(k, forces);
-      return 0;
+    try {
+      if (k + 1 == N_) {
+        tau_ = un_ - VecMap(W_last_.data, nv);
+        accel(q, v, tau_, held, rf, a1_, &forces);
+      } else {
+        const int S = substeps_;
+        const double h = H_.data[k];
+        const double *Wk = W_.data + static_cast<Py_ssize_t>(k) * (2 * S + 1) * nv;
+        qn_ = q;
+        vn_ = v;
+        for (int s = 0; s < S; ++s) rk4_step(un_, Wk + 2 * s * nv, h, held, rf, s == 0 ? &forces : nullptr);
+        VecMap(rec_q_.data + static_cast<Py_ssize_t>(k + 1) * nq, nq) = qn_;
+        VecMap(rec_v_.data + static_cast<Py_ssize_t>(k + 1) * nv, nv) = vn_;
+      }
+    } catch (const GraspFailure &fail) {
+      loop_gain_ = fail.loop_gain;
+      return fail.code;
     }
-    const int S = substeps_, stride = (2 * S + 1) * nv;
-    const double h = H_.data[k];
-    const double *Wk = W_.data + static_cast<Py_ssize_t>(k) * stride;
-    qn_ = q;
-    vn_ = v;
-    for (int s = 0; s < S; ++s) {
-      const int j = 2 * s;
-      // RK4 over [t_k, t_k+1) with the torque held (zero-order hold).
-      tau_ = un_ - Eigen::Map<const Vec>(Wk + j * nv, nv);
-      accel(qn_, vn_, tau_, held, rf, a1_, (s == 0 && held) ? &forces : nullptr);
-      if (s == 0 && held && actual_) record(k, forces);
-      integrate(qn_, 0.5 * h * vn_, q2_);
-      v2_ = vn_ + 0.5 * h * a1_;
-      tau_ = un_ - Eigen::Map<const Vec>(Wk + (j + 1) * nv, nv);
-      accel(q2_, v2_, tau_, held, rf, a2_, nullptr);
-      integrate(qn_, 0.5 * h * v2_, q3_);
-      v3_ = vn_ + 0.5 * h * a2_;
-      accel(q3_, v3_, tau_, held, rf, a3_, nullptr);
-      integrate(qn_, h * v3_, q4_);
-      v4_ = vn_ + h * a3_;
-      tau_ = un_ - Eigen::Map<const Vec>(Wk + (j + 2) * nv, nv);
-      accel(q4_, v4_, tau_, held, rf, a4_, nullptr);
-      dq_ = (h / 6.0) * (vn_ + 2.0 * v2_ + 2.0 * v3_ + v4_);
-      integrate(qn_, dq_, q2_);
-      qn_ = q2_;
-      vn_ = vn_ + (h / 6.0) * (a1_ + 2.0 * a2_ + 2.0 * a3_ + a4_);
-    }
-    VecMap(rec_q_.data + static_cast<Py_ssize_t>(k + 1) * nq, nq) = qn_;
-    VecMap(rec_v_.data + static_cast<Py_ssize_t>(k + 1) * nv, nv) = vn_;
-    const double vv = vn_.squaredNorm(), qq = qn_.squaredNorm();
-    if (vv < max_v2_ && std::isfinite(qq)) return 0;
-    return (std::isfinite(vv) && std::isfinite(qq)) ? 1 : 2;
+    if (record_forces) record(k, forces);
+    return STATUS_OK;
   }
 
-  // The plant's acceleration at one state (for the tests): a_out = q''.
-  // ref_forces: (2, 3) forces on the tips ("reference" mode) or empty.
-  bp::tuple acceleration(bp::object q_obj, bp::object v_obj, bp::object tau_obj, bool held, bp::object ref_obj) {
+  // twin_rk4_step: one RK4 step from (q, v) with stage disturbances W (3, nv).
+  bp::tuple twin_step(bp::object q_obj, bp::object v_obj, bp::object u_obj, bp::object W_obj, double h, bool held,
+                      bp::object ref_obj) {
     const int nq = model_.nq, nv = model_.nv;
-    Buffer qb, vb, tb, rb;
-    qb.bind(q_obj, nq, "q", false);
-    vb.bind(v_obj, nv, "v", false);
-    tb.bind(tau_obj, nv, "tau", false);
-    rb.bind(ref_obj, -1, "ref_forces", false);
-    if (rb.size != 0 && rb.size != 6) throw std::invalid_argument("ref_forces: expected (2, 3) or empty");
-    Vec q = VecMap(qb.data, nq), v = VecMap(vb.data, nv), tau = VecMap(tb.data, nv), a(nv);
+    qn_ = copy_array(q_obj, nq, "q");
+    vn_ = copy_array(v_obj, nv, "v");
+    const Vec u = copy_array(u_obj, nv, "u"), W = copy_array(W_obj, 3 * nv, "W"), ref = copy_array(ref_obj, 6, "ref");
     held = held && grasp_;
-    Forces f;
-    accel(q, v, tau, held, rb.size ? rb.data : nullptr, a, held ? &f : nullptr);
-    bp::list out;
-    for (int i = 0; i < nv; ++i) out.append(a[i]);
-    bp::list fl;
-    for (int i = 0; i < 3; ++i) fl.append(f.tip1[i]);
-    for (int i = 0; i < 3; ++i) fl.append(f.tip2[i]);
-    return bp::make_tuple(out, fl, bp::make_tuple(f.N1, f.N2), bp::make_tuple(f.use1, f.use2));
+    Forces forces;
+    try {
+      rk4_step(u, W.data(), h, held, ref.data(), &forces);
+    } catch (const GraspFailure &fail) {
+      return bp::make_tuple(fail.code, fail.loop_gain, bp::object(), bp::object(), bp::object());
+    }
+    return bp::make_tuple(STATUS_OK, 0.0, to_list(qn_.data(), nq), to_list(vn_.data(), nv), forces_tuple(forces));
   }
 
  private:
@@ -260,6 +360,30 @@ class NativePlant {
     }
   }
 
+  // One classical RK4 step of size h from (qn_, vn_) in place, torque u held,
+  // disturbance W at the step's start, middle and end (3 x nv numbers). The
+  // contact forces of the first stage go to *first (if not null).
+  void rk4_step(const Vec &u, const double *W, double h, bool held, const double *rf, Forces *first) {
+    const int nv = model_.nv;
+    tau_ = u - CVecMap(W, nv);
+    accel(qn_, vn_, tau_, held, rf, a1_, first);
+    integrate(qn_, 0.5 * h * vn_, q2_);
+    v2_ = vn_ + 0.5 * h * a1_;
+    tau_ = u - CVecMap(W + nv, nv);
+    accel(q2_, v2_, tau_, held, rf, a2_, nullptr);
+    integrate(qn_, 0.5 * h * v2_, q3_);
+    v3_ = vn_ + 0.5 * h * a2_;
+    accel(q3_, v3_, tau_, held, rf, a3_, nullptr);
+    integrate(qn_, h * v3_, q4_);
+    v4_ = vn_ + h * a3_;
+    tau_ = u - CVecMap(W + 2 * nv, nv);
+    accel(q4_, v4_, tau_, held, rf, a4_, nullptr);
+    dq_ = (h / 6.0) * (vn_ + 2.0 * v2_ + 2.0 * v3_ + v4_);
+    integrate(qn_, dq_, q2_);
+    qn_ = q2_;
+    vn_ = vn_ + (h / 6.0) * (a1_ + 2.0 * a2_ + 2.0 * a3_ + a4_);
+  }
+
   void record(int k, const Forces &f) {
     double *fc = rec_fc_.data + static_cast<Py_ssize_t>(k) * 6;
     for (int j = 0; j < 3; ++j) {
@@ -270,70 +394,9 @@ class NativePlant {
     rec_use_.data[2 * k + 1] = f.use2;
   }
 
-  // FrictionGrasp._forces: eq. 3 (f = m (a - g)), eq. 4-7 (the squeeze).
-  Forces forces_of(const Vec3 &a) const {
-    Forces out;
-    const Vec3 f = mass_ * (a - g_);
-    const double f_n = n_.dot(f);
-    const Vec3 half_t = 0.5 * (f - f_n * n_);
-    const double half = std::sqrt(half_t.dot(half_t));
-    const double n_min = 2.0 * c_ * half;
-    out.N1 = n_min + std::max(0.0, -f_n);
-    out.N2 = n_min + std::max(0.0, f_n);
-    out.tip1 = out.N1 * n_ - half_t;
-    out.tip2 = -out.N2 * n_ - half_t;
-    const double inf = std::numeric_limits<double>::infinity();
-    out.use1 = out.N1 > 0 ? half / (mu_ * out.N1) : (half == 0 ? 0.0 : inf);
-    out.use2 = out.N2 > 0 ? half / (mu_ * out.N2) : (half == 0 ? 0.0 : inf);
-    return out;
-  }
-
-  // FrictionGrasp.solve_coupled: a = a0 + G1 t1(a) + G2 t2(a), on each branch
-  // of sign(f_n) a quadratic in the squeeze N (see its docstring).
-  Forces solve_coupled(const Vec3 &a0, const Mat3 &G1, const Mat3 &G2, double first) const {
-    const Vec3 G1n = G1 * n_, G2n = G2 * n_;
-    const Mat3 GP = -0.5 * mass_ * ((G1 + G2) - (G1n + G2n) * n_.transpose());
-    const Vec3 dn = G1n - G2n;
-    double best_violation = -1.0;
-    Vec3 best;
-    for (double sign : {first, -first}) {
-      const Vec3 &Gkn = sign > 0 ? G2n : G1n;
-      const Mat3 GL = GP - mass_ * Gkn * n_.transpose();
-      const Mat3 A = Mat3::Identity() - GL;
-      const Vec3 rhs = a0 - GL * g_;
-      const double det = A.determinant();
-      if (det == 0.0 || !std::isfinite(det)) throw std::runtime_error("dsc-grasp-singular");
-      const Mat3 inv = A.inverse();
-      const Vec3 alpha = inv * rhs, beta = inv * dn;
-      const Vec3 d = alpha - g_;
-      const double dn_ = d.dot(n_), bn = beta.dot(n_);
-      const Vec3 u = mass_ * (d - dn_ * n_), w = mass_ * (beta - bn * n_);
-      const double qa = 1.0 - c_ * c_ * w.squaredNorm();
-      const double qb = -2.0 * c_ * c_ * u.dot(w);
-      const double qc = -c_ * c_ * u.squaredNorm();
-      if (qa <= 0.0) {
-        std::ostringstream msg;
-        msg.precision(17);
-        msg << "dsc-grasp-unbounded " << std::sqrt(1.0 - qa);
-        throw std::runtime_error(msg.str());
-      }
-      const double N = (-qb + std::sqrt(std::max(qb * qb - 4.0 * qa * qc, 0.0))) / (2.0 * qa);
-      const Vec3 a = alpha + beta * N;
-      const double f_n = mass_ * (dn_ + bn * N);
-      const double violation = std::max(0.0, -sign * f_n);
-      if (violation == 0.0) return forces_of(a);
-      if (best_violation < 0 || violation < best_violation) {
-        best_violation = violation;
-        best = a;
-      }
-    }
-    return forces_of(best);
-  }
-
-  // Plant._accel: eq. 8 by ABA, with the grasp forces when the load is held.
+  // Plant.acceleration_unchecked: eq. 8 by ABA, with the grasp forces when the load is held.
   template <typename Q, typename V>
   void accel(const Q &q, const V &v, const Vec &tau_net, bool held, const double *ref, Vec &a_out, Forces *rec) {
-    const int nv = model_.nv;
     const CRef qr(q), vr(v);
     tau_b_ = tau_net - damping_.cwiseProduct(v);
     if (!held) {
@@ -350,7 +413,7 @@ class NativePlant {
       a_out = pinocchio::aba(model_, data_, qr, vr, CRef(tau_b_));
       return;  // the caller has the tick's forces (they do not depend on the state)
     }
-    // "actual": Plant._actual (the load acceleration = the tips' mean).
+    // "actual": Plant's closed form (the load acceleration = the tips' mean).
     // ABA in the world convention leaves what computeMinverse(model, data)
     // needs; M^-1 is taken before the kinematics passes below reuse data.
     a0_ = pinocchio::aba(model_, data_, qr, vr, CRef(tau_b_), pinocchio::Convention::WORLD);
@@ -369,59 +432,48 @@ class NativePlant {
     data_.Minv.triangularView<Eigen::StrictlyLower>() = data_.Minv.transpose().triangularView<Eigen::StrictlyLower>();
     Y_.noalias() = data_.Minv * J_.transpose();
     const Eigen::Matrix<double, 3, Eigen::Dynamic> G = 0.5 * ((J_.topRows<3>() + J_.bottomRows<3>()) * Y_);
-    const Forces f = solve_coupled(0.5 * acc, G.leftCols<3>(), G.rightCols<3>(), branch_);
+    const Forces f = solve_coupled(law_, 0.5 * acc, G.leftCols<3>(), G.rightCols<3>(), branch_);
     branch_ = f.N2 >= f.N1 ? 1.0 : -1.0;
     Eigen::Matrix<double, 6, 1> t;
     t << f.tip1, f.tip2;
     a_out = a0_ + Y_ * t;
-    (void)nv;
     if (rec != nullptr) *rec = f;
   }
 
   pinocchio::Model model_;
   pinocchio::Data data_;
   Vec damping_;
-  bool grasp_, actual_;
-  double mass_, mu_, c_;
-  Vec3 n_ = Vec3::UnitX(), g_ = Vec3::Zero();
+  bool grasp_ = false, actual_ = true;
+  GraspLaw law_;
   pinocchio::FrameIndex f1_ = 0, f2_ = 0;
-  double branch_ = 1.0;
+  double branch_ = 1.0, loop_gain_ = 0.0;
   // the run
   int N_ = 0, substeps_ = 1;
-  double max_v2_ = 0;
   Buffer rec_q_, rec_v_, W_, W_last_, H_, held_, ref_, rec_tips_, rec_fc_, rec_use_, u_;
   std::vector<pinocchio::FrameIndex> tips_;
   // work space
   Matrix6x J6_;
-  Mat J_, Y_;
+  Eigen::MatrixXd J_, Y_;
   Vec tau_, tau_b_, iq_, idv_, a0_, q2_, q3_, q4_, qn_, a1_, a2_, a3_, a4_, v2_, v3_, v4_, vn_, un_, dq_;
 };
 
-// The controllers' inverse dynamics on the controller's own model
-// (RobotModel.inverse_dynamics_unchecked with the expected load wrenches).
+// The controllers' inverse dynamics on the controller's own model, one tick per call.
 class NativeInverseDynamics {
  public:
-  NativeInverseDynamics(const pinocchio::Model &model, bp::object damping, int frame1, int frame2)
-      : model_(model), data_(model_), grasp_(frame1 >= 0) {
-    Buffer b;
-    b.bind(damping, model_.nv, "damping", false);
-    damping_ = VecMap(b.data, model_.nv);
-    if (grasp_) {
-      if (frame1 >= static_cast<int>(model_.nframes) || frame2 < 0 || frame2 >= static_cast<int>(model_.nframes))
-        throw std::invalid_argument("grasp frame index out of range");
-      f1_ = static_cast<pinocchio::FrameIndex>(frame1);
-      f2_ = static_cast<pinocchio::FrameIndex>(frame2);
-    }
+  // params: damping and grasp_frames (the controller's frame ids of the expected load forces).
+  NativeInverseDynamics(const pinocchio::Model &model, bp::object params) : model_(model), data_(model_) {
+    damping_ = copy_array(params.attr("damping"), model_.nv, "damping");
+    grasp_ = frames_from(params, model_, frames_[0], frames_[1]);
     J6_.setZero(6, model_.nv);
   }
 
-  // hat: (N, 2, 3) forces the load is expected to apply to the tips; held: (N,)
-  // 1.0 where the load is held; rec_tau: (N, nv), row k receives tick k's torque.
-  void bind(bp::object hat, bp::object held, bp::object rec_tau) {
-    held_.bind(held, -1, "held", false);
+  // tables.hat_forces: (N, 2, 3) forces the load is expected to apply to the
+  // tips; tables.hat_held: (N,) 1.0 where they act; records.tau: (N, nv), row k gets tick k's torque.
+  void bind(bp::object tables, bp::object records) {
+    held_.bind(tables.attr("hat_held"), -1, "hat_held", false);
     N_ = static_cast<int>(held_.size);
-    hat_.bind(hat, static_cast<Py_ssize_t>(N_) * 6, "hat", false);
-    tau_.bind(rec_tau, static_cast<Py_ssize_t>(N_) * model_.nv, "rec_tau", true);
+    hat_.bind(tables.attr("hat_forces"), static_cast<Py_ssize_t>(N_) * 6, "hat_forces", false);
+    tau_.bind(records.attr("tau"), static_cast<Py_ssize_t>(N_) * model_.nv, "tau", true);
   }
 
   void unbind() {
@@ -429,57 +481,95 @@ class NativeInverseDynamics {
     N_ = 0;
   }
 
-  // rec_tau[k] = RNEA(q, v, a) + B v - J_1^T F_hat_1 - J_2^T F_hat_2 (the last two while held).
   void torque(int k, bp::object q_obj, bp::object v_obj, bp::object a_obj) {
     if (k < 0 || k >= N_) throw std::invalid_argument("tick index out of range (bind the run first)");
     const int nq = model_.nq, nv = model_.nv;
     q_.bind(q_obj, nq, "q", false);
     v_.bind(v_obj, nv, "v", false);
     a_.bind(a_obj, nv, "a", false);
-    const CRef q(VecMap(q_.data, nq)), v(VecMap(v_.data, nv)), a(VecMap(a_.data, nv));
-    VecMap out(tau_.data + static_cast<Py_ssize_t>(k) * nv, nv);
-    out = pinocchio::rnea(model_, data_, q, v, a);
-    out += damping_.cwiseProduct(v);
-    if (grasp_ && held_.data[k] != 0.0) {
-      pinocchio::computeJointJacobians(model_, data_, q);
-      const double *w = hat_.data + static_cast<Py_ssize_t>(k) * 6;
-      for (int i = 0; i < 2; ++i) {
-        J6_.setZero();
-        pinocchio::getFrameJacobian(model_, data_, i == 0 ? f1_ : f2_, pinocchio::LOCAL_WORLD_ALIGNED, J6_);
-        out.noalias() -= J6_.topRows<3>().transpose() * Eigen::Map<const Vec3>(w + 3 * i);
-      }
-    }
+    const bool held = grasp_ && held_.data[k] != 0.0;
+    inverse_dynamics(model_, data_, damping_, CRef(VecMap(q_.data, nq)), CRef(VecMap(v_.data, nv)),
+                     CRef(VecMap(a_.data, nv)), frames_, held ? hat_.data + static_cast<Py_ssize_t>(k) * 6 : nullptr,
+                     J6_, VecMap(tau_.data + static_cast<Py_ssize_t>(k) * nv, nv));
     q_.release();
     v_.release();
     a_.release();
+  }
+
+  // twin_inverse_dynamics: the torque at one state; hat: 6 numbers (or empty: no load forces).
+  bp::list twin(bp::object q_obj, bp::object v_obj, bp::object a_obj, bp::object hat_obj) {
+    const int nq = model_.nq, nv = model_.nv;
+    const Vec q = copy_array(q_obj, nq, "q"), v = copy_array(v_obj, nv, "v"), a = copy_array(a_obj, nv, "a");
+    Buffer hb;
+    hb.bind(hat_obj, -1, "hat", false);
+    if (hb.size != 0 && hb.size != 6) throw std::invalid_argument("hat: expected (2, 3) or empty");
+    Vec out(nv);
+    inverse_dynamics(model_, data_, damping_, CRef(q), CRef(v), CRef(a), frames_,
+                     (grasp_ && hb.size) ? hb.data : nullptr, J6_, out);
+    return to_list(out.data(), nv);
   }
 
  private:
   pinocchio::Model model_;
   pinocchio::Data data_;
   Vec damping_;
-  bool grasp_;
-  pinocchio::FrameIndex f1_ = 0, f2_ = 0;
+  bool grasp_ = false;
+  pinocchio::FrameIndex frames_[2] = {0, 0};
   int N_ = 0;
   Buffer held_, hat_, tau_, q_, v_, a_;
   Matrix6x J6_;
 };
 
+// ---------------------------------------------------------------- the twin-test hooks
+bp::tuple twin_forces(bp::object law, bp::object a) {
+  return forces_tuple(forces_of(law_from(law), copy_array(a, 3, "a_load")));
+}
+
+bp::tuple twin_solve_coupled(bp::object law_obj, bp::object a0, bp::object G1, bp::object G2, double first) {
+  const GraspLaw law = law_from(law_obj);
+  const Vec g1 = copy_array(G1, 9, "G1"), g2 = copy_array(G2, 9, "G2");
+  const Eigen::Matrix<double, 3, 3, Eigen::RowMajor> m1 = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(g1.data());
+  const Eigen::Matrix<double, 3, 3, Eigen::RowMajor> m2 = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(g2.data());
+  try {
+    const Forces f = solve_coupled(law, copy_array(a0, 3, "a0"), Mat3(m1), Mat3(m2), first);
+    return bp::make_tuple(STATUS_OK, 0.0, forces_tuple(f));
+  } catch (const GraspFailure &fail) {
+    return bp::make_tuple(fail.code, fail.loop_gain, bp::object());
+  }
+}
+
+bp::tuple twin_rk4_step(const pinocchio::Model &model, bp::object params, bp::object q, bp::object v, bp::object u,
+                        bp::object W, double h, bool held, bp::object ref) {
+  NativePlant plant(model, params);
+  return plant.twin_step(q, v, u, W, h, held, ref);
+}
+
+bp::list twin_inverse_dynamics(const pinocchio::Model &model, bp::object params, bp::object q, bp::object v,
+                               bp::object a, bp::object hat) {
+  NativeInverseDynamics idyn(model, params);
+  return idyn.twin(q, v, a, hat);
+}
+
 }  // namespace
 
 BOOST_PYTHON_MODULE(_dsc_native) {
-  bp::class_<NativeInverseDynamics, boost::noncopyable>(
-      "NativeInverseDynamics", bp::init<const pinocchio::Model &, bp::object, int, int>())
+  bp::scope().attr("STATUS_OK") = static_cast<int>(STATUS_OK);
+  bp::scope().attr("STATUS_GRASP_UNBOUNDED") = static_cast<int>(STATUS_GRASP_UNBOUNDED);
+  bp::scope().attr("STATUS_GRASP_SINGULAR") = static_cast<int>(STATUS_GRASP_SINGULAR);
+  bp::class_<NativeInverseDynamics, boost::noncopyable>("NativeInverseDynamics",
+                                                        bp::init<const pinocchio::Model &, bp::object>())
       .def("bind", &NativeInverseDynamics::bind)
       .def("unbind", &NativeInverseDynamics::unbind)
       .def("torque", &NativeInverseDynamics::torque);
-  bp::class_<NativePlant, boost::noncopyable>(
-      "NativePlant", bp::init<const pinocchio::Model &, bp::object, int, int, double, double, double, bp::object,
-                              bp::object, bool>())
+  bp::class_<NativePlant, boost::noncopyable>("NativePlant", bp::init<const pinocchio::Model &, bp::object>())
       .add_property("nq", &NativePlant::nq)
       .add_property("nv", &NativePlant::nv)
+      .add_property("loop_gain", &NativePlant::loop_gain)
       .def("bind", &NativePlant::bind)
       .def("unbind", &NativePlant::unbind)
-      .def("tick", &NativePlant::tick)
-      .def("acceleration", &NativePlant::acceleration);
+      .def("advance", &NativePlant::advance);
+  bp::def("twin_forces", &twin_forces);
+  bp::def("twin_solve_coupled", &twin_solve_coupled);
+  bp::def("twin_rk4_step", &twin_rk4_step);
+  bp::def("twin_inverse_dynamics", &twin_inverse_dynamics);
 }

@@ -345,7 +345,7 @@ class NativePlant {
     } catch (const GraspFailure &fail) {
       return bp::make_tuple(fail.code, fail.loop_gain, bp::object(), bp::object(), bp::object());
     }
-    return bp::make_tuple(STATUS_OK, 0.0, to_list(qn_.data(), nq), to_list(vn_.data(), nv), forces_tuple(forces));
+    return bp::make_tuple(static_cast<int>(STATUS_OK), 0.0, to_list(qn_.data(), nq), to_list(vn_.data(), nv), forces_tuple(forces));
   }
 
  private:
@@ -532,7 +532,7 @@ bp::tuple twin_solve_coupled(bp::object law_obj, bp::object a0, bp::object G1, b
   const Eigen::Matrix<double, 3, 3, Eigen::RowMajor> m2 = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(g2.data());
   try {
     const Forces f = solve_coupled(law, copy_array(a0, 3, "a0"), Mat3(m1), Mat3(m2), first);
-    return bp::make_tuple(STATUS_OK, 0.0, forces_tuple(f));
+    return bp::make_tuple(static_cast<int>(STATUS_OK), 0.0, forces_tuple(f));
   } catch (const GraspFailure &fail) {
     return bp::make_tuple(fail.code, fail.loop_gain, bp::object());
   }

@@ -177,7 +177,7 @@ def test_agreement_flags_a_baseline_that_tracks_differently() -> None:
     assert not bad["ok"] and not bad["checks"]["max_joint_error_rad"]["ok"]
 
 
-def test_quick_run_writes_a_complete_report(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_quick_run_writes_a_complete_report(tmp_path: Path, capsys: pytest.CaptureFixture[str], native_build) -> None:
     import run as bench
 
     out = tmp_path / "bench.json"
@@ -190,15 +190,20 @@ def test_quick_run_writes_a_complete_report(tmp_path: Path, capsys: pytest.Captu
             assert row["wall_s"] > 0 and math.isclose(row["real_time_factor"], 2.1 / row["wall_s"])
         assert data["baselines"]["plain"][mode]["ratio_project_run"] > 0
     engines = suite.engines()
-    assert engines[0] == "native"  # the compiled step builds here (the README's install provides all it needs)
+    has_native = native_build[0] is not None  # the compiled step builds where a C++ compiler is installed
+    assert engines == (["native", "python"] if has_native else ["python"])
     for mode in ("actual", "reference"):
         assert list(data["paper"][mode]["engines"]) == engines
-        assert data["paper"][mode]["engine"] == "native"
-        # The engines coincide to round-off on every controller.
-        assert max(data["paper"][mode]["engine_difference_rad"].values()) < 1e-9
+        assert data["paper"][mode]["engine"] == engines[0]
+        if has_native:  # the engines coincide to round-off on every controller
+            assert max(data["paper"][mode]["engine_difference_rad"].values()) < 1e-9
     for engine in engines:
         assert [r["nv"] for r in data["scaling"] if r["engine"] == engine] == [4, 6, 14]
-    assert {"actual", "reference", "no_grasp"} == set(data["micro"]["native_period"])
+    native_period = data["micro"]["native_period"]
+    if has_native:
+        assert {"actual", "reference", "no_grasp"} == set(native_period)
+    else:
+        assert native_period["skipped"] == native_build[1]  # the reason the build gave
     assert [r["duration_s"] for r in data["durations"]["runs"]] == list(suite.QUICK.durations)
     assert {"dsc", "smc", "ctc"} <= set(data["micro"]["controller_tick"])
     assert {"actual", "reference", "no_grasp"} <= set(data["micro"]["plant_evaluation"])

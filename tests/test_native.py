@@ -4,14 +4,12 @@ Both engines solve the same equations (eq. 8 by ABA, the grasp of eq. 3-7
 with the "actual" load relation in closed form, RK4 with the torque held), so
 every recorded array must coincide to round-off: on the paper's scenario in
 both load modes, with substeps, torque limits, model and load mismatch, on
-robots with nq != nv, at divergence and at the unbounded-squeeze error. The
-build itself fails with a message that names what is missing.
+robots with nq != nv, at divergence and at the unbounded-squeeze error
+(the laws one by one: ``test_native_twins.py``; the build and its cache:
+``test_native_cache.py``).
 """
 
 from __future__ import annotations
-
-import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -220,55 +218,6 @@ def test_engine_names_and_default(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("DSC_FRAMEWORK_ENGINE", "turbo")
     with pytest.raises(InputError, match="DSC_FRAMEWORK_ENGINE='turbo' is not an engine"):
         native.resolve_engine(None)
-
-
-@pytest.fixture
-def fresh_native(monkeypatch: pytest.MonkeyPatch, tmp_path: Path):
-    """The native module's state as on a machine where nothing was built yet."""
-    monkeypatch.setenv("DSC_FRAMEWORK_CACHE", str(tmp_path / "cache"))
-    monkeypatch.setattr(native, "_loaded", None)
-    monkeypatch.setattr(native, "_failure", None)
-    monkeypatch.setattr(native, "_warned", False)
-    return tmp_path
-
-
-def test_no_compiler_falls_back_with_one_warning(fresh_native, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setenv("CXX", "no-such-compiler-xyz")
-    with pytest.raises(native.NativeUnavailable, match="no C\\+\\+ compiler: 'no-such-compiler-xyz' is not on PATH"):
-        native.resolve_engine("native")
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        assert native.resolve_engine("auto") == ("python", None)
-        assert native.resolve_engine("auto") == ("python", None)
-    assert [type(w.message) for w in caught] == [native.NativeUnavailableWarning]
-    assert "no C++ compiler" in str(caught[0].message)
-    p = prepare(Scenario(duration=0.05))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", native.NativeUnavailableWarning)
-        assert run(p, "dsc").meta["engine"] == "python"
-
-
-def test_compile_error_is_reported_with_its_log(fresh_native, monkeypatch: pytest.MonkeyPatch) -> None:
-    broken = fresh_native / "plant_step.cpp"
-    broken.write_text("#error this source is broken on purpose\n")
-    monkeypatch.setattr(native, "SOURCE", broken)
-    with pytest.raises(
-        native.NativeUnavailable, match=r"(?s)compiling plant_step.cpp failed .*broken on purpose"
-    ) as err:
-        native.build(verbose=False)
-    log = Path(str(err.value).split("full log: ")[1].split(")")[0])
-    assert log.is_file() and "broken on purpose" in log.read_text()
-    assert not native.module_path().exists()  # nothing half-written is left as the module
-    assert [p.name for p in native.module_path().parent.iterdir() if p.suffix == ".so"] == []
-
-
-def test_cache_key_follows_the_source(fresh_native, monkeypatch: pytest.MonkeyPatch) -> None:
-    first = native.module_path()
-    assert first.parent.parent == fresh_native / "cache" / "native"
-    other = fresh_native / "other.cpp"
-    other.write_text(native.SOURCE.read_text() + "\n// changed\n")
-    monkeypatch.setattr(native, "SOURCE", other)
-    assert native.module_path() != first
 
 
 def test_controller_side_unchanged_by_engine(module) -> None:

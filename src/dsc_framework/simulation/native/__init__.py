@@ -67,6 +67,7 @@ __all__ = [
     "default_engine",
     "cache_dir",
     "module_path",
+    "checksum_path",
     "NativeStepper",
     "NativeInverseDynamics",
 ]

@@ -150,12 +150,22 @@ def simulate(
     if module is not None and getattr(controller, "compiled_inverse_dynamics", composes):
         idyn = NativeInverseDynamics(controller.model, hat_fids, module)
         idyn.bind(tables, rec)
-    torque, lyapunov = controller.torque_unchecked, controller.lyapunov
+    torque, lyapunov, advance = controller.torque_unchecked, controller.lyapunov, stepper.advance
     advance_controller = getattr(controller, "advance", None)
     wall0 = _time.perf_counter()
     try:
         for k in range(N):
             q, v = rec_q[k], rec_v[k]
+            # Divergence (of the step that led here): a non-finite state or |v| (Euclidean)
+            # above the limit; q . q < inf fails for inf and NaN alike.
+            if k and not (v.dot(v) < max_v2 and q.dot(q) < math.inf):
+                finite = math.isfinite(float(v.dot(v))) and math.isfinite(float(q.dot(q)))
+                reason = f"|v| > {max_velocity:g}" if finite else "non-finite state"
+                error = SimulationDiverged(float(t_ticks[k]), q.copy(), v.copy(), reason)
+                if on_divergence == "raise":
+                    raise error
+                message, k_done = str(error), k
+                break
             if idyn is not None:
                 idyn.torque(k, q, v, np.asarray(controller.outer_law(q, v, ref_q[k], ref_v[k], ref_a[k]), dtype=float))
                 tau = rec_tau[k]
@@ -166,26 +176,9 @@ def simulate(
             if advance_controller is not None:
                 advance_controller(q, v, ref_q[k], ref_v[k], ref_a[k])
             u = np.asarray(tau if limit is None else np.clip(tau, -limit, limit), dtype=float)
-            status = stepper.advance(k, u)
+            status = advance(k, u)
             if status.code:
                 raise status.error(grasp, float(t_ticks[k]))
-            if k + 1 == N:
-                break
-            # Divergence: a non-finite state or |v| (Euclidean) above the limit.
-            qn, vn = rec_q[k + 1], rec_v[k + 1]
-            vv, qq = float(vn @ vn), float(qn @ qn)
-            if not (vv < max_v2 and math.isfinite(qq)):
-                finite = math.isfinite(vv) and math.isfinite(qq)
-                error = SimulationDiverged(
-                    float(t_ticks[k + 1]),
-                    qn.copy(),
-                    vn.copy(),
-                    f"|v| > {max_velocity:g}" if finite else "non-finite state",
-                )
-                if on_divergence == "raise":
-                    raise error
-                message, k_done = str(error), k + 1
-                break
             if progress is not None and k % 200 == 0:
                 progress(k, N)
     finally:

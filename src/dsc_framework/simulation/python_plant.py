@@ -65,6 +65,7 @@ class Plant:
         if self.disturbance.nv != model.nv:
             raise InputError(f"disturbance has {self.disturbance.nv} entries, the plant has nv = {model.nv}")
         self.load = load
+        self._reference = load == "reference"
         fids = tuple(self.model.frame_id(f) for f in grasp.frames) if grasp else None
         self.grasp_frames: tuple[int, int] | None = fids  # type: ignore[assignment]
         self._J = np.zeros((6, model.nv))  # stacked linear Jacobians of the two tips (reused)
@@ -120,7 +121,7 @@ class Plant:
         model = self.model
         if not held:
             return model.forward_dynamics_unchecked(q, v, tau_net), None
-        if self.load == "reference":
+        if self._reference:
             assert self.grasp_frames is not None and ref_tips6 is not None
             f1, f2 = self.grasp_frames
             return model.forward_dynamics_unchecked(q, v, tau_net, ((f1, ref_tips6[0]), (f2, ref_tips6[1]))), None
@@ -176,6 +177,8 @@ class PythonStepper(PlantStepper):
         ref6[:, :, :3] = tables.ref_forces
         self._ref6 = ref6 if not self.plant.load == "actual" else None
         self._held = (tables.held != 0.0).tolist()
+        self._H = tables.H.tolist()
+        self._last = tables.held.size - 1
         return self.records
 
     def _integrate(self, q: np.ndarray, dv: np.ndarray) -> np.ndarray:
@@ -208,10 +211,10 @@ class PythonStepper(PlantStepper):
         held = self._held[k]
         ref6 = self._ref6[k] if (held and self._ref6 is not None) else None
         try:
-            if k + 1 == rec.q.shape[0]:  # the last tick: the forces only, no step
+            if k == self._last:  # the last tick: the forces only, no step
                 _, forces = self.plant.acceleration_unchecked(q, v, u - tables.W_last, held, ref6)
             else:
-                Wk, h = tables.W[k], float(tables.H[k])
+                Wk, h = tables.W[k], self._H[k]
                 forces = None
                 for s in range(tables.substeps):
                     q, v, first = self.rk4_step(q, v, u, Wk[2 * s : 2 * s + 3], h, held, ref6)

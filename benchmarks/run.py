@@ -1,4 +1,4 @@
-"""The benchmark suite (issue 6): ``python benchmarks/run.py [--quick] [--json FILE]``.
+"""The benchmark suite: ``python benchmarks/run.py [--quick] [--json FILE]``.
 
 Prints a readable table and, with ``--json``, writes the figures as JSON
 (atomically). Exit status 1 if a baseline disagrees with the project on the

@@ -1,4 +1,4 @@
-r"""The benchmark suite's measurements (issue 6). Each section returns plain data
+r"""The benchmark suite's measurements. Each section returns plain data
 (dicts of numbers) for the JSON report; :mod:`report` formats it, ``run.py``
 is the command line.
 

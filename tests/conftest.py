@@ -9,7 +9,7 @@
 * ``floating_robot``: the spatial arm on a free-flyer root joint
   (``pin.JointModelFreeFlyer()``): nq = 7 + 4, nv = 6 + 3.
 * ``any_robot``: each of the four in turn.
-* ``native_build``: the compiled plant step, built once per session (the 20-70 s
+* ``native_build``: the compiled plant step, built once per test run (the 20-70 s
   compile is charged to this fixture's set-up, not to a test), or None with
   the reason when it cannot be built here (e.g. no ``g++``);
   ``native_module``: the same, skipping the test when there is none.

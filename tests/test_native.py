@@ -39,7 +39,7 @@ ARRAYS = (
 
 @pytest.fixture
 def module(native_module):
-    """The compiled module (built once per session by conftest's fixture; the test is skipped without it)."""
+    """The compiled module (built once per test run by conftest.py; the test is skipped without it)."""
     return native_module
 
 

@@ -5,7 +5,7 @@ engine is unavailable with a message saying why, and engine "auto" falls back
 to the Python loop with one warning; nothing half-written is left. A corrupt
 cache entry (truncated, scrambled, empty, another library) is detected before
 it is imported in this process, removed and rebuilt. The rebuilds here use a
-stand-in compiler that copies the module built for this session, so no test
+stand-in compiler that copies the module built once for the test run, so no test
 compiles more than once.
 """
 
@@ -104,7 +104,7 @@ def _corrupt(good: bytes, how: str) -> bytes:
 
 @pytest.fixture
 def stand_in_compiler(native_module, fresh_native, monkeypatch: pytest.MonkeyPatch) -> bytes:
-    """$CXX = a script that "compiles" by copying this session's built module; returns its bytes."""
+    """$CXX = a script that "compiles" by copying the module built for the test run; returns its bytes."""
     good = Path(native_module.__file__)
     script = fresh_native / "fake-cxx"
     copy = f'while [ $# -gt 0 ]; do if [ "$1" = "-o" ]; then cp "{good}" "$2"; exit 0; fi; shift; done; exit 1\n'

@@ -205,7 +205,8 @@ class FrictionGrasp:
         return self._forces(a)
 
     def _forces(self, a: np.ndarray) -> ContactForces:
-        tip1, tip2, N1, N2, t, use1, use2 = self._law(*a.tolist(), math.sqrt, _positive_part, _ratio)
+        ax, ay, az = a.tolist()
+        tip1, tip2, N1, N2, t, use1, use2 = self._law(ax, ay, az, math.sqrt, _positive_part, _ratio)
         on_tips6 = np.array((tip1 + (0.0, 0.0, 0.0), tip2 + (0.0, 0.0, 0.0)))
         return ContactForces(on_tips6[:, :3], on_tips6, np.array((N1, N2)), np.array(t), np.array((use1, use2)))
 

@@ -159,7 +159,7 @@ class SimulationResult:
                 missing = [n for n in (*_ARRAYS, "meta") if n not in z.files]
                 if missing:
                     raise InputError(f"{str(path)!r} is not a saved run: missing {missing}")
-                arrays = {n: np.array(z[n]) for n in _ARRAYS}
+                arrays: dict[str, Any] = {n: np.array(z[n]) for n in _ARRAYS}
                 if "q_error" in z.files:
                     arrays["q_error"] = np.array(z["q_error"])
                 outcome: dict[str, Any] = {}  # files written before these fields: derived from meta

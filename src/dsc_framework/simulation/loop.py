@@ -81,6 +81,13 @@ def simulate(
     configuration manifold for nq != nv). The disturbance is evaluated at each
     stage's time; the grasp flag and reference load acceleration are the tick's.
 
+    The controller contract: per tick ``torque_unchecked(q, v, q_ref, v_ref,
+    a_ref, wrench_items)`` (or, for a controller whose ``compiled_inverse_dynamics``
+    is true — by default one that keeps :meth:`Controller.torque_unchecked` —
+    its ``outer_law`` through the compiled inverse dynamics, native engine
+    only), then ``lyapunov()``, then ``advance(q, v, q_ref, v_ref, a_ref)`` if
+    the controller has it (its state update for the next tick).
+
     Args:
         plant, controller: the two sides.
         reference: per-tick references (their times are the ticks).
@@ -89,13 +96,15 @@ def simulate(
         substeps: RK4 steps per control period (>= 1).
         max_velocity: |v| (Euclidean norm) [rad/s or m/s] above which the run has diverged.
         on_divergence: "raise" (:class:`SimulationDiverged`) or "return" (a
-            truncated result with ``meta["success"] = False`` and the message).
+            truncated result with ``success = False`` and the ``message``, also
+            in ``meta``). A grasp failure mid-run always raises
+            (:class:`GraspUnbounded`, :class:`GraspSingular`, with the time of the tick).
         meta: extra settings stored in the result.
         progress: called as ``progress(k, N)`` every few hundred ticks.
         expected_grasp: the grasp the controller assumes for its feed-forward
             (default: the plant's; differs when the load's mass or mu is mismatched).
         engine: "auto", "native" (the compiled plant step, :mod:`dsc_framework.simulation.native`)
-            or "python" (this module's loop); None: ``$DSC_FRAMEWORK_ENGINE`` or
+            or "python" (:mod:`dsc_framework.simulation.python_plant`); None: ``$DSC_FRAMEWORK_ENGINE`` or
             "auto". The result's ``meta["engine"]`` says which one ran.
     """
     model = plant.model

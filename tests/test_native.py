@@ -227,3 +227,37 @@ def test_controller_side_unchanged_by_engine(module) -> None:
     a = simulate(Plant(p.model, p.grasp), ctrl, p.reference, p.q0, p.v0, engine="python")
     b = simulate(Plant(p.model, p.grasp), ctrl, p.reference, p.q0, p.v0, engine="native")
     assert_same(a, b)
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_controller_contract_in_both_engines(module, compiled: bool) -> None:
+    """Per tick: the torque (compiled inverse dynamics only if the controller allows it),
+    then ``advance`` with the tick's state and references; the numbers do not depend on the route."""
+    p = prepare(Scenario(duration=2.2))  # the load is held from 2 s on
+    ctc = type(make_controller("ctc", p.model, 1e-3))
+
+    class Spy(ctc):  # type: ignore[misc, valid-type]
+        compiled_inverse_dynamics = compiled
+
+        def reset(self) -> None:
+            super().reset()
+            self.torque_calls, self.advanced = 0, []
+
+        def torque_unchecked(self, *args):
+            self.torque_calls += 1
+            return super().torque_unchecked(*args)
+
+        def advance(self, q, v, q_ref, v_ref, a_ref) -> None:
+            self.advanced.append(np.concatenate([q, v, q_ref, v_ref, a_ref]))
+
+    results = {}
+    for engine in ("python", "native"):
+        spy = Spy(p.model, 1e-3)
+        r = simulate(Plant(p.model, p.grasp), spy, p.reference, p.q0, p.v0, engine=engine)
+        n = r.t.size
+        uses_python_torque = engine == "python" or not compiled
+        assert spy.torque_calls == (n if uses_python_torque else 0)
+        assert np.array_equal(np.array(spy.advanced), np.hstack([r.q, r.v, r.q_ref, r.v_ref, r.a_ref]))
+        results[engine] = r
+    assert_same(results["python"], results["native"])
+    assert results["native"].grasp_active.any()

@@ -73,10 +73,18 @@ def test_compile_error_is_reported_with_its_log(fresh_native, monkeypatch: pytes
 def test_cache_key_follows_the_source(fresh_native, monkeypatch: pytest.MonkeyPatch) -> None:
     first = native.module_path()
     assert first.parent.parent == fresh_native / "cache" / "native"
-    other = fresh_native / "other.cpp"
-    other.write_text(native.SOURCE.read_text() + "\n// changed\n")
-    monkeypatch.setattr(native, "SOURCE", other)
-    assert native.module_path() != first
+    copy = fresh_native / "src"
+    copy.mkdir()
+    for path in native.SOURCE.parent.glob("*.[ch]pp"):
+        shutil.copy(path, copy / path.name)
+    monkeypatch.setattr(native, "SOURCE", copy / native.SOURCE.name)
+    assert native.module_path() == first  # the same files: the same entry
+    header = copy / "laws.hpp"
+    header.write_text(header.read_text() + "\n// changed\n")
+    second = native.module_path()
+    assert second != first  # a header is part of the key
+    native.SOURCE.write_text(native.SOURCE.read_text() + "\n// changed\n")
+    assert native.module_path() not in (first, second)
 
 
 def _foreign_library() -> bytes:

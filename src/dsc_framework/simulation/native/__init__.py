@@ -183,7 +183,8 @@ def _key() -> str:
     import pinocchio as pin
 
     h = hashlib.sha256()
-    h.update(SOURCE.read_bytes())
+    for path in (SOURCE, *sorted(SOURCE.parent.glob("*.hpp"))):  # the source and the headers beside it
+        h.update(path.read_bytes())
     h.update(repr((pin.__version__, str(_prefix()), sys.version, sysconfig.get_config_var("EXT_SUFFIX"))).encode())
     h.update(repr((_FLAGS, _DEFINES, os.environ.get("CXX", "g++"))).encode())
     return h.hexdigest()[:16]

@@ -4,14 +4,12 @@ Both engines solve the same equations (eq. 8 by ABA, the grasp of eq. 3-7
 with the "actual" load relation in closed form, RK4 with the torque held), so
 every recorded array must coincide to round-off: on the paper's scenario in
 both load modes, with substeps, torque limits, model and load mismatch, on
-robots with nq != nv, at divergence and at the unbounded-squeeze error. The
-build itself fails with a message that names what is missing.
+robots with nq != nv, at divergence and at the unbounded-squeeze error
+(the laws one by one: ``test_native_twins.py``; the build and its cache:
+``test_native_cache.py``).
 """
 
 from __future__ import annotations
-
-import warnings
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,10 +17,12 @@ import pytest
 from dsc_framework import InputError, RobotModel, SimulationDiverged, urdf_path
 from dsc_framework.config.scenario import Scenario, prepare, run
 from dsc_framework.control import make_controller
+from dsc_framework.errors import GraspUnbounded
 from dsc_framework.physics.disturbance import MultiSine
 from dsc_framework.physics.grasp import FrictionGrasp
 from dsc_framework.physics.perturb import Perturbation, perturb_load, perturbed_model
 from dsc_framework.simulation import Plant, RunReference, native, simulate, tick_times
+from dsc_framework.simulation.stepper import RunTables, StepCode
 
 ARRAYS = (
     "q",
@@ -37,10 +37,10 @@ ARRAYS = (
 )
 
 
-@pytest.fixture(scope="module")
-def module():
-    """The compiled module (built here on a fresh machine: about 20-60 s, once)."""
-    return native.load()
+@pytest.fixture
+def module(native_module):
+    """The compiled module (built once per test run by conftest.py; the test is skipped without it)."""
+    return native_module
 
 
 def assert_same(a, b, atol: float = 1e-9) -> None:
@@ -88,12 +88,15 @@ def test_torque_limit_and_model_mismatch_same(module) -> None:
 
 def test_unbounded_squeeze_same_error(module) -> None:
     p = prepare(Scenario(path="arc", duration=3.0, load_safety=1.6))
-    messages = []
+    errors = []
     for engine in ("python", "native"):
-        with pytest.raises(InputError, match="no bounded squeeze force") as err:
+        with pytest.raises(GraspUnbounded, match="no bounded squeeze force") as err:
             run(p, "dsc", engine=engine)
-        messages.append(str(err.value))
-    assert messages[0] == messages[1]
+        errors.append(err.value)
+    a, b = errors
+    assert str(a) == str(b) and a.time == b.time and a.time is not None and a.time >= 2.0  # while held
+    assert a.loop_gain == pytest.approx(b.loop_gain, rel=1e-9) and a.loop_gain >= 1.0
+    assert (a.mu, a.safety) == (b.mu, b.safety) == (0.35, 1.6)
 
 
 class HeldTorque:
@@ -174,39 +177,37 @@ def test_divergence_same(module, paper_robot: RobotModel) -> None:
     np.testing.assert_allclose(out[0].q, out[1].q, rtol=1e-12, atol=1e-12)
 
 
-def test_plant_step_checks_its_arrays(module, paper_robot: RobotModel) -> None:
+def test_native_stepper_checks_its_arrays(module, paper_robot: RobotModel) -> None:
     grasp = FrictionGrasp(("arm1_tip", "arm2_tip"), mass=1.0, mu=0.35)
-    step = native.plant_step(Plant(paper_robot, grasp), module)
+    stepper = native.NativeStepper(Plant(paper_robot, grasp), module)
     n, nv = 3, 4
     good = {
-        "rec_q": np.zeros((n, nv)),
-        "rec_v": np.zeros((n, nv)),
         "W": np.zeros((n - 1, 3, nv)),
         "W_last": np.zeros(nv),
         "H": np.full(n - 1, 1e-3),
         "held": np.zeros(n),
-        "ref": np.zeros(0),
-        "tips": np.zeros((n, 1, 3)),
-        "fids": [paper_robot.frame_id("arm1_tip")],
-        "fc": np.zeros((n, 2, 3)),
-        "use": np.zeros((n, 2)),
+        "ref_forces": np.zeros((n, 2, 3)),
+        "ref_use": np.zeros((n, 2)),
+        "tool_frames": [paper_robot.frame_id("arm1_tip")],
+        "substeps": 1,
+        "hat_forces": np.zeros((n, 2, 3)),
+        "hat_held": np.zeros(n),
     }
-    step.bind(*good.values(), 1, 1e8)
-    assert step.tick(0, np.zeros(4)) == 0
+    stepper.reset(np.zeros(nv), np.zeros(nv), RunTables(**good))
+    assert stepper.advance(0, np.zeros(4)).code == StepCode.OK
     with pytest.raises(ValueError, match="u: expected 4 numbers, got 3"):
-        step.tick(1, np.zeros(3))
+        stepper.advance(1, np.zeros(3))
     with pytest.raises(ValueError, match="tick index out of range"):
-        step.tick(7, np.zeros(4))
-    step.unbind()
-    bad = dict(good, rec_v=np.zeros((n, nv), dtype=np.float32))
-    with pytest.raises(ValueError, match="rec_v: expected float64 data"):
-        step.bind(*bad.values(), 1, 1e8)
-    bad = dict(good, W=np.zeros((n, 3, nv)))
-    with pytest.raises(ValueError, match=r"W: expected 24 numbers, got 36"):
-        step.bind(*bad.values(), 1, 1e8)
-    bad = dict(good, fids=[10_000])
-    with pytest.raises(ValueError, match="tip frame index out of range"):
-        step.bind(*bad.values(), 1, 1e8)
+        stepper.advance(7, np.zeros(4))
+    stepper.close()
+    for change, match in (
+        ({"H": np.full(n - 1, 1e-3, dtype=np.float32)}, "H: expected float64 data"),
+        ({"W": np.zeros((n, 3, nv))}, r"W: expected 24 numbers, got 36"),
+        ({"tool_frames": [10_000]}, "tip frame index out of range"),
+        ({"substeps": 0}, "substeps must be >= 1"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            stepper.reset(np.zeros(nv), np.zeros(nv), RunTables(**{**good, **change}))
 
 
 def test_engine_names_and_default(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -219,55 +220,6 @@ def test_engine_names_and_default(monkeypatch: pytest.MonkeyPatch) -> None:
         native.resolve_engine(None)
 
 
-@pytest.fixture
-def fresh_native(monkeypatch: pytest.MonkeyPatch, tmp_path: Path):
-    """The native module's state as on a machine where nothing was built yet."""
-    monkeypatch.setenv("DSC_FRAMEWORK_CACHE", str(tmp_path / "cache"))
-    monkeypatch.setattr(native, "_loaded", None)
-    monkeypatch.setattr(native, "_failure", None)
-    monkeypatch.setattr(native, "_warned", False)
-    return tmp_path
-
-
-def test_no_compiler_falls_back_with_one_warning(fresh_native, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setenv("CXX", "no-such-compiler-xyz")
-    with pytest.raises(native.NativeUnavailable, match="no C\\+\\+ compiler: 'no-such-compiler-xyz' is not on PATH"):
-        native.resolve_engine("native")
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        assert native.resolve_engine("auto") == ("python", None)
-        assert native.resolve_engine("auto") == ("python", None)
-    assert [type(w.message) for w in caught] == [native.NativeUnavailableWarning]
-    assert "no C++ compiler" in str(caught[0].message)
-    p = prepare(Scenario(duration=0.05))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", native.NativeUnavailableWarning)
-        assert run(p, "dsc").meta["engine"] == "python"
-
-
-def test_compile_error_is_reported_with_its_log(fresh_native, monkeypatch: pytest.MonkeyPatch) -> None:
-    broken = fresh_native / "plant_step.cpp"
-    broken.write_text("#error this source is broken on purpose\n")
-    monkeypatch.setattr(native, "SOURCE", broken)
-    with pytest.raises(
-        native.NativeUnavailable, match=r"(?s)compiling plant_step.cpp failed .*broken on purpose"
-    ) as err:
-        native.build(verbose=False)
-    log = Path(str(err.value).split("full log: ")[1].split(")")[0])
-    assert log.is_file() and "broken on purpose" in log.read_text()
-    assert not native.module_path().exists()  # nothing half-written is left as the module
-    assert [p.name for p in native.module_path().parent.iterdir() if p.suffix == ".so"] == []
-
-
-def test_cache_key_follows_the_source(fresh_native, monkeypatch: pytest.MonkeyPatch) -> None:
-    first = native.module_path()
-    assert first.parent.parent == fresh_native / "cache" / "native"
-    other = fresh_native / "other.cpp"
-    other.write_text(native.SOURCE.read_text() + "\n// changed\n")
-    monkeypatch.setattr(native, "SOURCE", other)
-    assert native.module_path() != first
-
-
 def test_controller_side_unchanged_by_engine(module) -> None:
     """The engines differ only in the plant: the controller sees the same states."""
     p = prepare(Scenario(duration=0.2))
@@ -275,3 +227,37 @@ def test_controller_side_unchanged_by_engine(module) -> None:
     a = simulate(Plant(p.model, p.grasp), ctrl, p.reference, p.q0, p.v0, engine="python")
     b = simulate(Plant(p.model, p.grasp), ctrl, p.reference, p.q0, p.v0, engine="native")
     assert_same(a, b)
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_controller_contract_in_both_engines(module, compiled: bool) -> None:
+    """Per tick: the torque (compiled inverse dynamics only if the controller allows it),
+    then ``advance`` with the tick's state and references; the numbers do not depend on the route."""
+    p = prepare(Scenario(duration=2.2))  # the load is held from 2 s on
+    ctc = type(make_controller("ctc", p.model, 1e-3))
+
+    class Spy(ctc):  # type: ignore[misc, valid-type]
+        compiled_inverse_dynamics = compiled
+
+        def reset(self) -> None:
+            super().reset()
+            self.torque_calls, self.advanced = 0, []
+
+        def torque_unchecked(self, *args):
+            self.torque_calls += 1
+            return super().torque_unchecked(*args)
+
+        def advance(self, q, v, q_ref, v_ref, a_ref) -> None:
+            self.advanced.append(np.concatenate([q, v, q_ref, v_ref, a_ref]))
+
+    results = {}
+    for engine in ("python", "native"):
+        spy = Spy(p.model, 1e-3)
+        r = simulate(Plant(p.model, p.grasp), spy, p.reference, p.q0, p.v0, engine=engine)
+        n = r.t.size
+        uses_python_torque = engine == "python" or not compiled
+        assert spy.torque_calls == (n if uses_python_torque else 0)
+        assert np.array_equal(np.array(spy.advanced), np.hstack([r.q, r.v, r.q_ref, r.v_ref, r.a_ref]))
+        results[engine] = r
+    assert_same(results["python"], results["native"])
+    assert results["native"].grasp_active.any()

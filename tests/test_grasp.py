@@ -105,7 +105,8 @@ def test_solve_coupled_reports_a_singular_relation() -> None:
         ({"mu": 0.0}, "mu must be"),
         ({"mu": float("nan")}, "mu must be"),
         ({"mass": -1.0}, "mass must be"),
-        ({"safety": 0.5}, "safety factor must be >= 1"),
+        ({"safety": 0.0}, "safety factor must be a finite number > 0"),
+        ({"safety": float("inf")}, "safety factor must be a finite number > 0"),
         ({"frames": ("a", "a")}, "two different tool frames"),
         ({"normal": [0, 0, 0]}, "non-zero"),
         ({"size": (0.25, -1, 0.1)}, "load size"),
@@ -157,3 +158,11 @@ def test_forces_table_is_forces_row_by_row() -> None:
             one = grasp.forces(a)
             for field_tab, field_one in zip(tab, one, strict=True):
                 np.testing.assert_allclose(field_tab[i], field_one, rtol=1e-13, atol=1e-13)
+
+
+def test_a_safety_factor_below_one_warns() -> None:
+    from dsc_framework.errors import GraspWarning
+
+    with pytest.warns(GraspWarning, match="below what the friction cone needs"):
+        g = FrictionGrasp(frames=("a", "b"), mass=1.0, mu=0.35, safety=0.5)
+    assert g.safety == 0.5

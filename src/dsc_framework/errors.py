@@ -230,3 +230,17 @@ class SweepError(DSCError, RuntimeError):
 
 class ViewerError(DSCError, RuntimeError):
     """The meshcat server could not be started, or does not answer."""
+
+
+class LoadEventWarning(UserWarning):
+    """What became of the load in a contact-plant run: it slipped or was dropped
+    (results, not errors). Carries the ``time`` [s] and the ``event`` ("slip", "drop")."""
+
+    def __init__(self, message: str, time: float, event: str) -> None:
+        self.time = time
+        self.event = event
+        super().__init__(message)
+
+
+class GraspWarning(UserWarning):
+    """A grasp that is allowed but will not hold as planned (a safety factor below 1)."""

@@ -370,7 +370,10 @@ class ContactPlant:
         pb = R_box.T @ (p - p_box)
         sign = 1.0 if i == 0 else -1.0
         gap = sign * pb[0] - 0.5 * self.size[0]
-        if abs(pb[1]) > 0.5 * self.size[1] or abs(pb[2]) > 0.5 * self.size[2]:
+        # Lost: the tip's projection is off the face, or the tip is deeper in the
+        # box than its half width (it is not at this face: a box that tumbled
+        # away and turned; our choice of test).
+        if abs(pb[1]) > 0.5 * self.size[1] or abs(pb[2]) > 0.5 * self.size[2] or gap < -0.5 * self.size[0]:
             return gap, True
         oMj = d.oMi[self._tip_joints[i]]
         Rj = oMj.rotation

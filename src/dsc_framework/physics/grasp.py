@@ -36,12 +36,13 @@ closed form (a quadratic in N_min on each branch of ``sign(f_n)``).
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
 
-from ..errors import GraspSingular, GraspUnbounded, InputError
+from ..errors import GraspSingular, GraspUnbounded, GraspWarning, InputError
 
 __all__ = ["FrictionGrasp", "ContactForces", "GraspLaw"]
 
@@ -127,7 +128,10 @@ class FrictionGrasp:
         mu: Coulomb friction coefficient (Table 1: 0.35).
         normal: world unit vector from contact 2 to contact 1 (paper: +x).
         gravity: gravity vector [m/s^2] (paper: (0, 0, -9.81)).
-        safety: squeeze safety factor s >= 1 (our choice; 1 = the paper).
+        safety: squeeze safety factor s > 0 (our choice; 1 = the paper, on the
+            friction cone's edge): below 1 the squeeze is less than the friction
+            cone needs (a :class:`~dsc_framework.errors.GraspWarning` says so) and
+            a load that is a body (the "contact" plant) slips.
         size: the load's box size [m] along (normal, second, third) axes, for
             display; the paper gives its width d1 = 0.25 along the normal.
         squeeze_mu: the friction coefficient the squeeze is planned with, when
@@ -152,8 +156,21 @@ class FrictionGrasp:
         for name, value, lo in (("mass", self.mass, 0.0), ("mu", self.mu, 0.0)):
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > lo):
                 raise InputError(f"grasp {name} must be a finite number > 0, got {value!r}")
-        if not (math.isfinite(self.safety) and self.safety >= 1.0):
-            raise InputError(f"grasp safety factor must be >= 1 (1 = the paper), got {self.safety!r}")
+        if not (isinstance(self.safety, (int, float)) and math.isfinite(self.safety) and self.safety > 0.0):
+            raise InputError(
+                f"grasp safety factor must be a finite number > 0 (1 = the paper), got {self.safety!r}",
+                key="safety",
+                value=self.safety,
+                valid="a number > 0",
+            )
+        if self.safety < 1.0:
+            warnings.warn(
+                GraspWarning(
+                    f"grasp safety factor {self.safety:g} < 1: the squeeze is below what the friction cone "
+                    "needs, and the load will slip"
+                ),
+                stacklevel=3,
+            )
         n = _as_vec3(self.normal, "grasp normal")
         norm = float(np.linalg.norm(n))
         if norm < 1e-12:

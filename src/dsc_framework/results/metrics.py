@@ -12,6 +12,9 @@ start the transient is the filter's and the controllers' first reaction).
 * total variation of the torque per joint, sum_k |u_k+1 - u_k| [N m] (chattering)
 * control energy, sum_k |u_k|^2 dt [N^2 m^2 s]
 * max friction use |F_s| / (mu F_i) over the held part of the run (> 1: slip)
+* with the contact plant (the load a body): the load's largest slip against the
+  contact points [m], the deepest contact violation [m], and when the load was
+  dropped (None: never)
 """
 
 from __future__ import annotations
@@ -32,8 +35,16 @@ __all__ = [
     "control_energy",
     "max_friction_use",
     "slip_ticks",
+    "max_load_slip",
+    "max_contact_violation",
+    "load_dropped",
+    "SETTLE_TIME",
     "summary",
 ]
+
+#: The load's slip is measured from this long after the grasp start [s] (our
+#: choice: the contacts close and the support lets go within it).
+SETTLE_TIME = 0.05
 
 
 def _mask(result: SimulationResult, after: float) -> np.ndarray:
@@ -92,6 +103,60 @@ def slip_ticks(result: SimulationResult, tol: float = 1e-9) -> np.ndarray:
     return result.t[m]
 
 
+def _quat_matrices(quat: np.ndarray) -> np.ndarray:
+    """Rotation matrices (N, 3, 3) of quaternions (N, 4) stored (x, y, z, w)."""
+    x, y, z, w = (quat[:, i] for i in range(4))
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], axis=-1),
+            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], axis=-1),
+            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], axis=-1),
+        ],
+        axis=1,
+    )
+
+
+def max_load_slip(result: SimulationResult, settle: float = SETTLE_TIME) -> float:
+    """The load's largest displacement against the contact points [m]: each
+    tool frame's position in the load's own frame, compared with where it was
+    ``settle`` seconds after the grasp start (NaN unless the load is a body:
+    the contact plant's ``load_quaternion`` signal)."""
+    quat = result.signals.get("load_quaternion")
+    if quat is None or not result.grasp_active.any() or result.tip_positions.shape[1] != 2:
+        return float("nan")
+    t0 = float(result.t[np.flatnonzero(result.grasp_active)[0]]) + settle
+    m = result.t >= t0 - 1e-12
+    if not m.any():
+        return float("nan")
+    R = _quat_matrices(np.asarray(quat, float)[m])
+    rel = result.tip_positions[m] - result.load_position[m][:, None, :]
+    in_load = np.einsum("nji,nkj->nki", R, rel)  # R^T (tip - centre), per tick and contact
+    return float(np.max(np.linalg.norm(in_load - in_load[0], axis=-1)))
+
+
+def max_contact_violation(result: SimulationResult) -> float:
+    """The deepest penetration of a tip into the load [m] (NaN without the contact plant)."""
+    v = result.signals.get("contact_violation")
+    return float(np.max(v)) if v is not None and v.size else float("nan")
+
+
+def load_dropped(result: SimulationResult, ticks: int = 10) -> float | None:
+    """The time [s] from which both contacts stayed open or lost for ``ticks``
+    ticks after the support let the load go (None: never dropped, or not a
+    contact-plant run)."""
+    states = result.signals.get("contact_state")
+    supported = result.signals.get("load_supported")
+    if states is None or supported is None:
+        return None
+    free = np.all(np.asarray(states) >= 2, axis=1) & ~np.asarray(supported, bool)  # STATES: open = 2, lost = 3
+    run = 0
+    for k, f in enumerate(free.tolist()):
+        run = run + 1 if f else 0
+        if run >= ticks:
+            return float(result.t[k - ticks + 1])
+    return None
+
+
 def summary(result: SimulationResult, transient: float = 0.2) -> dict[str, Any]:
     """The figures of metrics.json for one run, over the whole run and after ``transient`` [s]."""
 
@@ -108,6 +173,10 @@ def summary(result: SimulationResult, transient: float = 0.2) -> dict[str, Any]:
 
     out = figures(0.0)
     out["slip_ticks"] = int(slip_ticks(result).size)
+    if "contact_state" in result.signals:
+        out["max_load_slip_m"] = max_load_slip(result)
+        out["max_contact_violation_m"] = max_contact_violation(result)
+        out["load_dropped"] = load_dropped(result)
     out["wall_time_s"] = float(result.meta.get("wall_time_s", float("nan")))
     # A run shorter than the window: the window shrinks to leave the last half of the run (reported).
     window = transient if transient < float(result.t[-1]) else 0.5 * float(result.t[-1])

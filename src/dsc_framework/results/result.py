@@ -24,6 +24,8 @@ __all__ = ["SimulationResult", "FORMAT_VERSION"]
 
 #: Version of the saved-run file layout.
 FORMAT_VERSION = 1
+#: Prefix of a signal's array name in a saved run (``signal:NAME``).
+SIGNAL_PREFIX = "signal:"
 
 _ARRAYS = (
     "t",
@@ -71,6 +73,10 @@ class SimulationResult:
             was truncated); None on construction: ``meta["success"]`` (default True).
         message: why the run stopped early ("" on success); None on
             construction: ``meta["message"]`` (default "").
+        signals: further per-tick series by name, each of shape (N, ...): a
+            controller's own signals (``Controller.signals()``, e.g. the adaptive
+            controllers' parameter estimates) and the contact plant's records
+            (``load_quaternion``, ``contact_normal``, ``contact_state`` ...).
     """
 
     t: np.ndarray
@@ -95,6 +101,7 @@ class SimulationResult:
     q_error: np.ndarray | None = None
     success: bool | None = None
     message: str | None = None
+    signals: dict[str, np.ndarray] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.success is None:
@@ -142,6 +149,8 @@ class SimulationResult:
         if self.q_error is not None:
             arrays["q_error"] = np.asarray(self.q_error)
         arrays["success"], arrays["message"] = np.array(bool(self.success)), np.array(str(self.message))
+        for name, series in self.signals.items():
+            arrays[SIGNAL_PREFIX + name] = np.asarray(series)
         meta = json.dumps({"format_version": FORMAT_VERSION, **self.meta})
         with atomic_path(path, suffix=".npz") as tmp:
             np.savez_compressed(tmp, meta=np.array(meta), **arrays)  # type: ignore[arg-type]
@@ -181,6 +190,7 @@ class SimulationResult:
                 arrays: dict[str, Any] = {n: np.array(z[n]) for n in _ARRAYS}
                 if "q_error" in z.files:
                     arrays["q_error"] = np.array(z["q_error"])
+                signals = {n[len(SIGNAL_PREFIX) :]: np.array(z[n]) for n in z.files if n.startswith(SIGNAL_PREFIX)}
                 outcome: dict[str, Any] = {}  # files written before these fields: derived from meta
                 if "success" in z.files and "message" in z.files:
                     outcome = {"success": bool(z["success"]), "message": str(z["message"])}
@@ -205,7 +215,7 @@ class SimulationResult:
                 value=version,
                 valid=FORMAT_VERSION,
             )
-        return cls(**arrays, meta=meta, **outcome)
+        return cls(**arrays, meta=meta, **outcome, signals=signals)
 
     def to_csv(self, path: str | os.PathLike[str]) -> Path:
         """Export the time series as CSV (one row per tick, one column per scalar), atomically."""
@@ -231,6 +241,10 @@ class SimulationResult:
             cols.append((f"friction_use[{k}]", self.friction_use[:, k]))
         cols.append(("grasp_active", self.grasp_active.astype(float)))
         cols.append(("lyapunov", self.lyapunov))
+        for name, series in self.signals.items():
+            flat = np.asarray(series).reshape(len(self.t), -1)
+            if flat.dtype.kind in "biuf":
+                cols += [(f"{name}[{i}]" if flat.shape[1] > 1 else name, flat[:, i]) for i in range(flat.shape[1])]
         header = ",".join(c[0] for c in cols)
         data = np.column_stack([c[1] for c in cols])
         lines = [header] + [",".join(f"{x:.10g}" for x in row) for row in data]

@@ -27,6 +27,7 @@ from ..control import Controller
 from ..errors import InputError, SimulationDiverged
 from ..physics.grasp import FrictionGrasp
 from ..results.result import SimulationResult
+from .contact_stepper import ContactStepper
 from .native import NativeInverseDynamics, NativeStepper, resolve_engine
 from .python_plant import PLANT_LOAD_MODES, Plant, PythonStepper
 from .stepper import PlantStepper, RunTables
@@ -140,7 +141,14 @@ def simulate(
         for i, kk in enumerate(held_ticks.tolist()):
             hat[kk] = ((c0, table[i, 0]), (c1, table[i, 1]))
     tables = _tables(plant, reference, substeps, fids, hat_table, hat)
-    stepper: PlantStepper = PythonStepper(plant) if module is None else NativeStepper(plant, module)
+    stepper: PlantStepper
+    if plant.load == "contact" and grasp is not None:  # the contact plant runs on the Python engine (so far)
+        held_ticks = np.flatnonzero(reference.grasp)
+        k_grasp = int(held_ticks[0]) if held_ticks.size else None
+        stepper = ContactStepper(plant, k_grasp, None if k_grasp is None else reference.q[k_grasp], t_ticks)
+        engine_name = "python"  # the controller's inverse dynamics may still be compiled
+    else:
+        stepper = PythonStepper(plant) if module is None else NativeStepper(plant, module)
 
     rec_w = np.zeros((N, nv))
     rec_w[:-1], rec_w[-1] = tables.W[:, 0], tables.W_last
@@ -162,6 +170,8 @@ def simulate(
         idyn.bind(tables, rec)
     torque, lyapunov, advance = controller.torque_unchecked, controller.lyapunov, stepper.advance
     advance_controller = getattr(controller, "advance", None)
+    signals = getattr(controller, "signals", None)
+    rec_signals: dict[str, np.ndarray] = {}
     wall0 = _time.perf_counter()
     try:
         for k in range(N):
@@ -185,6 +195,8 @@ def simulate(
             if advance_controller is not None:
                 advance_controller(q, v, ref_q[k], ref_v[k], ref_a[k])
             rec_V[k] = lyapunov()
+            if signals is not None:
+                signals = _record_signals(signals, rec_signals, k, N)
             u = np.asarray(tau if limit is None else np.clip(tau, -limit, limit), dtype=float)
             status = advance(k, u)
             if status.code:
@@ -198,7 +210,10 @@ def simulate(
     wall = _time.perf_counter() - wall0
     rec_tips = rec.tips
     rec_load = np.full((N, 3), np.nan)
-    if grasp is not None:  # the load's centre: the tips' mean while held (two tool frames), else the reference
+    plant_signals = stepper.signals()
+    if "load_position" in plant_signals:  # the load is a body: its centre
+        rec_load = plant_signals["load_position"]
+    elif grasp is not None:  # the load's centre: the tips' mean while held (two tool frames), else the reference
         held_k = tables.held != 0.0
         rec_load[:] = reference.load
         if F == 2:
@@ -255,7 +270,30 @@ def simulate(
         q_error=q_error,
         success=not message,
         message=message,
+        signals={
+            **{n: s[sl] for n, s in plant_signals.items() if n != "load_position"},
+            **{n: s[sl] for n, s in rec_signals.items()},
+        },
     )
+
+
+def _record_signals(
+    signals: Callable[[], dict[str, Any]], table: dict[str, np.ndarray], k: int, N: int
+) -> Callable[[], dict[str, Any]] | None:
+    """Store the controller's ``signals()`` of tick k in ``table`` (arrays of N
+    rows, made at tick 0 from the first values' shapes). Returns the method to
+    call next tick, or None when the controller records none (the loop then
+    stops asking)."""
+    values = signals()
+    if k == 0:
+        if not values:
+            return None
+        for name, x in values.items():
+            x = np.asarray(x, dtype=float)
+            table[name] = np.full((N, *x.shape), np.nan)
+    for name, x in values.items():
+        table[name][k] = x
+    return signals
 
 
 def _tables(

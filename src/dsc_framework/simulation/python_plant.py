@@ -6,7 +6,9 @@ r"""The Python engine: the plant of eq. 8 and its RK4 step, in Python on Pinocch
   ``M q'' + C q' + G + B q' = u + J^T F - W``.
   Load acceleration "actual" (default, SCENARIO.md): the mean of the two tips'
   actual accelerations, solved exactly at every evaluation; "reference": the
-  reference load acceleration of the current tick (our simple model).
+  reference load acceleration of the current tick (our simple model);
+  "contact": the load is a rigid body held by frictional contacts
+  (:mod:`dsc_framework.physics.contact`, stepped by :mod:`.contact_stepper`).
 * :class:`PythonStepper` — the :class:`~.stepper.PlantStepper` of this engine:
   classical RK4 with the torque held over the control period.
 """
@@ -26,8 +28,8 @@ __all__ = ["Plant", "PythonStepper", "PLANT_LOAD_MODES"]
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
-#: Valid values of the plant's load-acceleration mode.
-PLANT_LOAD_MODES = ("actual", "reference")
+#: Valid values of the plant's load mode.
+PLANT_LOAD_MODES = ("actual", "reference", "contact")
 
 
 class Plant:
@@ -37,7 +39,10 @@ class Plant:
         model: the plant's model (a perturbed copy for robustness studies).
         grasp: the load held between two tool frames, or None.
         disturbance: W(t) [N m] subtracted from the torque (eq. 8), or None.
-        load: "actual" or "reference" (see the module docstring).
+        load: "actual", "reference" or "contact" (see the module docstring).
+        contact: the contact plant's settings (``load = "contact"`` only):
+            keyword arguments of :class:`~dsc_framework.physics.contact.ContactPlant`
+            (``step``, ``baumgarte``, ``solver``, ``patch_radius`` ...).
         torque_limit: optional actuator saturation [N m] (nv entries, > 0; e.g.
             ``model.effort_limits`` from the URDF): the commanded torque is clipped
             to +-limit before the disturbance acts (our choice of where it acts).
@@ -50,9 +55,16 @@ class Plant:
         disturbance: Disturbance | None = None,
         load: str = "actual",
         torque_limit: np.ndarray | None = None,
+        contact: dict[str, object] | None = None,
     ) -> None:
         if load not in PLANT_LOAD_MODES:
-            raise InputError(f"unknown plant load mode {load!r}; valid modes: {list(PLANT_LOAD_MODES)}")
+            raise InputError(
+                f"unknown plant load mode {load!r}; valid modes: {list(PLANT_LOAD_MODES)}",
+                key="plant_load",
+                value=load,
+                valid=list(PLANT_LOAD_MODES),
+            )
+        self.contact = dict(contact or {})
         self.torque_limit = None
         if torque_limit is not None:
             lim = np.asarray(torque_limit, dtype=float)

@@ -158,5 +158,10 @@ class PlantStepper(ABC):
         """Record tick k's tool frames and contact forces and integrate to tick
         k+1 with the held torque ``u`` (only the records at the last tick)."""
 
+    def signals(self) -> dict[str, np.ndarray]:
+        """Further per-tick series this plant records (name -> (N, ...) array;
+        the contact plant's load pose and contact states); none by default."""
+        return {}
+
     def close(self) -> None:  # noqa: B027 - nothing to release for most engines
         """Release what :meth:`reset` acquired (called when the run ends)."""

@@ -59,3 +59,25 @@ def test_friction_use_and_slip() -> None:
     assert mt.slip_ticks(r) == pytest.approx([0.8])
     s = mt.summary(r, transient=0.3)
     assert s["slip_ticks"] == 1 and s["after_transient"]["max_joint_error_rad"] == pytest.approx([0.1, 0.2])
+
+
+def test_saturation_from_the_applied_torque() -> None:
+    r = synthetic()
+    limit = np.array([0.5, 5.0])
+    r.signals["tau_applied"] = np.clip(r.tau, -limit, limit)
+    assert mt.saturation_fraction(r) == pytest.approx([1.0, 0.0])  # joint 1 is at +-1 > 0.5 every tick
+    assert mt.max_saturation(r) == pytest.approx(0.5)
+    assert mt.peak_torque(r) == pytest.approx([0.5, 2.0])  # the applied torque, not the commanded
+    s = mt.summary(r)
+    assert s["saturation_fraction"] == pytest.approx([1.0, 0.0]) and s["max_saturation_Nm"] == pytest.approx(0.5)
+
+
+def test_orientation_error_per_frame() -> None:
+    r = synthetic()
+    err = np.full((r.t.size, 2), np.nan)
+    err[:, 0] = np.linspace(0.0, 0.3, r.t.size)
+    r.signals["orientation_error"] = err
+    assert mt.max_orientation_error(r) == [pytest.approx(0.3), None]
+    assert mt.rms_orientation_error(r)[0] == pytest.approx(np.sqrt(np.mean(err[:, 0] ** 2)))
+    assert mt.summary(r)["max_orientation_error_rad"][1] is None
+    assert mt.max_tip_error_per_frame(r) == [pytest.approx(0.3), pytest.approx(0.0)]

@@ -221,3 +221,27 @@ def test_joint_error_on_the_manifold_for_continuous_joints(spatial_arm: RobotMod
         assert r.joint_error[k] == pytest.approx(np.array(pin.difference(robot.model, q_target, r.q[k])))
     assert np.abs(r.joint_error[-1]).max() < 0.05 * 0.2  # CTC converges (measured ~1e-3 of the start)
     assert mt.max_joint_error(r).shape == (robot.nv,)
+
+
+def test_applied_torque_and_orientation_errors_recorded(paper) -> None:
+    """With limits the applied torque is recorded beside the commanded one; with
+    an orientation reference the tool frames' orientation errors are."""
+    import dataclasses
+
+    import pinocchio as pin
+
+    robot = paper.model
+    ref = _resting_reference(tick_times(0.2, 100.0), 4)
+    q0 = np.array([0.3, 1.0, 2.5, -1.0])
+    R0 = robot.frame_placement(q0, "arm1_tip").rotation
+    R_ref = np.full((ref.t.size, 2, 3, 3), np.nan)
+    R_ref[:, 0] = R0 @ pin.exp3(np.array([0.0, 0.0, 0.1]))  # 0.1 rad about z away from the start
+    ref = dataclasses.replace(ref, tip_rotations=R_ref)
+    limit = np.full(4, 1.0)
+    plant = Plant(robot, None, None, torque_limit=limit)
+    ctrl = HeldTorque(robot, 0.01, np.array([3.0, -0.5, 2.0, 0.5]))
+    r = simulate(plant, ctrl, ref, q0, np.zeros(4), tool_frames=["arm1_tip", "arm2_tip"])
+    assert np.allclose(r.signals["tau_applied"], np.clip(r.tau, -limit, limit))
+    err = r.signals["orientation_error"]
+    assert err[0, 0] == pytest.approx(0.1, abs=1e-12) and np.all(np.isnan(err[:, 1]))
+    assert not np.allclose(err[:, 0], 0.1)  # the frame turns under the torque

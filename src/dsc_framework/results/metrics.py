@@ -12,6 +12,10 @@ start the transient is the filter's and the controllers' first reaction).
 * total variation of the torque per joint, sum_k |u_k+1 - u_k| [N m] (chattering)
 * control energy, sum_k |u_k|^2 dt [N^2 m^2 s]
 * max friction use |F_s| / (mu F_i) over the held part of the run (> 1: slip)
+* with torque limits: the fraction of ticks each joint saturated, and the
+  largest excess of the commanded over the applied torque [N m]
+* with orientation references: the largest and RMS orientation error per tool
+  frame [rad] (the angle of R_ref^T R)
 * with the contact plant (the load a body): the load's largest slip against the
   contact points [m], the deepest contact violation [m], and when the load was
   dropped (None: never)
@@ -39,6 +43,12 @@ __all__ = [
     "max_contact_violation",
     "load_dropped",
     "SETTLE_TIME",
+    "applied_torque",
+    "saturation_fraction",
+    "max_saturation",
+    "max_orientation_error",
+    "rms_orientation_error",
+    "max_tip_error_per_frame",
     "summary",
 ]
 
@@ -74,9 +84,50 @@ def max_tip_error(result: SimulationResult, after: float = 0.0) -> float:
     return float(np.nanmax(err)) if err.size and np.any(np.isfinite(err)) else float("nan")
 
 
+def applied_torque(result: SimulationResult) -> np.ndarray:
+    """The torque the plant applied [N m], (N, nv): the commanded one clipped to
+    the torque limits (the ``tau_applied`` signal), or the commanded one without limits."""
+    applied = result.signals.get("tau_applied")
+    return np.asarray(applied) if applied is not None else result.tau
+
+
 def peak_torque(result: SimulationResult, after: float = 0.0) -> np.ndarray:
-    """Largest |u| per joint [N m]."""
-    return np.max(np.abs(result.tau[_mask(result, after)]), axis=0)
+    """Largest applied |u| per joint [N m] (after saturation, when there are limits)."""
+    return np.max(np.abs(applied_torque(result)[_mask(result, after)]), axis=0)
+
+
+def saturation_fraction(result: SimulationResult) -> np.ndarray:
+    """Per joint, the fraction of ticks at which the commanded torque exceeded its limit (zeros without limits)."""
+    return np.mean(np.abs(result.tau - applied_torque(result)) > 0.0, axis=0)
+
+
+def max_saturation(result: SimulationResult) -> float:
+    """The largest |commanded - applied| torque over the run [N m] (0 without limits)."""
+    return float(np.max(np.abs(result.tau - applied_torque(result)))) if result.tau.size else 0.0
+
+
+def max_orientation_error(result: SimulationResult, after: float = 0.0) -> list[float | None]:
+    """Largest orientation error per tool frame [rad] (None for frames without an orientation reference)."""
+    return _per_frame(result, after, np.max)
+
+
+def rms_orientation_error(result: SimulationResult, after: float = 0.0) -> list[float | None]:
+    """RMS orientation error per tool frame [rad] (None for frames without an orientation reference)."""
+    return _per_frame(result, after, lambda e, axis: np.sqrt(np.mean(e * e, axis=axis)))
+
+
+def _per_frame(result: SimulationResult, after: float, reduce: Any) -> list[float | None]:
+    err = result.signals.get("orientation_error")
+    if err is None:
+        return []
+    e = np.asarray(err)[_mask(result, after)]
+    return [None if np.all(np.isnan(e[:, i])) else float(reduce(e[:, i], axis=0)) for i in range(e.shape[1])]
+
+
+def max_tip_error_per_frame(result: SimulationResult, after: float = 0.0) -> list[float | None]:
+    """Largest tip error per tool frame [m] (None for frames without a position reference)."""
+    err = result.tip_error[_mask(result, after)]
+    return [None if not np.any(np.isfinite(err[:, i])) else float(np.nanmax(err[:, i])) for i in range(err.shape[1])]
 
 
 def torque_total_variation(result: SimulationResult, after: float = 0.0) -> np.ndarray:
@@ -161,18 +212,26 @@ def summary(result: SimulationResult, transient: float = 0.2) -> dict[str, Any]:
     """The figures of metrics.json for one run, over the whole run and after ``transient`` [s]."""
 
     def figures(after: float) -> dict[str, Any]:
-        return {
+        out = {
             "max_joint_error_rad": max_joint_error(result, after).tolist(),
             "rms_joint_error_rad": rms_joint_error(result, after).tolist(),
             "max_tip_error_m": max_tip_error(result, after),
+            "max_tip_error_per_frame_m": max_tip_error_per_frame(result, after),
             "peak_torque_Nm": peak_torque(result, after).tolist(),
             "torque_total_variation_Nm": torque_total_variation(result, after).tolist(),
             "control_energy": control_energy(result, after),
             "max_friction_use": max_friction_use(result, after),
         }
+        if "orientation_error" in result.signals:
+            out["max_orientation_error_rad"] = max_orientation_error(result, after)
+            out["rms_orientation_error_rad"] = rms_orientation_error(result, after)
+        return out
 
     out = figures(0.0)
     out["slip_ticks"] = int(slip_ticks(result).size)
+    if "tau_applied" in result.signals:
+        out["saturation_fraction"] = saturation_fraction(result).tolist()
+        out["max_saturation_Nm"] = max_saturation(result)
     if "contact_state" in result.signals:
         out["max_load_slip_m"] = max_load_slip(result)
         out["max_contact_violation_m"] = max_contact_violation(result)

@@ -46,6 +46,8 @@ class RunReference:
         load: reference load centre [m], (N, 3) (NaN without a load).
         load_acc: reference load acceleration [m/s^2], (N, 3).
         grasp: whether the load is held at each tick, (N,) bool.
+        tip_rotations: reference orientations of the tool frames (world), (N, F, 3, 3),
+            NaN for frames whose orientation is not tracked; None: none is.
     """
 
     t: np.ndarray
@@ -56,6 +58,7 @@ class RunReference:
     load: np.ndarray
     load_acc: np.ndarray
     grasp: np.ndarray
+    tip_rotations: np.ndarray | None = None
 
 
 def simulate(
@@ -153,6 +156,7 @@ def simulate(
     rec_w = np.zeros((N, nv))
     rec_w[:-1], rec_w[-1] = tables.W[:, 0], tables.W_last
     rec_V = np.full(N, np.nan)
+    rec_u = np.zeros((N, nv)) if plant.torque_limit is not None else None  # the applied (clipped) torque
     ref_q, ref_v, ref_a = reference.q, reference.v, reference.a
     limit = plant.torque_limit
     max_v2 = max_velocity * max_velocity
@@ -197,7 +201,10 @@ def simulate(
             rec_V[k] = lyapunov()
             if signals is not None:
                 signals = _record_signals(signals, rec_signals, k, N)
-            u = np.asarray(tau if limit is None else np.clip(tau, -limit, limit), dtype=float)
+            if limit is None:
+                u = np.asarray(tau, dtype=float)
+            else:
+                u = rec_u[k] = np.clip(tau, -limit, limit)  # type: ignore[index]
             status = advance(k, u)
             if status.code:
                 raise status.error(grasp, float(t_ticks[k]))
@@ -273,8 +280,30 @@ def simulate(
         signals={
             **{n: s[sl] for n, s in plant_signals.items() if n != "load_position"},
             **{n: s[sl] for n, s in rec_signals.items()},
+            **({"tau_applied": rec_u[sl]} if rec_u is not None else {}),
+            **_orientation_errors(model, reference, frames, rec_q[sl]),
         },
     )
+
+
+def _orientation_errors(model: Any, reference: RunReference, frames: list[str], q: np.ndarray) -> dict[str, np.ndarray]:
+    """``orientation_error`` [rad], (N, F): the angle between each tool frame's
+    orientation and its reference (NaN for frames without one), from the
+    recorded configurations after the run; empty when no frame's is tracked."""
+    R_ref = reference.tip_rotations
+    if R_ref is None or not frames:
+        return {}
+    tracked = [i for i in range(len(frames)) if np.all(np.isfinite(R_ref[0, i]))]
+    if not tracked:
+        return {}
+    pm, data = model.model, model.data
+    fids = [model.frame_id(frames[i]) for i in tracked]
+    err = np.full((q.shape[0], len(frames)), np.nan)
+    for k in range(q.shape[0]):
+        pin.framesForwardKinematics(pm, data, q[k])
+        for i, f in zip(tracked, fids, strict=True):
+            err[k, i] = np.linalg.norm(pin.log3(R_ref[k, i].T @ data.oMf[f].rotation))
+    return {"orientation_error": err}
 
 
 def _record_signals(

@@ -231,7 +231,7 @@ def test_applied_torque_and_orientation_errors_recorded(paper) -> None:
     import pinocchio as pin
 
     robot = paper.model
-    ref = _resting_reference(tick_times(0.2, 100.0), 4)
+    ref = _resting_reference(tick_times(0.2, 1000.0), 4)
     q0 = np.array([0.3, 1.0, 2.5, -1.0])
     R0 = robot.frame_placement(q0, "arm1_tip").rotation
     R_ref = np.full((ref.t.size, 2, 3, 3), np.nan)
@@ -239,7 +239,7 @@ def test_applied_torque_and_orientation_errors_recorded(paper) -> None:
     ref = dataclasses.replace(ref, tip_rotations=R_ref)
     limit = np.full(4, 1.0)
     plant = Plant(robot, None, None, torque_limit=limit)
-    ctrl = HeldTorque(robot, 0.01, np.array([3.0, -0.5, 2.0, 0.5]))
+    ctrl = HeldTorque(robot, 0.001, np.array([3.0, -0.5, 2.0, 0.5]))
     r = simulate(plant, ctrl, ref, q0, np.zeros(4), tool_frames=["arm1_tip", "arm2_tip"])
     assert np.allclose(r.signals["tau_applied"], np.clip(r.tau, -limit, limit))
     err = r.signals["orientation_error"]

@@ -37,7 +37,7 @@ import pinocchio as pin  # noqa: E402
 import suite  # noqa: E402
 from report import format_report  # noqa: E402
 
-from dsc_framework.config.scenario import Scenario, prepare, run  # noqa: E402
+from dsc_framework.config import Scenario, SimulationSection, prepare, run  # noqa: E402
 from dsc_framework.fileio import atomic_write_text  # noqa: E402
 
 
@@ -105,7 +105,7 @@ def collect(settings: suite.Settings, quick: bool, log: Any = print) -> dict[str
 def _one(spec: str, duration: float, profile: bool = False) -> int:
     """One paper scenario run (``CONTROLLER:MODE``), timed, optionally profiled."""
     ctrl, _, mode = spec.partition(":")
-    p = prepare(Scenario(plant_load=mode or "actual", duration=duration))
+    p = prepare(Scenario(simulation=SimulationSection(plant_load=mode or "actual", duration=duration)))
     profiler = cProfile.Profile() if profile else None
     t0 = time.perf_counter()
     if profiler is not None:

@@ -34,7 +34,7 @@ from models import planar_center, planar_dual_arm_urdf, sinusoidal_reference, sp
 from plain import PlainPaperSimulation
 
 from dsc_framework import RobotModel, urdf_path
-from dsc_framework.config.scenario import Prepared, Scenario, prepare, run
+from dsc_framework.config import Prepared, Scenario, SimulationSection, prepare, run
 from dsc_framework.control import make_controller
 from dsc_framework.physics.disturbance import make_disturbance
 from dsc_framework.simulation import Plant, simulate
@@ -153,7 +153,11 @@ def paper_and_baselines(s: Settings, log: Callable[[str], None] = print) -> dict
     prepared: dict[str, Prepared] = {}
     prepare_s: dict[str, float] = {}
     for mode in LOAD_MODES:
-        wall, prepared[mode] = _timed(lambda mode=mode: prepare(Scenario(plant_load=mode, duration=s.paper_duration)))
+        wall, prepared[mode] = _timed(
+            lambda mode=mode: prepare(
+                Scenario(simulation=SimulationSection(plant_load=mode, duration=s.paper_duration))
+            )
+        )
         prepare_s[mode] = wall
     plain_sims = {mode: PlainPaperSimulation(mode) for mode in LOAD_MODES}
     have_mujoco = mujoco_baseline.available()
@@ -269,14 +273,14 @@ def micro(s: Settings, prepared: Prepared | None = None) -> dict[str, Any]:
     """One controller tick (``controller.torque`` with the expected wrenches) and
     one plant evaluation (``plant.acceleration`` with the grasp active), at the
     paper scenario's state 2.1 s in (the load held), in [us]."""
-    p = prepared or prepare(Scenario(duration=2.2))
+    p = prepared or prepare(Scenario(simulation=SimulationSection(duration=2.2)))
     ref, grasp, model = p.reference, p.grasp, p.model
-    k = min(int(round(2.1 * p.scenario.control_rate)), ref.t.size - 1)
+    k = min(int(round(2.1 * p.scenario.simulation.control_rate)), ref.t.size - 1)
     t = float(ref.t[k])
     q, v = ref.q[k] + 0.01, ref.v[k] + 0.05  # a little off the reference
     a_load = ref.load_acc[k]
     wrenches = grasp.wrenches(grasp.forces(a_load))
-    dt = 1.0 / p.scenario.control_rate
+    dt = 1.0 / p.scenario.simulation.control_rate
     n, r = s.micro_calls, s.micro_repeats
     out: dict[str, Any] = {"state_time_s": t, "controller_tick": {}, "plant_evaluation": {}, "baselines": {}}
     items = model.wrench_items(wrenches)
@@ -445,7 +449,7 @@ def durations(s: Settings, spread_limit: float = 1.3) -> dict[str, Any]:
     agree to ``spread_limit`` (max / min)."""
     runs = []
     for T in s.durations:
-        p = prepare(Scenario(duration=T))
+        p = prepare(Scenario(simulation=SimulationSection(duration=T)))
         walls = [_timed(lambda p=p: run(p, "dsc"))[0] for _ in range(s.repeats)]
         best = min(walls)
         runs.append({"duration_s": T, "wall_s": best, "walls_s": walls, "cost_per_simulated_s": best / T})

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from dsc_framework import DSCError
-from dsc_framework.config.scenario import load_scenario, prepare, run
+from dsc_framework.config import load_scenario, prepare, run
 
 
 def main(scenario: Path | None = None, argv: list[str] | None = None, description: str | None = None) -> int:
@@ -30,15 +30,16 @@ def main(scenario: Path | None = None, argv: list[str] | None = None, descriptio
     try:
         scn = load_scenario(scenario or args.scenario)
         if args.duration:
-            scn = scn.with_options(duration=args.duration)
+            scn = scn.with_options(simulation={"duration": args.duration})
         prepared = prepare(scn)
         model = prepared.model
-        load = f", load {scn.load_mass:g} kg" if prepared.grasp is not None else ""
+        load = f", load {scn.load.mass:g} kg" if prepared.grasp is not None else ""
         print(
-            f"{model.name}: nv = {model.nv} (locked: {', '.join(prepared.locked) or 'none'}), {scn.duration:g} s"
+            f"{model.name}: nv = {model.nv} (locked: {', '.join(prepared.locked) or 'none'}), "
+            f"{scn.simulation.duration:g} s"
             f"{load}, torque limits {prepared.torque_limit}"
         )
-        for name in scn.controllers:
+        for name in scn.controllers.run:
             res = run(prepared, name)
             e = np.abs(res.joint_error)
             line = (

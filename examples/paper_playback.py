@@ -15,7 +15,7 @@ import webbrowser
 from pathlib import Path
 
 from dsc_framework import DSCError
-from dsc_framework.config.scenario import Scenario, prepare, run
+from dsc_framework.config import ControllersSection, Scenario, SimulationSection, prepare, run
 from dsc_framework.visualization import export_html
 
 
@@ -26,7 +26,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-open", action="store_true", help="only write the file (headless)")
     args = parser.parse_args(argv)
     try:
-        prepared = prepare(Scenario(duration=args.duration, controllers=("dsc", "smc")))
+        prepared = prepare(
+            Scenario(
+                simulation=SimulationSection(duration=args.duration), controllers=ControllersSection(run=("dsc", "smc"))
+            )
+        )
         results = [run(prepared, name) for name in ("dsc", "smc")]
         path = export_html(results, args.out)
     except DSCError as err:

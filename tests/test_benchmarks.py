@@ -26,7 +26,7 @@ from models import (  # noqa: E402
 )
 
 from dsc_framework import RobotModel, urdf_path  # noqa: E402
-from dsc_framework.config.scenario import Scenario, prepare, run  # noqa: E402
+from dsc_framework.config import Scenario, SimulationSection, prepare, run  # noqa: E402
 from dsc_framework.physics.grasp import FrictionGrasp  # noqa: E402
 
 needs_mujoco = pytest.mark.skipif(
@@ -57,7 +57,7 @@ def _assert_agree(project, baseline_q, baseline_q_ref, baseline_t) -> None:
 @pytest.mark.parametrize("duration", [0.5, 2.5])
 @pytest.mark.parametrize("mode", ["actual", "reference"])
 def test_plain_baseline_agrees_with_project(duration: float, mode: str) -> None:
-    project = run(prepare(Scenario(plant_load=mode, duration=duration)), "dsc")
+    project = run(prepare(Scenario(simulation=SimulationSection(plant_load=mode, duration=duration))), "dsc")
     base = plain.PlainPaperSimulation(mode).run(duration)
     np.testing.assert_array_equal(base.t, project.t)
     np.testing.assert_allclose(base.q_ref, project.q_ref, atol=1e-12)  # per-tick IK = the tabulated reference
@@ -120,7 +120,7 @@ def test_mujoco_model_matches_the_project_robot(rng: np.random.Generator) -> Non
 @needs_mujoco
 @pytest.mark.parametrize("duration", [0.5, 2.5])
 def test_mujoco_baseline_agrees_with_project(duration: float) -> None:
-    prepared = prepare(Scenario(plant_load="reference", duration=duration))
+    prepared = prepare(Scenario(simulation=SimulationSection(plant_load="reference", duration=duration)))
     project = run(prepared, "dsc")
     base = mujoco_baseline.MujocoPaperSimulation(prepared.reference).run()
     _assert_agree(project, base.q, base.q_ref, base.t)
@@ -130,7 +130,7 @@ def test_mujoco_baseline_explains_a_missing_package(monkeypatch: pytest.MonkeyPa
     monkeypatch.setattr(mujoco_baseline, "mujoco", None)
     assert not mujoco_baseline.available()
     with pytest.raises(ImportError, match="pip install mujoco"):
-        mujoco_baseline.MujocoPaperSimulation(prepare(Scenario(duration=0.01)).reference)
+        mujoco_baseline.MujocoPaperSimulation(prepare(Scenario(simulation=SimulationSection(duration=0.01))).reference)
 
 
 # ---------------------------------------------------------------------- generated models

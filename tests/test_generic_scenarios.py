@@ -16,7 +16,16 @@ import pytest
 from conftest import MASSLESS_LINK_URDF, SPATIAL_3DOF_URDF
 
 from dsc_framework import ConfigError
-from dsc_framework.config.scenario import ReferenceLimitWarning, Scenario, build_robot, load_scenario, prepare, run
+from dsc_framework.config import (
+    DisturbanceSection,
+    ReferenceLimitWarning,
+    Scenario,
+    SimulationSection,
+    build_robot,
+    load_scenario,
+    prepare,
+    run,
+)
 from dsc_framework.model.robots import has_example_robot_data
 from dsc_framework.verify.checks import run_identity_checks
 
@@ -36,8 +45,8 @@ def write(tmp_path: Path, text: str, name: str = "scn.toml") -> Path:
 
 # ---------------------------------------------------------------------- the paper, generically
 def test_the_paper_through_the_generic_path_is_the_built_in_scenario() -> None:
-    built_in = prepare(Scenario(duration=2.5))
-    generic = prepare(load_scenario(EXAMPLES / "paper_as_task.toml").with_options(duration=2.5))
+    built_in = prepare(Scenario(simulation=SimulationSection(duration=2.5)))
+    generic = prepare(load_scenario(EXAMPLES / "paper_as_task.toml").with_options(simulation={"duration": 2.5}))
     for key in ("t", "q", "v", "a", "tips", "load", "load_acc", "grasp"):
         np.testing.assert_array_equal(getattr(built_in.reference, key), getattr(generic.reference, key), err_msg=key)
     assert generic.grasp is not None and built_in.grasp is not None
@@ -78,7 +87,11 @@ _PREPARED: dict[str, object] = {}
 def _prepared(case: str):  # one preparation per case for all controllers
     if case not in _PREPARED:
         scn = Scenario() if case == "paper" else load_scenario(EXAMPLES / f"{case}.toml")
-        _PREPARED[case] = prepare(scn.with_options(disturbance=UNDISTURBED, duration=DURATIONS[case]))
+        _PREPARED[case] = prepare(
+            scn.with_options(
+                simulation={"duration": DURATIONS[case]}, disturbance=DisturbanceSection.from_dict(UNDISTURBED)
+            )
+        )
     return _PREPARED[case]
 
 
@@ -138,7 +151,7 @@ def test_example_scripts_run_headless(name: str, tmp_path: Path) -> None:
     path = EXAMPLES / f"{name}.py"
     if not path.exists():  # paper_as_task has no script: the CLI runs it
         scn = load_scenario(EXAMPLES / f"{name}.toml")
-        assert run(prepare(scn.with_options(duration=0.2)), "dsc").t.size == 201
+        assert run(prepare(scn.with_options(simulation={"duration": 0.2})), "dsc").t.size == 201
         return
     # As a user runs it: a script of its own, from another folder.
     proc = subprocess.run(
@@ -278,21 +291,21 @@ duration = 0.5
     assert len(prepared.warnings) == 2
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        prepare(Scenario(duration=0.5))  # the paper's reference stays inside
+        prepare(Scenario(simulation=SimulationSection(duration=0.5)))  # the paper's reference stays inside
 
 
 def test_torque_limits_from_the_urdf(tmp_path: Path) -> None:
-    scn = Scenario(duration=0.5, torque_limit="urdf")
+    scn = Scenario(simulation=SimulationSection(duration=0.5, torque_limit="urdf"))
     prepared = prepare(scn)
     assert prepared.torque_limit == pytest.approx([2000.0] * 4)
     res = run(prepared, "dsc")
     assert res.meta["torque_limit_Nm"] == [2000.0] * 4
-    tight = run(prepare(scn.with_options(torque_limit=5.0)), "dsc")
+    tight = run(prepare(scn.with_options(simulation={"torque_limit": 5.0})), "dsc")
     assert np.abs(tight.q - tight.q_ref).max() > 10 * np.abs(res.q - res.q_ref).max()
     with pytest.raises(ConfigError, match="torque_limit: has 3 entries; the robot has nv = 4"):
-        prepare(scn.with_options(torque_limit=(1.0, 2.0, 3.0)))
+        prepare(scn.with_options(simulation={"torque_limit": (1.0, 2.0, 3.0)}))
     with pytest.raises(ConfigError, match="torque_limit: must be 'none', 'urdf', or numbers > 0"):
-        Scenario(torque_limit="max")
+        Scenario(simulation=SimulationSection(torque_limit="max"))
 
 
 # ---------------------------------------------------------------------- bad input
@@ -379,7 +392,7 @@ def test_a_reference_outside_the_workspace_says_when_where_and_why(tmp_path: Pat
     )
     assert "reference:" in str(err)
     # the paper's analytic chains say it too
-    bad = Scenario(duration=0.1).with_options(q_seed=(0.0, 2.6, 3.1, -2.6))
+    bad = Scenario(simulation=SimulationSection(duration=0.1)).with_options(reference={"q_seed": (0.0, 2.6, 3.1, -2.6)})
     prepare(bad)
     scn = load_scenario(
         write(
@@ -505,7 +518,7 @@ kind = "joint"
 def test_docs_describe_every_key() -> None:
     import re
 
-    from dsc_framework.config.scenario import _REFERENCE_EXTRA, _TOML_KEYS
+    from dsc_framework.config import _REFERENCE_EXTRA, _TOML_KEYS
     from dsc_framework.control import CONTROLLERS
     from dsc_framework.physics.disturbance import DISTURBANCES
     from dsc_framework.references.paths import _SEGMENT_KEYS, PROFILES

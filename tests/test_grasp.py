@@ -124,12 +124,12 @@ def test_a_smaller_true_mu_than_planned_slips() -> None:
     from dsc_framework.physics.perturb import perturb_load
 
     nominal = FrictionGrasp(("a", "b"), mass=1.0, mu=0.35)
-    low = perturb_load(nominal, mu=0.8)  # the true mu is 20 % below the planned one
+    low = perturb_load(nominal, mu_factor=0.8)  # the true mu is 20 % below the planned one
     assert low.mu == pytest.approx(0.28) and low.squeeze_mu == pytest.approx(0.35)
     a = np.array([1.0, 2.0, 0.0])
     assert low.forces(a).normal == pytest.approx(nominal.forces(a).normal)  # the same squeeze
     assert max(low.forces(a).friction_use) == pytest.approx(1 / 0.8)  # beyond the cone: slip
-    assert max(perturb_load(nominal, mu=1.25).forces(a).friction_use) == pytest.approx(0.8)
+    assert max(perturb_load(nominal, mu_factor=1.25).forces(a).friction_use) == pytest.approx(0.8)
 
 
 def test_forces_table_is_forces_row_by_row() -> None:

@@ -16,12 +16,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dsc_framework import InputError, RobotModel, SimulationDiverged, urdf_path
-from dsc_framework.config.scenario import Scenario, prepare, run
+from dsc_framework import InputError, RobotModel, SimulationDiverged
+from dsc_framework.config import LoadSection, PlantSection, ReferenceSection, Scenario, SimulationSection, prepare, run
 from dsc_framework.control import make_controller
 from dsc_framework.physics.disturbance import MultiSine
 from dsc_framework.physics.grasp import FrictionGrasp
-from dsc_framework.physics.perturb import Perturbation, perturb_load, perturbed_model
 from dsc_framework.simulation import Plant, RunReference, native, simulate, tick_times
 
 ARRAYS = (
@@ -63,7 +62,7 @@ def both(prepared, controller: str, **kw):
 @pytest.mark.parametrize("load", ["actual", "reference"])
 @pytest.mark.parametrize("controller", ["dsc", "smc", "ctc"])
 def test_paper_scenario_same_in_both_engines(module, load: str, controller: str) -> None:
-    p = prepare(Scenario(plant_load=load, duration=2.6))
+    p = prepare(Scenario(simulation=SimulationSection(plant_load=load, duration=2.6)))
     a, b = both(p, controller)
     assert_same(a, b)
     held = a.grasp_active
@@ -71,23 +70,34 @@ def test_paper_scenario_same_in_both_engines(module, load: str, controller: str)
 
 
 def test_arc_path_substeps_and_safety_same(module) -> None:
-    p = prepare(Scenario(path="arc", duration=2.4, substeps=3, load_safety=1.2))
+    p = prepare(
+        Scenario(
+            reference=ReferenceSection(path="arc"),
+            simulation=SimulationSection(duration=2.4, substeps=3),
+            load=LoadSection(safety=1.2),
+        )
+    )
     assert_same(*both(p, "dsc"))
 
 
 def test_torque_limit_and_model_mismatch_same(module) -> None:
-    p = prepare(Scenario(duration=2.3, torque_limit=300.0))
+    p = prepare(Scenario(simulation=SimulationSection(duration=2.3, torque_limit=300.0)))
     assert p.torque_limit is not None
-    plant_model = perturbed_model(urdf_path(), Perturbation(mass={"*": 1.2}, damping={"*": 0.5}))
-    plant_grasp = perturb_load(p.grasp, mass=1.3, mu=0.7)
-    kw = {"plant_model": plant_model, "plant_grasp": plant_grasp}
+    plant = PlantSection(link_mass_factor=1.2, joint_damping_factor=0.5, load_mass_factor=1.3, load_mu_factor=0.7)
+    kw = {"plant": plant}
     a, b = both(p, "smc", **kw)
     assert_same(a, b)
     assert np.nanmax(b.friction_use) > 1.0  # the lower true mu shows as slip in both
 
 
 def test_unbounded_squeeze_same_error(module) -> None:
-    p = prepare(Scenario(path="arc", duration=3.0, load_safety=1.6))
+    p = prepare(
+        Scenario(
+            reference=ReferenceSection(path="arc"),
+            simulation=SimulationSection(duration=3.0),
+            load=LoadSection(safety=1.6),
+        )
+    )
     messages = []
     for engine in ("python", "native"):
         with pytest.raises(InputError, match="no bounded squeeze force") as err:
@@ -239,7 +249,7 @@ def test_no_compiler_falls_back_with_one_warning(fresh_native, monkeypatch: pyte
         assert native.resolve_engine("auto") == ("python", None)
     assert [type(w.message) for w in caught] == [native.NativeUnavailableWarning]
     assert "no C++ compiler" in str(caught[0].message)
-    p = prepare(Scenario(duration=0.05))
+    p = prepare(Scenario(simulation=SimulationSection(duration=0.05)))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", native.NativeUnavailableWarning)
         assert run(p, "dsc").meta["engine"] == "python"
@@ -270,7 +280,7 @@ def test_cache_key_follows_the_source(fresh_native, monkeypatch: pytest.MonkeyPa
 
 def test_controller_side_unchanged_by_engine(module) -> None:
     """The engines differ only in the plant: the controller sees the same states."""
-    p = prepare(Scenario(duration=0.2))
+    p = prepare(Scenario(simulation=SimulationSection(duration=0.2)))
     ctrl = make_controller("dsc", p.model, 1e-3)
     a = simulate(Plant(p.model, p.grasp), ctrl, p.reference, p.q0, p.v0, engine="python")
     b = simulate(Plant(p.model, p.grasp), ctrl, p.reference, p.q0, p.v0, engine="native")

@@ -20,7 +20,17 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from dsc_framework import InputError, ModelError, NameNotFound, RobotModel, URDFNotFound, urdf_path
-from dsc_framework.config.scenario import Scenario, prepare, run
+from dsc_framework.config import (
+    ControllersSection,
+    DisturbanceSection,
+    PlantSection,
+    Scenario,
+    SimulationSection,
+    prepare,
+    run,
+)
+from dsc_framework.control import make_controller
+from dsc_framework.physics.disturbance import make_disturbance
 from dsc_framework.physics.grasp import FrictionGrasp
 from dsc_framework.physics.perturb import (
     Perturbation,
@@ -33,6 +43,7 @@ from dsc_framework.physics.perturb import (
     perturbed_model,
 )
 from dsc_framework.results import metrics as mt
+from dsc_framework.simulation.loop import Plant, simulate
 
 PAPER_TEXT = urdf_path().read_text(encoding="utf-8")
 PAPER = RobotModel.from_urdf(PAPER_TEXT)
@@ -189,7 +200,7 @@ def test_random_factors_are_seeded_and_within_the_spread() -> None:
 
 def test_perturb_load_scales_mass_and_mu_only() -> None:
     g = FrictionGrasp(("arm1_tip", "arm2_tip"), mass=1.0, mu=0.35, safety=1.2, size=(0.25, 0.1, 0.1))
-    h = perturb_load(g, mass=1.2, mu=0.9)
+    h = perturb_load(g, mass_factor=1.2, mu_factor=0.9)
     assert h.mass == pytest.approx(1.2) and h.mu == pytest.approx(0.315)
     assert h.frames == g.frames and h.safety == g.safety and h.size == g.size
     assert np.array_equal(h.normal, g.normal) and np.array_equal(h.gravity, g.gravity)
@@ -197,7 +208,7 @@ def test_perturb_load_scales_mass_and_mu_only() -> None:
     same = perturb_load(g)
     assert same is not g and (same.mass, same.mu) == (g.mass, g.mu)
     with pytest.raises(InputError, match="load mu factor"):
-        perturb_load(g, mu=0.0)
+        perturb_load(g, mu_factor=0.0)
 
 
 # ---------------------------------------------------------------------- inertia validity (property)
@@ -228,17 +239,26 @@ def test_perturbed_inertias_stay_physically_valid(mass: float, inertia: float, c
 # ---------------------------------------------------------------------- model mismatch in a run
 @pytest.fixture(scope="module")
 def short_paper() -> object:
-    return prepare(Scenario(duration=0.5, disturbance={"kind": "none"}, controllers=("dsc",)))
+    return prepare(
+        Scenario(
+            simulation=SimulationSection(duration=0.5),
+            disturbance=DisturbanceSection("none", {}),
+            controllers=ControllersSection(run=("dsc",)),
+        )
+    )
 
 
 def test_zero_perturbation_reproduces_the_nominal_run_exactly(short_paper) -> None:
     nominal = run(short_paper, "dsc")
     zero = Perturbation(mass={"*": 1.0}, com={"*": 1.0}, inertia={"*": 1.0}, damping={"*": 1.0})
-    same = run(
-        short_paper,
-        "dsc",
-        plant_model=perturbed_model(short_paper.urdf_text, zero),
-        plant_grasp=perturb_load(short_paper.grasp, 1.0, 1.0),
+    model = perturbed_model(short_paper.urdf_text, zero)
+    same = simulate(
+        Plant(model, perturb_load(short_paper.grasp, 1.0, 1.0), make_disturbance("none", model.nv)),
+        make_controller("dsc", short_paper.model, 1e-3),
+        short_paper.reference,
+        short_paper.q0,
+        short_paper.v0,
+        tool_frames=list(short_paper.scenario.robot.tool_frames),
     )
     assert np.array_equal(nominal.q, same.q) and np.array_equal(nominal.tau, same.tau)
     assert np.array_equal(nominal.v, same.v)
@@ -247,9 +267,7 @@ def test_zero_perturbation_reproduces_the_nominal_run_exactly(short_paper) -> No
 @pytest.mark.parametrize("controller", ["dsc", "ctc"])
 def test_heavier_links_in_the_plant_degrade_a_nominal_model_controller(short_paper, controller: str) -> None:
     nominal = run(short_paper, controller)
-    heavy = run(
-        short_paper, controller, plant_model=perturbed_model(short_paper.urdf_text, Perturbation(mass={"*": 1.2}))
-    )
+    heavy = run(short_paper, controller, plant=PlantSection(link_mass_factor=1.2))
     assert nominal.meta["success"] and heavy.meta["success"]
     # Larger tracking error (RMS joint error and max tip error) ...
     assert mt.rms_joint_error(heavy).max() > 1.3 * mt.rms_joint_error(nominal).max()
@@ -260,10 +278,10 @@ def test_heavier_links_in_the_plant_degrade_a_nominal_model_controller(short_pap
 
 
 def test_a_lighter_plant_load_changes_only_the_plant(short_paper) -> None:
-    scn = short_paper.scenario.with_options(duration=2.3)  # past the grasp at 2 s
+    scn = short_paper.scenario.with_options(simulation={"duration": 2.3})  # past the grasp at 2 s
     prepared = prepare(scn)
     nominal = run(prepared, "dsc")
-    light = run(prepared, "dsc", plant_grasp=perturb_load(prepared.grasp, mass=0.8))
+    light = run(prepared, "dsc", plant=PlantSection(load_mass_factor=0.8))
     held = nominal.grasp_active
     assert held.any()
     assert np.array_equal(nominal.q[~held], light.q[~held])  # before the grasp: identical

@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 
 from dsc_framework import InputError
-from dsc_framework.config.scenario import Scenario, prepare, run
+from dsc_framework.config import Scenario, SimulationSection, prepare, run
 from dsc_framework.results.result import SimulationResult
 
 
 @pytest.fixture(scope="module")
 def short_run() -> SimulationResult:
-    return run(prepare(Scenario(duration=0.1)), "dsc")
+    return run(prepare(Scenario(simulation=SimulationSection(duration=0.1))), "dsc")
 
 
 def test_round_trip(tmp_path: Path, short_run: SimulationResult) -> None:

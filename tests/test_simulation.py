@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from dsc_framework import InputError, RobotModel, SimulationDiverged, urdf_path
-from dsc_framework.config.scenario import Scenario, prepare, run
+from dsc_framework.config import DisturbanceSection, Scenario, SimulationSection, prepare, run
 from dsc_framework.control import Controller
 from dsc_framework.physics.disturbance import MultiSine
 from dsc_framework.physics.grasp import FrictionGrasp
@@ -27,7 +27,7 @@ def paper_runs(paper):
 
 
 def test_dsc_converges_and_V_decreases_undisturbed() -> None:
-    prepared = prepare(Scenario(disturbance={"kind": "none"}, duration=1.0))
+    prepared = prepare(Scenario(simulation=SimulationSection(duration=1.0), disturbance=DisturbanceSection("none", {})))
     start = dataclasses.replace(prepared, q0=prepared.q0 + np.array([0.05, -0.05, 0.05, -0.05]))
     r = run(start, "dsc")
     V = r.lyapunov
@@ -60,7 +60,7 @@ def test_disturbed_errors_stay_bounded(paper_runs) -> None:
     # After the transient the error is set by the disturbance and the jump at 2 s.
     assert e[r.t >= 0.2].max() < 6e-3
     assert e[r.t >= 3.0].max() < 4e-3  # measured 2.9e-3 rad: the reference rests, W remains
-    undisturbed = run(prepare(Scenario(disturbance={"kind": "none"})), "dsc")
+    undisturbed = run(prepare(Scenario(disturbance=DisturbanceSection("none", {}))), "dsc")
     e0 = np.abs(undisturbed.q - undisturbed.q_ref)
     assert e0[undisturbed.t >= 3.0].max() < 1e-2 * e[r.t >= 3.0].max()
 
@@ -91,7 +91,7 @@ def test_actual_load_acceleration_is_the_mean_of_the_tips(paper) -> None:
 
 
 def test_reference_plant_mode(paper) -> None:
-    scn = dataclasses.replace(paper.scenario, plant_load="reference", duration=2.5)
+    scn = paper.scenario.with_options(simulation={"plant_load": "reference", "duration": 2.5})
     r = run(prepare(scn), "dsc")
     assert r.meta["plant_load"] == "reference"
     k = int(np.flatnonzero(r.t >= 2.2)[0])
@@ -100,7 +100,7 @@ def test_reference_plant_mode(paper) -> None:
 
 
 def test_runs_are_deterministic(paper) -> None:
-    scn = dataclasses.replace(paper.scenario, duration=0.3)
+    scn = paper.scenario.with_options(simulation={"duration": 0.3})
     p = prepare(scn)
     a, b = run(p, "smc"), run(p, "smc")
     for name in ("q", "v", "tau", "contact_forces", "lyapunov"):

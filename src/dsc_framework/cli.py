@@ -36,6 +36,9 @@ ENGINE_HELP = (
 
 __all__ = ["main"]
 
+#: ``run --initial`` choices (the scenario's initial modes).
+RUN_INITIAL = ["on-reference", "paper-literal", "at-rest"]
+
 
 class _Progress:
     """A one-line progress bar on stderr, shown only on a terminal."""
@@ -99,27 +102,27 @@ def _cmd_build_native(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from .config.scenario import Scenario, load_scenario, prepare, run
+    from .config import Scenario, load_scenario, prepare, run
     from .fileio import atomic_write_text
     from .results import metrics as mt
 
     scn = load_scenario(args.scenario) if args.scenario else Scenario()
-    changes: dict[str, Any] = {}
+    changes: dict[str, dict[str, Any]] = {}
     if args.controller:
-        changes["controllers"] = tuple(c for arg in args.controller for c in arg.split(",") if c)
-    for opt, key in (
-        ("path", "path"),
-        ("initial", "initial"),
-        ("duration", "duration"),
-        ("control_rate", "control_rate"),
-        ("plant_load", "plant_load"),
-        ("substeps", "substeps"),
+        changes["controllers"] = {"run": tuple(c for arg in args.controller for c in arg.split(",") if c)}
+    for opt, section in (
+        ("path", "reference"),
+        ("initial", "reference"),
+        ("duration", "simulation"),
+        ("control_rate", "simulation"),
+        ("plant_load", "simulation"),
+        ("substeps", "simulation"),
     ):
         value = getattr(args, opt)
         if value is not None:
-            changes[key] = value
+            changes.setdefault(section, {})[opt] = value
     if args.disturbance_scale is not None:
-        changes["disturbance"] = {**scn.disturbance, "scale": args.disturbance_scale}
+        changes["disturbance"] = {"options": {**scn.disturbance.options, "scale": args.disturbance_scale}}
     if changes:
         scn = scn.with_options(**changes)
     out = Path(args.out)
@@ -131,12 +134,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     engine = _engine(args.engine, args.quiet)
     results = []
     report: dict[str, Any] = {}
-    for name in scn.controllers:
+    for name in scn.controllers.run:
         res = run(prepared, name, progress=_Progress(name, not args.quiet), engine=engine)
         results.append(res)
         res.save(out / f"{name}.npz")
         res.to_csv(out / f"{name}.csv")
-        report[name] = mt.summary(res, scn.transient)
+        report[name] = mt.summary(res, scn.metrics.transient)
     if not args.no_figures:
         from .results.figures import write_figures
 
@@ -154,12 +157,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
         except ImportError as err:  # pragma: no cover - visualization is part of the package
             html_note = f" (no playback: {err})"
     if not args.quiet:
-        kind = scn.reference_kind
-        ref = f"path {scn.path}" if kind == "paper" else f"{kind} reference"
+        ref, sim = scn.reference, scn.simulation
+        kind = f"path {ref.path}" if ref.kind == "paper" else f"{ref.kind} reference"
         print(
-            f"scenario: {scn.source or 'the paper (built-in)'}; {ref}, initial {scn.initial}, "
-            f"{scn.duration:g} s at {scn.control_rate:g} Hz, plant load {scn.plant_load}, "
-            f"disturbance {scn.disturbance}"
+            f"scenario: {scn.source or 'the paper (built-in)'}; {kind}, initial {ref.initial}, "
+            f"{sim.duration:g} s at {sim.control_rate:g} Hz, plant load {sim.plant_load}, "
+            f"disturbance {scn.disturbance.as_dict()}"
         )
         print(_table(report))
         print(f"wrote {out}/ (runs .npz/.csv, figures .png, metrics.json{html_note})")
@@ -264,7 +267,11 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("scenario", nargs="?", help="scenario TOML file (default: the paper's scenario)")
     r.add_argument("--controller", action="append", help="controller(s) to run: dsc, smc, ctc (repeat or comma list)")
     r.add_argument("--path", choices=["line", "arc"], help="transport path")
-    r.add_argument("--initial", choices=["on-reference", "paper-literal"], help="initial state")
+    r.add_argument(
+        "--initial",
+        choices=RUN_INITIAL,
+        help="initial state: on the reference, Table 1's theta(0) at rest (paper-literal), or at rest at q_initial",
+    )
     r.add_argument("--duration", type=float, help="duration [s]")
     r.add_argument("--control-rate", type=float, help="control rate [Hz]")
     r.add_argument("--substeps", type=int, help="RK4 steps per control period")

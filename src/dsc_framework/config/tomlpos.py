@@ -13,8 +13,14 @@ from __future__ import annotations
 
 import re
 from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
 
-__all__ = ["locate"]
+import tomllib
+
+from ..errors import ConfigError, SettingError
+
+__all__ = ["locate", "read_text", "parse", "line_of", "config_error"]
 
 KeyPath = Sequence[str | int]
 
@@ -172,3 +178,48 @@ def locate(text: str, keypath: KeyPath) -> int | None:
             pos = _descend(text, starts[i] + m.end(), rest[1:])
             return text.count("\n", 0, min(pos, len(text))) + 1
     return header_line
+
+
+def read_text(path: str) -> str:
+    """A TOML file's text; :class:`ConfigError` naming the file when it is
+    missing, unreadable or not UTF-8 text (a binary file)."""
+    try:
+        return Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError("file not found", path) from None
+    except UnicodeDecodeError as e:
+        raise ConfigError(f"not a UTF-8 text file (byte {e.start} is not UTF-8): is it a TOML file?", path) from None
+    except OSError as e:
+        raise ConfigError(f"cannot read the file: {e.strerror}", path) from None
+
+
+def parse(path: str) -> dict[str, Any]:
+    """Read and parse a TOML file; errors name the file (and the line of a syntax error)."""
+    text = read_text(path)
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        line = getattr(e, "lineno", None)  # Python >= 3.14 carries it; older: in the message
+        if line is None:
+            m = re.search(r"line (\d+)", str(e))
+            line = int(m.group(1)) if m else None
+        raise ConfigError(f"malformed TOML: {e}", path, line) from None
+
+
+def line_of(source: str | None, keypath: KeyPath | None) -> int | None:
+    """1-based line of a setting in a TOML file (None without a file or a key path)."""
+    if not source or keypath is None:
+        return None
+    try:
+        text = Path(source).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError):
+        return None
+    line = locate(text, keypath)
+    if line is None and len(keypath) > 1 and keypath[0] == "robot" and keypath[1] == "urdf":
+        line = locate(text, ("robot", "name"))
+    return line
+
+
+def config_error(source: str | None, e: SettingError) -> ConfigError:
+    """A :class:`SettingError` as a :class:`ConfigError` naming the file and the setting's line."""
+    return ConfigError(str(e), source, line_of(source, e.keypath), key=e.key, value=e.value, valid=e.valid)

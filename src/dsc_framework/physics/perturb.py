@@ -1,7 +1,7 @@
 r"""Model mismatch: perturbed copies of a robot's URDF, and perturbed loads.
 
 A robustness study runs the controller on the nominal model while the plant
-uses a perturbed copy (``scenario.run(..., plant_model=..., plant_grasp=...)``).
+uses a perturbed copy (a scenario's ``[plant]`` section, ``dsc_framework.config.run(..., plant=...)``).
 This module makes those copies.
 
 * :class:`Perturbation` — explicit factors by link or joint name:
@@ -139,11 +139,16 @@ def moving_joints(urdf: str | os.PathLike[str]) -> list[str]:
 
 # ---------------------------------------------------------------------- explicit factors
 def _factor(quantity: str, name: str, value: Any) -> float:
+    valid = "a finite number > 0"
     if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise InputError(f"{quantity} factor of {name!r} must be a number, got {value!r}")
+        raise InputError(
+            f"{quantity} factor of {name!r} must be a number, got {value!r}", key=name, value=value, valid=valid
+        )
     x = float(value)
     if not math.isfinite(x) or x <= 0:
-        raise InputError(f"{quantity} factor of {name!r} must be finite and > 0, got {value!r}")
+        raise InputError(
+            f"{quantity} factor of {name!r} must be finite and > 0, got {value!r}", key=name, value=value, valid=valid
+        )
     return x
 
 
@@ -379,15 +384,15 @@ def perturbed_model(
     return RobotModel.from_urdf(perturb_urdf(urdf, perturbation), gravity=gravity)
 
 
-def perturb_load(grasp: FrictionGrasp, mass: float = 1.0, mu: float = 1.0) -> FrictionGrasp:
+def perturb_load(grasp: FrictionGrasp, mass_factor: float = 1.0, mu_factor: float = 1.0) -> FrictionGrasp:
     """A copy of ``grasp`` with its load mass [kg] and friction coefficient
-    multiplied by the factors ``mass`` and ``mu`` (finite, > 0).
+    multiplied by the factors ``mass_factor`` and ``mu_factor`` (finite, > 0).
 
     The squeeze stays planned with the nominal mu (``FrictionGrasp.squeeze_mu``):
     the arms squeeze for the friction they expect, the contact has the true
     one, so a smaller true mu shows as friction use above 1 (slip). The load's
     true mass sets the forces it needs (our choice)."""
-    f_m = _factor("load mass", "load", mass)
-    f_mu = _factor("load mu", "load", mu)
+    f_m = _factor("load mass", "load", mass_factor)
+    f_mu = _factor("load mu", "load", mu_factor)
     planned = grasp.squeeze_mu if grasp.squeeze_mu is not None else grasp.mu
     return replace(grasp, mass=grasp.mass * f_m, mu=grasp.mu * f_mu, squeeze_mu=planned)

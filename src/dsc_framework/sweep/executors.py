@@ -16,7 +16,7 @@ from typing import Any
 
 from ..errors import ConfigError
 from .errors import SweepError
-from .reader import _Reader
+from .reader import Reader
 
 __all__ = ["EXECUTORS", "DaskExecutor", "LocalExecutor", "make_executor"]
 
@@ -34,7 +34,7 @@ def _executor_available(name: str) -> str | None:
     return None
 
 
-def _check_executor(name: Any, reader: _Reader | None) -> str:
+def _check_executor(name: Any, reader: Reader | None) -> str:
     def fail(msg: str) -> ConfigError:
         return reader.fail(msg, "executor", "sweep") if reader else ConfigError(msg)
 

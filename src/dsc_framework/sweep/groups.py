@@ -7,7 +7,7 @@ import json
 import re
 from typing import Any
 
-from .runs import _json
+from .runs import canonical_json
 
 
 def _float(x: str) -> float:
@@ -24,7 +24,7 @@ def _labels(rows: list[dict[str, str]]) -> list[str]:
     for r in rows:
         g = json.loads(r["gains"] or "{}")
         for k, v in g.items():
-            seen.setdefault(r["controller"], {}).setdefault(k, set()).add(_json(v))
+            seen.setdefault(r["controller"], {}).setdefault(k, set()).add(canonical_json(v))
     for c, gains in seen.items():
         varying[c] = {k for k, vals in gains.items() if len(vals) > 1}
     labels = []

@@ -1,116 +1,104 @@
-"""Errors that name the sweep file, line and setting: finding a key's line
-in a TOML file and the type checks of its values."""
+"""Errors that name the sweep file, line and setting: the type checks of a
+sweep file's values (the scenario's checks, :mod:`dsc_framework.config.checks`)
+with the line of the setting (:mod:`dsc_framework.config.tomlpos`)."""
 
 from __future__ import annotations
 
-import math
-import re
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Any
 
-from ..errors import ConfigError
-from .runs import _json
+from ..config import checks
+from ..config.tomlpos import KeyPath, config_error, line_of
+from ..errors import ConfigError, SettingError
+from .runs import canonical_json
+
+__all__ = ["Reader", "keypath_of"]
 
 
-def _line_of(source: str | None, key: str | None, section: str | None) -> int | None:
-    """1-based line of ``key =`` in ``[section]`` of a TOML file (or in a
-    sub-table of it, or as a dotted key); the section's header line when the
-    key is not found; None without a file."""
-    if not source:
-        return None
-    try:
-        lines = Path(source).read_text(encoding="utf-8").splitlines()
-    except OSError:
-        return None
-    header_re = re.compile(r"^\s*\[+\s*([^\]]+?)\s*\]+")
-    key_re = re.compile(rf"^\s*(?:[\w\"'*-]+\s*\.\s*)*[\"']?{re.escape(key)}[\"']?\s*=") if key is not None else None
-    current = ""
-    header = None
-    nested = None
-    for i, line in enumerate(lines, start=1):
-        m = header_re.match(line)
-        if m:
-            current = m.group(1).replace('"', "").replace(" ", "")
-            if section is not None and current == section and header is None:
-                header = i
-            continue
-        if key_re is None or not key_re.match(line):
-            continue
-        if section is None or current == section:
-            return i
-        if nested is None and current.startswith(section + "."):
-            nested = i
-    return nested or header
+def keypath_of(key: str | None, section: str | None) -> KeyPath:
+    """The TOML key path of ``key`` in the dotted ``section`` (either may be None)."""
+    parts: tuple[str | int, ...] = tuple(section.split(".")) if section else ()
+    return (*parts, key) if key is not None else parts
 
 
-class _Reader:
+class Reader:
     """Type checks with errors that name the file, line and setting."""
 
     def __init__(self, source: str) -> None:
         self.source = source
 
-    def fail(self, message: str, key: str | None = None, section: str | None = None) -> ConfigError:
-        line = _line_of(self.source, key, section)
-        while line is None and section:  # an inline table: the line of its key in the parent
-            section, _, leaf = section.rpartition(".")
-            line = _line_of(self.source, leaf, section or None)
-        return ConfigError(message, self.source, line)
+    def fail(
+        self,
+        message: str,
+        key: str | None = None,
+        section: str | None = None,
+        *,
+        value: object = None,
+        valid: object = None,
+    ) -> ConfigError:
+        """A :class:`ConfigError` at ``key`` of ``[section]`` (its header when the key is absent)."""
+        keypath = keypath_of(key, section)
+        dotted = ".".join(str(k) for k in keypath) or None
+        return ConfigError(message, self.source, line_of(self.source, keypath), key=dotted, value=value, valid=valid)
 
-    def fail_table(self, message: str, table: str, parent: str | None, key: str) -> ConfigError:
-        """An error about a whole table: its ``[header]`` line, else its ``key =`` line in ``parent``."""
-        line = _line_of(self.source, None, table) or _line_of(self.source, key, parent)
-        return ConfigError(message, self.source, line)
+    def setting(self, e: SettingError) -> ConfigError:
+        """A :class:`SettingError` of this file as a :class:`ConfigError` with its line."""
+        return config_error(self.source, e)
 
-    def table(self, value: Any, name: str, key: str | None, section: str | None) -> dict[str, Any]:
-        if not isinstance(value, dict):
-            raise self.fail(f"{name} must be a table, got {value!r}", key, section)
-        return value
+    def table(self, value: Any, key: str | None, section: str | None) -> dict[str, Any]:
+        try:
+            return checks.table(value, keypath_of(key, section))
+        except SettingError as e:
+            raise self.setting(e) from None
 
-    def keys(self, table: dict[str, Any], valid: Sequence[str], section: str) -> None:
-        for key in table:
-            if key not in valid:
-                raise self.fail(f"unknown key {key!r} in [{section}]; valid keys: {sorted(valid)}", key, section)
+    def keys(
+        self, table: dict[str, Any], valid: Sequence[str], section: str, renamed: dict[str, str] | None = None
+    ) -> None:
+        try:
+            checks.known_keys(table, keypath_of(None, section), valid, renamed)
+        except SettingError as e:
+            raise self.setting(e) from None
 
-    def number(
-        self, value: Any, what: str, key: str, section: str, *, low: float | None = None, strict: bool = False
-    ) -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.fail(f"{what} must be a number, got {value!r}", key, section)
-        x = float(value)
-        if not math.isfinite(x):
-            raise self.fail(f"{what} must be a finite number, got {value!r}", key, section)
-        if low is not None and (x <= low if strict else x < low):
-            raise self.fail(f"{what} must be {'>' if strict else '>='} {low:g}, got {value!r}", key, section)
-        return x
+    def number(self, value: Any, key: KeyPath, *, low: float | None = None, strict: bool = False) -> float:
+        try:
+            return checks.number(value, key, low=low, strict=strict)
+        except SettingError as e:
+            raise self.setting(e) from None
 
-    def integer(self, value: Any, what: str, key: str, section: str, low: int = 0) -> int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise self.fail(f"{what} must be an integer, got {value!r}", key, section)
-        if value < low:
-            raise self.fail(f"{what} must be >= {low}, got {value!r}", key, section)
-        return value
+    def integer(self, value: Any, key: str, section: str, low: int = 0) -> int:
+        try:
+            return checks.integer(value, keypath_of(key, section), low=low)
+        except SettingError as e:
+            raise self.setting(e) from None
 
-    def string(self, value: Any, what: str, key: str, section: str) -> str:
-        if not isinstance(value, str):
-            raise self.fail(f"{what} must be a string, got {value!r}", key, section)
-        return value
+    def string(self, value: Any, key: str, section: str) -> str:
+        try:
+            return checks.string(value, keypath_of(key, section))
+        except SettingError as e:
+            raise self.setting(e) from None
 
-    def values(self, value: Any, what: str, key: str, section: str) -> list[Any]:
+    def values(self, value: Any, key: str, section: str) -> list[Any]:
+        """A non-empty list of distinct values (a grid axis)."""
         if not isinstance(value, list) or not value:
-            raise self.fail(f"{what} must be a non-empty list of values, got {value!r}", key, section)
+            raise self.fail(
+                f"{key} must be a non-empty list of values, got {value!r}", key, section, value=value, valid="a list"
+            )
         seen = set()
         for v in value:
-            r = _json(v)
+            r = canonical_json(v)
             if r in seen:
-                raise self.fail(f"{what} lists {v!r} twice", key, section)
+                raise self.fail(f"{key} lists {v!r} twice", key, section, value=v, valid="distinct values")
             seen.add(r)
         return value
 
-    def bounds(self, value: Any, what: str, key: str, section: str, *, low: float, strict: bool) -> tuple[float, float]:
+    def bounds(self, value: Any, key: str, section: str, *, low: float, strict: bool) -> tuple[float, float]:
+        """``[lo, hi]`` of uniform draws, each bounded as in :func:`checks.number`."""
         if not isinstance(value, list) or len(value) != 2:
-            raise self.fail(f"{what} must be [lo, hi] (uniform draws), got {value!r}", key, section)
-        lo, hi = (self.number(v, what, key, section, low=low, strict=strict) for v in value)
+            raise self.fail(
+                f"{key} must be [lo, hi] (uniform draws), got {value!r}", key, section, value=value, valid="[lo, hi]"
+            )
+        where = keypath_of(key, section)
+        lo, hi = (self.number(v, (*where, i), low=low, strict=strict) for i, v in enumerate(value))
         if lo > hi:
-            raise self.fail(f"{what} must be [lo, hi] with lo <= hi, got {value!r}", key, section)
+            raise self.fail(f"{key} must be [lo, hi] with lo <= hi, got {value!r}", key, section, value=value)
         return lo, hi

@@ -6,12 +6,11 @@ from __future__ import annotations
 import time
 from dataclasses import replace
 
-from ..config.scenario import Prepared, Scenario, prepare, run
+from ..config import DisturbanceSection, Prepared, Scenario, prepare, run
 from ..errors import DSCError
-from ..physics.perturb import perturb_load, perturbed_model
 from ..results.metrics import summary as metrics_summary
 from .results import _clean
-from .runs import RunSpec, _json
+from .runs import RunSpec, canonical_json
 
 __all__ = ["execute_run"]
 
@@ -20,7 +19,7 @@ _PREPARED: dict[str, Prepared] = {}
 
 def _prepared(base: Scenario) -> Prepared:
     """The base scenario prepared once per worker process (references tabulated)."""
-    key = _json(base.to_dict())
+    key = canonical_json(base.to_dict())
     if key not in _PREPARED:
         _PREPARED.clear()
         _PREPARED[key] = prepare(base)
@@ -38,19 +37,13 @@ def execute_run(base: Scenario, spec: RunSpec) -> dict[str, str]:
     try:
         prepared = _prepared(base)
         ctrl = spec.controller
+        spec_class, _ = prepared.scenario.controllers.spec(ctrl)
         scn = prepared.scenario.with_options(
-            controllers=(ctrl,), gains={ctrl: dict(spec.gains)}, disturbance=dict(spec.disturbance)
+            controllers={"run": (ctrl,), "settings": {ctrl: {"class": spec_class, **spec.gains}}},
+            disturbance=DisturbanceSection.from_dict(spec.disturbance),
         )
         prep = replace(prepared, scenario=scn)
-        plant_model = None
-        if not spec.perturbation.is_identity():
-            plant_model = perturbed_model(
-                prepared.urdf_text, spec.perturbation, gravity=prepared.model.gravity.tolist()
-            )
-        plant_grasp = None
-        if prepared.grasp is not None and (spec.load_mass != 1.0 or spec.load_mu != 1.0):
-            plant_grasp = perturb_load(prepared.grasp, mass=spec.load_mass, mu=spec.load_mu)
-        result = run(prep, ctrl, plant_model=plant_model, plant_grasp=plant_grasp, on_divergence="return")
+        result = run(prep, ctrl, plant=spec.plant(), on_divergence="return")
         if not result.meta.get("success", True):
             row.update(
                 status="failed",
@@ -58,7 +51,7 @@ def execute_run(base: Scenario, spec: RunSpec) -> dict[str, str]:
                 diverged_at_s=repr(float(result.t[-1])),
             )
         else:
-            m = metrics_summary(result, scn.transient)
+            m = metrics_summary(result, scn.metrics.transient)
             steady = m["after_transient"]
             row.update(
                 {

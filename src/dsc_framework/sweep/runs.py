@@ -10,10 +10,10 @@ from typing import Any
 
 import numpy as np
 
-from ..config.scenario import Scenario
+from ..config import PlantSection, Scenario
 from ..physics.perturb import Perturbation
 
-__all__ = ["RunSpec", "Sweep"]
+__all__ = ["RunSpec", "Sweep", "canonical_json", "run_id_of"]
 
 
 @dataclass(frozen=True)
@@ -25,10 +25,11 @@ class RunSpec:
         index: position in the sweep's order.
         controller: registry name.
         gains: the controller's gains (the base scenario's, updated by the sweep).
-        disturbance: the disturbance's kind and options, as in ``Scenario.disturbance``.
+        disturbance: the disturbance's kind and options (``DisturbanceSection.as_dict``).
         disturbance_scale: factor on the base disturbance's amplitude (>= 0).
-        load_mass, load_mu: factors on the plant's load mass and friction coefficient.
-        link_mass, link_com, link_inertia, joint_damping: common factors on every link / joint.
+        load_mass_factor, load_mu_factor: factors on the plant's load mass and friction coefficient.
+        link_mass_factor, link_com_factor, link_inertia_factor, joint_damping_factor: common
+            factors on every link / joint.
         seed: the run's seed.
         draw: the random draw's index (None for a grid-only sweep).
         perturbation: the plant's resolved perturbation (names explicit, factors != 1).
@@ -40,38 +41,42 @@ class RunSpec:
     gains: dict[str, Any]
     disturbance: dict[str, Any]
     disturbance_scale: float
-    load_mass: float
-    load_mu: float
-    link_mass: float
-    link_com: float
-    link_inertia: float
-    joint_damping: float
+    load_mass_factor: float
+    load_mu_factor: float
+    link_mass_factor: float
+    link_com_factor: float
+    link_inertia_factor: float
+    joint_damping_factor: float
     seed: int
     draw: int | None
     perturbation: Perturbation
+
+    def plant(self) -> PlantSection:
+        """The run's plant: its perturbation and load factors, as a scenario's ``[plant]``."""
+        return PlantSection.from_perturbation(self.perturbation, self.load_mass_factor, self.load_mu_factor)
 
     def settings_row(self) -> dict[str, str]:
         """The settings columns of the results file (text)."""
         return {
             "run_id": self.run_id,
             "controller": self.controller,
-            "gains": _json(self.gains),
+            "gains": canonical_json(self.gains),
             "disturbance_kind": str(self.disturbance["kind"]),
             "disturbance_scale": repr(float(self.disturbance_scale)),
-            "disturbance": _json(self.disturbance),
-            "load_mass": repr(float(self.load_mass)),
-            "load_mu": repr(float(self.load_mu)),
-            "link_mass": repr(float(self.link_mass)),
-            "link_com": repr(float(self.link_com)),
-            "link_inertia": repr(float(self.link_inertia)),
-            "joint_damping": repr(float(self.joint_damping)),
+            "disturbance": canonical_json(self.disturbance),
+            "load_mass": repr(float(self.load_mass_factor)),
+            "load_mu": repr(float(self.load_mu_factor)),
+            "link_mass": repr(float(self.link_mass_factor)),
+            "link_com": repr(float(self.link_com_factor)),
+            "link_inertia": repr(float(self.link_inertia_factor)),
+            "joint_damping": repr(float(self.joint_damping_factor)),
             "seed": str(self.seed),
             "draw": "" if self.draw is None else str(self.draw),
-            "plant_factors": _json({k: v for k, v in self.perturbation.to_dict().items() if v}),
+            "plant_factors": canonical_json({k: v for k, v in self.perturbation.to_dict().items() if v}),
         }
 
 
-def _json(x: Any) -> str:
+def canonical_json(x: Any) -> str:
     """Canonical compact JSON (sorted keys; floats as Python's exact repr)."""
     return json.dumps(x, sort_keys=True, separators=(",", ":"), default=_plain)
 
@@ -86,8 +91,9 @@ def _plain(x: Any) -> Any:
     raise TypeError(f"not JSON: {x!r}")
 
 
-def _run_id(settings: dict[str, Any]) -> str:
-    return hashlib.sha256(_json(settings).encode("utf-8")).hexdigest()[:16]
+def run_id_of(settings: dict[str, Any]) -> str:
+    """A run's id: 16 hex digits of the SHA-256 of its settings' canonical JSON."""
+    return hashlib.sha256(canonical_json(settings).encode("utf-8")).hexdigest()[:16]
 
 
 @dataclass(frozen=True)

@@ -8,53 +8,35 @@ import hashlib
 import itertools
 import math
 import os
-import re
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import tomllib
 
-from ..config.scenario import Scenario
+from ..config import Scenario
+from ..config.sections import PLANT_FACTORS
+from ..config.tomlpos import parse
 from ..control import CONTROLLERS
-from ..errors import ConfigError
+from ..errors import ConfigError, InputError
 from ..physics.disturbance import DISTURBANCES
 from ..physics.perturb import Perturbation, combine
 from .executors import _check_executor
-from .reader import _line_of, _Reader
-from .runs import RunSpec, Sweep, _run_id
-from .sections import (
-    _check_controllers,
-    _check_disturbances,
-    _read_base,
-    _read_gains,
-    _read_perturb,
-    _scale_disturbance,
-)
+from .reader import Reader
+from .runs import RunSpec, Sweep, run_id_of
+from .sections import check_controllers, check_disturbances, read_base, read_gains, read_perturb, scale_disturbance
 
-__all__ = ["load_sweep"]
+__all__ = ["NUMERIC_AXES", "load_sweep"]
 
-_NUMERIC_AXES = (
-    "disturbance_scale",
-    "load_mass",
-    "load_mu",
-    "link_mass",
-    "link_com",
-    "link_inertia",
-    "joint_damping",
-)
-_GRID_KEYS = ("controller", "disturbance_kind", "seed", "gains", *_NUMERIC_AXES)
-_RANDOM_KEYS = ("gains", *_NUMERIC_AXES)
-_SWEEP_KEYS = ("name", "executor", "workers", "scheduler", "samples", "seed", "results")
-_SECTIONS = ("sweep", "base", "grid", "random", "perturb")
-#: The link_* / joint_damping axes as Perturbation quantities.
-_AXIS_QUANTITY = {"link_mass": "mass", "link_com": "com", "link_inertia": "inertia", "joint_damping": "damping"}
-_MAX_RUNS = 1_000_000
-
-
-def _axis_low(axis: str) -> tuple[float, bool]:
-    """Lower bound of a numeric axis and whether it is strict: scales >= 0, factors > 0."""
-    return (0.0, False) if axis == "disturbance_scale" else (0.0, True)
+#: The numeric axes of [grid] and [random]: a scale (>= 0), then factors (> 0).
+NUMERIC_AXES = ("disturbance_scale", "load_mass_factor", "load_mu_factor", *PLANT_FACTORS)
+#: Old axis names, refused with their new names.
+RENAMED_AXES = {a.removesuffix("_factor"): a for a in NUMERIC_AXES if a.endswith("_factor")}
+GRID_KEYS = ("controller", "disturbance_kind", "seed", "gains", *NUMERIC_AXES)
+RANDOM_KEYS = ("gains", *NUMERIC_AXES)
+SWEEP_KEYS = ("name", "executor", "workers", "scheduler", "samples", "seed", "results")
+SWEEP_SECTIONS = ("sweep", "base", "grid", "random", "perturb")
+#: Largest number of runs of one sweep (our choice).
+MAX_RUNS = 1_000_000
 
 
 def _derived_seed(*entropy: int) -> int:
@@ -75,44 +57,36 @@ def load_sweep(path: str | os.PathLike[str]) -> Sweep:
     src = str(path)
     if not path.is_file():
         raise ConfigError("sweep file not found", src)
-    try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as e:
-        m = re.search(r"line (\d+)", str(e))
-        raise ConfigError(f"malformed TOML: {e}", src, int(m.group(1)) if m else None) from None
-    except UnicodeDecodeError as e:
-        raise ConfigError(f"not a UTF-8 text file: {e}", src) from None
-    rd = _Reader(src)
+    raw = parse(src)
+    rd = Reader(src)
+    rd.keys(raw, SWEEP_SECTIONS, "")
     for section, value in raw.items():
-        if section not in _SECTIONS:
-            msg = f"unknown section {section!r}; valid sections: {list(_SECTIONS)}"
-            raise ConfigError(msg, src, _line_of(src, None, section) or _line_of(src, section, None))
-        rd.table(value, f"[{section}]", section, None)
+        rd.table(value, section, None)
 
     # [sweep]
     sw = raw.get("sweep", {})
-    rd.keys(sw, _SWEEP_KEYS, "sweep")
-    name = rd.string(sw.get("name", path.stem), "sweep name", "name", "sweep")
+    rd.keys(sw, SWEEP_KEYS, "sweep")
+    name = rd.string(sw.get("name", path.stem), "name", "sweep")
     executor = _check_executor(sw.get("executor", "local"), rd)
-    workers = rd.integer(sw.get("workers", 0), "workers", "workers", "sweep")
-    scheduler = rd.string(sw.get("scheduler", ""), "scheduler address", "scheduler", "sweep")
+    workers = rd.integer(sw.get("workers", 0), "workers", "sweep")
+    scheduler = rd.string(sw.get("scheduler", ""), "scheduler", "sweep")
     if scheduler and executor != "dask":
         raise rd.fail(f"scheduler applies to the 'dask' executor only, not to {executor!r}", "scheduler", "sweep")
-    samples = rd.integer(sw.get("samples", 0), "samples", "samples", "sweep")
-    master_seed = rd.integer(sw.get("seed", 0), "seed", "seed", "sweep")
-    results = rd.string(sw.get("results", "results.csv"), "results file name", "results", "sweep")
+    samples = rd.integer(sw.get("samples", 0), "samples", "sweep")
+    master_seed = rd.integer(sw.get("seed", 0), "seed", "sweep")
+    results = rd.string(sw.get("results", "results.csv"), "results", "sweep")
     if not results or Path(results).is_absolute() or ".." in Path(results).parts:
         raise rd.fail(f"results must be a file name inside the output folder, got {results!r}", "results", "sweep")
 
-    base, prepared = _read_base(rd, path, raw.get("base", {}))
+    base, prepared = read_base(rd, path, raw.get("base", {}))
     nv = prepared.model.nv
     urdf_text = prepared.urdf_text
 
     # [grid] and [random]
     grid = raw.get("grid", {})
     rnd = raw.get("random", {})
-    rd.keys(grid, _GRID_KEYS, "grid")
-    rd.keys(rnd, _RANDOM_KEYS, "random")
+    rd.keys(grid, GRID_KEYS, "grid", RENAMED_AXES)
+    rd.keys(rnd, RANDOM_KEYS, "random", RENAMED_AXES)
     both = sorted((set(grid) & set(rnd)) - {"gains"})
     if both:
         raise rd.fail(f"axis {both[0]!r} is in both [grid] and [random]; keep it in one", both[0], "random")
@@ -123,49 +97,60 @@ def load_sweep(path: str | os.PathLike[str]) -> Sweep:
             "sweep" if "samples" in sw else "random",
         )
 
-    controllers = [
-        rd.string(c, "controller", "controller", "grid")
-        for c in rd.values(grid.get("controller", list(base.controllers)), "controller", "controller", "grid")
-    ]
+    known = list(dict.fromkeys([*CONTROLLERS, *base.controllers.settings]))
+    controllers = rd.values(grid.get("controller", list(base.controllers.run)), "controller", "grid")
     for c in controllers:
-        if c not in CONTROLLERS:
-            raise rd.fail(f"unknown controller {c!r}; valid controllers: {list(CONTROLLERS)}", "controller", "grid")
-    base_kind = str(base.disturbance["kind"])
-    kinds = [
-        rd.string(k, "disturbance kind", "disturbance_kind", "grid")
-        for k in rd.values(grid.get("disturbance_kind", [base_kind]), "disturbance_kind", "disturbance_kind", "grid")
-    ]
+        if c not in known:
+            raise rd.fail(
+                f"unknown controller {c!r}; valid controllers: {known}", "controller", "grid", value=c, valid=known
+            )
+    kinds = rd.values(grid.get("disturbance_kind", [base.disturbance.kind]), "disturbance_kind", "grid")
     for k in kinds:
         if k not in DISTURBANCES:
             raise rd.fail(
-                f"unknown disturbance kind {k!r}; valid kinds: {list(DISTURBANCES)}", "disturbance_kind", "grid"
+                f"unknown disturbance kind {k!r}; valid kinds: {list(DISTURBANCES)}",
+                "disturbance_kind",
+                "grid",
+                value=k,
+                valid=list(DISTURBANCES),
             )
     grid_values: dict[str, list[float]] = {}
     random_bounds: dict[str, tuple[float, float]] = {}
-    for axis in _NUMERIC_AXES:
-        low, strict = _axis_low(axis)
+    for axis in NUMERIC_AXES:
+        strict = axis != "disturbance_scale"  # scales >= 0, factors > 0
         if axis in grid:
-            vals = rd.values(grid[axis], axis, axis, "grid")
-            grid_values[axis] = [rd.number(v, axis, axis, "grid", low=low, strict=strict) for v in vals]
+            vals = rd.values(grid[axis], axis, "grid")
+            grid_values[axis] = [rd.number(v, ("grid", axis, i), low=0.0, strict=strict) for i, v in enumerate(vals)]
         elif axis in rnd:
-            random_bounds[axis] = rd.bounds(rnd[axis], axis, axis, "random", low=low, strict=strict)
+            random_bounds[axis] = rd.bounds(rnd[axis], axis, "random", low=0.0, strict=strict)
         else:
             grid_values[axis] = [1.0]
     if getattr(prepared, "grasp", None) is None:
-        for axis in ("load_mass", "load_mu"):
+        for axis in ("load_mass_factor", "load_mu_factor"):
             if axis in random_bounds or grid_values[axis] != [1.0]:
                 where = "random" if axis in random_bounds else "grid"
                 raise rd.fail(f"{axis}: the base scenario carries no load", axis, where)
     seeds: list[int | None] = [None]
     if "seed" in grid:
-        seeds = [rd.integer(s, "seed", "seed", "grid") for s in rd.values(grid["seed"], "seed", "seed", "grid")]
+        seeds = [rd.integer(s, "seed", "grid") for s in rd.values(grid["seed"], "seed", "grid")]
 
-    gain_grid, gain_bounds = _read_gains(rd, grid.get("gains", {}), rnd.get("gains", {}), controllers)
-    _check_controllers(rd, prepared, base, controllers, gain_grid, gain_bounds)
-    _check_disturbances(rd, base.disturbance, kinds, grid_values, random_bounds, nv)
+    gain_grid, gain_bounds = read_gains(rd, grid.get("gains", {}), rnd.get("gains", {}), controllers)
+    check_controllers(rd, prepared, base, controllers, gain_grid, gain_bounds)
+    check_disturbances(rd, base.disturbance.as_dict(), kinds, grid_values, random_bounds, nv)
 
-    # [perturb]
-    explicit, random_pert = _read_perturb(rd, raw.get("perturb", {}), urdf_text)
+    # [perturb], on top of the base scenario's [plant]
+    plant, random_pert = read_perturb(rd, raw.get("perturb", {}), urdf_text)
+    follows = plant.inertia_follows_mass
+    try:
+        explicit = combine(urdf_text, base.plant.perturbation(), plant.perturbation())
+    except InputError as e:
+        raise rd.fail(f"[perturb] {e}", "inertia_follows_mass", "perturb") from None
+    load_factors = {
+        "load_mass_factor": base.plant.load_mass_factor * plant.load_mass_factor,
+        "load_mu_factor": base.plant.load_mu_factor * plant.load_mu_factor,
+    }
+    if prepared.grasp is None and any(f != 1.0 for f in load_factors.values()):
+        raise rd.fail("load factors: the base scenario carries no load", "load_mass_factor", "perturb")
     nothing_random = not random_bounds and not gain_bounds and random_pert is None and "noise" not in kinds
     if samples > 0 and nothing_random:
         raise rd.fail(
@@ -179,14 +164,13 @@ def load_sweep(path: str | os.PathLike[str]) -> Sweep:
     n_grid = sum(math.prod(len(v) for v in gain_grid[c].values()) for c in controllers)
     n_grid *= len(kinds) * len(seeds) * math.prod(len(v) for v in grid_values.values())
     total = n_grid * max(samples, 1)
-    if total > _MAX_RUNS:
+    if total > MAX_RUNS:
         raise rd.fail(
-            f"the sweep has {total} runs; the limit is {_MAX_RUNS}",
+            f"the sweep has {total} runs; the limit is {MAX_RUNS}",
             "samples" if samples else None,
             "sweep" if samples else "grid",
         )
     base_key = _base_settings(base, urdf_text)
-    follows = explicit.inertia_follows_mass
     runs: list[RunSpec] = []
     ids: dict[str, int] = {}
     draws: list[int | None] = list(range(samples)) if samples > 0 else [None]
@@ -205,7 +189,7 @@ def load_sweep(path: str | os.PathLike[str]) -> Sweep:
             names = list(gain_grid[ctrl])
             for gain_values in itertools.product(*(gain_grid[ctrl][g] for g in names)):
                 gains = {
-                    **base.gains.get(ctrl, {}),
+                    **base.controllers.spec(ctrl)[1],
                     **dict(zip(names, gain_values, strict=True)),
                     **drawn_gains.get(ctrl, {}),
                 }
@@ -213,6 +197,7 @@ def load_sweep(path: str | os.PathLike[str]) -> Sweep:
                     kinds, seeds, itertools.product(*(grid_values[a] for a in axes))
                 ):
                     values = {**dict(zip(axes, point, strict=True)), **drawn}
+                    load = {a: values[a] * f for a, f in load_factors.items()}
                     if draw is None:
                         seed = master_seed if grid_seed is None else grid_seed
                     else:
@@ -220,21 +205,22 @@ def load_sweep(path: str | os.PathLike[str]) -> Sweep:
                     parts = [explicit]
                     if random_pert is not None:
                         parts.append(random_pert.sample(urdf_text, seed))
-                    common = {_AXIS_QUANTITY[a]: {"*": values[a]} for a in _AXIS_QUANTITY if values[a] != 1.0}
+                    common = {q: {"*": values[a]} for a, q in PLANT_FACTORS.items() if values[a] != 1.0}
                     if common:
                         parts.append(Perturbation(**common, inertia_follows_mass=follows))
                     pert = combine(urdf_text, *parts)
-                    dist = _scale_disturbance(base.disturbance, kind, values["disturbance_scale"], seed)
+                    dist = scale_disturbance(base.disturbance.as_dict(), kind, values["disturbance_scale"], seed)
                     settings = {
                         "base": base_key,
                         "controller": ctrl,
                         "gains": gains,
                         "disturbance": dist,
-                        **{a: values[a] for a in _NUMERIC_AXES},
+                        **{a: values[a] for a in NUMERIC_AXES},
+                        **load,
                         "seed": seed,
                         "plant": pert.to_dict(),
                     }
-                    rid = _run_id(settings)
+                    rid = run_id_of(settings)
                     if rid in ids:
                         raise rd.fail(f"runs {ids[rid]} and {len(runs)} have the same settings", None, "grid")
                     ids[rid] = len(runs)
@@ -246,12 +232,12 @@ def load_sweep(path: str | os.PathLike[str]) -> Sweep:
                             gains=gains,
                             disturbance=dist,
                             disturbance_scale=values["disturbance_scale"],
-                            load_mass=values["load_mass"],
-                            load_mu=values["load_mu"],
-                            link_mass=values["link_mass"],
-                            link_com=values["link_com"],
-                            link_inertia=values["link_inertia"],
-                            joint_damping=values["joint_damping"],
+                            load_mass_factor=load["load_mass_factor"],
+                            load_mu_factor=load["load_mu_factor"],
+                            link_mass_factor=values["link_mass_factor"],
+                            link_com_factor=values["link_com_factor"],
+                            link_inertia_factor=values["link_inertia_factor"],
+                            joint_damping_factor=values["joint_damping_factor"],
                             seed=seed,
                             draw=draw,
                             perturbation=pert,
@@ -273,7 +259,9 @@ def _base_settings(base: Scenario, urdf_text: str) -> dict[str, Any]:
     """What of the base scenario a run's id depends on: its settings and its
     robot's URDF text, not where the files are (paths are left out)."""
     d = base.to_dict()
-    for key in ("source", "controllers", "gains", "disturbance", "robot", "arms", "package_dirs"):
-        d.pop(key, None)
+    for key in ("source", "controllers", "disturbance", "plant"):
+        d.pop(key)
+    for key in ("urdf", "arms", "package_dirs"):
+        d["robot"].pop(key)
     d["urdf_sha256"] = hashlib.sha256(urdf_text.encode("utf-8")).hexdigest()
     return d

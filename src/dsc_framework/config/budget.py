@@ -1,0 +1,92 @@
+"""A run's memory and time, estimated before it starts (our choice of bounds).
+
+The arrays a run allocates grow with its ticks N = duration x control_rate + 1:
+per tick, the tabulated reference (t, q, v, a, tips, load, load acceleration,
+grasp flag), the recording (q, v, torque, disturbance, tips, load, contact
+forces, friction use, Lyapunov value) and the contact force tables, that is
+``2 nq + 5 nv + 6 F + 32`` floats of 8 bytes for nq, nv and F tool frames; plus
+the disturbance table at every RK4 stage, ``N x (2 substeps + 1) x nv``
+floats. :func:`check_budget` refuses a run whose estimate exceeds
+:data:`MEMORY_FRACTION` of the machine's RAM, with the largest duration and
+control rate that fit, and warns (:class:`LongRunWarning`) when the estimated
+time of one controller's run exceeds :data:`LONG_RUN_S`.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+
+from ..model.robot import RobotModel
+from .build import scenario_error
+from .sections import Scenario
+
+__all__ = [
+    "LONG_RUN_S",
+    "MEMORY_FRACTION",
+    "STEP_COST_S",
+    "LongRunWarning",
+    "check_budget",
+    "estimate_bytes",
+    "machine_memory",
+]
+
+#: Largest share of the machine's RAM a run's arrays may take (our choice).
+MEMORY_FRACTION = 0.25
+#: Estimated run time above which a run warns [s] (our choice: 3 minutes).
+LONG_RUN_S = 180.0
+#: Wall time of one RK4 substep of the paper robot [s]: measured with the
+#: native engine on this project's 2-core test machine (see docs/scenarios.md);
+#: a bigger robot costs more, so the warning is a lower bound.
+STEP_COST_S = 2.0e-5
+
+
+class LongRunWarning(UserWarning):
+    """A run's estimated wall time exceeds :data:`LONG_RUN_S`."""
+
+
+def machine_memory() -> int:
+    """Physical memory of this machine [bytes] (``os.sysconf``)."""
+    return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+
+
+def _per_tick(nq: int, nv: int, frames: int, substeps: int) -> int:
+    return 8 * (2 * nq + 5 * nv + 6 * frames + 32 + (2 * substeps + 1) * nv)
+
+
+def estimate_bytes(ticks: int, nq: int, nv: int, frames: int, substeps: int) -> int:
+    """Estimated bytes of a run's arrays (the module docstring's count)."""
+    return ticks * _per_tick(nq, nv, frames, substeps)
+
+
+def check_budget(scn: Scenario, model: RobotModel, frames: int, memory: int | None = None) -> float:
+    """Refuse (:class:`ConfigError`) a run whose arrays would exceed
+    :data:`MEMORY_FRACTION` of ``memory`` (default: this machine's RAM); warn
+    when it would take longer than :data:`LONG_RUN_S`. Returns the estimated
+    run time of one controller [s]."""
+    sim = scn.simulation
+    ticks = int(round(sim.duration * sim.control_rate)) + 1
+    per_tick = _per_tick(model.nq, model.nv, frames, sim.substeps)
+    limit = MEMORY_FRACTION * (machine_memory() if memory is None else memory)
+    need = ticks * per_tick
+    if need > limit:
+        fit = int(limit // per_tick) - 1
+        raise scenario_error(
+            scn,
+            ("simulation", "duration"),
+            f"the run needs about {need / 1e9:.3g} GB of arrays ({ticks} ticks x {per_tick} bytes); the limit is "
+            f"{100 * MEMORY_FRACTION:g} % of this machine's RAM ({limit / 1e9:.3g} GB): at {sim.control_rate:g} Hz "
+            f"the longest duration that fits is {fit / sim.control_rate:.4g} s, for {sim.duration:g} s the "
+            f"highest control rate is {fit / sim.duration:.4g} Hz",
+            value={"duration": sim.duration, "control_rate": sim.control_rate},
+            valid=f"at most {fit} control periods",
+        )
+    seconds = (ticks - 1) * sim.substeps * STEP_COST_S
+    if seconds > LONG_RUN_S:
+        warnings.warn(
+            f"the run will take about {seconds / 60:.3g} min per controller ({ticks - 1} ticks x {sim.substeps} "
+            f"substeps x {STEP_COST_S:g} s); shorten the duration or lower the control rate or substeps",
+            LongRunWarning,
+            stacklevel=3,
+        )
+    return seconds

@@ -1,0 +1,127 @@
+"""Reading a scenario TOML file into a :class:`Scenario` (format: ``docs/scenarios.md``).
+
+Every error is a :class:`ConfigError` naming the file, the line and the
+setting (``key``, ``value``, ``valid``)."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import fields
+from pathlib import Path
+from typing import Any
+
+from ..errors import ConfigError, SettingError
+from . import checks
+from .build import check_components, resolve_relative
+from .sections import (
+    REFERENCE_SETTINGS,
+    SECTIONS,
+    ControllersSection,
+    DisturbanceSection,
+    Scenario,
+)
+from .tomlpos import config_error, parse
+
+__all__ = ["load_scenario", "scenario_from_dict"]
+
+
+def _keys(section: str) -> list[str]:
+    return [f.name for f in fields(SECTIONS[section])]
+
+
+def _robot(tbl: dict[str, Any], folder: Path) -> dict[str, Any]:
+    checks.known_keys(tbl, ("robot",), _keys("robot"))
+    if "urdf" in tbl and "arms" in tbl:
+        raise SettingError(("robot", "arms"), "[robot] takes either urdf (one URDF) or arms (composed), not both")
+    if "name" in tbl and "arms" not in tbl:
+        raise SettingError(("robot", "name"), "[robot] name names a composed robot: use it with arms")
+    out = dict(tbl)
+    if "urdf" in out:
+        out["urdf"] = resolve_relative(checks.string(out["urdf"], ("robot", "urdf"), nonempty=True), folder)
+    if "package_dirs" in out:
+        dirs = checks.strings(out["package_dirs"], ("robot", "package_dirs"), "folders")
+        out["package_dirs"] = tuple(str((folder / p).resolve()) for p in dirs)
+    if "arms" in out:
+        arms = out["arms"]
+        if not isinstance(arms, list) or not arms:
+            raise SettingError(
+                ("robot", "arms"), f"must be a list of tables ([[robot.arms]]), got {arms!r}", value=arms
+            )
+        fixed = []
+        for i, arm in enumerate(arms):
+            arm = dict(checks.table(arm, ("robot", "arms", i)))
+            if isinstance(arm.get("urdf"), str):
+                arm["urdf"] = resolve_relative(arm["urdf"], folder)
+            if isinstance(arm.get("package_dirs"), list):
+                arm["package_dirs"] = [str((folder / p).resolve()) for p in arm["package_dirs"]]
+            fixed.append(arm)
+        out["arms"] = tuple(fixed)
+    return out
+
+
+def _reference(tbl: dict[str, Any]) -> dict[str, Any]:
+    plain_keys = [k for k in _keys("reference") if k != "settings"]
+    checks.known_keys(tbl, ("reference",), [*plain_keys, *REFERENCE_SETTINGS])
+    out = {k: v for k, v in tbl.items() if k in plain_keys}
+    out["settings"] = {k: v for k, v in tbl.items() if k in REFERENCE_SETTINGS}
+    return out
+
+
+def _controllers(tbl: dict[str, Any]) -> ControllersSection:
+    run = tbl.get("run", ControllersSection.run)
+    settings = {k: v for k, v in tbl.items() if k != "run"}
+    for name, value in settings.items():
+        checks.table(value, ("controllers", name))
+    return ControllersSection(run=run, settings=settings)
+
+
+def scenario_from_dict(
+    raw: dict[str, Any], source: str | None = None, folder: str | os.PathLike[str] = "."
+) -> Scenario:
+    """A :class:`Scenario` from a parsed scenario file (relative paths against
+    ``folder``); :class:`SettingError` names the bad setting.
+
+    A file whose reference is not the paper's (kind "task" or "joint") starts
+    from generic defaults instead of the paper robot's: no tool frames, empty
+    ``q_seed`` and ``q_initial``, the load width from the tips."""
+    checks.known_keys(raw, (), list(SECTIONS))
+    tables = {name: checks.table(raw.get(name, {}), (name,)) for name in SECTIONS}
+    generic = tables["reference"].get("kind", "paper") != "paper"
+    robot = {"tool_frames": ()} if generic else {}
+    robot.update(_robot(tables["robot"], Path(folder)))
+    reference = {"q_seed": (), "q_initial": ()} if generic else {}
+    reference.update(_reference(tables["reference"]))
+    load = {"width": None} if generic else {}
+    load.update(tables["load"])
+    sections: dict[str, Any] = {}
+    for name, cls in SECTIONS.items():
+        if name == "disturbance":
+            sections[name] = DisturbanceSection.from_dict(tables[name])
+        elif name == "controllers":
+            sections[name] = _controllers(tables[name])
+        else:
+            kwargs = {"robot": robot, "reference": reference, "load": load}.get(name, tables[name])
+            if name != "reference":
+                checks.known_keys(kwargs, (name,), _keys(name))
+            sections[name] = cls(**kwargs)
+    return Scenario(**sections, source=source)
+
+
+def load_scenario(path: str | os.PathLike[str]) -> Scenario:
+    """Read a scenario TOML file; :class:`ConfigError` names the file, line and problem.
+
+    Relative URDF paths and package folders are resolved against the file's
+    folder. The robot, the controllers and the disturbance are built once, so
+    that bad names, gains and options fail here, before anything runs.
+    """
+    path = Path(path)
+    src = str(path)
+    if not path.is_file():
+        raise ConfigError("scenario file not found", src)
+    raw = parse(src)
+    try:
+        scn = scenario_from_dict(raw, src, path.parent)
+    except SettingError as e:
+        raise config_error(src, e) from None
+    check_components(scn)
+    return scn

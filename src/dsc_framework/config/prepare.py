@@ -1,0 +1,260 @@
+"""Preparing a scenario: the robot, the grasp, the references tabulated at the
+ticks and the initial state, shared by every controller's run (:func:`prepare`)."""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import DSCError, FrameNotFound, IKError, InputError, SettingError
+from ..model.reduce import default_locked_value
+from ..model.robot import RobotModel
+from ..physics.grasp import FrictionGrasp
+from ..references.trajectory import (
+    JointReference,
+    PaperReference,
+    TaskReference,
+    TwoLinkIK,
+    joint_space_reference,
+    joint_space_tabulate,
+    limit_violations,
+    tabulate_joint_reference,
+    task_reference,
+)
+from ..simulation.loop import RunReference, tick_times
+from .budget import check_budget
+from .build import build_robot, scenario_error
+from .sections import Scenario
+from .tomlpos import KeyPath, config_error
+
+__all__ = ["Prepared", "ReferenceLimitWarning", "prepare"]
+
+#: The paper's load width d1 [m] (Table 1), when a paper scenario leaves it unset.
+PAPER_WIDTH = 0.25
+
+
+class ReferenceLimitWarning(UserWarning):
+    """A joint reference leaves the URDF's position or velocity limits."""
+
+
+@dataclass(frozen=True)
+class Prepared:
+    """What every controller's run of a scenario shares: models, grasp, references, initial state.
+
+    ``grasp`` is None when the scenario carries no load; ``torque_limit`` the
+    plant's saturation [N m] (None: off); ``warnings`` the reference's limit
+    warnings (also issued with :func:`warnings.warn`)."""
+
+    scenario: Scenario
+    model: RobotModel
+    grasp: FrictionGrasp | None
+    reference: RunReference
+    q0: np.ndarray
+    v0: np.ndarray
+    urdf_text: str
+    torque_limit: np.ndarray | None = None
+    locked: dict[str, np.ndarray] = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()
+
+
+def _two_link_chains(model: RobotModel, frames: tuple[str, ...], q_seed: np.ndarray) -> list[TwoLinkIK] | None:
+    """Analytic IK chains when every tool frame ends a planar 2-link chain that
+    starts at the root and together they hold every joint, else None."""
+    pm = model.model
+    chains = []
+    covered: set[int] = set()
+    for frame in frames:
+        jid = pm.frames[model.frame_id(frame)].parentJoint
+        parent = pm.parents[jid]
+        if jid == 0 or parent == 0 or pm.parents[parent] != 0:
+            return None
+        names = [pm.names[parent], pm.names[jid]]
+        elbow = 1 if q_seed[pm.joints[jid].idx_q] >= 0 else -1
+        try:
+            chains.append(TwoLinkIK(model, names, frame, elbow))
+        except IKError:
+            return None
+        covered |= {int(parent), int(jid)}
+    if covered != set(range(1, pm.njoints)):
+        return None
+    return chains
+
+
+def _default_seed(model: RobotModel) -> np.ndarray:
+    q = model.neutral()
+    for name in model.joint_names:
+        j = model.model.joints[model.joint_id(name)]
+        q[j.idx_q : j.idx_q + j.nq] = default_locked_value(model, name)
+    return q
+
+
+def _sized(scn: Scenario, values: tuple[float, ...], key: str, model: RobotModel) -> np.ndarray:
+    arr = np.asarray(values, dtype=float)
+    if arr.shape != (model.nq,):
+        raise scenario_error(
+            scn,
+            ("reference", key),
+            f"{key} has {arr.size} entries; the robot has nq = {model.nq} (joints {model.joint_names})",
+            value=list(values),
+            valid=f"{model.nq} numbers",
+        )
+    return arr
+
+
+def _torque_limit(scn: Scenario, model: RobotModel) -> np.ndarray | None:
+    lim = scn.simulation.torque_limit
+    at: KeyPath = ("simulation", "torque_limit")
+    if lim is None or lim == "none":
+        return None
+    if lim == "urdf":
+        eff = model.effort_limits
+        bad = [n for n in model.joint_names if not np.all(eff[model.joint_velocity_slice(n)] > 0)]
+        if bad:
+            raise scenario_error(scn, at, f"torque_limit: the URDF gives no effort limit (> 0) for joints {bad}")
+        return eff
+    arr = np.asarray(lim, dtype=float).reshape(-1)
+    if arr.size == 1:
+        return np.full(model.nv, float(arr[0]))
+    if arr.size != model.nv:
+        raise scenario_error(
+            scn,
+            at,
+            f"torque_limit: has {arr.size} entries; the robot has nv = {model.nv} (joints {model.joint_names})",
+            value=list(lim),
+            valid=f"one number or {model.nv} numbers",
+        )
+    return arr
+
+
+def _check_mass_matrix(scn: Scenario, model: RobotModel) -> None:
+    """ConfigError unless M(q) is positive definite at a few configurations
+    (a moving body without inertia makes it singular and the dynamics meaningless)."""
+    rng = np.random.default_rng(0)
+    for q in [model.neutral(), *(model.random_configuration(rng) for _ in range(3))]:
+        w, V = np.linalg.eigh(model.mass_matrix(q))
+        if not (w[0] > 1e-12 * max(1.0, float(w[-1]))):
+            k = int(np.argmax(np.abs(V[:, 0])))
+            joint = next(n for n in model.joint_names if k in range(*model.joint_velocity_slice(n).indices(model.nv)))
+            raise scenario_error(
+                scn,
+                ("robot", "arms") if scn.robot.arms else ("robot", "urdf"),
+                f"robot {model.name!r}: the mass matrix is not positive definite (smallest eigenvalue {w[0]:.3g}, "
+                f"mostly joint {joint!r}): a moving link has no mass or inertia; give it an <inertial>, or lock "
+                "the joint (dsc-sim check-model URDF shows the identities)",
+            )
+
+
+def _forward_tips(model: RobotModel, frames: list[str], joint: JointReference) -> np.ndarray:
+    """World positions (N, F, 3) of the frames along a joint reference."""
+    pm = model.model
+    data = pm.createData()
+    fids = [model.frame_id(f) for f in frames]
+    out = np.zeros((joint.t.size, len(frames), 3))
+    for k, q in enumerate(joint.q):
+        pin.forwardKinematics(pm, data, q)
+        for i, f in enumerate(fids):
+            out[k, i] = pin.updateFramePlacement(pm, data, f).translation
+    return out
+
+
+def _reference_error(scn: Scenario, e: DSCError, keypath: KeyPath) -> DSCError:
+    if isinstance(e, SettingError):
+        return config_error(scn.source, e)
+    return scenario_error(scn, keypath, f"reference: {e}")
+
+
+def prepare(scn: Scenario) -> Prepared:
+    """Load the robot, build the grasp and tabulate the references at the ticks.
+
+    Refuses a run whose arrays would not fit in memory, and warns when it would
+    take long (:mod:`.budget`); warns (:class:`ReferenceLimitWarning`) where the
+    joint reference leaves the URDF's position or velocity limits.
+
+    Raises:
+        ConfigError: a name not in the model (the message lists the valid
+            ones), settings of the wrong size, a reference the robot cannot
+            follow (IK: where, when and why), a model whose mass matrix is not
+            positive definite, a run too large for the memory.
+    """
+    built = build_robot(scn)
+    model = built.model
+    ref, load, sim = scn.reference, scn.load, scn.simulation
+    frames = list(scn.robot.tool_frames)
+    for f in frames:
+        try:
+            model.frame_id(f)
+        except FrameNotFound as e:
+            raise scenario_error(scn, ("robot", "tool_frames"), f"tool_frames: {e}", value=f, valid=e.valid) from None
+    _check_mass_matrix(scn, model)
+    seed = _sized(scn, ref.q_seed, "q_seed", model) if ref.q_seed else _default_seed(model)
+    check_budget(scn, model, len(frames))
+    t = tick_times(sim.duration, sim.control_rate)
+    grasp_normal = np.array([1.0, 0.0, 0.0])
+    width = load.width
+    task_ref: TaskReference | None = None
+    try:
+        if ref.kind == "paper":
+            width = load.width if load.width is not None else PAPER_WIDTH
+            task = PaperReference(path=ref.path, width=width).sample(t)
+            chains = _two_link_chains(model, scn.robot.tool_frames, seed)
+            joint = tabulate_joint_reference(model, frames, t, task, seed, chains)
+            tips, load_p, load_acc, held = task.p, task.load, task.load_dd, task.grasp
+        elif ref.kind == "task":
+            task_ref = task_reference(
+                ref.spec(), scn.robot.tool_frames, load_width=load.width, load_normal=load.normal or None
+            )
+            initial = [model.frame_placement(seed, f) for f in frames]
+            if task_ref.load is not None:
+                try:
+                    _, width, grasp_normal = task_ref.grasp_geometry(initial)
+                except InputError as e:
+                    at: KeyPath = ("load", "width") if load.width else ("reference", "load")
+                    raise _reference_error(scn, e, at) from None
+            task = task_ref.sample(t, initial)
+            chains = _two_link_chains(model, scn.robot.tool_frames, seed) if not any(task.oriented) else None
+            joint = tabulate_joint_reference(model, frames, t, task, seed, chains)
+            tips, load_p, load_acc, held = task.p, task.load, task.load_dd, task.grasp
+        else:
+            jref = joint_space_reference(ref.spec(), model.nv)
+            joint = joint_space_tabulate(model, jref, t, seed)
+            tips = _forward_tips(model, frames, joint)
+            load_p, load_acc = np.full((t.size, 3), np.nan), np.zeros((t.size, 3))
+            held = np.zeros(t.size, dtype=bool)
+    except SettingError as e:
+        raise _reference_error(scn, e, ("reference",)) from None
+    except (IKError, InputError) as e:
+        where: KeyPath = ("reference", "path") if ref.kind == "paper" else ("reference", "kind")
+        frame = getattr(e, "frame", None) or getattr(e, "key", None)
+        if ref.kind == "task" and frame in ref.settings.get("frames", {}):
+            where = ("reference", "frames", frame)
+        raise _reference_error(scn, e, where) from None
+    found = limit_violations(model, joint)
+    for msg in found:
+        warnings.warn(f"reference leaves the joint limits: {msg}", ReferenceLimitWarning, stacklevel=2)
+    grasp = None
+    if scn.has_load:
+        assert width is not None
+        size = tuple(load.size) if load.size else (width, 0.1, 0.1)
+        grasp = FrictionGrasp(
+            frames=(frames[0], frames[1]),
+            mass=load.mass,
+            mu=load.mu,
+            normal=grasp_normal,
+            gravity=model.gravity,
+            safety=load.safety,
+            size=size,  # type: ignore[arg-type]
+        )
+    reference = RunReference(
+        t=t, q=joint.q, v=joint.v, a=joint.a, tips=tips, load=load_p, load_acc=load_acc, grasp=held
+    )
+    if ref.initial == "on-reference":
+        q0, v0 = joint.q[0].copy(), joint.v[0].copy()
+    else:
+        q0 = _sized(scn, ref.q_initial, "q_initial", model) if ref.q_initial else seed.copy()
+        v0 = np.zeros(model.nv)
+    return Prepared(
+        scn, model, grasp, reference, q0, v0, built.urdf_text, _torque_limit(scn, model), built.locked, tuple(found)
+    )

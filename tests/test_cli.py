@@ -37,8 +37,8 @@ def test_run_writes_every_output(tmp_path: Path, capsys: pytest.CaptureFixture[s
     text = capsys.readouterr().out
     assert "dsc" in text and "smc" in text and "ctc" in text and "max|e|" in text
     doc = json.loads((out / "metrics.json").read_text())
-    assert doc["scenario"]["duration"] == 0.3 and doc["scenario"]["path"] == "arc"
-    assert doc["scenario"]["disturbance"] == {"kind": "multisine", "scale": 0.5}
+    assert doc["scenario"]["simulation"]["duration"] == 0.3 and doc["scenario"]["reference"]["path"] == "arc"
+    assert doc["scenario"]["disturbance"] == {"kind": "multisine", "options": {"scale": 0.5}}
     assert set(doc["controllers"]) == {"dsc", "smc", "ctc"}
     m = doc["controllers"]["dsc"]
     for key in ("max_joint_error_rad", "rms_joint_error_rad", "peak_torque_Nm", "torque_total_variation_Nm"):
@@ -62,7 +62,7 @@ def test_run_from_a_scenario_file(tmp_path: Path) -> None:
     assert main(["run", str(scn), "--out", str(tmp_path / "o"), "--no-html", "--no-figures", "--quiet"]) == 0
     doc = json.loads((tmp_path / "o" / "metrics.json").read_text())
     assert list(doc["controllers"]) == ["smc"]
-    assert doc["scenario"]["gains"] == {"smc": {"phi": 0.05}}
+    assert doc["scenario"]["controllers"] == {"run": ["smc"], "settings": {"smc": {"phi": 0.05}}}
 
 
 @pytest.mark.parametrize(

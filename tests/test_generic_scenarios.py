@@ -5,6 +5,7 @@ refused with the file and line."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import subprocess
 import sys
@@ -26,6 +27,7 @@ from dsc_framework.config import (
     prepare,
     run,
 )
+from dsc_framework.errors import SettingError
 from dsc_framework.model.robots import has_example_robot_data
 from dsc_framework.verify.checks import run_identity_checks
 
@@ -304,8 +306,9 @@ def test_torque_limits_from_the_urdf(tmp_path: Path) -> None:
     assert np.abs(tight.q - tight.q_ref).max() > 10 * np.abs(res.q - res.q_ref).max()
     with pytest.raises(ConfigError, match="torque_limit: has 3 entries; the robot has nv = 4"):
         prepare(scn.with_options(simulation={"torque_limit": (1.0, 2.0, 3.0)}))
-    with pytest.raises(ConfigError, match="torque_limit: must be 'none', 'urdf', or numbers > 0"):
-        Scenario(simulation=SimulationSection(torque_limit="max"))
+    with pytest.raises(SettingError, match="simulation.torque_limit: must be 'none', 'urdf', or numbers > 0") as err:
+        SimulationSection(torque_limit="max")
+    assert err.value.keypath == ("simulation", "torque_limit") and err.value.value == "max"
 
 
 # ---------------------------------------------------------------------- bad input
@@ -387,7 +390,7 @@ def test_a_reference_outside_the_workspace_says_when_where_and_why(tmp_path: Pat
         r"inverse kinematics failed at t = 0\.\d+ s: .*frame 'arm1_tip', target \[-0.\d+, 2\.\d+, 0\.0\] m "
         r"is out of reach: 2\.\d+ m from the chain's first joint 'arm1_joint1' at \[0\.6, 0\.0, 0\.0\], "
         r"which reaches at most 2\.4 m",
-        8,
+        6,  # [reference]: the IK's error does not say which frame's table
         "prepare",
     )
     assert "reference:" in str(err)
@@ -435,7 +438,7 @@ duration = 0.1
         ),
         (
             ('kind = "task"', 'kind = "trajectory"'),
-            "unknown kind 'trajectory'; valid kinds: \\['paper', 'task', 'joint'\\]",
+            "reference.kind: unknown reference kind 'trajectory'; valid: \\['paper', 'task', 'joint'\\]",
             6,
         ),
         (
@@ -506,10 +509,11 @@ xyz = [0.0, -0.6]
 [reference]
 kind = "joint"
 """
-    _fails(tmp_path, text, r"arms\[1\]: arm 'b_': xyz must be 3 finite numbers", 11)
+    err = _fails(tmp_path, text, r"robot.arms\[1\].xyz: must be a list of 3 numbers", 11)
+    assert err.key == "robot.arms[1].xyz" and err.value == [0.0, -0.6] and err.valid == "a list of 3 numbers"
     scn = load_scenario(write(tmp_path, text.replace("xyz = [0.0, -0.6]", "xyz = [0.0, -0.6, 0.0]"), "ok.toml"))
     built = build_robot(scn)
-    assert scn.robot == "dual_arm" and built.model.nv == 6
+    assert scn.robot.robot_name == "dual_arm" and built.model.nv == 6
     assert build_robot(scn).model.frame_position(
         np.array([1.0, 0, 0, 0, 1.0, 0, 0, 0]), "b_base_joint"
     ) == pytest.approx([0.0, -0.6, 0.0])
@@ -518,13 +522,14 @@ kind = "joint"
 def test_docs_describe_every_key() -> None:
     import re
 
-    from dsc_framework.config import _REFERENCE_EXTRA, _TOML_KEYS
+    from dsc_framework.config.sections import REFERENCE_SETTINGS, SECTIONS
     from dsc_framework.control import CONTROLLERS
     from dsc_framework.physics.disturbance import DISTURBANCES
     from dsc_framework.references.paths import _SEGMENT_KEYS, PROFILES
 
     doc = (Path(__file__).resolve().parents[1] / "docs" / "scenarios.md").read_text(encoding="utf-8")
-    keys = {k for keys in _TOML_KEYS.values() for k in keys} | set(_REFERENCE_EXTRA) | set(_TOML_KEYS)
+    keys = {f.name for cls in SECTIONS.values() for f in dataclasses.fields(cls)} | set(SECTIONS)
+    keys = (keys - {"settings", "options"}) | set(REFERENCE_SETTINGS) | {"class", "run"}
     keys |= {k for ks in _SEGMENT_KEYS.values() for k in ks} | set(_SEGMENT_KEYS) | set(PROFILES)
     keys |= set(CONTROLLERS) | set(DISTURBANCES) | {"prefix", "xyz", "rpy", "origin", "orientation", "segments"}
     for cls in CONTROLLERS.values():

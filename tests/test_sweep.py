@@ -48,7 +48,7 @@ controller = ["dsc", "smc"]
 disturbance_scale = [0.0, 1.5]
 
 [random]
-load_mass = [0.8, 1.2]
+load_mass_factor = [0.8, 1.2]
 
 [perturb.random]
 mass = 0.2
@@ -98,16 +98,20 @@ def metrics_by_id(path: Path) -> dict[str, dict[str, str]]:
 def test_the_examples_load_and_have_their_runs() -> None:
     mc = load_sweep(ROOT / "examples" / "paper_montecarlo.toml")
     assert len(mc.runs) == 100 and {r.controller for r in mc.runs} == {"dsc", "smc"}
-    assert mc.base.duration == 4.0 and mc.executor == "local"
+    assert mc.base.simulation.duration == 4.0 and mc.executor == "local"
     # Common random numbers: both controllers meet the same 50 plants.
     plants = {
-        c: [(r.disturbance_scale, r.load_mass, r.load_mu, r.perturbation) for r in mc.runs if r.controller == c]
+        c: [
+            (r.disturbance_scale, r.load_mass_factor, r.load_mu_factor, r.perturbation)
+            for r in mc.runs
+            if r.controller == c
+        ]
         for c in ("dsc", "smc")
     }
     assert plants["dsc"] == plants["smc"]
     scales = [p[0] for p in plants["dsc"]]
     assert 0.0 <= min(scales) < 0.3 and 1.7 < max(scales) <= 2.0
-    assert all(0.8 <= r.load_mass <= 1.2 and 0.9 <= r.load_mu <= 1.1 for r in mc.runs)
+    assert all(0.8 <= r.load_mass_factor <= 1.2 and 0.9 <= r.load_mu_factor <= 1.1 for r in mc.runs)
     assert all(0.8 <= f <= 1.2 and len(r.perturbation.mass) == 4 for r in mc.runs for f in r.perturbation.mass.values())
     gains = load_sweep(ROOT / "examples" / "paper_gain_sweep.toml")
     assert len(gains.runs) == 18
@@ -423,8 +427,10 @@ def test_progress_bar_only_on_a_terminal() -> None:
 
 # ---------------------------------------------------------------------- malformed sweep files
 BAD = [
-    ('[sweep]\nsamples = "ten"\n', r"samples must be an integer, got 'ten'", 2),
-    ("[sweep]\nworkers = 1.5\n", r"workers must be an integer", 2),
+    ('[sweep]\nsamples = "ten"\n', r"sweep.samples: must be an integer >= 0, got 'ten'", 2),
+    ("[sweep]\nworkers = 1.5\n", r"sweep.workers: must be an integer >= 0, got 1.5", 2),
+    ("[sweep]\nseed = -1\n", r"sweep.seed: must be an integer >= 0, got -1", 2),
+    ("[grid]\nseed = [0, -1]\n", r"grid.seed: must be an integer >= 0, got -1", 2),
     ('[grids]\ncontroller = ["dsc"]\n', r"unknown section 'grids'; valid sections", 1),
     ('[grid]\ncontroler = ["dsc"]\n', r"unknown key 'controler' in \[grid\]; valid keys", 2),
     ("[sweep]\nsample = 3\n", r"unknown key 'sample' in \[sweep\]", 2),
@@ -436,42 +442,71 @@ BAD = [
         r"controller 'dsc': gain c1 must be finite and > 0, got -5.0",
         5,
     ),
-    ('[grid]\ncontroller = ["smc"]\n[grid.gains.smc]\nk = [nan]\n', r"gain k must be finite and > 0, got nan", 4),
+    (
+        '[grid]\ncontroller = ["smc"]\n[grid.gains.smc]\nk = [nan]\n',
+        r"controller 'smc': gain k: must be a finite number, got nan",
+        4,
+    ),
     ('[grid]\ncontroller = ["dsc"]\n[grid.gains.dsc]\nc3 = [1.0]\n', r"unknown gain\(s\) \['c3'\]", 4),
     ('[grid]\ncontroller = ["dsc"]\n[grid.gains.smc]\nk = [1.0]\n', r"gains for controller 'smc', which the sweep", 3),
     ("[grid.gains.pid]\nkp = [1.0]\n", r"gains for unknown controller 'pid'; valid controllers", 1),
-    ("[grid]\ngains = { dsc = 3 }\n", r"\[grid.gains.dsc\] must be a table", 2),
-    ('[grid]\ncontroller = ["dsc"]\n[grid.gains.dsc]\nc1 = 50.0\n', r"gain c1 must be a non-empty list", 4),
-    ("[sweep]\nsamples = 3\n[random.gains.smc]\nk = [0.0, 10.0]\n", r"gain k must be > 0, got 0.0", 4),
+    ("[grid]\ngains = { dsc = 3 }\n", r"grid.gains.dsc: must be a table", 2),
+    ('[grid]\ncontroller = ["dsc"]\n[grid.gains.dsc]\nc1 = 50.0\n', r"c1 must be a non-empty list", 4),
     (
-        "[sweep]\nsamples = 3\n[random]\ndisturbance_scale = [0.0, nan]\n",
-        r"disturbance_scale must be a finite number, got nan",
+        "[sweep]\nsamples = 3\n[random.gains.smc]\nk = [0.0, 10.0]\n",
+        r"random.gains.smc.k\[0\]: must be > 0, got 0.0",
         4,
     ),
-    ("[grid]\ndisturbance_scale = [1.0, -0.5]\n", r"disturbance_scale must be >= 0, got -0.5", 2),
+    (
+        "[sweep]\nsamples = 3\n[random]\ndisturbance_scale = [0.0, nan]\n",
+        r"random.disturbance_scale\[1\]: must be a finite number, got nan",
+        4,
+    ),
+    ("[grid]\ndisturbance_scale = [1.0, -0.5]\n", r"grid.disturbance_scale\[1\]: must be >= 0, got -0.5", 2),
+    ('[grid]\ndisturbance_scale = ["1"]\n', r"grid.disturbance_scale\[0\]: must be a number >= 0, got '1'", 2),
     ("[grid]\ndisturbance_scale = 1.0\n", r"disturbance_scale must be a non-empty list", 2),
-    ("[sweep]\nsamples = 2\n[random]\nload_mass = [1.2, 0.8]\n", r"lo <= hi", 4),
-    ("[grid]\nload_mu = [0.0]\n", r"load_mu must be > 0, got 0.0", 2),
+    ("[sweep]\nsamples = 2\n[random]\nload_mass_factor = [1.2, 0.8]\n", r"lo <= hi", 4),
+    ("[grid]\nload_mu_factor = [0.0]\n", r"grid.load_mu_factor\[0\]: must be > 0, got 0.0", 2),
+    ("[grid]\nload_mu = [1.0]\n", r"grid.load_mu: was renamed 'load_mu_factor' \(it holds a factor\)", 2),
+    (
+        "[sweep]\nsamples = 2\n[random]\nlink_mass = [0.9, 1.1]\n",
+        r"random.link_mass: was renamed 'link_mass_factor'",
+        4,
+    ),
     ('[grid]\ndisturbance_kind = ["wind"]\n', r"unknown disturbance kind 'wind'; valid kinds", 2),
-    ("[random]\nload_mass = [0.8, 1.2]\n", r"\[random\] axes need samples >= 1", 1),
+    ("[random]\nload_mass_factor = [0.8, 1.2]\n", r"\[random\] axes need samples >= 1", 1),
     ("[sweep]\nsamples = 4\n", r"samples = 4 but nothing is random", 2),
     (
-        "[grid]\nload_mass = [1.0]\n[random]\nload_mass = [0.8, 1.2]\n",
-        r"'load_mass' is in both \[grid\] and \[random\]",
+        "[grid]\nload_mass_factor = [1.0]\n[random]\nload_mass_factor = [0.8, 1.2]\n",
+        r"'load_mass_factor' is in both \[grid\] and \[random\]",
         4,
     ),
     ('[sweep]\nexecutor = "ray"\n', r"unknown executor 'ray'; available executors: \['local', 'dask'\]", 2),
     ('[sweep]\nscheduler = "tcp://127.0.0.1:8786"\n', r"scheduler applies to the 'dask' executor only", 2),
     ('[base]\nscenario = "nowhere.toml"\n', r"base scenario file not found: .*nowhere.toml", 2),
-    ("[base]\nscenario = 3\n", r"base scenario must be a string, got 3", 2),
-    ('[base]\nurdf = "missing.urdf"\n', r"URDF file not found: .*missing.urdf'; shipped URDFs: \['paper_dual_arm'", 2),
+    ("[base]\nscenario = 3\n", r"base.scenario: must be a string, got 3", 2),
+    (
+        '[base]\nurdf = "missing.urdf"\n',
+        r"\[base\] robot '.*missing.urdf' is neither a shipped URDF \(paper_dual_arm",
+        2,
+    ),
     ("[base]\nduration = -1.0\n", r"\[base\] duration: must be > 0, got -1.0", 2),
+    ('[base]\nduration = "1"\n', r"\[base\] duration: must be a number > 0, got '1'", 2),
     ("[base]\ncontrol_rate = 333.0\nduration = 0.5\n", r"\[base\] duration: the control period", 3),
     ("[base]\nduration = nan\n", r"\[base\] duration: must be a finite number", 2),
-    ("[perturb]\nmass = { arm9_link1 = 1.1 }\n", r"unknown link 'arm9_link1'; valid links: '\*', 'arm1_link1'", 2),
-    ("[perturb]\ndamping = { arm1_joint1 = -0.5 }\n", r"damping factor of 'arm1_joint1' must be > 0", 2),
-    ('[perturb]\ninertia = { "*" = inf }\n', r"inertia factor of '\*' must be a finite number", 2),
-    ("[perturb]\nmass = 1.2\n", r"perturb mass must be a table", 2),
+    (
+        "[perturb]\nlink_mass_factor = { arm9_link1 = 1.1 }\n",
+        r"unknown link 'arm9_link1'; valid links: '\*', 'arm1_link1'",
+        2,
+    ),
+    (
+        "[perturb]\njoint_damping_factor = { arm1_joint1 = -0.5 }\n",
+        r"perturb.joint_damping_factor.arm1_joint1: must be > 0",
+        2,
+    ),
+    ('[perturb]\nlink_inertia_factor = { "*" = inf }\n', r"perturb.link_inertia_factor.\*: must be a finite number", 2),
+    ('[perturb]\nlink_mass_factor = "1.2"\n', r"perturb.link_mass_factor: must be a number > 0, got '1.2'", 2),
+    ("[perturb]\nmass = { arm1_link1 = 1.1 }\n", r"perturb.mass: was renamed 'link_mass_factor'", 2),
     ("[perturb]\n[perturb.random]\nmass = 1.5\n", r"random mass spread must be < 1", 3),
     ("[perturb.random]\nmas = 0.2\n", r"unknown key 'mas' in \[perturb.random\]", 2),
     ("[sweep\nsamples = 2\n", r"malformed TOML", 1),
@@ -510,6 +545,6 @@ def test_a_missing_sweep_file(tmp_path: Path) -> None:
 def test_the_base_scenario_file_and_overrides(tmp_path: Path) -> None:
     shutil.copy(ROOT / "examples" / "paper_arc.toml", tmp_path / "arc.toml")
     s = load_sweep(write(tmp_path, '[base]\nscenario = "arc.toml"\nduration = 2.5\nsafety = 1.1\n'))
-    assert s.base.path == "arc" and s.base.duration == 2.5 and s.base.load_safety == 1.1
+    assert s.base.reference.path == "arc" and s.base.simulation.duration == 2.5 and s.base.load.safety == 1.1
     assert [r.controller for r in s.runs] == ["dsc", "smc"]  # the scenario's controllers
     assert s.base.source == str(tmp_path / "arc.toml")

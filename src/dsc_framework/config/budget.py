@@ -35,10 +35,12 @@ __all__ = [
 MEMORY_FRACTION = 0.25
 #: Estimated run time above which a run warns [s] (our choice: 3 minutes).
 LONG_RUN_S = 180.0
-#: Wall time of one RK4 substep of the paper robot [s]: measured with the
-#: native engine on this project's 2-core test machine (see docs/scenarios.md);
-#: a bigger robot costs more, so the warning is a lower bound.
-STEP_COST_S = 2.0e-5
+#: Wall time of one RK4 substep (with its share of the tick) [s]: the paper
+#: robot's DSC run on the native engine took 36-48 us per substep (2 s at
+#: 1 kHz, substeps 1 and 4; the Python engine 93-134 us) on the project's
+#: 2-core machine. A bigger robot or the Python engine costs more, so the
+#: warning's estimate is a lower bound.
+STEP_COST_S = 4.0e-5
 
 
 class LongRunWarning(UserWarning):

@@ -12,15 +12,16 @@ from typing import Any
 import numpy as np
 
 from ..control import Controller, make_controller
-from ..errors import ConfigError, DSCError, InputError, JointNotFound, ModelError
+from ..errors import ConfigError, DSCError, InputError, JointNotFound, ModelError, NameNotFound, SettingError
 from ..model.compose import ArmPlacement, compose_arms
 from ..model.description import shipped_urdfs
 from ..model.reduce import controlled_model, lock_joints_in_urdf
 from ..model.robot import RobotModel
 from ..model.robots import ERD_PREFIX, ExampleRobotDataMissing, resolve_robot
 from ..physics.disturbance import Disturbance, make_disturbance
-from .sections import Scenario
-from .tomlpos import KeyPath, line_of
+from ..physics.perturb import Perturbation
+from .sections import PLANT_FACTORS, PlantSection, Scenario
+from .tomlpos import KeyPath, config_error, line_of
 
 __all__ = [
     "RobotBuild",
@@ -28,6 +29,7 @@ __all__ = [
     "build_controller",
     "build_disturbance",
     "check_components",
+    "check_plant",
     "resolve_relative",
     "scenario_error",
 ]
@@ -160,13 +162,30 @@ def build_disturbance(scn: Scenario, nv: int) -> Disturbance:
         ) from None
 
 
+def check_plant(plant: PlantSection, urdf_text: str, section: str = "plant") -> None:
+    """:class:`SettingError` at ``(section, key)`` for a link or joint name of
+    ``plant`` that is not in the URDF (the message lists the valid ones)."""
+    pert = plant.perturbation()
+    for key, quantity in PLANT_FACTORS.items():
+        table = getattr(pert, quantity)
+        try:
+            Perturbation(**{quantity: table}).resolve(urdf_text)  # type: ignore[arg-type]
+        except NameNotFound as e:
+            raise SettingError((section, key), str(e), value=e.name, valid=e.valid) from None
+
+
 def check_components(scn: Scenario) -> RobotBuild:
-    """Build the robot, every controller and the disturbance once, so that bad
-    names, gains or options fail before any run; returns the robot."""
+    """Build the robot, every controller and the disturbance once, and check
+    the plant's names, so that bad names, gains or options fail before any
+    run; returns the robot."""
     built = build_robot(scn)
     for name in scn.controllers.run:
         build_controller(scn, name, built.model)
     build_disturbance(scn, built.model.nv)
+    try:
+        check_plant(scn.plant, built.urdf_text)
+    except SettingError as e:
+        raise config_error(scn.source, e) from None
     return built
 
 

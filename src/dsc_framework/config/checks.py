@@ -123,7 +123,6 @@ def known_keys(
             new = renamed[key]
             raise SettingError((*keypath, key), f"was renamed {new!r} (it holds a factor)", value=key, valid=[new])
         if key not in valid:
-            what = f"key in [{'.'.join(str(k) for k in keypath)}]" if keypath else "section"
-            raise SettingError(
-                (*keypath, key), f"unknown {what}; valid: {sorted(valid)}", value=key, valid=sorted(valid)
-            )
+            where = f"key {key!r} in [{'.'.join(str(k) for k in keypath)}]; valid keys" if keypath else None
+            what = where or f"section {key!r}; valid sections"
+            raise SettingError((*keypath, key), f"unknown {what}: {sorted(valid)}", value=key, valid=sorted(valid))

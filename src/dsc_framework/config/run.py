@@ -7,15 +7,16 @@ from dataclasses import asdict
 from typing import Any
 
 from ..control import Controller
-from ..errors import DSCError, SettingError
+from ..errors import SettingError
 from ..model.robot import RobotModel
 from ..physics.grasp import FrictionGrasp
 from ..physics.perturb import perturb_load, perturbed_model
 from ..results.result import SimulationResult
 from ..simulation.loop import Plant, simulate
-from .build import build_controller, build_disturbance, scenario_error
+from .build import build_controller, build_disturbance, check_plant, scenario_error
 from .prepare import Prepared
-from .sections import PLANT_FACTORS, PlantSection, plain
+from .sections import PlantSection, plain
+from .tomlpos import config_error
 
 __all__ = ["plant_of", "run"]
 
@@ -30,10 +31,10 @@ def plant_of(prepared: Prepared, plant: PlantSection) -> tuple[RobotModel | None
     model = None
     if not pert.is_identity():
         try:
-            model = perturbed_model(prepared.urdf_text, pert, gravity=prepared.model.gravity.tolist())
-        except DSCError as e:
-            key = next(k for k, q in PLANT_FACTORS.items() if getattr(pert, q))
-            raise scenario_error(scn, ("plant", key), f"plant: {e}", value=getattr(plant, key)) from None
+            check_plant(plant, prepared.urdf_text)
+        except SettingError as e:
+            raise config_error(scn.source, e) from None
+        model = perturbed_model(prepared.urdf_text, pert, gravity=prepared.model.gravity.tolist())
     grasp = None
     if plant.load_mass_factor != 1.0 or plant.load_mu_factor != 1.0:
         if prepared.grasp is None:

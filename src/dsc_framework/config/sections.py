@@ -319,6 +319,13 @@ class ControllersSection:
                 key = (*k, name, "class") if "class" in tbl else (*k, name)
                 valid = [*CONTROLLERS, "module:Class"]
                 raise SettingError(key, f"unknown controller {spec!r}; valid: {valid}", value=spec, valid=valid)
+            defaults = CONTROLLERS[spec].defaults if spec in CONTROLLERS else {}
+            for gain, value in tbl.items():  # a gain whose default is a number takes numbers only
+                if checks.is_number(defaults.get(gain)) and not checks.is_number(value):
+                    if isinstance(value, (list, tuple)):
+                        checks.numbers(value, (*k, name, gain))
+                    else:
+                        checks.number(value, (*k, name, gain))
         for name in run:
             if name not in CONTROLLERS and name not in self.settings:
                 valid = sorted({*CONTROLLERS, *self.settings})

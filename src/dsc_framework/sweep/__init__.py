@@ -32,27 +32,29 @@ relative to the sweep file.
     controller = ["dsc", "smc"]      # default: the base scenario's controllers
     disturbance_kind = ["multisine"] # default: the base scenario's kind
     disturbance_scale = [0.0, 1.0]   # >= 0, multiplies the base disturbance's amplitude
-    load_mass = [1.0, 1.2]           # factors (> 0) on the plant's load mass ...
-    load_mu = [1.0]                  # ... and friction coefficient
-    link_mass = [1.0, 1.2]           # factors on every link's mass, com, inertia and
-    link_com = [1.0]                 #   every joint's damping in the plant (on top of
-    link_inertia = [1.0]             #   [perturb])
-    joint_damping = [1.0]
+    load_mass_factor = [1.0, 1.2]    # factors (> 0) on the plant's load mass ...
+    load_mu_factor = [1.0]           # ... and friction coefficient
+    link_mass_factor = [1.0, 1.2]    # factors on every link's mass, com, inertia and
+    link_com_factor = [1.0]          #   every joint's damping in the plant (on top of
+    link_inertia_factor = [1.0]      #   [perturb])
+    joint_damping_factor = [1.0]
     seed = [0, 1, 2]                 # replicate seeds (integers >= 0)
     [grid.gains.dsc]                 # gain values per controller (each > 0)
     c1 = [25.0, 50.0, 100.0]
 
     [random]                 # uniform draws in [lo, hi], one set per sample
     disturbance_scale = [0.0, 2.0]   # the numeric axes of [grid], each as [lo, hi]
-    load_mass = [0.8, 1.2]
+    load_mass_factor = [0.8, 1.2]
     [random.gains.smc]
     k = [10.0, 40.0]
 
-    [perturb]                # the plant's model mismatch, in every run
-    mass = { "*" = 1.0, arm1_link2 = 1.1 }   # link -> factor ("*": every link)
-    com = {}                 # link -> factor on the centre-of-mass position
-    inertia = {}             # link -> factor on the inertia tensor
-    damping = {}             # joint -> factor on the viscous friction
+    [perturb]                # the plant's model mismatch, in every run (a scenario's [plant] keys)
+    link_mass_factor = { "*" = 1.0, arm1_link2 = 1.1 }   # link -> factor ("*": every link)
+    link_com_factor = {}     # link -> factor on the centre-of-mass position
+    link_inertia_factor = {} # link -> factor on the inertia tensor
+    joint_damping_factor = {}  # joint -> factor on the viscous friction
+    load_mass_factor = 1.0   # on the load's mass and friction (times the axes)
+    load_mu_factor = 1.0
     inertia_follows_mass = true
     [perturb.random]         # per-link (per-joint) factors uniform in [1 - x, 1 + x],
     mass = 0.2               #   drawn from the run's seed
@@ -68,14 +70,15 @@ order is draw by draw, the grid inside. A run's **seed** is the grid's
 ``seed`` (default: ``sweep.seed``) without draws; with draws it is derived
 from ``(sweep.seed, draw, grid seed)``. It seeds ``[perturb.random]`` and a
 ``"noise"`` disturbance (our choice). The plant's model is the product of
-``[perturb]``, the run's ``[perturb.random]`` draw and the ``link_*`` /
-``joint_damping`` factors (:func:`dsc_framework.physics.perturb.combine`); the
+``[perturb]``, the run's ``[perturb.random]`` draw and the ``link_*_factor`` /
+``joint_damping_factor`` axes (:func:`dsc_framework.physics.perturb.combine`); the
 controller always keeps the nominal model and load.
 
 ``disturbance_scale`` multiplies the kind's amplitude option (our choice):
-``multisine`` scale, ``noise`` rms, ``step`` / ``pulse`` amplitude; ``none``
-ignores it. Options of the base scenario's disturbance carry over when the
-kind is the base's.
+the first of ``scale``, ``rms``, ``amplitude`` its class takes (``multisine``
+scale, ``noise`` rms, ``step`` / ``pulse`` amplitude); ``none`` ignores it.
+Options of the base scenario's disturbance carry over when the kind is the
+base's.
 
 A run's **id** is a stable hash (SHA-256, 16 hex digits) of its settings: the
 base scenario (and its URDF's text), controller, gains, disturbance, load

@@ -10,12 +10,12 @@ from pathlib import Path
 from typing import Any
 
 from ..config import PlantSection, Prepared, Scenario, load_scenario, prepare
-from ..config.build import build_controller, resolve_relative
+from ..config.build import build_controller, check_plant, resolve_relative
 from ..config.sections import PLANT_FACTORS
 from ..control import CONTROLLERS
 from ..errors import ConfigError, DSCError, SettingError
 from ..physics.disturbance import DISTURBANCES, make_disturbance
-from ..physics.perturb import Perturbation, RandomPerturbation
+from ..physics.perturb import RandomPerturbation
 from .reader import Reader
 
 __all__ = [
@@ -161,13 +161,16 @@ def check_controllers(
         trials += [(g, "random", v) for g, lh in gain_bounds.get(ctrl, {}).items() for v in lh]
         for gain, where, value in trials:
             gains = nominal if gain is None else {**nominal, gain: value}
-            trial = base.with_options(
-                controllers={"settings": {**base.controllers.settings, ctrl: {"class": spec, **gains}}}
-            )
+            section = f"{where}.gains.{ctrl}" if gain else "grid"
             try:
+                trial = base.with_options(
+                    controllers={"settings": {**base.controllers.settings, ctrl: {"class": spec, **gains}}}
+                )
                 build_controller(trial, ctrl, prepared.model)
+            except SettingError as e:
+                message = f"controller {ctrl!r}: gain {gain}: {e.message}"
+                raise rd.fail(message, gain or "controller", section, value=value, valid=e.valid) from None
             except ConfigError as e:
-                section = f"{where}.gains.{ctrl}" if gain else "grid"
                 raise rd.fail(e.message, gain or "controller", section, value=value, valid=e.valid) from None
 
 
@@ -201,12 +204,10 @@ def read_perturb(rd: Reader, table: Any, urdf_text: str) -> tuple[PlantSection, 
         plant = PlantSection(**{k: v for k, v in table.items() if k != "random"})
     except SettingError as e:
         raise rd.setting(SettingError(("perturb", *e.keypath[1:]), e.message, value=e.value, valid=e.valid)) from None
-    for key, quantity in PLANT_FACTORS.items():
-        one: dict[str, Any] = {quantity: getattr(plant.perturbation(), quantity)}
-        try:
-            Perturbation(**one).resolve(urdf_text)
-        except DSCError as e:
-            raise rd.fail(f"[perturb] {key}: {e}", key, "perturb", value=getattr(e, "name", None)) from None
+    try:
+        check_plant(plant, urdf_text, "perturb")
+    except SettingError as e:
+        raise rd.setting(e) from None
     random_pert = None
     if "random" in table:
         r = rd.table(table["random"], "random", "perturb")

@@ -130,7 +130,8 @@ def write_summary(sweep: Sweep, out: str | os.PathLike[str]) -> tuple[list[dict[
     md = (
         f"# Sweep {sweep.name}\n\n{len(rows)} of {len(sweep.runs)} runs recorded ({n_ok} ok, "
         f"{len(rows) - n_ok} failed); base scenario: {sweep.base.source or 'the paper (built-in)'}, "
-        f"{sweep.base.duration:g} s.\n\nFigures over the ok runs; tip error in mm; TV(u) = torque total variation "
+        f"{sweep.base.simulation.duration:g} s.\n\nFigures over the ok runs; tip error in mm; "
+        "TV(u) = torque total variation "
         "summed over the joints; slipped share = ok runs whose max friction use exceeds 1.\n\n"
         + format_table(table, markdown=True)
         + "\n"

@@ -212,6 +212,7 @@ def test_plant_mismatch_in_a_scenario_equals_the_sweeps_run(tmp_path: Path) -> N
     assert np.array_equal(again.q, heavy.q) and np.array_equal(again.tau, heavy.tau)
 
 
+@pytest.mark.filterwarnings("ignore::dsc_framework.config.ReferenceLimitWarning")  # the joint sinusoid
 def test_plant_load_factors_need_a_load(tmp_path: Path) -> None:
     text = (
         '[reference]\nkind = "joint"\namplitude = [0.1, 0.1, 0.1, 0.1]\nfrequency = 1.0\n[simulation]\nduration = 0.1\n'

@@ -548,3 +548,11 @@ def test_the_base_scenario_file_and_overrides(tmp_path: Path) -> None:
     assert s.base.reference.path == "arc" and s.base.simulation.duration == 2.5 and s.base.load.safety == 1.1
     assert [r.controller for r in s.runs] == ["dsc", "smc"]  # the scenario's controllers
     assert s.base.source == str(tmp_path / "arc.toml")
+
+
+def test_a_binary_sweep_file_is_one_line_naming_it(tmp_path: Path) -> None:
+    path = tmp_path / "sweep.toml"
+    path.write_bytes(b'[sweep]\nname = "\xff\xfe"\n')
+    with pytest.raises(ConfigError, match="not a UTF-8 text file") as err:
+        load_sweep(path)
+    assert err.value.path == str(path) and "\n" not in str(err.value)

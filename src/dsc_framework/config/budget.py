@@ -73,13 +73,18 @@ def check_budget(scn: Scenario, model: RobotModel, frames: int, memory: int | No
     need = ticks * per_tick
     if need > limit:
         fit = int(limit // per_tick) - 1
+        fewer = ""
+        if sim.substeps > 1:  # the largest substeps whose disturbance table fits
+            fixed = _per_tick(model.nq, model.nv, frames, 0) - 8 * model.nv
+            most = int((limit / ticks - fixed - 8 * model.nv) // (16 * model.nv))
+            fewer = f", or at most {most} substeps" if most >= 1 else ""
         raise scenario_error(
             scn,
             ("simulation", "duration"),
             f"the run needs about {need / 1e9:.3g} GB of arrays ({ticks} ticks x {per_tick} bytes); the limit is "
             f"{100 * MEMORY_FRACTION:g} % of this machine's RAM ({limit / 1e9:.3g} GB): at {sim.control_rate:g} Hz "
             f"the longest duration that fits is {fit / sim.control_rate:.4g} s, for {sim.duration:g} s the "
-            f"highest control rate is {fit / sim.duration:.4g} Hz",
+            f"highest control rate is {fit / sim.duration:.4g} Hz{fewer}",
             value={"duration": sim.duration, "control_rate": sim.control_rate},
             valid=f"at most {fit} control periods",
         )

@@ -20,8 +20,9 @@ from ..model.robot import RobotModel
 from ..model.robots import ERD_PREFIX, ExampleRobotDataMissing, resolve_robot
 from ..physics.disturbance import Disturbance, make_disturbance
 from ..physics.perturb import Perturbation
+from .checks import KeyPath
 from .sections import PLANT_FACTORS, PlantSection, Scenario
-from .tomlpos import KeyPath, config_error, line_of
+from .tomlpos import config_error, line_of
 
 __all__ = [
     "RobotBuild",
@@ -109,8 +110,8 @@ def build_robot(scn: Scenario) -> RobotBuild:
         src = _resolve(scn, rob.urdf, where)
         text = src.text()
         source = str(src.path)
-    try:
-        full = RobotModel.from_urdf(text, gravity=rob.gravity)
+    try:  # from the file itself, so that its errors name it
+        full = RobotModel.from_urdf(text if rob.arms else source, gravity=rob.gravity)
     except InputError as e:
         raise scenario_error(scn, ("robot", "gravity"), f"gravity: {e}", value=rob.gravity) from None
     except ModelError as e:

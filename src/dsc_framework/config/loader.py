@@ -100,7 +100,8 @@ def scenario_from_dict(
         elif name == "controllers":
             sections[name] = _controllers(tables[name])
         else:
-            kwargs = {"robot": robot, "reference": reference, "load": load}.get(name, tables[name])
+            given: dict[str, dict[str, Any]] = {"robot": robot, "reference": reference, "load": load}
+            kwargs = given.get(name, tables[name])
             if name != "reference":
                 checks.known_keys(kwargs, (name,), _keys(name))
             sections[name] = cls(**kwargs)

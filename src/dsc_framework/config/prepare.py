@@ -27,8 +27,9 @@ from ..references.trajectory import (
 from ..simulation.loop import RunReference, tick_times
 from .budget import check_budget
 from .build import build_robot, scenario_error
+from .checks import KeyPath
 from .sections import Scenario
-from .tomlpos import KeyPath, config_error
+from .tomlpos import config_error
 
 __all__ = ["Prepared", "ReferenceLimitWarning", "prepare"]
 
@@ -229,7 +230,7 @@ def prepare(scn: Scenario) -> Prepared:
         where: KeyPath = ("reference", "path") if ref.kind == "paper" else ("reference", "kind")
         frame = getattr(e, "frame", None) or getattr(e, "key", None)
         if ref.kind == "task" and frame in ref.settings.get("frames", {}):
-            where = ("reference", "frames", frame)
+            where = ("reference", "frames", str(frame))
         raise _reference_error(scn, e, where) from None
     found = limit_violations(model, joint)
     for msg in found:

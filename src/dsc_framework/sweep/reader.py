@@ -8,7 +8,8 @@ from collections.abc import Sequence
 from typing import Any
 
 from ..config import checks
-from ..config.tomlpos import KeyPath, config_error, line_of
+from ..config.checks import KeyPath
+from ..config.tomlpos import config_error, line_of
 from ..errors import ConfigError, SettingError
 from .runs import canonical_json
 

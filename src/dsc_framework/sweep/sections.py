@@ -99,15 +99,15 @@ def read_base(rd: Reader, path: Path, table: Any) -> tuple[Scenario, Prepared]:
     try:
         base = base.with_options(**changes)
     except SettingError as e:
-        key = next((k for k, sf in BASE_KEYS.items() if e.keypath[:2] == sf), None)
-        raise rd.fail(f"[base] {key or e.key}: {e.message}", key, "base", value=e.value, valid=e.valid) from None
+        bad = next((k for k, sf in BASE_KEYS.items() if e.keypath[:2] == sf), None)
+        raise rd.fail(f"[base] {bad or e.key}: {e.message}", bad, "base", value=e.value, valid=e.valid) from None
     try:
         prepared = prepare(base)
     except ConfigError as e:
-        key = next((k for k, sf in BASE_KEYS.items() if e.key == ".".join(sf)), None)
-        if ref != "paper" and key is None:
+        bad = next((k for k, sf in BASE_KEYS.items() if e.key == ".".join(sf)), None)
+        if ref != "paper" and bad is None:
             raise
-        where = key or ("urdf" if "urdf" in table else None)
+        where = bad or ("urdf" if "urdf" in table else None)
         raise rd.fail(f"[base] {e.message}", where, "base", value=e.value, valid=e.valid) from None
     except DSCError as e:
         where = "urdf" if "urdf" in table else ("scenario" if "scenario" in table else None)

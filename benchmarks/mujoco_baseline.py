@@ -18,7 +18,7 @@ subtracted from the torque in ``qfrc_applied`` by a control callback that MuJoCo
 calls at every RK4 stage with the stage's time, like the project's plant.
 
 The references (q_ref, q_ref', the load's reference acceleration, the grasp
-flags) are the project's tabulated ones, from :func:`dsc_framework.config.scenario.prepare`:
+flags) are the project's tabulated ones, from :func:`dsc_framework.config.prepare`:
 both sides then simulate the same thing and only the loop is raced.
 """
 

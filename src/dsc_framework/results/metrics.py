@@ -3,7 +3,7 @@ r"""Metrics: pure functions of a :class:`SimulationResult`.
 All are taken at the control ticks (SCENARIO.md). ``after`` [s] restricts a
 metric to ticks with t >= after: :func:`summary` reports each figure over the
 whole run and over the steady part after the initial transient window
-(our choice of window: 0.2 s, ``Scenario.transient``; with the on-reference
+(our choice of window: 0.2 s, ``[metrics] transient``; with the on-reference
 start the transient is the filter's and the controllers' first reaction).
 
 * RMS and max joint error per joint [rad]

@@ -318,7 +318,8 @@ class ControllersSection:
             if ":" not in spec and spec not in CONTROLLERS:
                 key = (*k, name, "class") if "class" in tbl else (*k, name)
                 valid = [*CONTROLLERS, "module:Class"]
-                raise SettingError(key, f"unknown controller {spec!r}; valid: {valid}", value=spec, valid=valid)
+                msg = f"unknown controller {spec!r}; valid controllers: {valid}"
+                raise SettingError(key, msg, value=spec, valid=valid)
             defaults = CONTROLLERS[spec].defaults if spec in CONTROLLERS else {}
             for gain, value in tbl.items():  # a gain whose default is a number takes numbers only
                 if checks.is_number(defaults.get(gain)) and not checks.is_number(value):
@@ -331,7 +332,7 @@ class ControllersSection:
                 valid = sorted({*CONTROLLERS, *self.settings})
                 raise SettingError(
                     (*k, "run"),
-                    f"unknown controller {name!r}; valid: {valid} (or a [controllers.{name}] table)",
+                    f"unknown controller {name!r}; valid controllers: {valid} (or a [controllers.{name}] table)",
                     value=name,
                     valid=valid,
                 )

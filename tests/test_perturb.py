@@ -84,11 +84,11 @@ def test_names_are_read_from_the_urdf() -> None:
 @pytest.mark.parametrize(
     ("perturbation", "kind", "bad"),
     [
-        (Perturbation(mass={"arm3_link1": 1.1}), "link", "arm3_link1"),
-        (Perturbation(com={"world": 1.1}), "link", "world"),  # no mass: nothing to scale
-        (Perturbation(inertia={"arm1_tip": 1.1}), "link", "arm1_tip"),
-        (Perturbation(damping={"arm1_tip_joint": 1.1}), "joint", "arm1_tip_joint"),  # fixed joint
-        (Perturbation(damping={"arm1_link1": 1.1}), "joint", "arm1_link1"),
+        (Perturbation(link_mass_factor={"arm3_link1": 1.1}), "link", "arm3_link1"),
+        (Perturbation(link_com_factor={"world": 1.1}), "link", "world"),  # no mass: nothing to scale
+        (Perturbation(link_inertia_factor={"arm1_tip": 1.1}), "link", "arm1_tip"),
+        (Perturbation(joint_damping_factor={"arm1_tip_joint": 1.1}), "joint", "arm1_tip_joint"),  # fixed joint
+        (Perturbation(joint_damping_factor={"arm1_link1": 1.1}), "joint", "arm1_link1"),
     ],
 )
 def test_unknown_names_list_the_valid_ones(perturbation: Perturbation, kind: str, bad: str) -> None:
@@ -100,14 +100,14 @@ def test_unknown_names_list_the_valid_ones(perturbation: Perturbation, kind: str
 @pytest.mark.parametrize("value", [0.0, -1.2, math.nan, math.inf, True, "1.2", None])
 def test_factors_must_be_finite_and_positive(value: object) -> None:
     with pytest.raises(InputError, match="mass factor of 'arm1_link1' must be"):
-        Perturbation(mass={"arm1_link1": value})  # type: ignore[dict-item]
+        Perturbation(link_mass_factor={"arm1_link1": value})  # type: ignore[dict-item]
 
 
 def test_bad_tables_and_spreads_are_rejected() -> None:
     with pytest.raises(InputError, match="mapping name -> factor"):
-        Perturbation(mass=[1.2])  # type: ignore[arg-type]
+        Perturbation(link_mass_factor=[1.2])  # type: ignore[arg-type]
     with pytest.raises(InputError, match="keyed by name"):
-        Perturbation(damping={3: 1.2})  # type: ignore[dict-item]
+        Perturbation(joint_damping_factor={3: 1.2})  # type: ignore[dict-item]
     for spread in (1.0, -0.1, math.nan, "0.2"):
         with pytest.raises(InputError, match="random mass spread must be"):
             RandomPerturbation(mass=spread)  # type: ignore[arg-type]
@@ -122,7 +122,12 @@ def test_bad_tables_and_spreads_are_rejected() -> None:
 # ---------------------------------------------------------------------- exactness of 0 %
 @pytest.mark.parametrize("text", [PAPER_TEXT, PLANAR_2LINK_URDF, SPATIAL_3DOF_URDF])
 def test_unit_factors_reproduce_the_nominal_model_exactly(text: str) -> None:
-    ones = Perturbation(mass={"*": 1.0}, com={"*": 1.0}, inertia={"*": 1.0}, damping={"*": 1.0})
+    ones = Perturbation(
+        link_mass_factor={"*": 1.0},
+        link_com_factor={"*": 1.0},
+        link_inertia_factor={"*": 1.0},
+        joint_damping_factor={"*": 1.0},
+    )
     assert ones.is_identity()
     assert _same_dynamics(RobotModel.from_urdf(text), perturbed_model(text, ones))
     zero = RandomPerturbation().sample(text, seed=7)
@@ -134,7 +139,7 @@ def test_only_the_perturbed_quantities_change() -> None:
     """The spatial arm's origins have rpy that yourdfpy's own writer would not
     reproduce to the last bit; the copy keeps them, so joint placements are exact."""
     nominal = RobotModel.from_urdf(SPATIAL_3DOF_URDF)
-    pert = perturbed_model(SPATIAL_3DOF_URDF, Perturbation(mass={"upper": 1.3}))
+    pert = perturbed_model(SPATIAL_3DOF_URDF, Perturbation(link_mass_factor={"upper": 1.3}))
     for i in range(nominal.model.njoints):
         assert np.array_equal(nominal.model.jointPlacements[i].homogeneous, pert.model.jointPlacements[i].homogeneous)
     assert not np.array_equal(
@@ -151,10 +156,10 @@ def test_each_factor_scales_its_quantity() -> None:
     """Spatial arm: inertial frames with rotations and offsets."""
     nominal = RobotModel.from_urdf(SPATIAL_3DOF_URDF)
     p = Perturbation(
-        mass={"fore": 1.25},
-        com={"fore": 0.8, "upper": 1.1},
-        inertia={"turret": 1.5},
-        damping={"pitch": 0.5, "yaw": 2.0},
+        link_mass_factor={"fore": 1.25},
+        link_com_factor={"fore": 0.8, "upper": 1.1},
+        link_inertia_factor={"turret": 1.5},
+        joint_damping_factor={"pitch": 0.5, "yaw": 2.0},
     )
     pert = perturbed_model(SPATIAL_3DOF_URDF, p)
     n_fore, p_fore = _body_inertia(nominal, "roll"), _body_inertia(pert, "roll")
@@ -170,8 +175,8 @@ def test_each_factor_scales_its_quantity() -> None:
 
 
 def test_star_sets_every_name_and_named_entries_override() -> None:
-    p = Perturbation(mass={"*": 1.2, "arm1_link2": 0.9}, inertia_follows_mass=False).resolve(PAPER_TEXT)
-    assert p.mass == {"arm1_link1": 1.2, "arm1_link2": 0.9, "arm2_link1": 1.2, "arm2_link2": 1.2}
+    p = Perturbation(link_mass_factor={"*": 1.2, "arm1_link2": 0.9}, inertia_follows_mass=False).resolve(PAPER_TEXT)
+    assert p.link_mass_factor == {"arm1_link1": 1.2, "arm1_link2": 0.9, "arm2_link1": 1.2, "arm2_link2": 1.2}
     model = perturbed_model(PAPER_TEXT, p)
     assert model.link_masses() == pytest.approx({j: 1.5 * f for j, f in zip(JOINTS, [1.2, 0.9, 1.2, 1.2], strict=True)})
     for j in JOINTS:  # inertia_follows_mass=False: the tensor stays Table 1's
@@ -179,11 +184,17 @@ def test_star_sets_every_name_and_named_entries_override() -> None:
 
 
 def test_combine_multiplies_factors_name_by_name() -> None:
-    a = Perturbation(mass={"*": 1.2}, damping={"arm1_joint1": 0.5})
-    b = Perturbation(mass={"arm1_link1": 0.5}, damping={"*": 2.0})
+    a = Perturbation(link_mass_factor={"*": 1.2}, joint_damping_factor={"arm1_joint1": 0.5})
+    b = Perturbation(link_mass_factor={"arm1_link1": 0.5}, joint_damping_factor={"*": 2.0})
     c = combine(PAPER_TEXT, a, b)
-    assert c.mass == pytest.approx({"arm1_link1": 0.6, "arm1_link2": 1.2, "arm2_link1": 1.2, "arm2_link2": 1.2})
-    assert c.damping == {"arm1_joint2": 2.0, "arm2_joint1": 2.0, "arm2_joint2": 2.0}  # 0.5 * 2 = 1 is left out
+    assert c.link_mass_factor == pytest.approx(
+        {"arm1_link1": 0.6, "arm1_link2": 1.2, "arm2_link1": 1.2, "arm2_link2": 1.2}
+    )
+    assert c.joint_damping_factor == {
+        "arm1_joint2": 2.0,
+        "arm2_joint1": 2.0,
+        "arm2_joint2": 2.0,
+    }  # 0.5 * 2 = 1 is left out
     with pytest.raises(InputError, match="disagree"):
         combine(PAPER_TEXT, a, Perturbation(inertia_follows_mass=False))
 
@@ -192,9 +203,11 @@ def test_random_factors_are_seeded_and_within_the_spread() -> None:
     spec = RandomPerturbation(mass=0.2, damping=0.1)
     a, b, c = spec.sample(PAPER_TEXT, 1), spec.sample(PAPER_TEXT, 1), spec.sample(PAPER_TEXT, 2)
     assert a == b and a != c
-    assert set(a.mass) == set(LINKS) and set(a.damping) == set(JOINTS) and not a.com and not a.inertia
-    assert all(0.8 <= f <= 1.2 for f in a.mass.values()) and all(0.9 <= f <= 1.1 for f in a.damping.values())
-    many = np.array([list(spec.sample(PAPER_TEXT, s).mass.values()) for s in range(200)])
+    assert set(a.link_mass_factor) == set(LINKS) and set(a.joint_damping_factor) == set(JOINTS)
+    assert not a.link_com_factor and not a.link_inertia_factor
+    assert all(0.8 <= f <= 1.2 for f in a.link_mass_factor.values())
+    assert all(0.9 <= f <= 1.1 for f in a.joint_damping_factor.values())
+    many = np.array([list(spec.sample(PAPER_TEXT, s).link_mass_factor.values()) for s in range(200)])
     assert many.min() >= 0.8 and many.max() <= 1.2 and abs(many.mean() - 1.0) < 0.02
 
 
@@ -222,7 +235,7 @@ def test_perturb_load_scales_mass_and_mu_only() -> None:
 def test_perturbed_inertias_stay_physically_valid(mass: float, inertia: float, com: float, seed: int) -> None:
     p = combine(
         SPATIAL_3DOF_URDF,
-        Perturbation(mass={"*": mass}, inertia={"*": inertia}, com={"*": com}),
+        Perturbation(link_mass_factor={"*": mass}, link_inertia_factor={"*": inertia}, link_com_factor={"*": com}),
         RandomPerturbation(mass=0.5, inertia=0.5, com=0.5).sample(SPATIAL_3DOF_URDF, seed),
     )
     model = perturbed_model(SPATIAL_3DOF_URDF, p)
@@ -250,7 +263,12 @@ def short_paper() -> object:
 
 def test_zero_perturbation_reproduces_the_nominal_run_exactly(short_paper) -> None:
     nominal = run(short_paper, "dsc")
-    zero = Perturbation(mass={"*": 1.0}, com={"*": 1.0}, inertia={"*": 1.0}, damping={"*": 1.0})
+    zero = Perturbation(
+        link_mass_factor={"*": 1.0},
+        link_com_factor={"*": 1.0},
+        link_inertia_factor={"*": 1.0},
+        joint_damping_factor={"*": 1.0},
+    )
     model = perturbed_model(short_paper.urdf_text, zero)
     same = simulate(
         Plant(model, perturb_load(short_paper.grasp, 1.0, 1.0), make_disturbance("none", model.nv)),

@@ -202,7 +202,7 @@ def test_plant_mismatch_in_a_scenario_equals_the_sweeps_run(tmp_path: Path) -> N
     # The sweep's run of the same perturbation, on the nominal scenario.
     sweep_file = '[base]\nscenario = "scn.toml"\n[grid]\ncontroller = ["dsc"]\nlink_mass_factor = [1.3]\n'
     (spec,) = load_sweep(write(tmp_path, sweep_file, "sweep.toml")).runs
-    assert set(spec.perturbation.mass.values()) == {1.3} and len(spec.perturbation.mass) == 4
+    assert set(spec.perturbation.link_mass_factor.values()) == {1.3} and len(spec.perturbation.link_mass_factor) == 4
     row = execute_run(nominal_scn, spec)
     assert row["status"] == "ok"
     assert row["max_tip_error_m"] == repr(mt.max_tip_error(heavy))

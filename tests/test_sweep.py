@@ -112,7 +112,11 @@ def test_the_examples_load_and_have_their_runs() -> None:
     scales = [p[0] for p in plants["dsc"]]
     assert 0.0 <= min(scales) < 0.3 and 1.7 < max(scales) <= 2.0
     assert all(0.8 <= r.load_mass_factor <= 1.2 and 0.9 <= r.load_mu_factor <= 1.1 for r in mc.runs)
-    assert all(0.8 <= f <= 1.2 and len(r.perturbation.mass) == 4 for r in mc.runs for f in r.perturbation.mass.values())
+    assert all(
+        0.8 <= f <= 1.2 and len(r.perturbation.link_mass_factor) == 4
+        for r in mc.runs
+        for f in r.perturbation.link_mass_factor.values()
+    )
     gains = load_sweep(ROOT / "examples" / "paper_gain_sweep.toml")
     assert len(gains.runs) == 18
     assert {r.gains["c1"] for r in gains.runs if r.controller == "dsc"} == {25.0, 50.0, 100.0}

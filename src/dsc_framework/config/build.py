@@ -167,10 +167,9 @@ def check_plant(plant: PlantSection, urdf_text: str, section: str = "plant") -> 
     """:class:`SettingError` at ``(section, key)`` for a link or joint name of
     ``plant`` that is not in the URDF (the message lists the valid ones)."""
     pert = plant.perturbation()
-    for key, quantity in PLANT_FACTORS.items():
-        table = getattr(pert, quantity)
+    for key in PLANT_FACTORS:
         try:
-            Perturbation(**{quantity: table}).resolve(urdf_text)  # type: ignore[arg-type]
+            Perturbation(**{key: getattr(pert, key)}).resolve(urdf_text)
         except NameNotFound as e:
             raise SettingError((section, key), str(e), value=e.name, valid=e.valid) from None
 

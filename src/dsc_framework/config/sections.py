@@ -19,7 +19,7 @@ from ..control import CONTROLLERS
 from ..errors import SettingError
 from ..model.description import PAPER_ROBOT
 from ..physics.disturbance import DISTURBANCES
-from ..physics.perturb import Perturbation
+from ..physics.perturb import FACTOR_FIELDS, Perturbation
 from ..references.trajectory import REFERENCE_KINDS, joint_space_reference, task_reference
 from ..simulation.loop import PLANT_LOAD_MODES
 from . import checks
@@ -60,13 +60,8 @@ TORQUE_LIMIT_MODES = ("none", "urdf")
 ARM_KEYS = ("urdf", "prefix", "xyz", "rpy", "package_dirs")
 #: [reference] keys of the task and joint references (validated by their kind).
 REFERENCE_SETTINGS = ("frames", "load", "center", "amplitude", "frequency", "phase", "times", "positions")
-#: [plant] factor key -> the :class:`Perturbation` table it fills.
-PLANT_FACTORS = {
-    "link_mass_factor": "mass",
-    "link_com_factor": "com",
-    "link_inertia_factor": "inertia",
-    "joint_damping_factor": "damping",
-}
+#: [plant] keys of the link and joint factors: the fields of :class:`Perturbation`.
+PLANT_FACTORS = tuple(FACTOR_FIELDS.values())
 
 
 def plain(x: Any) -> Any:
@@ -387,7 +382,7 @@ class PlantSection:
 
     def perturbation(self) -> Perturbation:
         """The link and joint factors as a :class:`Perturbation` (names checked when applied)."""
-        tables = {q: _factor_table(getattr(self, key), ("plant", key)) for key, q in PLANT_FACTORS.items()}
+        tables = {key: _factor_table(getattr(self, key), ("plant", key)) for key in PLANT_FACTORS}
         return Perturbation(**tables, inertia_follows_mass=self.inertia_follows_mass)  # type: ignore[arg-type]
 
     @classmethod
@@ -395,7 +390,7 @@ class PlantSection:
         cls, pert: Perturbation, load_mass_factor: float = 1.0, load_mu_factor: float = 1.0
     ) -> PlantSection:
         """The section of a :class:`Perturbation` (its per-name tables) and load factors."""
-        tables = {key: dict(getattr(pert, q)) for key, q in PLANT_FACTORS.items()}
+        tables = {key: dict(getattr(pert, key)) for key in PLANT_FACTORS}
         return cls(
             **tables,
             load_mass_factor=load_mass_factor,

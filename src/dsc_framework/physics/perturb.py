@@ -6,13 +6,13 @@ This module makes those copies.
 
 * :class:`Perturbation` — explicit factors by link or joint name:
 
-  - ``mass[link]`` multiplies the link's mass m [kg];
-  - ``com[link]`` multiplies the centre-of-mass position c [m] in the link
-    frame (the offset from the link's origin; its orientation is kept);
-  - ``inertia[link]`` multiplies the rotational inertia tensor about the
-    centre of mass I_c [kg m^2];
-  - ``damping[joint]`` multiplies the joint's viscous friction b [N m s/rad]
-    (URDF ``<dynamics damping>``; a joint without one keeps b = 0).
+  - ``link_mass_factor[link]`` multiplies the link's mass m [kg];
+  - ``link_com_factor[link]`` multiplies the centre-of-mass position c [m] in
+    the link frame (the offset from the link's origin; its orientation is kept);
+  - ``link_inertia_factor[link]`` multiplies the rotational inertia tensor
+    about the centre of mass I_c [kg m^2];
+  - ``joint_damping_factor[joint]`` multiplies the joint's viscous friction b
+    [N m s/rad] (URDF ``<dynamics damping>``; a joint without one keeps b = 0).
 
   The key ``"*"`` sets the factor of every link (every moving joint for
   ``damping``); a named entry overrides it. With ``inertia_follows_mass``
@@ -60,6 +60,7 @@ __all__ = [
     "Perturbation",
     "RandomPerturbation",
     "QUANTITIES",
+    "FACTOR_FIELDS",
     "combine",
     "inertial_links",
     "moving_joints",
@@ -72,6 +73,13 @@ __all__ = [
 LINK_QUANTITIES = ("mass", "com", "inertia")
 JOINT_QUANTITIES = ("damping",)
 QUANTITIES = LINK_QUANTITIES + JOINT_QUANTITIES
+#: Each quantity's field of :class:`Perturbation` (the scenario's ``[plant]`` key).
+FACTOR_FIELDS = {
+    "mass": "link_mass_factor",
+    "com": "link_com_factor",
+    "inertia": "link_inertia_factor",
+    "damping": "joint_damping_factor",
+}
 
 #: Relative tolerance of the inertia validity check (triangle inequality).
 _INERTIA_RTOL = 1e-9
@@ -157,10 +165,10 @@ class Perturbation:
     """Explicit perturbation factors by link and joint name (dimensionless, > 0).
 
     Args:
-        mass: link name -> factor on its mass (``"*"``: every link).
-        com: link name -> factor on its centre-of-mass position in the link frame.
-        inertia: link name -> factor on its inertia tensor about the centre of mass.
-        damping: joint name -> factor on its viscous friction (``"*"``: every moving joint).
+        link_mass_factor: link name -> factor on its mass (``"*"``: every link).
+        link_com_factor: link name -> factor on its centre-of-mass position in the link frame.
+        link_inertia_factor: link name -> factor on its inertia tensor about the centre of mass.
+        joint_damping_factor: joint name -> factor on its viscous friction (``"*"``: every moving joint).
         inertia_follows_mass: a mass factor also scales the inertia tensor (our
             choice, default True: the link's density changes, its shape does not).
 
@@ -168,15 +176,24 @@ class Perturbation:
     (:class:`NameNotFound` lists the valid ones); factors here.
     """
 
-    mass: Mapping[str, float] = field(default_factory=dict)
-    com: Mapping[str, float] = field(default_factory=dict)
-    inertia: Mapping[str, float] = field(default_factory=dict)
-    damping: Mapping[str, float] = field(default_factory=dict)
+    link_mass_factor: Mapping[str, float] = field(default_factory=dict)
+    link_com_factor: Mapping[str, float] = field(default_factory=dict)
+    link_inertia_factor: Mapping[str, float] = field(default_factory=dict)
+    joint_damping_factor: Mapping[str, float] = field(default_factory=dict)
     inertia_follows_mass: bool = True
+
+    @classmethod
+    def of(cls, tables: Mapping[str, Mapping[str, float]], inertia_follows_mass: bool = True) -> Perturbation:
+        """From tables keyed by quantity (:data:`QUANTITIES`)."""
+        return cls(**{FACTOR_FIELDS[q]: t for q, t in tables.items()}, inertia_follows_mass=inertia_follows_mass)
+
+    def factors(self, quantity: str) -> dict[str, float]:
+        """The factor table of a quantity (:data:`QUANTITIES`)."""
+        return dict(getattr(self, FACTOR_FIELDS[quantity]))
 
     def __post_init__(self) -> None:
         for quantity in QUANTITIES:
-            table = getattr(self, quantity)
+            table = getattr(self, FACTOR_FIELDS[quantity])
             if not isinstance(table, Mapping):
                 raise InputError(f"{quantity} factors must be a mapping name -> factor, got {table!r}")
             checked = {}
@@ -184,13 +201,13 @@ class Perturbation:
                 if not isinstance(name, str):
                     raise InputError(f"{quantity} factors are keyed by name, got key {name!r}")
                 checked[name] = _factor(quantity, name, value)
-            object.__setattr__(self, quantity, checked)
+            object.__setattr__(self, FACTOR_FIELDS[quantity], checked)
         if not isinstance(self.inertia_follows_mass, bool):
             raise InputError(f"inertia_follows_mass must be true or false, got {self.inertia_follows_mass!r}")
 
     def is_identity(self) -> bool:
         """True when every factor is 1 (the nominal model)."""
-        return all(f == 1.0 for q in QUANTITIES for f in getattr(self, q).values())
+        return all(f == 1.0 for q in QUANTITIES for f in self.factors(q).values())
 
     def resolve(self, urdf: str | os.PathLike[str]) -> Perturbation:
         """The same perturbation with ``"*"`` expanded to every name of ``urdf``
@@ -200,18 +217,18 @@ class Perturbation:
         for quantity in QUANTITIES:
             valid = d.joints if quantity in JOINT_QUANTITIES else d.links
             kind = "joint" if quantity in JOINT_QUANTITIES else "link"
-            table: dict[str, float] = getattr(self, quantity)
+            table = self.factors(quantity)
             for name in table:
                 if name != "*" and name not in valid:
                     raise NameNotFound(name, ["*", *valid], kind=kind)
             star = table.get("*", 1.0)
             resolved = {n: table.get(n, star) for n in valid}
             out[quantity] = {n: f for n, f in resolved.items() if f != 1.0}
-        return Perturbation(**out, inertia_follows_mass=self.inertia_follows_mass)
+        return Perturbation.of(out, self.inertia_follows_mass)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data (for results files)."""
-        d: dict[str, Any] = {q: dict(getattr(self, q)) for q in QUANTITIES}
+        d: dict[str, Any] = {FACTOR_FIELDS[q]: self.factors(q) for q in QUANTITIES}
         d["inertia_follows_mass"] = self.inertia_follows_mass
         return d
 
@@ -228,9 +245,9 @@ def combine(urdf: str | os.PathLike[str], *perturbations: Perturbation) -> Pertu
     for p in perturbations:
         r = p.resolve(urdf)
         for quantity in QUANTITIES:
-            for name, f in getattr(r, quantity).items():
+            for name, f in r.factors(quantity).items():
                 out[quantity][name] = out[quantity].get(name, 1.0) * f
-    return Perturbation(**out, inertia_follows_mass=follows.pop()).resolve(urdf)
+    return Perturbation.of(out, follows.pop()).resolve(urdf)
 
 
 # ---------------------------------------------------------------------- random factors
@@ -285,7 +302,7 @@ class RandomPerturbation:
                 continue
             draws = rng.uniform(1.0 - x, 1.0 + x, len(names))
             out[quantity] = {n: float(f) for n, f in zip(names, draws, strict=True)}
-        return Perturbation(**out, inertia_follows_mass=self.inertia_follows_mass)
+        return Perturbation.of(out, self.inertia_follows_mass)
 
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {q: getattr(self, q) for q in QUANTITIES}
@@ -335,7 +352,7 @@ def perturb_urdf(urdf: str | os.PathLike[str], perturbation: Perturbation) -> st
     links = {el.get("name"): el for el in reversed(root.findall("link"))}  # the first of a name wins
     joints = {el.get("name"): el for el in reversed(root.findall("joint"))}
     for name in d.links:
-        f_m, f_c, f_i = p.mass.get(name, 1.0), p.com.get(name, 1.0), p.inertia.get(name, 1.0)
+        f_m, f_c, f_i = (p.factors(q).get(name, 1.0) for q in LINK_QUANTITIES)
         if p.inertia_follows_mass:
             f_i *= f_m
         if f_m == 1.0 and f_c == 1.0 and f_i == 1.0:
@@ -365,7 +382,7 @@ def perturb_urdf(urdf: str | os.PathLike[str], perturbation: Perturbation) -> st
                 "izz": (2, 2),
             }.items():
                 el.set(key, _num(inertia[i, j]))
-    for name, f_b in p.damping.items():
+    for name, f_b in p.factors("damping").items():
         dyn = joints[name].find("dynamics")
         if dyn is None:  # damping 0 stays 0
             continue

@@ -11,11 +11,10 @@ from typing import Any
 
 from ..config import PlantSection, Prepared, Scenario, load_scenario, prepare
 from ..config.build import build_controller, check_plant, resolve_relative
-from ..config.sections import PLANT_FACTORS
 from ..control import CONTROLLERS
 from ..errors import ConfigError, DSCError, SettingError
 from ..physics.disturbance import DISTURBANCES, make_disturbance
-from ..physics.perturb import RandomPerturbation
+from ..physics.perturb import FACTOR_FIELDS, RandomPerturbation
 from .reader import Reader
 
 __all__ = [
@@ -45,7 +44,7 @@ BASE_KEYS: dict[str, tuple[str, str]] = {
 #: [perturb] keys: the scenario's [plant] factors, and the random spreads.
 PERTURB_KEYS = (*(f.name for f in fields(PlantSection)), "random")
 #: Old [perturb] keys, refused with their new names.
-PERTURB_RENAMED = {q: key for key, q in PLANT_FACTORS.items()}
+PERTURB_RENAMED = dict(FACTOR_FIELDS)
 #: Options that set a disturbance's amplitude, in order of preference (our
 #: choice): the first one a kind's constructor takes is what
 #: ``disturbance_scale`` multiplies; a kind without one ignores the scale.

@@ -205,7 +205,7 @@ def load_sweep(path: str | os.PathLike[str]) -> Sweep:
                     parts = [explicit]
                     if random_pert is not None:
                         parts.append(random_pert.sample(urdf_text, seed))
-                    common = {q: {"*": values[a]} for a, q in PLANT_FACTORS.items() if values[a] != 1.0}
+                    common = {a: {"*": values[a]} for a in PLANT_FACTORS if values[a] != 1.0}
                     if common:
                         parts.append(Perturbation(**common, inertia_follows_mass=follows))
                     pert = combine(urdf_text, *parts)

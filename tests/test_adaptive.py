@@ -9,7 +9,7 @@ import pinocchio as pin
 import pytest
 
 from dsc_framework import InputError, RobotModel, urdf_path
-from dsc_framework.config.scenario import Scenario, prepare
+from dsc_framework.config import Scenario, prepare
 from dsc_framework.control import make_controller
 from dsc_framework.control.adaptive import SlotineLi, inertial_parameters
 from dsc_framework.control.rbf_dsc import NeuralDynamicSurface
@@ -61,14 +61,21 @@ def test_regressor_times_true_parameters_is_the_dynamics(name: str, request: pyt
 
 
 def _paper(**changes):
-    scn = dataclasses.replace(Scenario(), **changes)
+    scn = Scenario().with_options(**changes)
     return scn, prepare(scn)
 
 
 def _run(p, scn, ctrl, plant_grasp=None, engine=None):
-    plant = Plant(p.model, plant_grasp or p.grasp, make_disturbance(scn.disturbance["kind"], p.model.nv))
+    plant = Plant(p.model, plant_grasp or p.grasp, make_disturbance(scn.disturbance.kind, p.model.nv))
     return simulate(
-        plant, ctrl, p.reference, p.q0, p.v0, tool_frames=list(scn.tool_frames), expected_grasp=p.grasp, engine=engine
+        plant,
+        ctrl,
+        p.reference,
+        p.q0,
+        p.v0,
+        tool_frames=list(scn.robot.tool_frames),
+        expected_grasp=p.grasp,
+        engine=engine,
     )
 
 
@@ -81,7 +88,7 @@ def _rms(r, window=None):
 
 @pytest.fixture(scope="module")
 def quiet_paper():
-    return _paper(disturbance={"kind": "none"})
+    return _paper(disturbance={"kind": "none", "options": {}})
 
 
 def test_exact_adaptive_tracks_as_well_as_computed_torque(quiet_paper) -> None:
@@ -171,7 +178,7 @@ def test_adaptive_torque_does_not_move_the_estimates(paper_robot: RobotModel) ->
 
 @pytest.mark.parametrize("engine", ["python", "auto"])
 def test_rbf_dsc_with_gamma_zero_is_dsc(engine: str) -> None:
-    scn, p = _paper(duration=1.0)
+    scn, p = _paper(simulation={"duration": 1.0})
     dsc = _run(p, scn, make_controller("dsc", p.model, DT), engine=engine)
     rbf = _run(p, scn, make_controller("rbf_dsc", p.model, DT, gamma=0.0), engine=engine)
     assert np.allclose(rbf.tau, dsc.tau, rtol=1e-12, atol=1e-12)

@@ -15,7 +15,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from dsc_framework.config.scenario import Scenario, prepare
+from dsc_framework.config import Scenario, prepare
 from dsc_framework.errors import InputError, PhysicsError
 from dsc_framework.model.robot import RobotModel
 from dsc_framework.physics.contact import ContactPlant, load_axes

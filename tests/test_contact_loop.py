@@ -8,7 +8,7 @@ import warnings
 import numpy as np
 import pytest
 
-from dsc_framework.config.scenario import Scenario, prepare
+from dsc_framework.config import Scenario, prepare
 from dsc_framework.control import make_controller
 from dsc_framework.errors import LoadEventWarning
 from dsc_framework.results import metrics as mt
@@ -17,14 +17,14 @@ from dsc_framework.simulation.python_plant import Plant
 
 
 def contact_run(safety: float, duration: float = 2.25):
-    scn = Scenario(duration=duration, disturbance={"kind": "none"})
+    scn = Scenario().with_options(simulation={"duration": duration}, disturbance={"kind": "none", "options": {}})
     p = prepare(scn)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         grasp = dataclasses.replace(p.grasp, safety=safety)
         plant = Plant(p.model, grasp, None, "contact")
         ctrl = make_controller("dsc", p.model, 1.0 / scn.control_rate)
-        r = simulate(plant, ctrl, p.reference, p.q0, p.v0, tool_frames=list(scn.tool_frames), expected_grasp=grasp)
+        r = simulate(plant, ctrl, p.reference, p.q0, p.v0, tool_frames=list(scn.robot.tool_frames), expected_grasp=grasp)
     return r, [w.message for w in caught if isinstance(w.message, LoadEventWarning)]
 
 

@@ -5,6 +5,7 @@ refused with the file and line."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import subprocess
 import sys
@@ -16,7 +17,17 @@ import pytest
 from conftest import MASSLESS_LINK_URDF, SPATIAL_3DOF_URDF
 
 from dsc_framework import ConfigError
-from dsc_framework.config.scenario import ReferenceLimitWarning, Scenario, build_robot, load_scenario, prepare, run
+from dsc_framework.config import (
+    DisturbanceSection,
+    ReferenceLimitWarning,
+    Scenario,
+    SimulationSection,
+    build_robot,
+    load_scenario,
+    prepare,
+    run,
+)
+from dsc_framework.errors import SettingError
 from dsc_framework.model.robots import has_example_robot_data
 from dsc_framework.verify.checks import run_identity_checks
 
@@ -36,8 +47,8 @@ def write(tmp_path: Path, text: str, name: str = "scn.toml") -> Path:
 
 # ---------------------------------------------------------------------- the paper, generically
 def test_the_paper_through_the_generic_path_is_the_built_in_scenario() -> None:
-    built_in = prepare(Scenario(duration=2.5))
-    generic = prepare(load_scenario(EXAMPLES / "paper_as_task.toml").with_options(duration=2.5))
+    built_in = prepare(Scenario(simulation=SimulationSection(duration=2.5)))
+    generic = prepare(load_scenario(EXAMPLES / "paper_as_task.toml").with_options(simulation={"duration": 2.5}))
     for key in ("t", "q", "v", "a", "tips", "load", "load_acc", "grasp"):
         np.testing.assert_array_equal(getattr(built_in.reference, key), getattr(generic.reference, key), err_msg=key)
     assert generic.grasp is not None and built_in.grasp is not None
@@ -78,7 +89,11 @@ _PREPARED: dict[str, object] = {}
 def _prepared(case: str):  # one preparation per case for all controllers
     if case not in _PREPARED:
         scn = Scenario() if case == "paper" else load_scenario(EXAMPLES / f"{case}.toml")
-        _PREPARED[case] = prepare(scn.with_options(disturbance=UNDISTURBED, duration=DURATIONS[case]))
+        _PREPARED[case] = prepare(
+            scn.with_options(
+                simulation={"duration": DURATIONS[case]}, disturbance=DisturbanceSection.from_dict(UNDISTURBED)
+            )
+        )
     return _PREPARED[case]
 
 
@@ -138,7 +153,7 @@ def test_example_scripts_run_headless(name: str, tmp_path: Path) -> None:
     path = EXAMPLES / f"{name}.py"
     if not path.exists():  # paper_as_task has no script: the CLI runs it
         scn = load_scenario(EXAMPLES / f"{name}.toml")
-        assert run(prepare(scn.with_options(duration=0.2)), "dsc").t.size == 201
+        assert run(prepare(scn.with_options(simulation={"duration": 0.2})), "dsc").t.size == 201
         return
     # As a user runs it: a script of its own, from another folder.
     proc = subprocess.run(
@@ -278,21 +293,22 @@ duration = 0.5
     assert len(prepared.warnings) == 2
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        prepare(Scenario(duration=0.5))  # the paper's reference stays inside
+        prepare(Scenario(simulation=SimulationSection(duration=0.5)))  # the paper's reference stays inside
 
 
 def test_torque_limits_from_the_urdf(tmp_path: Path) -> None:
-    scn = Scenario(duration=0.5, torque_limit="urdf")
+    scn = Scenario(simulation=SimulationSection(duration=0.5, torque_limit="urdf"))
     prepared = prepare(scn)
     assert prepared.torque_limit == pytest.approx([2000.0] * 4)
     res = run(prepared, "dsc")
     assert res.meta["torque_limit_Nm"] == [2000.0] * 4
-    tight = run(prepare(scn.with_options(torque_limit=5.0)), "dsc")
+    tight = run(prepare(scn.with_options(simulation={"torque_limit": 5.0})), "dsc")
     assert np.abs(tight.q - tight.q_ref).max() > 10 * np.abs(res.q - res.q_ref).max()
     with pytest.raises(ConfigError, match="torque_limit: has 3 entries; the robot has nv = 4"):
-        prepare(scn.with_options(torque_limit=(1.0, 2.0, 3.0)))
-    with pytest.raises(ConfigError, match="torque_limit: must be 'none', 'urdf', or numbers > 0"):
-        Scenario(torque_limit="max")
+        prepare(scn.with_options(simulation={"torque_limit": (1.0, 2.0, 3.0)}))
+    with pytest.raises(SettingError, match="simulation.torque_limit: must be 'none', 'urdf', or numbers > 0") as err:
+        SimulationSection(torque_limit="max")
+    assert err.value.keypath == ("simulation", "torque_limit") and err.value.value == "max"
 
 
 # ---------------------------------------------------------------------- bad input
@@ -374,12 +390,12 @@ def test_a_reference_outside_the_workspace_says_when_where_and_why(tmp_path: Pat
         r"inverse kinematics failed at t = 0\.\d+ s: .*frame 'arm1_tip', target \[-0.\d+, 2\.\d+, 0\.0\] m "
         r"is out of reach: 2\.\d+ m from the chain's first joint 'arm1_joint1' at \[0\.6, 0\.0, 0\.0\], "
         r"which reaches at most 2\.4 m",
-        8,
+        6,  # [reference]: the IK's error does not say which frame's table
         "prepare",
     )
     assert "reference:" in str(err)
     # the paper's analytic chains say it too
-    bad = Scenario(duration=0.1).with_options(q_seed=(0.0, 2.6, 3.1, -2.6))
+    bad = Scenario(simulation=SimulationSection(duration=0.1)).with_options(reference={"q_seed": (0.0, 2.6, 3.1, -2.6)})
     prepare(bad)
     scn = load_scenario(
         write(
@@ -422,7 +438,7 @@ duration = 0.1
         ),
         (
             ('kind = "task"', 'kind = "trajectory"'),
-            "unknown kind 'trajectory'; valid kinds: \\['paper', 'task', 'joint'\\]",
+            "reference.kind: unknown reference kind 'trajectory'; valid: \\['paper', 'task', 'joint'\\]",
             6,
         ),
         (
@@ -493,10 +509,11 @@ xyz = [0.0, -0.6]
 [reference]
 kind = "joint"
 """
-    _fails(tmp_path, text, r"arms\[1\]: arm 'b_': xyz must be 3 finite numbers", 11)
+    err = _fails(tmp_path, text, r"robot.arms\[1\].xyz: must be a list of 3 numbers", 11)
+    assert err.key == "robot.arms[1].xyz" and err.value == [0.0, -0.6] and err.valid == "a list of 3 numbers"
     scn = load_scenario(write(tmp_path, text.replace("xyz = [0.0, -0.6]", "xyz = [0.0, -0.6, 0.0]"), "ok.toml"))
     built = build_robot(scn)
-    assert scn.robot == "dual_arm" and built.model.nv == 6
+    assert scn.robot.robot_name == "dual_arm" and built.model.nv == 6
     assert build_robot(scn).model.frame_position(
         np.array([1.0, 0, 0, 0, 1.0, 0, 0, 0]), "b_base_joint"
     ) == pytest.approx([0.0, -0.6, 0.0])
@@ -505,14 +522,15 @@ kind = "joint"
 def test_docs_describe_every_key() -> None:
     import re
 
-    from dsc_framework.config.scenario import _REFERENCE_EXTRA, _TOML_KEYS
+    from dsc_framework.config.sections import REFERENCE_SETTINGS, SECTIONS
     from dsc_framework.control import CONTROLLERS
     from dsc_framework.physics.disturbance import DISTURBANCES
     from dsc_framework.references.paths import PROFILES
     from dsc_framework.references.paths import SEGMENT_KEYS as _SEGMENT_KEYS
 
     doc = (Path(__file__).resolve().parents[1] / "docs" / "scenarios.md").read_text(encoding="utf-8")
-    keys = {k for keys in _TOML_KEYS.values() for k in keys} | set(_REFERENCE_EXTRA) | set(_TOML_KEYS)
+    keys = {f.name for cls in SECTIONS.values() for f in dataclasses.fields(cls)} | set(SECTIONS)
+    keys = (keys - {"settings", "options"}) | set(REFERENCE_SETTINGS) | {"class", "run"}
     keys |= {k for ks in _SEGMENT_KEYS.values() for k in ks} | set(_SEGMENT_KEYS) | set(PROFILES)
     keys |= set(CONTROLLERS) | set(DISTURBANCES) | {"prefix", "xyz", "rpy", "origin", "orientation", "segments"}
     for cls in CONTROLLERS.values():

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dsc_framework.config.scenario import Scenario, prepare, run
+from dsc_framework.config import Scenario, prepare, run
 from dsc_framework.simulation import native
 
 needs_compiler = pytest.mark.skipif(
@@ -49,7 +49,7 @@ def test_no_compiler_falls_back_with_one_warning(fresh_native, monkeypatch: pyte
     assert [type(w.message) for w in caught] == [native.NativeUnavailableWarning]
     assert "no C++ compiler" in str(caught[0].message)
     assert not [p for p in native.module_path().parent.glob("*.so*")]  # no empty temporary module left
-    p = prepare(Scenario(duration=0.05))
+    p = prepare(Scenario().with_options(simulation={"duration": 0.05}))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", native.NativeUnavailableWarning)
         assert run(p, "dsc").meta["engine"] == "python"

@@ -271,13 +271,13 @@ def test_the_tutorial_controllers_run(tmp_path: Path, monkeypatch: pytest.Monkey
     import dataclasses
     import re
 
-    from dsc_framework.config.scenario import Scenario, prepare, run
+    from dsc_framework.config import Scenario, prepare, run
 
     doc = (Path(__file__).resolve().parents[1] / "docs" / "controllers.md").read_text(encoding="utf-8")
     blocks = re.findall(r"```python\n(.*?)```", doc, flags=re.S)
     mod = _module(tmp_path, blocks[0] + "\n" + blocks[1])  # the PD + gravity module, then the outer law
     monkeypatch.syspath_prepend(str(tmp_path))
-    p = prepare(dataclasses.replace(Scenario(), duration=0.3))
+    p = prepare(Scenario().with_options(simulation={"duration": 0.3}))
     for cls, compiled in (("MyController", False), ("MyOuterLaw", True)):
         py, native = (run(p, f"{mod}:{cls}", engine=e) for e in ("python", "auto"))
         assert type(make_controller(f"{mod}:{cls}", p.model, DT)).compiled_inverse_dynamics is compiled

@@ -43,6 +43,8 @@ FIGURES = ("fig3_disturbance", "fig4_joints", "fig5_tip_paths", "torques", "erro
 
 def _warn(message: str) -> None:
     print(f"dsc-sim: warning: {message}", file=sys.stderr)
+#: ``run --initial`` choices (the scenario's initial modes).
+RUN_INITIAL = ["on-reference", "paper-literal", "at-rest"]
 
 
 class _Progress:
@@ -107,32 +109,32 @@ def _cmd_build_native(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from .config.scenario import Scenario, load_scenario, prepare, run
+    from .config import Scenario, load_scenario, prepare, run
     from .results import metrics as mt
 
     scn = load_scenario(args.scenario) if args.scenario else Scenario()
-    changes: dict[str, Any] = {}
+    changes: dict[str, dict[str, Any]] = {}
     if args.controller:
-        changes["controllers"] = tuple(c for arg in args.controller for c in arg.split(",") if c)
-    for opt, key in (
-        ("path", "path"),
-        ("initial", "initial"),
-        ("duration", "duration"),
-        ("control_rate", "control_rate"),
-        ("plant_load", "plant_load"),
-        ("substeps", "substeps"),
+        changes["controllers"] = {"run": tuple(c for arg in args.controller for c in arg.split(",") if c)}
+    for opt, section in (
+        ("path", "reference"),
+        ("initial", "reference"),
+        ("duration", "simulation"),
+        ("control_rate", "simulation"),
+        ("plant_load", "simulation"),
+        ("substeps", "simulation"),
     ):
         value = getattr(args, opt)
         if value is not None:
-            changes[key] = value
+            changes.setdefault(section, {})[opt] = value
     if args.disturbance_scale is not None:
-        changes["disturbance"] = {**scn.disturbance, "scale": args.disturbance_scale}
+        changes["disturbance"] = {"options": {**scn.disturbance.options, "scale": args.disturbance_scale}}
     if changes:
         scn = scn.with_options(**changes)
     out = check_folder(args.out)
     html = None if args.no_html else check_page(args.html or out / "playback.html", "--html")
     files = OutputFiles(force=args.force, warn=_warn)
-    files.claim(*(out / f"{name}.{ext}" for name in scn.controllers for ext in ("npz", "csv")), out / "metrics.json")
+    files.claim(*(out / f"{name}.{ext}" for name in scn.controllers.run for ext in ("npz", "csv")), out / "metrics.json")
     if not args.no_figures:
         files.claim(*(out / f"{name}.png" for name in FIGURES))
     if html is not None:
@@ -145,11 +147,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     engine = _engine(args.engine, args.quiet)
     results = []
     report: dict[str, Any] = {}
-    for name in scn.controllers:
+    for name in scn.controllers.run:
         res = run(prepared, name, progress=_Progress(name, not args.quiet), engine=engine)
         results.append(res)
         files.record(res.save(out / f"{name}.npz"), res.to_csv(out / f"{name}.csv"))
-        report[name] = mt.summary(res, scn.transient)
+        report[name] = mt.summary(res, scn.metrics.transient)
     if not args.no_figures:
         from .results.figures import write_figures
 
@@ -163,12 +165,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
         files.record(export_html(results, html))
         html_note = f", playback {html}"
     if not args.quiet:
-        kind = scn.reference_kind
-        ref = f"path {scn.path}" if kind == "paper" else f"{kind} reference"
+        ref, sim = scn.reference, scn.simulation
+        kind = f"path {ref.path}" if ref.kind == "paper" else f"{ref.kind} reference"
         print(
-            f"scenario: {scn.source or 'the paper (built-in)'}; {ref}, initial {scn.initial}, "
-            f"{scn.duration:g} s at {scn.control_rate:g} Hz, plant load {scn.plant_load}, "
-            f"disturbance {scn.disturbance}"
+            f"scenario: {scn.source or 'the paper (built-in)'}; {kind}, initial {ref.initial}, "
+            f"{sim.duration:g} s at {sim.control_rate:g} Hz, plant load {sim.plant_load}, "
+            f"disturbance {scn.disturbance.as_dict()}"
         )
         print(_table(report))
         print(f"wrote {out}/ (runs .npz/.csv, figures .png, metrics.json{html_note})")
@@ -285,7 +287,11 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("scenario", nargs="?", help="scenario TOML file (default: the paper's scenario)")
     r.add_argument("--controller", action="append", help="controller(s) to run: dsc, smc, ctc (repeat or comma list)")
     r.add_argument("--path", choices=["line", "arc"], help="transport path")
-    r.add_argument("--initial", choices=["on-reference", "paper-literal"], help="initial state")
+    r.add_argument(
+        "--initial",
+        choices=RUN_INITIAL,
+        help="initial state: on the reference, Table 1's theta(0) at rest (paper-literal), or at rest at q_initial",
+    )
     r.add_argument("--duration", type=float, help="duration [s]")
     r.add_argument("--control-rate", type=float, help="control rate [Hz]")
     r.add_argument("--substeps", type=int, help="RK4 steps per control period")

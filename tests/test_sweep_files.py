@@ -35,7 +35,7 @@ controller = ["dsc", "smc"]
 disturbance_scale = [0.0, 1.5]
 
 [random]
-load_mass = [0.8, 1.2]
+load_mass_factor = [0.8, 1.2]
 """
 
 
@@ -129,7 +129,7 @@ def _edit(data: bytes, line: int, column: str, value: str) -> bytes:
 @pytest.mark.parametrize(
     "column, value, match",
     [
-        ("load_mass", "1.3", r"line 3: column 'load_mass' is '1.3', but run [0-9a-f]{16} has '[0-9.]+'"),
+        ("load_mass_factor", "1.3", r"line 3: column 'load_mass_factor' is '1.3', but run [0-9a-f]{16} has '[0-9.]+'"),
         ("gains", '{"c1":1.0}', r"line 3: column 'gains' is"),
         ("max_tip_error_m", "abc", r"line 3: metric 'max_tip_error_m' is 'abc', not a number"),
         ("wall_time_s", "", r"line 3: metric 'wall_time_s' is '', not a number"),

@@ -43,6 +43,8 @@ FIGURES = ("fig3_disturbance", "fig4_joints", "fig5_tip_paths", "torques", "erro
 
 def _warn(message: str) -> None:
     print(f"dsc-sim: warning: {message}", file=sys.stderr)
+
+
 #: ``run --initial`` choices (the scenario's initial modes).
 RUN_INITIAL = ["on-reference", "paper-literal", "at-rest"]
 
@@ -69,21 +71,59 @@ class _Progress:
         sys.stderr.flush()
 
 
-def _table(metrics: dict[str, dict[str, Any]]) -> str:
-    head = (
-        f"{'ctrl':<5} {'max|e| [mrad]':>14} {'rms|e| [mrad]':>14} {'tip [mm]':>9} {'peak u [Nm]':>12} "
-        f"{'TV(u) [Nm]':>12} {'energy':>10} {'fric.use':>9} {'wall [s]':>9}"
-    )
+def _table(metrics: dict[str, dict[str, Any]], load: bool = True) -> str:
+    """The run's table: one line per controller; the columns that apply only
+    (friction use with a load, orientation with an orientation reference,
+    saturation with torque limits, slip and drop with the contact plant)."""
+
+    def finite_max(values: list[Any]) -> float:
+        nums = [v for v in values if v is not None]
+        return max(nums) if nums else float("nan")
+
+    cols: list[tuple[str, int, Any]] = [
+        ("max|e| [mrad]", 14, lambda m: f"{1e3 * max(m['max_joint_error_rad']):.3f}"),
+        ("rms|e| [mrad]", 14, lambda m: f"{1e3 * max(m['rms_joint_error_rad']):.3f}"),
+        ("tip [mm]", 9, lambda m: f"{1e3 * m['max_tip_error_m']:.3f}"),
+    ]
+    ms = list(metrics.values())
+    if any("max_orientation_error_rad" in m for m in ms):
+        cols.append(("orient [mrad]", 14, lambda m: f"{1e3 * finite_max(m.get('max_orientation_error_rad', [])):.3f}"))
+    cols += [
+        ("peak u [Nm]", 12, lambda m: f"{max(m['peak_torque_Nm']):.1f}"),
+        ("TV(u) [Nm]", 12, lambda m: f"{sum(m['torque_total_variation_Nm']):.4g}"),
+        ("energy", 10, lambda m: f"{m['control_energy']:.4g}"),
+    ]
+    if any("saturation_fraction" in m for m in ms):
+        cols.append(("sat. [%]", 9, lambda m: f"{100 * max(m.get('saturation_fraction', [0.0])):.1f}"))
+    if load:
+        cols.append(("fric.use", 9, lambda m: f"{m['max_friction_use']:.4f}"))
+    if any("max_load_slip_m" in m for m in ms):
+        cols.append(("slip [mm]", 10, lambda m: f"{1e3 * m.get('max_load_slip_m', float('nan')):.3f}"))
+        cols.append(("dropped", 9, lambda m: "no" if m.get("load_dropped") is None else f"{m['load_dropped']:.3f}s"))
+    cols.append(("wall [s]", 9, lambda m: f"{m['wall_time_s']:.2f}"))
+    width = max([4, *(len(n) for n in metrics)])
+    head = f"{'ctrl':<{width}} " + " ".join(f"{c:>{w}}" for c, w, _ in cols)
     lines = [head, "-" * len(head)]
     for name, m in metrics.items():
-        lines.append(
-            f"{name:<5} {1e3 * max(m['max_joint_error_rad']):>14.3f} {1e3 * max(m['rms_joint_error_rad']):>14.3f} "
-            f"{1e3 * m['max_tip_error_m']:>9.3f} {max(m['peak_torque_Nm']):>12.1f} "
-            f"{sum(m['torque_total_variation_Nm']):>12.4g} {m['control_energy']:>10.4g} "
-            f"{m['max_friction_use']:>9.4f} {m['wall_time_s']:>9.2f}"
-        )
-    lines.append("(max/rms over joints and the whole run; TV(u) = torque total variation summed over joints)")
+        lines.append(f"{name:<{width}} " + " ".join(f"{f(m):>{w}}" for _, w, f in cols))
+    note = "(max/rms over joints and the whole run; TV(u) = torque total variation summed over joints"
+    if any("saturation_fraction" in m for m in ms):
+        note += "; sat. = ticks at a torque limit, worst joint; peak u is the applied torque"
+    lines.append(note + ")")
     return "\n".join(lines)
+
+
+def _saturation_note(name: str, m: dict[str, Any], joints: list[str]) -> str | None:
+    """One line when a controller's torque hit a limit: the joint, how often, by how much."""
+    frac = m.get("saturation_fraction")
+    if not frac or max(frac) == 0.0:
+        return None
+    j = max(range(len(frac)), key=lambda i: frac[i])
+    joint = joints[j] if j < len(joints) else f"#{j}"
+    return (
+        f"{name}: the torque limits were hit: {joint!r} saturated {100 * frac[j]:.1f} % of the ticks, "
+        f"commanded up to {m['max_saturation_Nm']:.4g} N m beyond its limit"
+    )
 
 
 def _engine(name: str | None, quiet: bool) -> str:
@@ -134,7 +174,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     out = check_folder(args.out)
     html = None if args.no_html else check_page(args.html or out / "playback.html", "--html")
     files = OutputFiles(force=args.force, warn=_warn)
-    files.claim(*(out / f"{name}.{ext}" for name in scn.controllers.run for ext in ("npz", "csv")), out / "metrics.json")
+    files.claim(
+        *(out / f"{name}.{ext}" for name in scn.controllers.run for ext in ("npz", "csv")), out / "metrics.json"
+    )
     if not args.no_figures:
         files.claim(*(out / f"{name}.png" for name in FIGURES))
     if html is not None:
@@ -148,10 +190,17 @@ def _cmd_run(args: argparse.Namespace) -> int:
     results = []
     report: dict[str, Any] = {}
     for name in scn.controllers.run:
-        res = run(prepared, name, progress=_Progress(name, not args.quiet), engine=engine)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            res = run(prepared, name, progress=_Progress(name, not args.quiet), engine=engine)
+        for w in caught:  # slip, drop ...: one line each, naming the controller
+            _warn(f"{name}: {w.message}")
         results.append(res)
         files.record(res.save(out / f"{name}.npz"), res.to_csv(out / f"{name}.csv"))
         report[name] = mt.summary(res, scn.metrics.transient)
+        note = _saturation_note(name, report[name], res.meta.get("robot", {}).get("joint_names", []))
+        if note:
+            _warn(note)
     if not args.no_figures:
         from .results.figures import write_figures
 
@@ -172,7 +221,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             f"{sim.duration:g} s at {sim.control_rate:g} Hz, plant load {sim.plant_load}, "
             f"disturbance {scn.disturbance.as_dict()}"
         )
-        print(_table(report))
+        print(_table(report, load=prepared.grasp is not None))
         print(f"wrote {out}/ (runs .npz/.csv, figures .png, metrics.json{html_note})")
     return 0
 
@@ -278,6 +327,19 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _substeps(text: str) -> int | str:
+    """``--substeps``: "auto" or an integer >= 1."""
+    if text == "auto":
+        return text
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be 'auto' or an integer >= 1, got {text!r}")
+    return n
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="dsc-sim", description="Dynamic surface control of robots on Pinocchio.")
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
@@ -294,9 +356,13 @@ def _parser() -> argparse.ArgumentParser:
     )
     r.add_argument("--duration", type=float, help="duration [s]")
     r.add_argument("--control-rate", type=float, help="control rate [Hz]")
-    r.add_argument("--substeps", type=int, help="RK4 steps per control period")
+    r.add_argument("--substeps", type=_substeps, help="RK4 steps per control period, or 'auto' (the default)")
     r.add_argument("--disturbance-scale", type=float, help="amplitude scale of the disturbance")
-    r.add_argument("--plant-load", choices=["actual", "reference"], help="load acceleration the plant uses")
+    r.add_argument(
+        "--plant-load",
+        choices=["actual", "reference", "contact"],
+        help="the plant's load: the tips' mean acceleration, the reference's, or a body held by frictional contacts",
+    )
     r.add_argument("--out", default="results", help="output folder (default: results)")
     r.add_argument("--html", help="playback HTML file (default: OUT/playback.html)")
     r.add_argument("--no-html", action="store_true", help="do not write the playback HTML")

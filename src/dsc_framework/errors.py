@@ -244,3 +244,7 @@ class LoadEventWarning(UserWarning):
 
 class GraspWarning(UserWarning):
     """A grasp that is allowed but will not hold as planned (a safety factor below 1)."""
+
+
+class TorqueLimitWarning(UserWarning):
+    """The torque limits cannot hold the robot along its reference, or a run saturated."""

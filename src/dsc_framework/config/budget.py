@@ -61,20 +61,24 @@ def estimate_bytes(ticks: int, nq: int, nv: int, frames: int, substeps: int) -> 
     return ticks * _per_tick(nq, nv, frames, substeps)
 
 
-def check_budget(scn: Scenario, model: RobotModel, frames: int, memory: int | None = None) -> float:
+def check_budget(
+    scn: Scenario, model: RobotModel, frames: int, memory: int | None = None, substeps: int | None = None
+) -> float:
     """Refuse (:class:`ConfigError`) a run whose arrays would exceed
     :data:`MEMORY_FRACTION` of ``memory`` (default: this machine's RAM); warn
     when it would take longer than :data:`LONG_RUN_S`. Returns the estimated
     run time of one controller [s]."""
     sim = scn.simulation
+    if substeps is None:  # "auto" is resolved after the reference: 1 until then
+        substeps = 1 if sim.substeps == "auto" else int(sim.substeps)
     ticks = int(round(sim.duration * sim.control_rate)) + 1
-    per_tick = _per_tick(model.nq, model.nv, frames, sim.substeps)
+    per_tick = _per_tick(model.nq, model.nv, frames, substeps)
     limit = MEMORY_FRACTION * (machine_memory() if memory is None else memory)
     need = ticks * per_tick
     if need > limit:
         fit = int(limit // per_tick) - 1
         fewer = ""
-        if sim.substeps > 1:  # the largest substeps whose disturbance table fits
+        if substeps > 1:  # the largest substeps whose disturbance table fits
             fixed = _per_tick(model.nq, model.nv, frames, 0) - 8 * model.nv
             most = int((limit / ticks - fixed - 8 * model.nv) // (16 * model.nv))
             fewer = f", or at most {most} substeps" if most >= 1 else ""
@@ -88,10 +92,10 @@ def check_budget(scn: Scenario, model: RobotModel, frames: int, memory: int | No
             value={"duration": sim.duration, "control_rate": sim.control_rate},
             valid=f"at most {fit} control periods",
         )
-    seconds = (ticks - 1) * sim.substeps * STEP_COST_S
+    seconds = (ticks - 1) * substeps * STEP_COST_S
     if seconds > LONG_RUN_S:
         warnings.warn(
-            f"the run will take about {seconds / 60:.3g} min per controller ({ticks - 1} ticks x {sim.substeps} "
+            f"the run will take about {seconds / 60:.3g} min per controller ({ticks - 1} ticks x {substeps} "
             f"substeps x {STEP_COST_S:g} s); shorten the duration or lower the control rate or substeps",
             LongRunWarning,
             stacklevel=3,

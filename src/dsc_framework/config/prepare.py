@@ -9,11 +9,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from ..errors import DSCError, FrameNotFound, IKError, InputError, SettingError
+from ..errors import DSCError, FrameNotFound, IKError, InputError, SettingError, TorqueLimitWarning
 from ..model.reduce import default_locked_value
 from ..model.robot import RobotModel
 from ..physics.grasp import FrictionGrasp
-from ..references.trajectory import (
+from ..references import (
     JointReference,
     PaperReference,
     TaskReference,
@@ -25,6 +25,7 @@ from ..references.trajectory import (
     task_reference,
 )
 from ..simulation.loop import RunReference, tick_times
+from ..simulation.numerics import SubstepsChosen, choose_substeps, velocity_joint_names
 from .budget import check_budget
 from .build import build_robot, scenario_error
 from .checks import KeyPath
@@ -59,6 +60,7 @@ class Prepared:
     torque_limit: np.ndarray | None = None
     locked: dict[str, np.ndarray] = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
+    substeps: int = 1
 
 
 def _two_link_chains(model: RobotModel, frames: tuple[str, ...], q_seed: np.ndarray) -> list[TwoLinkIK] | None:
@@ -248,14 +250,75 @@ def prepare(scn: Scenario) -> Prepared:
             safety=load.safety,
             size=size,  # type: ignore[arg-type]
         )
+    rotations = None
+    if ref.kind == "task" and any(task.oriented):  # the tracked frames' reference orientations
+        rotations = np.where(np.array(task.oriented)[None, :, None, None], task.R, np.nan)
     reference = RunReference(
-        t=t, q=joint.q, v=joint.v, a=joint.a, tips=tips, load=load_p, load_acc=load_acc, grasp=held
+        t=t,
+        q=joint.q,
+        v=joint.v,
+        a=joint.a,
+        tips=tips,
+        load=load_p,
+        load_acc=load_acc,
+        grasp=held,
+        tip_rotations=rotations,
     )
+    substeps = resolve_substeps(scn, model, reference)
+    if substeps != 1:
+        check_budget(scn, model, len(frames), substeps=substeps)
+    limit = _torque_limit(scn, model)
+    if limit is not None:
+        check_gravity_holds(model, reference, limit)
     if ref.initial == "on-reference":
         q0, v0 = joint.q[0].copy(), joint.v[0].copy()
     else:
         q0 = _sized(scn, ref.q_initial, "q_initial", model) if ref.q_initial else seed.copy()
         v0 = np.zeros(model.nv)
-    return Prepared(
-        scn, model, grasp, reference, q0, v0, built.urdf_text, _torque_limit(scn, model), built.locked, tuple(found)
-    )
+    return Prepared(scn, model, grasp, reference, q0, v0, built.urdf_text, limit, built.locked, tuple(found), substeps)
+
+
+def _samples(reference: RunReference, count: int = 20) -> list[np.ndarray]:
+    """About ``count`` configurations spread over the reference."""
+    step = max(1, reference.q.shape[0] // count)
+    return [reference.q[k] for k in range(0, reference.q.shape[0], step)]
+
+
+def resolve_substeps(scn: Scenario, model: RobotModel, reference: RunReference) -> int:
+    """The scenario's ``substeps``, or for "auto" the fewest RK4 steps per control
+    period that keep ``model``'s fastest mode stable and accurate along the
+    reference (:func:`~dsc_framework.simulation.numerics.choose_substeps`); a
+    choice above 1 is told once (:class:`~dsc_framework.simulation.numerics.SubstepsChosen`)."""
+    sim = scn.simulation
+    if sim.substeps != "auto":
+        return int(sim.substeps)
+    try:
+        choice = choose_substeps(model, 1.0 / sim.control_rate, _samples(reference))
+    except InputError as e:
+        raise scenario_error(scn, ("simulation", "substeps"), e.message, value="auto", valid=e.valid) from None
+    if choice.substeps > 1:
+        warnings.warn(SubstepsChosen(choice.describe()), stacklevel=3)
+    return choice.substeps
+
+
+def check_gravity_holds(model: RobotModel, reference: RunReference, limit: np.ndarray) -> None:
+    """Warn (:class:`TorqueLimitWarning`, one line naming the joint, the torque
+    needed and the limit) when holding the robot against gravity somewhere along
+    the reference needs more than a joint's torque limit (the run will saturate)."""
+    worst: tuple[float, int, float] | None = None
+    for q in _samples(reference, 40):
+        g = np.abs(model.gravity_torque(q))
+        ratio = g / limit
+        j = int(np.argmax(ratio))
+        if ratio[j] > 1.0 and (worst is None or ratio[j] > worst[0]):
+            worst = (float(ratio[j]), j, float(g[j]))
+    if worst is not None:
+        _, j, need = worst
+        name = velocity_joint_names(model)[j]
+        warnings.warn(
+            TorqueLimitWarning(
+                f"holding the robot against gravity along the reference needs {need:.4g} N m at joint {name!r}, "
+                f"above its torque limit {limit[j]:.4g} N m: the run will saturate"
+            ),
+            stacklevel=3,
+        )

@@ -14,7 +14,7 @@ from ..physics.perturb import perturb_load, perturbed_model
 from ..results.result import SimulationResult
 from ..simulation.loop import Plant, simulate
 from .build import build_controller, build_disturbance, check_plant, scenario_error
-from .prepare import Prepared
+from .prepare import Prepared, resolve_substeps
 from .sections import PlantSection, plain
 from .tomlpos import config_error
 
@@ -73,13 +73,18 @@ def run(
         )
     disturbance = build_disturbance(scn, model.nv)
     plant_model, plant_grasp = plant_of(prepared, scn.plant if plant is None else plant)
+    sim = scn.simulation
     sim_plant = Plant(
         plant_model or model,
         plant_grasp or prepared.grasp,
         disturbance,
-        scn.simulation.plant_load,
+        sim.plant_load,
         torque_limit=prepared.torque_limit,
+        contact={"step": sim.contact_step} if sim.plant_load == "contact" else None,
     )
+    substeps = prepared.substeps
+    if plant_model is not None and sim.substeps == "auto":  # a perturbed plant may be stiffer
+        substeps = max(substeps, resolve_substeps(scn, plant_model, prepared.reference))
     robot_meta: dict[str, Any] = {"urdf": prepared.urdf_text}
     if prepared.locked:
         robot_meta["locked"] = {k: v.tolist() for k, v in prepared.locked.items()}
@@ -95,7 +100,7 @@ def run(
         prepared.q0,
         prepared.v0,
         tool_frames=list(scn.robot.tool_frames),
-        substeps=scn.simulation.substeps,
+        substeps=substeps,
         on_divergence=on_divergence,
         meta=meta,
         progress=progress,

@@ -20,7 +20,7 @@ from ..errors import SettingError
 from ..model.description import PAPER_ROBOT
 from ..physics.disturbance import DISTURBANCES
 from ..physics.perturb import FACTOR_FIELDS, Perturbation
-from ..references.trajectory import REFERENCE_KINDS, joint_space_reference, task_reference
+from ..references import REFERENCE_KINDS, joint_space_reference, task_reference
 from ..simulation.loop import PLANT_LOAD_MODES
 from . import checks
 
@@ -194,7 +194,7 @@ class LoadSection:
 
     Attributes:
         mass: m [kg]. mu: friction coefficient. width: d1 [m] (None: the tips'
-        distance at the grasp start). safety: squeeze safety factor (>= 1; 1 = the paper).
+        distance at the grasp start). safety: squeeze safety factor (> 0; 1 = the paper; below 1 it warns).
         size: the box (along the normal, second, third axis) [m]; empty: (width, 0.1, 0.1).
         normal: the grasp normal (from contact 2 to contact 1); empty: from the tips' references.
     """
@@ -210,7 +210,7 @@ class LoadSection:
         k = ("load",)
         checks.number(self.mass, (*k, "mass"), low=0.0, strict=True)
         checks.number(self.mu, (*k, "mu"), low=0.0, strict=True)
-        checks.number(self.safety, (*k, "safety"), low=1.0)
+        checks.number(self.safety, (*k, "safety"), low=0.0, strict=True)
         if self.width is not None:
             checks.number(self.width, (*k, "width"), low=0.0, strict=True)
         for key in ("size", "normal"):
@@ -228,23 +228,48 @@ class SimulationSection:
 
     Attributes:
         duration: [s] (our choice: 4). control_rate: [Hz] (default 1000).
-        substeps: RK4 steps per control period. plant_load: "actual" or "reference".
+        substeps: RK4 steps per control period, or "auto" (the default: the
+            fewest that keep the plant's fastest mode stable and accurate,
+            :mod:`dsc_framework.simulation.numerics`; 1 for the paper's robot).
+        plant_load: "actual", "reference" or "contact" (the load a body held by
+            frictional contacts, :mod:`dsc_framework.physics.contact`).
+        contact_step: the contact plant's time step [s] (a divisor of the control
+            period; our choice 1e-4, within 1 % of the RK4 plant's tracking
+            errors). Used with ``plant_load = "contact"`` only.
         torque_limit: None or "none" (off), "urdf" (the URDF's effort limits), or a
             number or one number per joint [N m].
     """
 
     duration: float = 4.0
     control_rate: float = 1000.0
-    substeps: int = 1
+    substeps: int | str = "auto"
     plant_load: str = "actual"
     torque_limit: Any = None
+    contact_step: float = 1e-4
 
     def __post_init__(self) -> None:
         k = ("simulation",)
         duration = checks.number(self.duration, (*k, "duration"), low=0.0, strict=True)
         rate = checks.number(self.control_rate, (*k, "control_rate"), low=0.0, strict=True)
-        checks.integer(self.substeps, (*k, "substeps"), low=1)
+        if self.substeps != "auto":
+            if isinstance(self.substeps, str):
+                raise SettingError(
+                    (*k, "substeps"),
+                    f"must be 'auto' or an integer >= 1, got {self.substeps!r}",
+                    value=self.substeps,
+                    valid="'auto' or an integer >= 1",
+                )
+            checks.integer(self.substeps, (*k, "substeps"), low=1)
         checks.choice(self.plant_load, (*k, "plant_load"), PLANT_LOAD_MODES, "plant load mode")
+        step = checks.number(self.contact_step, (*k, "contact_step"), low=0.0, strict=True)
+        per_period = 1.0 / (rate * step)
+        if round(per_period) < 1 or abs(per_period - round(per_period)) > 1e-6 * per_period:
+            raise SettingError(
+                (*k, "contact_step"),
+                f"the contact step {step:g} s does not divide the control period {1.0 / rate:g} s",
+                value=step,
+                valid=f"the period divided by a whole number, e.g. {1.0 / rate / max(1, round(per_period)):g} s",
+            )
         steps = duration * rate
         if round(steps) < 1 or abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
             raise SettingError(

@@ -28,7 +28,15 @@ import numpy as np
 from ..errors import InputError
 from ..model.robot import RobotModel
 
-__all__ = ["STEP_BUDGET", "MAX_AUTO_SUBSTEPS", "SubstepChoice", "fastest_rate", "choose_substeps"]
+__all__ = [
+    "STEP_BUDGET",
+    "MAX_AUTO_SUBSTEPS",
+    "SubstepChoice",
+    "SubstepsChosen",
+    "fastest_rate",
+    "choose_substeps",
+    "velocity_joint_names",
+]
 
 #: The largest h * lambda_max of a chosen step (our choice, see the module docstring).
 STEP_BUDGET = 1.0
@@ -37,6 +45,10 @@ RK4_REAL_LIMIT = 2.785
 #: Above this many steps per period a run is refused (it would be very slow):
 #: lower the damping, raise the control rate or give ``substeps`` explicitly.
 MAX_AUTO_SUBSTEPS = 1000
+
+
+class SubstepsChosen(UserWarning):
+    """``substeps = "auto"`` chose more than one RK4 step per control period (the message says why)."""
 
 
 @dataclass(frozen=True)
@@ -78,7 +90,7 @@ def fastest_rate(model: RobotModel, configurations: Iterable[np.ndarray]) -> tup
         return 0.0, None
     best, joint = 0.0, None
     sqrt_b = np.sqrt(np.clip(B, 0.0, None))
-    names = _velocity_joint_names(model)
+    names = velocity_joint_names(model)
     for q in configurations:
         Minv = model.minverse(np.asarray(q, dtype=float))
         # M^-1 B is similar to the symmetric B^1/2 M^-1 B^1/2: real eigenvalues >= 0.
@@ -116,7 +128,7 @@ def choose_substeps(
     return SubstepChoice(n, rate, float(period), joint)
 
 
-def _velocity_joint_names(model: RobotModel) -> list[str]:
+def velocity_joint_names(model: RobotModel) -> list[str]:
     """The joint owning each velocity coordinate."""
     names = [""] * model.nv
     pm = model.model

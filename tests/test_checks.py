@@ -42,8 +42,9 @@ def test_all_checks_pass_on_sound_models(any_robot: RobotModel) -> None:
 def test_energy_check_sees_gravity_exchange(planar_arm: RobotModel) -> None:
     # with gravity in the arm's plane the potential energy changes: the check is not trivial
     r = _by_name(run_identity_checks(planar_arm, n_states=3))["energy_conservation"]
-    assert r.passed and r.worst_error < 1e-9
-    assert "RK4" in r.detail
+    # RK4 is fourth order: halving the step divides the energy error by about 16
+    assert r.passed and 1.0 / 32.0 < r.worst_error < 1.0 / 8.0
+    assert "RK4" in r.detail and "fourth-order" in r.detail
 
 
 def test_checks_are_reproducible(paper_robot: RobotModel) -> None:

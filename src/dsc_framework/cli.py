@@ -5,6 +5,8 @@ Subcommands:
                            controllers, prints a comparison table, writes runs,
                            figures, metrics.json and the playback HTML
   check-model URDF         summary of a URDF and the model identities at random states
+                           (--against mujoco: M, bias, gravity, Jacobians against MuJoCo's)
+  frames ROBOT             every frame's world position and orientation (--q, --scenario)
   export-html RUN FILE     a saved run's self-contained HTML playback
   play RUN [RUN ...]       live meshcat playback of saved runs
   sweep FILE.toml          many runs in parallel (local processes or dask), results
@@ -166,19 +168,85 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_check_model(args: argparse.Namespace) -> int:
+def _load_robot(spec: str, free_flyer: bool) -> Any:
+    """A robot spec as a RobotModel, on a free-flyer root joint if asked."""
+    import pinocchio as pin
+
     from .model.robot import RobotModel
     from .model.robots import resolve_robot
-    from .verify.checks import format_report, model_summary, run_identity_checks
 
-    source = resolve_robot(args.urdf)
-    robot = RobotModel.from_urdf(source.text())
+    source = resolve_robot(spec)
+    robot = RobotModel.from_urdf(source.text(), root_joint=pin.JointModelFreeFlyer() if free_flyer else None)
+    return RobotModel(robot.model, name=robot.name, source=str(source.path))
+
+
+def _cmd_check_model(args: argparse.Namespace) -> int:
+    from .verify.checks import conditioning_line, format_report, model_summary, run_identity_checks
+
+    if args.against == "mujoco":
+        from .verify import mujoco as mj
+
+        if not mj.available():
+            print(f"dsc-sim: {mj.INSTALL_HINT}", file=sys.stderr)
+            return 2
+        report = mj.compare(args.urdf, n_states=args.states, seed=args.seed, free_flyer=args.free_flyer)
+        print(report.text())
+        return 0 if report.passed else 1
+    robot = _load_robot(args.urdf, args.free_flyer)
     print(model_summary(robot))
+    print(conditioning_line(robot, n_states=args.states, seed=args.seed))
+    t0 = time.perf_counter()
     results = run_identity_checks(robot, n_states=args.states, seed=args.seed)
     print(format_report(results))
     ok = all(r.passed for r in results)
     print("all model identities hold" if ok else "SOME MODEL IDENTITIES FAIL: do not trust a controller on this model")
+    print(f"checks took {time.perf_counter() - t0:.2f} s")
     return 0 if ok else 1
+
+
+def _parse_q(text: Sequence[str], nq: int, robot_name: str) -> Any:
+    """--q values (numbers separated by spaces or commas) as an array of nq numbers."""
+    import numpy as np
+
+    from .errors import InputError
+
+    items = [x for arg in text for x in arg.replace(",", " ").split()]
+    valid = f"{nq} numbers (nq of robot {robot_name!r})"
+    try:
+        q = np.array([float(x) for x in items])
+    except ValueError:
+        raise InputError(f"--q must be {valid}, got {' '.join(items)!r}", key="q", value=items, valid=valid) from None
+    if q.shape != (nq,) or not np.all(np.isfinite(q)):
+        raise InputError(
+            f"--q must be {valid} (finite), got {len(items)}: {' '.join(items)}", key="q", value=items, valid=valid
+        )
+    return q
+
+
+def _cmd_frames(args: argparse.Namespace) -> int:
+    from .errors import InputError
+    from .verify.describe import frame_table
+
+    if args.scenario:
+        if args.robot or args.free_flyer:
+            raise InputError("frames: give a robot or --scenario, not both", key="robot", value=args.robot)
+        from .config.scenario import build_robot, load_scenario
+
+        scn = load_scenario(args.scenario)
+        robot = build_robot(scn).model
+        where = "q_seed of the scenario" if scn.q_seed else "neutral configuration"
+        q = robot.check_q(scn.q_seed) if scn.q_seed else robot.neutral()
+    elif args.robot:
+        robot = _load_robot(args.robot, args.free_flyer)
+        q, where = robot.neutral(), "neutral configuration"
+    else:
+        raise InputError("frames: give a robot (URDF, shipped name or example-robot-data:NAME) or --scenario FILE")
+    if args.q is not None:
+        q, where = _parse_q(args.q, robot.nq, robot.name), "--q"
+    print(f"robot {robot.name!r}: {len(robot.frame_names)} frames at q = {' '.join(f'{x:.6g}' for x in q)} ({where})")
+    print("world placements; orientation roll pitch yaw: R = Rz(yaw) Ry(pitch) Rx(roll), the URDF's convention")
+    print(frame_table(robot, q))
+    return 0
 
 
 def _cmd_export_html(args: argparse.Namespace) -> int:
@@ -282,7 +350,20 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("urdf", help="URDF file, shipped robot name, or example-robot-data:NAME")
     c.add_argument("--states", type=int, default=20, help="random states to check (default 20)")
     c.add_argument("--seed", type=int, default=0, help="random seed")
+    c.add_argument("--free-flyer", action="store_true", help="put the robot on a free-flyer root joint")
+    c.add_argument(
+        "--against",
+        choices=["mujoco"],
+        help="compare M, bias forces, gravity and end-link Jacobians with another engine's (needs mujoco)",
+    )
     c.set_defaults(func=_cmd_check_model)
+
+    fr = sub.add_parser("frames", help="every frame's world position and orientation at a configuration")
+    fr.add_argument("robot", nargs="?", help="URDF file, shipped robot name, or example-robot-data:NAME")
+    fr.add_argument("--q", nargs="+", help="configuration: nq numbers (default: neutral, or the scenario's q_seed)")
+    fr.add_argument("--scenario", help="scenario TOML file: its (controlled) robot at its q_seed")
+    fr.add_argument("--free-flyer", action="store_true", help="put the robot on a free-flyer root joint")
+    fr.set_defaults(func=_cmd_frames)
 
     e = sub.add_parser("export-html", help="write a saved run's self-contained HTML playback")
     e.add_argument("run", nargs="+", help="saved run file(s) (.npz); several are shown side by side")

@@ -4,6 +4,12 @@ r"""Model identity checks for any :class:`~dsc_framework.model.RobotModel`.
 :func:`run_identity_checks`. Each check evaluates one identity of rigid-body
 dynamics at random states (seeded, so a run is reproducible):
 
+* ``inertias_physical``: every body's inertia is physically possible: mass > 0
+  (or a massless frame: mass 0 and no rotational inertia), the rotational
+  inertia about the centre of mass positive definite and its principal moments
+  obeying the triangle inequality I1 + I2 >= I3. Checked on the bodies the
+  dynamics use (links merged by fixed joints); a link that breaks it alone but
+  is merged into a sound body is named in the detail, not failed;
 * ``mass_matrix_symmetric``: M built column by column from RNEA,
   M e_i = RNEA(q, 0, e_i) - RNEA(q, 0, 0), is symmetric;
 * ``crba_equals_rnea_columns``: that M equals :meth:`RobotModel.mass_matrix` (CRBA);
@@ -24,11 +30,16 @@ dynamics at random states (seeded, so a run is reproducible):
 * ``integrate_difference_round_trip``: difference(q, q (+) dv) = dv
   (for nq != nv: continuous joints, free flyers);
 * ``energy_conservation``: with zero net joint torque (the torque B v cancels
-  the joint damping) a fine Runge-Kutta integration on the configuration
-  manifold keeps kinetic + potential energy constant.
+  the joint damping) the energy error of a Runge-Kutta integration on the
+  configuration manifold converges to zero at fourth order, with a step chosen
+  from the model's fastest dynamics (:mod:`.energy`).
 
 Errors are relative to the size of the terms compared (each check's
-``detail`` says to what); a check that raises, or meets non-finite numbers,
+``detail`` says to what). Where rounding grows with the model's conditioning
+the tolerance says so: forward dynamics and energy scale with cond(M) (the
+report's first line gives cond(M), |M| and |g| over the states); torque
+comparisons have floors of the model's own torque scale (max |M| |v|^2 and
+the weight times 1 mm). A check that raises, or meets non-finite numbers,
 fails with the reason instead of propagating the exception. Nothing here
 prints: :func:`format_report` returns text.
 """
@@ -45,10 +56,22 @@ import pinocchio as pin
 
 from ..errors import InputError
 from ..model.robot import RobotModel
+from .describe import model_summary, tool_frames
+from .energy import CONVERGED_RATIO, STEPS, energy_trial
+from .inertia import inertia_faults
 
-__all__ = ["CHECK_NAMES", "CheckResult", "format_report", "model_summary", "run_identity_checks", "tool_frames"]
+__all__ = [
+    "CHECK_NAMES",
+    "CheckResult",
+    "conditioning_line",
+    "format_report",
+    "model_summary",
+    "run_identity_checks",
+    "tool_frames",
+]
 
 _TINY = np.finfo(float).tiny
+_EPS = float(np.finfo(float).eps)
 
 
 @dataclass(frozen=True)
@@ -75,64 +98,6 @@ class CheckResult:
     bound: str = "max"
 
 
-# ---------------------------------------------------------------- summary
-def tool_frames(robot: RobotModel) -> list[str]:
-    """Names of the tool-like frames: leaf frames (no other frame hangs off
-    them) of type BODY or OP_FRAME that move (their parent joint is not the
-    universe)."""
-    model = robot.model
-    parents = {int(f.parentFrame) for i, f in enumerate(model.frames) if int(f.parentFrame) != i}
-    return [
-        f.name
-        for i, f in enumerate(model.frames)
-        if i not in parents and f.type in (pin.FrameType.BODY, pin.FrameType.OP_FRAME) and f.parentJoint != 0
-    ]
-
-
-def _fmt(values: np.ndarray) -> str:
-    """Compact text for a few numbers (inf printed as inf)."""
-    return "[" + ", ".join(f"{x:.4g}" for x in np.asarray(values, dtype=float)) + "]"
-
-
-def model_summary(robot: RobotModel) -> str:
-    """A human-readable description of the model: sizes, joints (type, share
-    of q and v, limits [rad or m, rad/s or m/s, N m or N], damping
-    [N m s/rad]), frames, link masses [kg], total mass (moving bodies, and
-    those welded to the world) and gravity [m/s^2]."""
-    model = robot.model
-    lines = [f"robot {robot.name!r} (source: {robot.source})"]
-    relation = "nq == nv" if robot.nq == robot.nv else "nq != nv: use integrate/difference, not q + v dt"
-    lines.append(f"  nq = {robot.nq}, nv = {robot.nv} ({relation})")
-    lines.append(f"  gravity [m/s^2]: {_fmt(robot.gravity)}")
-    lines.append(f"  joints ({model.njoints - 1}):")
-    for jid in range(1, model.njoints):
-        j = model.joints[jid]
-        iq, nq, iv, nv = j.idx_q, j.nq, j.idx_v, j.nv
-        kind = j.shortname().replace("JointModel", "")
-        lines.append(
-            f"    {model.names[jid]}: {kind}, q[{iq}:{iq + nq}] (nq {nq}), v[{iv}:{iv + nv}] (nv {nv}), "
-            f"position {_fmt(robot.lower_limits[iq : iq + nq])}..{_fmt(robot.upper_limits[iq : iq + nq])}, "
-            f"velocity limit {_fmt(robot.velocity_limits[iv : iv + nv])}, "
-            f"effort limit {_fmt(robot.effort_limits[iv : iv + nv])}, "
-            f"damping {_fmt(robot.damping[iv : iv + nv])}"
-        )
-    names = robot.frame_names
-    lines.append(f"  frames ({len(names)}): {', '.join(names)}")
-    tools = tool_frames(robot)
-    lines.append(f"  tool-like leaf frames: {', '.join(tools) if tools else '(none)'}")
-    masses = robot.link_masses()
-    lines.append("  body masses per joint [kg]: " + ", ".join(f"{k} {m:.4g}" for k, m in masses.items()))
-    massless = [k for k, m in masses.items() if m <= 0.0]
-    if massless:
-        lines.append(f"  WARNING: massless moving bodies: {', '.join(massless)}")
-    fixed = float(model.inertias[0].mass)  # bodies welded to the world (Pinocchio's joint 0)
-    lines.append(
-        f"  total mass [kg]: {pin.computeTotalMass(model):.6g} moving"
-        + (f", plus {fixed:.6g} fixed to the world" if fixed > 0.0 else "")
-    )
-    return "\n".join(lines)
-
-
 # ---------------------------------------------------------------- random states
 @dataclass(frozen=True)
 class _State:
@@ -143,15 +108,33 @@ class _State:
     wrenches: dict[str, np.ndarray]
 
 
+def _sampling_robot(robot: RobotModel) -> RobotModel:
+    """The robot with empty position ranges (upper <= lower, as URDFs write for
+    "no limits": lower = upper = 0) widened to [-pi, pi], so random states move
+    every joint (our choice)."""
+    model = pin.Model(robot.model)
+    lo, hi = np.array(model.lowerPositionLimit), np.array(model.upperPositionLimit)
+    for j in model.joints[1:]:
+        if j.nq == j.nv:
+            s = slice(j.idx_q, j.idx_q + j.nq)
+            empty = ~(hi[s] > lo[s])
+            lo[s] = np.where(empty, -np.pi, lo[s])
+            hi[s] = np.where(empty, np.pi, hi[s])
+    model.lowerPositionLimit, model.upperPositionLimit = lo, hi
+    return RobotModel(model, name=robot.name, source=robot.source)
+
+
 def _random_states(robot: RobotModel, n: int, seed: int) -> list[_State]:
-    """n random states: q within limits, v, a, dv uniform in [-1, 1] per
-    coordinate, and wrenches (3- or 6-vectors, up to 10 N / 10 N m) at up to
-    three distinct random frames."""
+    """n random states: q within limits (empty ranges widened, see
+    :func:`_sampling_robot`), v, a, dv uniform in [-1, 1] per coordinate, and
+    wrenches (3- or 6-vectors, up to 10 N / 10 N m) at up to three distinct
+    random frames."""
     rng = np.random.default_rng(seed)
     names = list(dict.fromkeys(robot.frame_names))
+    sampler = _sampling_robot(robot)
     states = []
     for _ in range(n):
-        q = robot.random_configuration(rng)
+        q = sampler.random_configuration(rng)
         v, a, dv = (rng.uniform(-1.0, 1.0, robot.nv) for _ in range(3))
         chosen = rng.choice(len(names), size=min(3, len(names)), replace=False)
         wrenches = {names[i]: rng.uniform(-10.0, 10.0, 3 if rng.random() < 0.5 else 6) for i in chosen}
@@ -238,27 +221,50 @@ def _check_rnea(robot: RobotModel, states: list[_State]) -> CheckResult:
     )
 
 
+def _torque_floor(robot: RobotModel, s: _State) -> float:
+    """1e-3 of the model's own torque scale at a state, max |M| |v|^2 + weight x 1 m
+    [N m]: the floor of a torque comparison whose terms vanish (our choice)."""
+    weight = pin.computeTotalMass(robot.model) * float(np.linalg.norm(robot.gravity))
+    return 1e-3 * (float(np.abs(robot.mass_matrix(s.q)).max()) * float(s.v @ s.v) + weight)
+
+
 def _check_coriolis(robot: RobotModel, states: list[_State]) -> CheckResult:
     errs = []
     for s in states:
         Cv = robot.coriolis_matrix(s.q, s.v) @ s.v
         g = robot.gravity_torque(s.q)
         nle = robot.nle(s.q, s.v)
-        errs.append(_rel(np.linalg.norm(Cv + g - nle), np.linalg.norm(Cv) + np.linalg.norm(g)))
-    return _result("coriolis_matrix_consistent", errs, 1e-10, f"|C v + g - nle| / (|C v| + |g|), {len(states)} states")
+        scale = np.linalg.norm(Cv) + np.linalg.norm(g) + _torque_floor(robot, s)
+        errs.append(_rel(np.linalg.norm(Cv + g - nle), scale))
+    return _result(
+        "coriolis_matrix_consistent",
+        errs,
+        1e-10,
+        f"|C v + g - nle| / (|C v| + |g| + 1e-3 (max|M| |v|^2 + weight x 1 m)), {len(states)} states",
+    )
+
+
+def _cond(robot: RobotModel, q: np.ndarray) -> float:
+    eig = np.linalg.eigvalsh(robot.mass_matrix(q))
+    return float(eig[-1] / max(eig[0], _TINY))
 
 
 def _check_forward_inverse(robot: RobotModel, states: list[_State]) -> CheckResult:
     errs = []
+    cond = max(_cond(robot, s.q) for s in states)
     for s in states:
         tau = robot.inverse_dynamics(s.q, s.v, s.a, s.wrenches)
         a = robot.forward_dynamics(s.q, s.v, tau, s.wrenches)
         errs.append(_rel(np.linalg.norm(a - s.a), np.linalg.norm(s.a)))
+    # a backward-stable solve with M loses up to nv eps cond(M) (Higham); 10x margin, and a 1e-9 floor
+    # for the rounding of the torques themselves (our choices)
+    tol = 1e-9 + 10.0 * robot.nv * _EPS * cond
     return _result(
         "forward_inverts_inverse",
         errs,
-        1e-8,
-        f"|ABA(q, v, RNEA(q, v, a, w), w) - a| / |a| with wrenches at random frames, {len(states)} states",
+        tol,
+        f"|ABA(q, v, RNEA(q, v, a, w), w) - a| / |a| with wrenches at random frames, {len(states)} states; "
+        f"tolerance 1e-9 + 10 nv eps cond(M), max cond(M) = {cond:.3g}",
     )
 
 
@@ -269,7 +275,7 @@ def _check_wrench(robot: RobotModel, states: list[_State]) -> CheckResult:
         ref = np.zeros(robot.nv)
         scale = 0.0
         for name, w in s.wrenches.items():
-            J = robot.frame_jacobian(s.q, name)
+            J = np.reshape(robot.frame_jacobian(s.q, name), (6, robot.nv))
             w6 = np.concatenate([w, np.zeros(6 - w.size)])
             ref += J.T @ w6
             scale += float(np.linalg.norm(J) * np.linalg.norm(w6))
@@ -296,13 +302,14 @@ def _check_skew(robot: RobotModel, states: list[_State]) -> CheckResult:
         Md = _mdot(robot, s.q, s.v, eps)
         C = robot.coriolis_matrix(s.q, s.v)
         N = Md - 2.0 * C
-        scale = np.abs(Md).max() + 2.0 * np.abs(C).max() + 1e-9 * np.abs(robot.mass_matrix(s.q)).max()
+        # + max|M| |v|: the size dM/dt takes when M changes by its own size per radian (our floor)
+        scale = np.abs(Md).max() + 2.0 * np.abs(C).max() + np.abs(robot.mass_matrix(s.q)).max() * np.abs(s.v).max()
         errs.append(_rel(np.abs(N + N.T).max(), scale))
     return _result(
         "mdot_minus_2c_skew",
         errs,
         1e-6,
-        f"max |N + N^T| / (max |Mdot| + 2 max |C|), N = Mdot - 2C, Mdot by central differences "
+        f"max |N + N^T| / (max |Mdot| + 2 max |C| + max |M| max |v|), N = Mdot - 2C, Mdot by central differences "
         f"(step {eps:g} s), {len(states)} states",
     )
 
@@ -315,7 +322,7 @@ def _check_jacobian(robot: RobotModel, states: list[_State]) -> CheckResult:
         qp, qm = robot.integrate(s.q, eps * s.dv), robot.integrate(s.q, -eps * s.dv)
         scale_v = np.linalg.norm(s.dv)
         for name in names:
-            J = robot.frame_jacobian(s.q, name)
+            J = np.reshape(robot.frame_jacobian(s.q, name), (6, robot.nv))  # (6,) when nv = 1
             Pp, Pm = robot.frame_placement(qp, name), robot.frame_placement(qm, name)
             lin = (Pp.translation - Pm.translation) / (2.0 * eps)
             ang = pin.log3(Pp.rotation @ Pm.rotation.T) / (2.0 * eps)
@@ -378,66 +385,49 @@ def _check_round_trip(robot: RobotModel, states: list[_State]) -> CheckResult:
     )
 
 
-def _energy(robot: RobotModel, q: np.ndarray, v: np.ndarray) -> tuple[float, float]:
-    return robot.kinetic_energy(q, v), robot.potential_energy(q)
+def _check_energy(robot: RobotModel, states: list[_State]) -> CheckResult:
+    trials = [energy_trial(robot, s.q, s.v) for s in states]
+    worst = _worst([t.ratio for t in trials])
+    steps = [t.step for t in trials]
+    detail = (
+        f"RK4 energy error at step h/2 over that at step h, zero net torque (1/16: fourth-order convergence to "
+        f"exact conservation; 0: already at the rounding floor; about 1: energy not conserved); h/2 from "
+        f"{min(steps):.3g} to {max(steps):.3g} s (0.05 / the fastest rate, {STEPS} steps of h), largest drift "
+        f"{_worst([t.drift for t in trials]):.2e} of the energy exchanged, rounding floor up to "
+        f"{_worst([t.floor for t in trials]):.2e} (100 eps (nv cond(M) + |E| / exchanged), max cond(M) = "
+        f"{_worst([t.cond for t in trials]):.3g}), {len(states)} states"
+    )
+    return CheckResult("energy_conservation", bool(worst <= CONVERGED_RATIO), worst, CONVERGED_RATIO, detail)
 
 
-def _rk4_step(robot: RobotModel, q: np.ndarray, v: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-    r"""One Runge-Kutta-Munthe-Kaas step of q' = v, v' = a(q, v) with zero net torque.
-
-    The configuration is written q = q0 (+) xi with xi in the tangent space at
-    q0; xi' = (d(q0 (+) xi)/d xi)^-1 v makes the classical RK4 coefficients
-    fourth-order on the manifold too (free flyers, spherical joints).
-    """
-
-    def accel(qs: np.ndarray, vs: np.ndarray) -> np.ndarray:
-        # tau = B v cancels the joint damping the model adds: zero net torque
-        return robot.forward_dynamics(qs, vs, robot.damping * vs)
-
-    def xi_dot(xi: np.ndarray, vs: np.ndarray) -> np.ndarray:
-        Jxi = pin.dIntegrate(robot.model, q, xi, pin.ArgumentPosition.ARG1)
-        return np.linalg.solve(Jxi, vs)
-
-    xi1 = np.zeros(robot.nv)
-    k1x, k1v = v, accel(q, v)
-    xi2, v2 = 0.5 * h * k1x, v + 0.5 * h * k1v
-    k2x, k2v = xi_dot(xi2, v2), accel(robot.integrate(q, xi2), v2)
-    xi3, v3 = 0.5 * h * k2x, v + 0.5 * h * k2v
-    k3x, k3v = xi_dot(xi3, v3), accel(robot.integrate(q, xi3), v3)
-    xi4, v4 = h * k3x, v + h * k3v
-    k4x, k4v = xi_dot(xi4, v4), accel(robot.integrate(q, xi4), v4)
-    xi = xi1 + h / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
-    return robot.integrate(q, xi), v + h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
+def _check_inertias(robot: RobotModel, states: list[_State]) -> CheckResult:
+    faults, notes = inertia_faults(robot)
+    if faults:
+        detail = "impossible inertia: " + "; ".join(faults)
+    else:
+        n = robot.model.njoints - 1
+        detail = f"mass > 0, inertia positive (semi-)definite, triangle inequality: all {n} moving bodies"
+        if notes:
+            detail += " (note, links merged into sound bodies by fixed joints: " + "; ".join(notes) + ")"
+    return CheckResult("inertias_physical", not faults, float(len(faults)), 0.0, detail)
 
 
-def _check_energy(robot: RobotModel, states: list[_State], duration: float = 0.2, dt: float = 1e-3) -> CheckResult:
-    tol = 1e-7
-    steps = max(1, round(duration / dt))
-    errs = []
-    for s in states:
-        q, v = s.q, s.v
-        ke0, pe0 = _energy(robot, q, v)
-        drift, ke_max, pe_span = 0.0, ke0, 0.0
-        for _ in range(steps):
-            q, v = _rk4_step(robot, q, v, dt)
-            ke, pe = _energy(robot, q, v)
-            if not (math.isfinite(ke) and math.isfinite(pe)):
-                drift = math.nan
-                break
-            drift = max(drift, abs(ke + pe - ke0 - pe0))
-            ke_max, pe_span = max(ke_max, ke), max(pe_span, abs(pe - pe0))
-        errs.append(_rel(drift, ke_max + pe_span))
-    return _result(
-        "energy_conservation",
-        errs,
-        tol,
-        f"max |E(t) - E(0)| / (max KE + max |PE - PE(0)|), RK4 with dt = {dt:g} s over {steps * dt:g} s, "
-        f"zero net torque, {len(states)} states",
+def conditioning_line(robot: RobotModel, n_states: int = 20, seed: int = 0) -> str:
+    """One line: the largest cond(M), max |M| and |g| over the random states
+    :func:`run_identity_checks` uses, which some tolerances are scaled by."""
+    states = _random_states(robot, n_states, seed)
+    cond = max(_cond(robot, s.q) for s in states)
+    m_max = max(float(np.abs(robot.mass_matrix(s.q)).max()) for s in states)
+    g_max = max(float(np.linalg.norm(robot.gravity_torque(s.q))) for s in states)
+    return (
+        f"conditioning over {n_states} states: cond(M) up to {cond:.3g}, max |M| {m_max:.3g} [kg m^2 or kg], "
+        f"|g(q)| up to {g_max:.3g} [N m or N]; forward-dynamics and energy tolerances scale with cond(M)"
     )
 
 
 _CHECKS: tuple[tuple[str, Callable[[RobotModel, list[_State]], CheckResult], bool], ...] = (
     # (name, function, needs an invertible M)
+    ("inertias_physical", _check_inertias, False),
     ("mass_matrix_symmetric", _check_symmetric, False),
     ("crba_equals_rnea_columns", _check_crba, False),
     ("mass_matrix_positive_definite", _check_positive_definite, False),

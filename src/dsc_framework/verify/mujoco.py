@@ -135,6 +135,16 @@ def _load_mujoco(text: str):  # type: ignore[no-untyped-def]
     return model
 
 
+def _full_mass_matrix(mj, data, out: np.ndarray) -> None:  # type: ignore[no-untyped-def]
+    """MuJoCo's dense M into ``out``: ``mj_fullM(m, d, dst)`` since MuJoCo 3.3, ``(m, dst, d.qM)`` before."""
+    import mujoco
+
+    if hasattr(data, "qM"):
+        mujoco.mj_fullM(mj, out, data.qM)
+    else:
+        mujoco.mj_fullM(mj, data, out)
+
+
 def _joint_map(robot: RobotModel, mj) -> list[tuple[int, int, int, int, int]]:  # type: ignore[no-untyped-def]
     """Per Pinocchio joint: (idx_q, nq, idx_v, MuJoCo qpos address, MuJoCo DOF address)."""
     import mujoco
@@ -207,7 +217,7 @@ def compare(
             data.qvel[dof] = v[iv]
         mujoco.mj_forward(mj, data)
         M_mj = np.zeros((mj.nv, mj.nv))
-        mujoco.mj_fullM(mj, M_mj, data.qM if hasattr(data, "qM") else data.M)
+        _full_mass_matrix(mj, data, M_mj)
         M_mj = M_mj[np.ix_(perm, perm)]
         bias_mj = np.array(data.qfrc_bias)[perm]
         M = robot.mass_matrix(q)

@@ -10,9 +10,11 @@ import numpy as np
 import pytest
 
 from dsc_framework import InputError, RobotModel
+from dsc_framework.model.robots import has_example_robot_data, resolve_robot
 from dsc_framework.verify.checks import (
     CHECK_NAMES,
     CheckResult,
+    conditioning_line,
     format_report,
     model_summary,
     run_identity_checks,
@@ -166,4 +168,109 @@ def test_default_run_on_paper_robot(paper_robot: RobotModel) -> None:
     results = run_identity_checks(paper_robot)
     assert all(r.passed for r in results), format_report(results)
     assert "20 states" in _by_name(results)["rnea_equals_M_a_plus_nle"].detail
-    assert format_report(results).endswith(f"{len(CHECK_NAMES)} of {len(CHECK_NAMES)} checks passed")
+    assert f"\n{len(CHECK_NAMES)} of {len(CHECK_NAMES)} checks passed\nslowest check: " in format_report(results)
+
+
+# ---------------------------------------------------------------- any robot: one joint, many, bad inertias
+needs_erd = pytest.mark.skipif(
+    not has_example_robot_data(), reason="needs the optional example-robot-data: pip install 'dsc_framework[robots]'"
+)
+
+ONE_JOINT_URDF = """<robot name="one_joint"><link name="base"/>
+  <joint name="hinge" type="revolute"><parent link="base"/><child link="arm"/><axis xyz="0 1 0"/>
+    <limit lower="-2" upper="2" effort="5" velocity="3"/><dynamics damping="0.1"/></joint>
+  <link name="arm"><inertial><origin xyz="0.2 0 0"/><mass value="1"/>
+    <inertia ixx="0.001" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="tip_joint" type="fixed"><parent link="arm"/><child link="tip"/><origin xyz="0.4 0 0"/></joint>
+  <link name="tip"/></robot>"""
+
+BAD_INERTIA_URDF = """<robot name="bad"><link name="base"/>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="good_link"/><axis xyz="0 0 1"/>
+    <limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+  <link name="good_link"><inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/>
+  </inertial></link>
+  <joint name="j2" type="revolute"><parent link="good_link"/><child link="bad_link"/><origin xyz="0.3 0 0"/>
+    <axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+  <link name="bad_link"><inertial><origin xyz="0.1 0 0"/><mass value="{mass}"/>
+    <inertia ixx="{ixx}" iyy="{iyy}" izz="{izz}" ixy="0" ixz="0" iyz="0"/></inertial></link></robot>"""
+
+
+def test_every_check_runs_on_a_one_joint_robot() -> None:
+    robot = RobotModel.from_urdf(ONE_JOINT_URDF)
+    results = run_identity_checks(robot, n_states=4)
+    assert all(r.passed for r in results), format_report(results)
+    jac = _by_name(results)["jacobian_finite_difference"]
+    assert jac.worst_error < 1e-8 and "frames x 4 states" in jac.detail
+
+
+def test_empty_position_ranges_are_sampled(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    # lower = upper = 0 means "no limits" in many URDFs: the states must still move the joint,
+    # else dM/dt and C vanish together and the skew check compares rounding noise
+    text = ONE_JOINT_URDF.replace('lower="-2" upper="2"', 'lower="0" upper="0"')
+    results = run_identity_checks(RobotModel.from_urdf(text), n_states=4)
+    assert all(r.passed for r in results), format_report(results)
+
+
+@pytest.mark.parametrize(
+    ("mass", "moments", "why"),
+    [
+        (1.0, (0.001, 0.001, 0.01), "triangle inequality"),
+        (1.0, (-0.01, 0.02, 0.02), "not positive (semi-)definite"),
+        (-1.0, (0.01, 0.01, 0.01), "mass -1 kg"),
+        (0.0, (0.01, 0.01, 0.01), "mass 0 kg"),
+    ],
+)
+def test_impossible_inertia_fails_naming_the_link(mass: float, moments: tuple[float, ...], why: str) -> None:
+    text = BAD_INERTIA_URDF.format(mass=mass, ixx=moments[0], iyy=moments[1], izz=moments[2])
+    results = _by_name(run_identity_checks(RobotModel.from_urdf(text), n_states=2))
+    r = results["inertias_physical"]
+    assert not r.passed and r.worst_error == 1.0
+    assert "body of joint j2 (links bad_link)" in r.detail and why in r.detail
+    assert "good_link" not in r.detail
+
+
+def test_sound_and_point_mass_inertias_pass() -> None:
+    # a rod's moments sit on the triangle inequality (0 + I = I); a point mass has none
+    for moments in ((0.0, 0.01, 0.01), (0.0, 0.0, 0.0), (0.003, 0.004, 0.005)):
+        text = BAD_INERTIA_URDF.format(mass=0.5, ixx=moments[0], iyy=moments[1], izz=moments[2])
+        r = _by_name(run_identity_checks(RobotModel.from_urdf(text), n_states=1))["inertias_physical"]
+        assert r.passed, r.detail
+
+
+def test_continuous_joints_print_as_continuous(spatial_arm: RobotModel) -> None:
+    text = model_summary(spatial_arm)
+    assert "yaw: RUBZ, q[0:2] (nq 2), v[0:1] (nv 1), position continuous," in text
+    assert "1.01" not in text
+
+
+def test_tolerances_say_what_they_scale_with(spatial_arm: RobotModel) -> None:
+    results = _by_name(run_identity_checks(spatial_arm, n_states=3))
+    fi = results["forward_inverts_inverse"]
+    assert "10 nv eps cond(M)" in fi.detail and fi.tolerance > 1e-9
+    assert "cond(M)" in results["energy_conservation"].detail
+    line = conditioning_line(spatial_arm, n_states=3)
+    assert line.startswith("conditioning over 3 states: cond(M) up to ") and "scale with cond(M)" in line
+    assert all(r.seconds >= 0.0 for r in results.values())
+    assert "slowest check: " in format_report(list(results.values()))
+
+
+def _erd(name: str) -> RobotModel:
+    return RobotModel.from_urdf(resolve_robot(f"example-robot-data:{name}").text())
+
+
+@needs_erd
+@pytest.mark.parametrize("name", ["kinova", "so100", "double_pendulum", "double_pendulum_continuous"])
+def test_representative_robots_pass(name: str) -> None:
+    # the four that gave false alarms with a fixed RK4 step and fixed tolerances
+    robot = _erd(name)
+    for seed in (0, 1):
+        results = run_identity_checks(robot, n_states=5, seed=seed)
+        assert all(r.passed for r in results), format_report(results)
+
+
+@needs_erd
+def test_a_real_robot_with_impossible_inertias_fails() -> None:
+    robot = _erd("romeo_description/urdf/romeo_small.urdf")
+    r = _by_name(run_identity_checks(robot, n_states=2))["inertias_physical"]
+    assert not r.passed and r.worst_error == 2.0
+    assert "RShoulderYawLink" in r.detail and "RElbowYawLink" in r.detail and "triangle" in r.detail

@@ -195,12 +195,10 @@ def _cmd_check_model(args: argparse.Namespace) -> int:
     robot = _load_robot(args.urdf, args.free_flyer)
     print(model_summary(robot))
     print(conditioning_line(robot, n_states=args.states, seed=args.seed))
-    t0 = time.perf_counter()
     results = run_identity_checks(robot, n_states=args.states, seed=args.seed)
     print(format_report(results))
     ok = all(r.passed for r in results)
     print("all model identities hold" if ok else "SOME MODEL IDENTITIES FAIL: do not trust a controller on this model")
-    print(f"checks took {time.perf_counter() - t0:.2f} s")
     return 0 if ok else 1
 
 
@@ -211,15 +209,13 @@ def _parse_q(text: Sequence[str], nq: int, robot_name: str) -> Any:
     from .errors import InputError
 
     items = [x for arg in text for x in arg.replace(",", " ").split()]
-    valid = f"{nq} numbers (nq of robot {robot_name!r})"
+    valid = f"{nq} finite numbers (nq of robot {robot_name!r})"
     try:
         q = np.array([float(x) for x in items])
     except ValueError:
         raise InputError(f"--q must be {valid}, got {' '.join(items)!r}", key="q", value=items, valid=valid) from None
     if q.shape != (nq,) or not np.all(np.isfinite(q)):
-        raise InputError(
-            f"--q must be {valid} (finite), got {len(items)}: {' '.join(items)}", key="q", value=items, valid=valid
-        )
+        raise InputError(f"--q must be {valid}, got {len(items)}: {' '.join(items)}", key="q", value=items, valid=valid)
     return q
 
 
@@ -360,7 +356,11 @@ def _parser() -> argparse.ArgumentParser:
 
     fr = sub.add_parser("frames", help="every frame's world position and orientation at a configuration")
     fr.add_argument("robot", nargs="?", help="URDF file, shipped robot name, or example-robot-data:NAME")
-    fr.add_argument("--q", nargs="+", help="configuration: nq numbers (default: neutral, or the scenario's q_seed)")
+    fr.add_argument(
+        "--q",
+        nargs="+",
+        help="configuration: nq numbers, a continuous joint as cos sin (default: neutral, or the scenario's q_seed)",
+    )
     fr.add_argument("--scenario", help="scenario TOML file: its (controlled) robot at its q_seed")
     fr.add_argument("--free-flyer", action="store_true", help="put the robot on a free-flyer root joint")
     fr.set_defaults(func=_cmd_frames)

@@ -46,7 +46,9 @@ prints: :func:`format_report` returns text.
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import SupportsFloat
@@ -88,6 +90,7 @@ class CheckResult:
         bound: ``"max"`` when the check needs ``worst_error <= tolerance``,
             ``"min"`` when it needs ``worst_error > tolerance`` (positive
             definiteness, where the value is the smallest eigenvalue ratio).
+        seconds: how long the check took [s] (wall clock; 0 when not run).
     """
 
     name: str
@@ -96,6 +99,7 @@ class CheckResult:
     tolerance: float
     detail: str
     bound: str = "max"
+    seconds: float = 0.0
 
 
 # ---------------------------------------------------------------- random states
@@ -397,6 +401,13 @@ def _check_energy(robot: RobotModel, states: list[_State]) -> CheckResult:
         f"{_worst([t.floor for t in trials]):.2e} (100 eps (nv cond(M) + |E| / exchanged), max cond(M) = "
         f"{_worst([t.cond for t in trials]):.3g}), {len(states)} states"
     )
+    diverged = sum(not math.isfinite(t.ratio) for t in trials)
+    if diverged:
+        detail += (
+            f"; the free motion left the finite numbers at {diverged} states even at step / 8 "
+            f"(cond(M) there up to {max(t.cond for t in trials if not math.isfinite(t.ratio)):.3g}: M nearly "
+            "singular, look for bodies without rotational inertia)"
+        )
     return CheckResult("energy_conservation", bool(worst <= CONVERGED_RATIO), worst, CONVERGED_RATIO, detail)
 
 
@@ -469,11 +480,13 @@ def run_identity_checks(robot: RobotModel, n_states: int = 20, seed: int = 0) ->
         if needs_inverse and not invertible:
             results.append(CheckResult(name, False, math.nan, math.nan, "not run: M(q) is not positive definite"))
             continue
+        t0 = time.perf_counter()
         try:
             with np.errstate(all="ignore"):
                 result = check(robot, states)
         except Exception as err:  # report, never crash: the model may be broken
             result = CheckResult(name, False, math.nan, math.nan, f"raised {type(err).__name__}: {err}")
+        result = dataclasses.replace(result, seconds=time.perf_counter() - t0)
         if name == "mass_matrix_positive_definite":
             invertible = result.passed
         results.append(result)
@@ -481,13 +494,18 @@ def run_identity_checks(robot: RobotModel, n_states: int = 20, seed: int = 0) ->
 
 
 def format_report(results: list[CheckResult]) -> str:
-    """The results as a text table, one line per check, and a verdict line."""
+    """The results as a text table, one line per check (status, name, value,
+    bound, seconds, detail), a verdict line and the slowest check."""
     width = max((len(r.name) for r in results), default=10)
     lines = []
     for r in results:
         status = "PASS" if r.passed else "FAIL"
         op = "<=" if r.bound == "max" else ">"
-        lines.append(f"{status}  {r.name:<{width}}  {r.worst_error:10.3e} {op} {r.tolerance:<9.3g}  {r.detail}")
+        value = f"{r.worst_error:10.3e} {op} {r.tolerance:<9.3g}"
+        lines.append(f"{status}  {r.name:<{width}}  {value} {r.seconds:6.2f} s  {r.detail}")
     failed = sum(not r.passed for r in results)
     lines.append(f"{len(results) - failed} of {len(results)} checks passed" + (f"; {failed} FAILED" if failed else ""))
+    if results:
+        slow = max(results, key=lambda r: r.seconds)
+        lines.append(f"slowest check: {slow.name} {slow.seconds:.2f} s")
     return "\n".join(lines)

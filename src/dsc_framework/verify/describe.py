@@ -125,8 +125,8 @@ def frame_table(robot: RobotModel, q: np.ndarray) -> str:
                 f.name,
                 FRAME_TYPES.get(f.type, str(f.type)),
                 model.names[f.parentJoint],
-                *(f"{x:+.6f}" for x in M.translation),
-                *(f"{x:+.6f}" for x in rpy),
+                *(f"{round(float(x), 6) + 0.0:+.6f}" for x in M.translation),  # + 0.0: no "-0.000000"
+                *(f"{round(float(x), 6) + 0.0:+.6f}" for x in rpy),
             )
         )
     head = ("#", "frame", "type", "parent joint", "x [m]", "y [m]", "z [m]", "roll [rad]", "pitch [rad]", "yaw [rad]")

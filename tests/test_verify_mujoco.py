@@ -1,0 +1,94 @@
+"""Tests of ``dsc_framework.verify.mujoco`` (``check-model --against mujoco``): Pinocchio
+and MuJoCo's URDF compiler agree on M, bias forces, gravity and end-link Jacobians."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+from conftest import SPATIAL_3DOF_URDF
+
+from dsc_framework import InputError
+from dsc_framework.cli import main
+from dsc_framework.model.description import shipped_urdfs
+from dsc_framework.model.robots import has_example_robot_data
+from dsc_framework.verify import mujoco as mjv
+
+pytest.importorskip("mujoco", reason="needs the optional mujoco: pip install 'dsc_framework[mujoco]'")
+
+needs_erd = pytest.mark.skipif(
+    not has_example_robot_data(), reason="needs the optional example-robot-data: pip install 'dsc_framework[robots]'"
+)
+
+
+def _assert_agree(report: mjv.MujocoReport, bound: float = 1e-12) -> None:
+    assert report.passed, report.text()
+    assert {q for q, _, _ in report.rows} == {"mass matrix M", "bias forces C v + g", "gravity g", "end-link Jacobians"}
+    for q, d, _ in report.rows:
+        assert d <= bound, (q, d)
+
+
+@pytest.mark.parametrize("name", sorted(shipped_urdfs()))
+def test_shipped_robots_agree(name: str) -> None:
+    report = mjv.compare(name, n_states=5)
+    _assert_agree(report)
+    assert report.frames == ["arm1_tip", "arm2_tip"]
+
+
+@needs_erd
+@pytest.mark.parametrize("name", ["panda", "ur5", "kinova", "z1", "double_pendulum_continuous"])
+def test_example_robot_data_arms_agree(name: str) -> None:
+    _assert_agree(mjv.compare(f"example-robot-data:{name}", n_states=3))
+
+
+def test_continuous_joint_and_off_diagonal_inertias(tmp_path: Path) -> None:
+    path = tmp_path / "spatial.urdf"
+    path.write_text(SPATIAL_3DOF_URDF)
+    _assert_agree(mjv.compare(str(path), n_states=5))
+
+
+def test_a_difference_is_reported(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys) -> None:  # type: ignore[no-untyped-def]
+    path = tmp_path / "spatial.urdf"
+    path.write_text(SPATIAL_3DOF_URDF)
+    original = mjv.mujoco_urdf
+
+    def heavier(text: str) -> str:  # MuJoCo's copy gets one link 1 % heavier
+        return original(text.replace('<mass value="1.5"/>', '<mass value="1.515"/>'))
+
+    monkeypatch.setattr(mjv, "mujoco_urdf", heavier)
+    report = mjv.compare(str(path), n_states=3)
+    assert not report.passed
+    worst = dict((q, d) for q, d, _ in report.rows)
+    assert worst["mass matrix M"] > 1e-5  # the 1.5 kg turret turns about the vertical: g does not see it
+    assert worst["end-link Jacobians"] < 1e-12  # kinematics untouched
+    assert main(["check-model", str(path), "--against", "mujoco", "--states", "2"]) == 1
+    assert "FAIL  mass matrix M" in capsys.readouterr().out
+
+
+def test_mujoco_copy_has_no_geometry() -> None:
+    text = (Path(shipped_urdfs()["paper_dual_arm"])).read_text()
+    out = mjv.mujoco_urdf(text)
+    assert "<visual" not in out and "<collision" not in out
+    assert re.search(r'<compiler [^>]*fusestatic="false"', out)
+
+
+def test_cli_prints_the_differences(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["check-model", "paper_dual_arm", "--against", "mujoco", "--states", "3"]) == 0
+    out = capsys.readouterr().out
+    assert "against MuJoCo's URDF compiler, 3 random states" in out
+    assert "PASS  end-link Jacobians" in out and "Pinocchio and MuJoCo agree" in out
+
+
+def test_floating_base_is_refused() -> None:
+    with pytest.raises(InputError, match="fixed-base models only"):
+        mjv.compare("paper_dual_arm", free_flyer=True)
+
+
+def test_without_mujoco_the_option_says_how_to_install(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.setattr(mjv, "available", lambda: False)
+    assert main(["check-model", "paper_dual_arm", "--against", "mujoco"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "pip install 'dsc_framework[mujoco]'" in err

@@ -123,7 +123,7 @@ def _drift(robot: RobotModel, q: np.ndarray, v: np.ndarray, h: float, n: int) ->
     for k in range(n):
         try:
             q, v = rk4_step(robot, q, v, h)
-        except InputError:  # a stage's state left the finite numbers
+        except (InputError, np.linalg.LinAlgError):  # a stage left the finite numbers (or dIntegrate is singular)
             break
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
             break

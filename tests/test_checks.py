@@ -274,3 +274,23 @@ def test_a_real_robot_with_impossible_inertias_fails() -> None:
     r = _by_name(run_identity_checks(robot, n_states=2))["inertias_physical"]
     assert not r.passed and r.worst_error == 2.0
     assert "RShoulderYawLink" in r.detail and "RElbowYawLink" in r.detail and "triangle" in r.detail
+
+
+NEARLY_SINGULAR_URDF = """<robot name="needle"><link name="base"/>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="disc"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+  <link name="disc"><inertial><mass value="1"/><inertia ixx="0.5" iyy="0.5" izz="1" ixy="0" ixz="0" iyz="0"/>
+  </inertial></link>
+  <joint name="j2" type="revolute"><parent link="disc"/><child link="needle"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+  <link name="needle"><inertial><mass value="0.1"/><inertia ixx="0.01" iyy="0.01" izz="1e-11" ixy="0" ixz="0" iyz="0"/>
+  </inertial></link></robot>"""
+
+
+def test_energy_check_fails_when_rounding_hides_everything() -> None:
+    # a needle spinning about its own axis: cond(M) ~ 1e11, rounding alone exceeds 1e-4 of the energy
+    results = _by_name(run_identity_checks(RobotModel.from_urdf(NEARLY_SINGULAR_URDF), n_states=2))
+    assert results["mass_matrix_positive_definite"].passed and results["inertias_physical"].passed
+    r = results["energy_conservation"]
+    assert not r.passed and math.isnan(r.worst_error)
+    assert "too ill-conditioned" in r.detail and "nearly singular" in r.detail

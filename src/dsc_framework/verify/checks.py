@@ -59,7 +59,7 @@ import pinocchio as pin
 from ..errors import InputError
 from ..model.robot import RobotModel
 from .describe import model_summary, tool_frames
-from .energy import CONVERGED_RATIO, STEPS, energy_trial
+from .energy import ASYMPTOTIC_DRIFT, CONVERGED_RATIO, STEPS, energy_trial
 from .inertia import inertia_faults
 
 __all__ = [
@@ -398,16 +398,23 @@ def _check_energy(robot: RobotModel, states: list[_State]) -> CheckResult:
         f"exact conservation; 0: already at the rounding floor; about 1: energy not conserved); h/2 from "
         f"{min(steps):.3g} to {max(steps):.3g} s (0.05 / the fastest rate, {STEPS} steps of h), largest drift "
         f"{_worst([t.drift for t in trials]):.2e} of the energy exchanged, rounding floor up to "
-        f"{_worst([t.floor for t in trials]):.2e} (100 eps (nv cond(M) + |E| / exchanged), max cond(M) = "
+        f"{_worst([t.floor for t in trials]):.2e} (100 eps (cond(M) + |E| / exchanged), max cond(M) = "
         f"{_worst([t.cond for t in trials]):.3g}), {len(states)} states"
     )
-    diverged = sum(not math.isfinite(t.ratio) for t in trials)
+    unresolved = [t for t in trials if not t.floor <= ASYMPTOTIC_DRIFT]
+    diverged = [t for t in trials if not math.isfinite(t.ratio) and t.floor <= ASYMPTOTIC_DRIFT]
+    if unresolved:
+        detail += (
+            f"; at {len(unresolved)} states M is too ill-conditioned (cond(M) up to "
+            f"{max(t.cond for t in unresolved):.3g}) for rounding to stay below {ASYMPTOTIC_DRIFT:g} of the energy"
+        )
     if diverged:
         detail += (
-            f"; the free motion left the finite numbers at {diverged} states even at step / 8 "
-            f"(cond(M) there up to {max(t.cond for t in trials if not math.isfinite(t.ratio)):.3g}: M nearly "
-            "singular, look for bodies without rotational inertia)"
+            f"; the free motion left the finite numbers at {len(diverged)} states even at step / 8 "
+            f"(cond(M) there up to {max(t.cond for t in diverged):.3g})"
         )
+    if unresolved or diverged:
+        detail += ": M is nearly singular, look for bodies without rotational inertia"
     return CheckResult("energy_conservation", bool(worst <= CONVERGED_RATIO), worst, CONVERGED_RATIO, detail)
 
 

@@ -53,7 +53,9 @@ class EnergyTrial:
             conserving model; 0 when the finer error is at the rounding floor;
             NaN when the motion left the finite numbers).
         drift: max |E(t) - E(0)| at step h/2, relative to ``scale``.
-        floor: the rounding floor ``drift`` is compared to (relative).
+        floor: the rounding floor ``drift`` is compared to (relative); above
+            :data:`ASYMPTOTIC_DRIFT` the model is too ill-conditioned for the
+            test to mean anything and ``ratio`` is NaN.
         step: the finer step h/2 [s].
         rate: the fastest rate w [1/s] the step was chosen from.
         cond: cond(M(q)) at the initial state.
@@ -136,9 +138,10 @@ def _drift(robot: RobotModel, q: np.ndarray, v: np.ndarray, h: float, n: int) ->
 def energy_trial(robot: RobotModel, q: np.ndarray, v: np.ndarray, retries: int = 3) -> EnergyTrial:
     """The energy error ratio at one state (see the module docstring).
 
-    The rounding floor is ours: 100 eps (nv cond(M) + (KE(0) + |PE(0)|) / scale),
-    the error of solving with M (Higham's n eps cond bound) and of summing the
-    energy's absolute size, relative to the energy exchanged.
+    The rounding floor is ours: 100 eps (cond(M) + (KE(0) + |PE(0)|) / scale),
+    the error of solving with M and of summing the energy's absolute size,
+    relative to the energy exchanged. A floor above :data:`ASYMPTOTIC_DRIFT`
+    (cond(M) above about 4e9) leaves nothing to measure: the ratio is NaN.
     """
     M = robot.mass_matrix(q)
     eig = np.linalg.eigvalsh(M)
@@ -155,12 +158,14 @@ def energy_trial(robot: RobotModel, q: np.ndarray, v: np.ndarray, retries: int =
         fine = fine[1::2]
         scale = max(ke1 + pe1, ke2 + pe2)
         e1, e2 = float(np.max(coarse)) / scale, float(np.max(fine)) / scale
-        floor = 100.0 * _EPS * (robot.nv * cond + energy0 / scale)
-        if not (math.isfinite(e1) and math.isfinite(e2)):
+        floor = 100.0 * _EPS * (cond + energy0 / scale)
+        if not (math.isfinite(e1) and math.isfinite(e2)) or not floor <= ASYMPTOTIC_DRIFT:
             ratio = math.nan
         else:
             ratio = 0.0 if e2 <= floor else e2 / max(e1, floor)
         trial = EnergyTrial(ratio, e2, floor, h / 2, rate, cond)
+        if not floor <= ASYMPTOTIC_DRIFT:
+            break  # a smaller step cannot lower the floor
         if ratio <= CONVERGED_RATIO and e2 <= ASYMPTOTIC_DRIFT:
             break
         h /= 2.0

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from dsc_framework import InputError, RobotModel
+from dsc_framework.cli import main
 from dsc_framework.model.robots import has_example_robot_data, resolve_robot
 from dsc_framework.verify.checks import (
     CHECK_NAMES,
@@ -294,3 +295,23 @@ def test_energy_check_fails_when_rounding_hides_everything() -> None:
     r = results["energy_conservation"]
     assert not r.passed and math.isnan(r.worst_error)
     assert "too ill-conditioned" in r.detail and "nearly singular" in r.detail
+
+
+def test_cli_check_model_on_a_one_joint_file(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    path = tmp_path / "one.urdf"
+    path.write_text(ONE_JOINT_URDF.replace('type="revolute"', 'type="continuous"'))
+    assert main(["check-model", str(path), "--states", "3"]) == 0
+    out = capsys.readouterr().out
+    assert "hinge: RUBY, q[0:2] (nq 2), v[0:1] (nv 1), position continuous," in out
+    assert "conditioning over 3 states: cond(M) up to 1," in out
+    assert "all model identities hold" in out and "slowest check: " in out
+
+
+@needs_erd
+def test_cli_floating_body_needs_free_flyer(capsys) -> None:  # type: ignore[no-untyped-def]
+    spec = "example-robot-data:hector_description/robots/quadrotor_base.urdf"
+    assert main(["check-model", spec]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no moving joint on a fixed base (nv = 0): add --free-flyer" in err
+    assert main(["check-model", spec, "--free-flyer", "--states", "3"]) == 0
+    assert "root_joint: FreeFlyer" in capsys.readouterr().out

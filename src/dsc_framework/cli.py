@@ -172,11 +172,22 @@ def _load_robot(spec: str, free_flyer: bool) -> Any:
     """A robot spec as a RobotModel, on a free-flyer root joint if asked."""
     import pinocchio as pin
 
+    from .errors import ModelError
     from .model.robot import RobotModel
     from .model.robots import resolve_robot
 
     source = resolve_robot(spec)
-    robot = RobotModel.from_urdf(source.text(), root_joint=pin.JointModelFreeFlyer() if free_flyer else None)
+    text = source.text()
+    try:
+        robot = RobotModel.from_urdf(text, root_joint=pin.JointModelFreeFlyer() if free_flyer else None)
+    except ModelError as err:
+        if free_flyer:
+            raise
+        try:  # a sound URDF that only fails on a fixed base has no moving joint
+            RobotModel.from_urdf(text, root_joint=pin.JointModelFreeFlyer())
+        except ModelError:
+            raise err from None
+        raise ModelError(f"robot {spec!r} has no moving joint on a fixed base (nv = 0): add --free-flyer") from err
     return RobotModel(robot.model, name=robot.name, source=str(source.path))
 
 

@@ -53,8 +53,8 @@ def test_a_difference_is_reported(tmp_path: Path, monkeypatch: pytest.MonkeyPatc
     path.write_text(SPATIAL_3DOF_URDF)
     original = mjv.mujoco_urdf
 
-    def heavier(text: str) -> str:  # MuJoCo's copy gets one link 1 % heavier
-        return original(text.replace('<mass value="1.5"/>', '<mass value="1.515"/>'))
+    def heavier(text: str, bounded: bool = False) -> str:  # MuJoCo's copy gets one link 1 % heavier
+        return original(text.replace('<mass value="1.5"/>', '<mass value="1.515"/>'), bounded)
 
     monkeypatch.setattr(mjv, "mujoco_urdf", heavier)
     report = mjv.compare(str(path), n_states=3)
@@ -64,6 +64,21 @@ def test_a_difference_is_reported(tmp_path: Path, monkeypatch: pytest.MonkeyPatc
     assert worst["end-link Jacobians"] < 1e-12  # kinematics untouched
     assert main(["check-model", str(path), "--against", "mujoco", "--states", "2"]) == 1
     assert "FAIL  mass matrix M" in capsys.readouterr().out
+
+
+POINT_MASS_URDF = """<robot name="point_pendulum"><link name="base"/>
+  <joint name="hinge" type="revolute"><parent link="base"/><child link="bob"/><axis xyz="0 1 0"/>
+    <limit lower="-2" upper="2" effort="5" velocity="3"/></joint>
+  <link name="bob"><inertial><origin xyz="0.5 0 0"/><mass value="1"/>
+    <inertia ixx="0" iyy="0" izz="0" ixy="0" ixz="0" iyz="0"/></inertial></link></robot>"""
+
+
+def test_point_masses_are_bounded_and_said(tmp_path: Path) -> None:
+    path = tmp_path / "point.urdf"
+    path.write_text(POINT_MASS_URDF)
+    report = mjv.compare(str(path), n_states=3)
+    assert any("compiled with masses >= 1e-9 kg" in n for n in report.notes)
+    assert report.passed and max(d for _, d, _ in report.rows) < 1e-9  # 1e-12 kg m^2 against m l^2 = 0.25
 
 
 def test_mujoco_copy_has_no_geometry() -> None:

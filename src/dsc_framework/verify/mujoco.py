@@ -13,7 +13,13 @@ Known differences between the engines are handled, not hidden:
   ``<compiler fusestatic="false" discardvisual="true" balanceinertia="false"
   inertiafromgeom="false"/>`` so that bodies joined by fixed joints stay apart
   (their Jacobians are compared at the right body) and inertias are taken as
-  written;
+  written; only when MuJoCo refuses the model so (it rejects massless moving
+  bodies and point masses) is it compiled again with masses bounded below at
+  1e-9 kg and principal moments at 1e-12 kg m^2 (``boundmass``,
+  ``boundinertia``; a change of that size in M, far below :data:`TOLERANCE`
+  for any robot heavier than a gram), and the report says so. Inertias MuJoCo's
+  compiler still rejects (an indefinite one, principal moments on the triangle
+  bound within its rounding) stop the comparison with its message;
 * MuJoCo's armature is set to 0 (Pinocchio has none); joint damping and
   friction loss are in neither M nor the bias forces;
 * continuous joints: Pinocchio stores (cos, sin), MuJoCo a hinge angle without
@@ -59,6 +65,8 @@ _COMPILER = {
     "inertiafromgeom": "false",
     "strippath": "false",
 }
+#: Only when MuJoCo refuses the model without them (massless moving bodies, point masses).
+_BOUNDS = {"boundmass": "1e-9", "boundinertia": "1e-12"}
 
 
 def available() -> bool:
@@ -66,9 +74,10 @@ def available() -> bool:
     return importlib.util.find_spec("mujoco") is not None
 
 
-def mujoco_urdf(text: str) -> str:
+def mujoco_urdf(text: str, bounded: bool = False) -> str:
     """The URDF text without ``<visual>``/``<collision>`` elements and with the
-    ``<mujoco><compiler .../></mujoco>`` settings of the module docstring."""
+    ``<mujoco><compiler .../></mujoco>`` settings of the module docstring
+    (with the mass and inertia bounds if ``bounded``)."""
     try:
         root = ET.fromstring(text)
     except ET.ParseError as err:
@@ -79,7 +88,7 @@ def mujoco_urdf(text: str) -> str:
                 link.remove(el)
     for old in root.findall("mujoco"):
         root.remove(old)
-    ET.SubElement(ET.SubElement(root, "mujoco"), "compiler", _COMPILER)
+    ET.SubElement(ET.SubElement(root, "mujoco"), "compiler", {**_COMPILER, **(_BOUNDS if bounded else {})})
     return ET.tostring(root, encoding="unicode")
 
 
@@ -118,13 +127,13 @@ class MujocoReport:
         return "\n".join(lines)
 
 
-def _load_mujoco(text: str):  # type: ignore[no-untyped-def]
+def _load_mujoco(text: str, bounded: bool):  # type: ignore[no-untyped-def]
     import mujoco
 
     fd, path = tempfile.mkstemp(suffix=".urdf", prefix="dsc_mujoco_")
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(mujoco_urdf(text))
+            f.write(mujoco_urdf(text, bounded))
         try:
             model = mujoco.MjModel.from_xml_path(path)
         except ValueError as err:
@@ -194,7 +203,10 @@ def compare(
         raise InputError(f"n_states must be >= 1, got {n_states}", key="n_states", value=n_states, valid=">= 1")
     text = resolve_robot(spec).text()
     robot = RobotModel.from_urdf(text, gravity=gravity)
-    mj = _load_mujoco(text)
+    try:
+        mj, bounded = _load_mujoco(text, bounded=False), False
+    except ModelError:
+        mj, bounded = _load_mujoco(text, bounded=True), True  # raises MuJoCo's message if still refused
     mj.opt.gravity[:] = robot.gravity
     data = mujoco.MjData(mj)
     jmap = _joint_map(robot, mj)
@@ -242,7 +254,13 @@ def compare(
         ("bias forces C v + g", worst["bias"], "|b_pin - b_mj| / (|b_pin| + 1e-3 (max|M| |v|^2 + weight x 1 m))"),
         ("gravity g", worst["gravity"], "|g_pin - g_mj| / (|g_pin| + the same floor)"),
     ]
-    notes = [f"armature set to 0; continuous joints mapped (cos, sin) -> angle; {len(jmap)} joints matched by name"]
+    notes = [
+        f"armature set to 0; continuous joints mapped (cos, sin) -> angle; {len(jmap)} joints matched by name",
+    ]
+    if bounded:
+        notes.append(
+            "MuJoCo refused massless bodies or point masses: compiled with masses >= 1e-9 kg, moments >= 1e-12 kg m^2"
+        )
     if frames:
         rows.append(("end-link Jacobians", worst["jacobian"], "max |J_pin - J_mj| / max(max |J_pin|, 1 m)"))
         notes.append("Jacobians of " + ", ".join(n for n, _ in frames))

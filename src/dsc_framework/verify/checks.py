@@ -4,10 +4,11 @@ r"""Model identity checks for any :class:`~dsc_framework.model.RobotModel`.
 :func:`run_identity_checks`. Each check evaluates one identity of rigid-body
 dynamics at random states (seeded, so a run is reproducible):
 
-* ``inertias_physical``: every body's inertia is physically possible: mass > 0
-  (or a massless frame: mass 0 and no rotational inertia), the rotational
-  inertia about the centre of mass positive definite and its principal moments
-  obeying the triangle inequality I1 + I2 >= I3. Checked on the bodies the
+* ``inertias_physical``: every body's inertia is physically possible
+  (:mod:`.inertia`): mass > 0 (or a massless frame: mass 0 and no rotational
+  inertia), the rotational inertia about the centre of mass positive
+  semi-definite (zero only for a point mass) and its principal moments obeying
+  the triangle inequality I1 + I2 >= I3. Checked on the bodies the
   dynamics use (links merged by fixed joints); a link that breaks it alone but
   is merged into a sound body is named in the detail, not failed;
 * ``mass_matrix_symmetric``: M built column by column from RNEA,
@@ -36,8 +37,8 @@ dynamics at random states (seeded, so a run is reproducible):
 
 Errors are relative to the size of the terms compared (each check's
 ``detail`` says to what). Where rounding grows with the model's conditioning
-the tolerance says so: forward dynamics and energy scale with cond(M) (the
-report's first line gives cond(M), |M| and |g| over the states); torque
+the tolerance says so: forward dynamics and energy scale with cond(M)
+(:func:`conditioning_line` gives cond(M), |M| and |g| over the states); torque
 comparisons have floors of the model's own torque scale (max |M| |v|^2 and
 the weight times 1 mm). A check that raises, or meets non-finite numbers,
 fails with the reason instead of propagating the exception. Nothing here
@@ -59,7 +60,7 @@ import pinocchio as pin
 from ..errors import InputError
 from ..model.robot import RobotModel
 from .describe import model_summary, tool_frames
-from .energy import ASYMPTOTIC_DRIFT, CONVERGED_RATIO, STEPS, energy_trial
+from .energy import CONVERGED_RATIO, describe, energy_trial
 from .inertia import inertia_faults
 
 __all__ = [
@@ -391,31 +392,8 @@ def _check_round_trip(robot: RobotModel, states: list[_State]) -> CheckResult:
 
 def _check_energy(robot: RobotModel, states: list[_State]) -> CheckResult:
     trials = [energy_trial(robot, s.q, s.v) for s in states]
-    worst = _worst([t.ratio for t in trials])
-    steps = [t.step for t in trials]
-    detail = (
-        f"RK4 energy error at step h/2 over that at step h, zero net torque (1/16: fourth-order convergence to "
-        f"exact conservation; 0: already at the rounding floor; about 1: energy not conserved); h/2 from "
-        f"{min(steps):.3g} to {max(steps):.3g} s (0.05 / the fastest rate, {STEPS} steps of h), largest drift "
-        f"{_worst([t.drift for t in trials]):.2e} of the energy exchanged, rounding floor up to "
-        f"{_worst([t.floor for t in trials]):.2e} (100 eps (cond(M) + |E| / exchanged), max cond(M) = "
-        f"{_worst([t.cond for t in trials]):.3g}), {len(states)} states"
-    )
-    unresolved = [t for t in trials if not t.floor <= ASYMPTOTIC_DRIFT]
-    diverged = [t for t in trials if not math.isfinite(t.ratio) and t.floor <= ASYMPTOTIC_DRIFT]
-    if unresolved:
-        detail += (
-            f"; at {len(unresolved)} states M is too ill-conditioned (cond(M) up to "
-            f"{max(t.cond for t in unresolved):.3g}) for rounding to stay below {ASYMPTOTIC_DRIFT:g} of the energy"
-        )
-    if diverged:
-        detail += (
-            f"; the free motion left the finite numbers at {len(diverged)} states even at step / 8 "
-            f"(cond(M) there up to {max(t.cond for t in diverged):.3g})"
-        )
-    if unresolved or diverged:
-        detail += ": M is nearly singular, look for bodies without rotational inertia"
-    return CheckResult("energy_conservation", bool(worst <= CONVERGED_RATIO), worst, CONVERGED_RATIO, detail)
+    worst = float("nan") if any(math.isnan(t.ratio) for t in trials) else max(t.ratio for t in trials)
+    return CheckResult("energy_conservation", bool(worst <= CONVERGED_RATIO), worst, CONVERGED_RATIO, describe(trials))
 
 
 def _check_inertias(robot: RobotModel, states: list[_State]) -> CheckResult:

@@ -28,7 +28,7 @@ import pinocchio as pin
 from ..errors import InputError
 from ..model.robot import RobotModel
 
-__all__ = ["EnergyTrial", "energy_trial", "fastest_rate", "rk4_step"]
+__all__ = ["EnergyTrial", "describe", "energy_trial", "fastest_rate", "rk4_step"]
 
 _EPS = float(np.finfo(float).eps)
 #: RK4 steps per run at the coarse step (our choice).
@@ -170,3 +170,32 @@ def energy_trial(robot: RobotModel, q: np.ndarray, v: np.ndarray, retries: int =
             break
         h /= 2.0
     return trial
+
+
+def describe(trials: list[EnergyTrial]) -> str:
+    """What the trials measured, in one line: the ratio's meaning, the steps,
+    the largest drift and floor, and why any trial measured nothing."""
+    finite = [t for t in trials if math.isfinite(t.drift)] or trials
+    text = (
+        f"RK4 energy error at step h/2 over that at step h, zero net torque (1/16: fourth-order convergence to "
+        f"exact conservation; 0: already at the rounding floor; about 1: energy not conserved); h/2 from "
+        f"{min(t.step for t in trials):.3g} to {max(t.step for t in trials):.3g} s (0.05 / the fastest rate, "
+        f"{STEPS} steps of h), largest drift {max(t.drift for t in finite):.2e} of the energy exchanged, rounding "
+        f"floor up to {max(t.floor for t in finite):.2e} (100 eps (cond(M) + |E| / exchanged), max cond(M) = "
+        f"{max(t.cond for t in trials):.3g}), {len(trials)} states"
+    )
+    unresolved = [t for t in trials if not t.floor <= ASYMPTOTIC_DRIFT]
+    diverged = [t for t in trials if not math.isfinite(t.ratio) and t.floor <= ASYMPTOTIC_DRIFT]
+    if unresolved:
+        text += (
+            f"; at {len(unresolved)} states M is too ill-conditioned (cond(M) up to "
+            f"{max(t.cond for t in unresolved):.3g}) for rounding to stay below {ASYMPTOTIC_DRIFT:g} of the energy"
+        )
+    if diverged:
+        text += (
+            f"; the free motion left the finite numbers at {len(diverged)} states even at step / 8 "
+            f"(cond(M) there up to {max(t.cond for t in diverged):.3g})"
+        )
+    if unresolved or diverged:
+        text += ": M is nearly singular, look for bodies without rotational inertia"
+    return text

@@ -107,3 +107,22 @@ def test_without_mujoco_the_option_says_how_to_install(
     assert main(["check-model", "paper_dual_arm", "--against", "mujoco"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "pip install 'dsc_framework[mujoco]'" in err
+
+
+@needs_erd
+def test_compiler_warnings_go_to_the_report(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capfd) -> None:  # type: ignore[no-untyped-def]
+    monkeypatch.chdir(tmp_path)
+    report = mjv.compare("example-robot-data:double_pendulum", n_states=2)
+    assert report.passed
+    assert "MuJoCo's compiler: joint 'joint1' has equal lower and upper limits, limit ignored" in report.notes
+    assert "WARNING" not in capfd.readouterr().out
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
+def test_an_inertia_mujoco_refuses_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "rod.urdf"
+    path.write_text(POINT_MASS_URDF.replace('ixx="0" iyy="0" izz="0"', 'ixx="0.001" iyy="0.001" izz="0.01"'))
+    assert main(["check-model", str(path), "--against", "mujoco"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("dsc-sim: error: MuJoCo rejected the URDF: ")
+    assert "A + B >= C" in err

@@ -127,17 +127,23 @@ class MujocoReport:
         return "\n".join(lines)
 
 
-def _load_mujoco(text: str, bounded: bool):  # type: ignore[no-untyped-def]
+def _load_mujoco(text: str, bounded: bool, warnings: list[str]):  # type: ignore[no-untyped-def]
     import mujoco
 
     fd, path = tempfile.mkstemp(suffix=".urdf", prefix="dsc_mujoco_")
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as f:
             f.write(mujoco_urdf(text, bounded))
+        # MuJoCo's compiler warnings (ignored <mimic>, equal limits) go to the report, not to
+        # stdout and a MUJOCO_LOG.TXT in the current folder
+        previous = mujoco.get_mju_user_warning()
+        mujoco.set_mju_user_warning(lambda text: warnings.append(" ".join(str(text).split())))
         try:
             model = mujoco.MjModel.from_xml_path(path)
         except ValueError as err:
             raise ModelError(f"MuJoCo rejected the URDF: {str(err).splitlines()[0]}") from err
+        finally:
+            mujoco.set_mju_user_warning(previous)
     finally:
         os.unlink(path)
     model.dof_armature[:] = 0.0
@@ -203,10 +209,12 @@ def compare(
         raise InputError(f"n_states must be >= 1, got {n_states}", key="n_states", value=n_states, valid=">= 1")
     text = resolve_robot(spec).text()
     robot = RobotModel.from_urdf(text, gravity=gravity)
+    compiler_warnings: list[str] = []
     try:
-        mj, bounded = _load_mujoco(text, bounded=False), False
+        mj, bounded = _load_mujoco(text, False, compiler_warnings), False
     except ModelError:
-        mj, bounded = _load_mujoco(text, bounded=True), True  # raises MuJoCo's message if still refused
+        compiler_warnings.clear()
+        mj, bounded = _load_mujoco(text, True, compiler_warnings), True  # raises MuJoCo's message if still refused
     mj.opt.gravity[:] = robot.gravity
     data = mujoco.MjData(mj)
     jmap = _joint_map(robot, mj)
@@ -257,6 +265,7 @@ def compare(
     notes = [
         f"armature set to 0; continuous joints mapped (cos, sin) -> angle; {len(jmap)} joints matched by name",
     ]
+    notes += [f"MuJoCo's compiler: {w}" for w in dict.fromkeys(compiler_warnings)]
     if bounded:
         notes.append(
             "MuJoCo refused massless bodies or point masses: compiled with masses >= 1e-9 kg, moments >= 1e-12 kg m^2"

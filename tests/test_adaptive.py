@@ -2,8 +2,6 @@
 Slotine-Li law in closed loop (exact model, heavier load, wrong link masses,
 nq != nv), and the RBF network DSC against the plain DSC."""
 
-import dataclasses
-
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -102,7 +100,7 @@ def test_exact_adaptive_tracks_as_well_as_computed_torque(quiet_paper) -> None:
 
 def test_load_mass_is_learned(quiet_paper) -> None:
     scn, p = quiet_paper
-    heavy = perturb_load(p.grasp, mass=1.5)  # the plant's load: 1.5 kg; the controller expects 1 kg
+    heavy = perturb_load(p.grasp, mass_factor=1.5)  # the plant's load: 1.5 kg; the controller expects 1 kg
     fixed, learning = SlotineLi(p.model, DT, gamma=0.0), SlotineLi(p.model, DT, gamma=5.0)
     r_fixed, r_learning = _run(p, scn, fixed, heavy), _run(p, scn, learning, heavy)
     assert fixed.load_scale == 1.0 and np.array_equal(fixed.theta_hat, fixed.theta0)

@@ -217,7 +217,6 @@ def test_empty_position_ranges_are_sampled(tmp_path) -> None:  # type: ignore[no
     [
         (1.0, (0.001, 0.001, 0.01), "triangle inequality"),
         (1.0, (-0.01, 0.02, 0.02), "not positive (semi-)definite"),
-        (-1.0, (0.01, 0.01, 0.01), "mass -1 kg"),
         (0.0, (0.01, 0.01, 0.01), "mass 0 kg"),
     ],
 )
@@ -228,6 +227,14 @@ def test_impossible_inertia_fails_naming_the_link(mass: float, moments: tuple[fl
     assert not r.passed and r.worst_error == 1.0
     assert "body of joint j2 (links bad_link)" in r.detail and why in r.detail
     assert "good_link" not in r.detail
+
+
+def test_a_negative_mass_is_refused_when_loading_naming_the_link() -> None:
+    from dsc_framework.errors import ModelError
+
+    text = BAD_INERTIA_URDF.format(mass=-1.0, ixx=0.01, iyy=0.01, izz=0.01)
+    with pytest.raises(ModelError, match="link 'bad_link' .* has mass value='-1.0'"):
+        RobotModel.from_urdf(text)
 
 
 def test_sound_and_point_mass_inertias_pass() -> None:

@@ -23,8 +23,10 @@ def contact_run(safety: float, duration: float = 2.25):
         warnings.simplefilter("always")
         grasp = dataclasses.replace(p.grasp, safety=safety)
         plant = Plant(p.model, grasp, None, "contact")
-        ctrl = make_controller("dsc", p.model, 1.0 / scn.control_rate)
-        r = simulate(plant, ctrl, p.reference, p.q0, p.v0, tool_frames=list(scn.robot.tool_frames), expected_grasp=grasp)
+        ctrl = make_controller("dsc", p.model, 1.0 / scn.simulation.control_rate)
+        r = simulate(
+            plant, ctrl, p.reference, p.q0, p.v0, tool_frames=list(scn.robot.tool_frames), expected_grasp=grasp
+        )
     return r, [w.message for w in caught if isinstance(w.message, LoadEventWarning)]
 
 

@@ -390,7 +390,7 @@ def test_a_reference_outside_the_workspace_says_when_where_and_why(tmp_path: Pat
         r"inverse kinematics failed at t = 0\.\d+ s: .*frame 'arm1_tip', target \[-0.\d+, 2\.\d+, 0\.0\] m "
         r"is out of reach: 2\.\d+ m from the chain's first joint 'arm1_joint1' at \[0\.6, 0\.0, 0\.0\], "
         r"which reaches at most 2\.4 m",
-        6,  # [reference]: the IK's error does not say which frame's table
+        8,  # [reference.frames.arm1_tip]: the IK's error names the frame
         "prepare",
     )
     assert "reference:" in str(err)

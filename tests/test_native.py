@@ -243,7 +243,7 @@ def test_controller_side_unchanged_by_engine(module) -> None:
 def test_controller_contract_in_both_engines(module, compiled: bool) -> None:
     """Per tick: the torque (compiled inverse dynamics only if the controller allows it),
     then ``advance`` with the tick's state and references; the numbers do not depend on the route."""
-    p = prepare(Scenario(duration=2.2))  # the load is held from 2 s on
+    p = prepare(Scenario(simulation=SimulationSection(duration=2.2)))  # the load is held from 2 s on
     ctc = type(make_controller("ctc", p.model, 1e-3))
 
     class Spy(ctc):  # type: ignore[misc, valid-type]

@@ -268,7 +268,6 @@ def test_overriding_only_torque_is_refused() -> None:
 
 
 def test_the_tutorial_controllers_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    import dataclasses
     import re
 
     from dsc_framework.config import Scenario, prepare, run

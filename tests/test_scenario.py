@@ -73,7 +73,8 @@ def test_relative_urdf_path_resolves_against_the_file(tmp_path: Path) -> None:
         ("[simulation]\nduration = 4.0\ncontrol_rate = = 3\n", "malformed TOML", 3),
         (
             '[controllers]\nrun = ["dsc", "pid"]\n',
-            r"controllers.run: unknown controller 'pid'; valid controllers: \['adaptive', 'ctc', 'dsc', 'rbf_dsc', 'smc'\]",
+            r"controllers.run: unknown controller 'pid'; "
+            r"valid controllers: \['adaptive', 'ctc', 'dsc', 'rbf_dsc', 'smc'\]",
             2,
         ),
         ("[controllers.dsc]\nc1 = -50\n", "controller 'dsc': gain c1 must be finite and > 0", 2),

@@ -378,7 +378,11 @@ BAD = [
     ('[grid]\ncontroler = ["dsc"]\n', r"unknown key 'controler' in \[grid\]; valid keys", 2),
     ("[sweep]\nsample = 3\n", r"unknown key 'sample' in \[sweep\]", 2),
     ("[base]\nduraton = 1.0\n", r"unknown key 'duraton' in \[base\]", 2),
-    ('[grid]\ncontroller = ["pid"]\n', r"unknown controller 'pid'; valid controllers: \['dsc', 'smc', 'ctc', 'adaptive', 'rbf_dsc'\]", 2),
+    (
+        '[grid]\ncontroller = ["pid"]\n',
+        r"unknown controller 'pid'; valid controllers: \['dsc', 'smc', 'ctc', 'adaptive', 'rbf_dsc'\]",
+        2,
+    ),
     ('[grid]\ncontroller = ["dsc", "dsc"]\n', r"controller lists 'dsc' twice", 2),
     (
         '[grid]\ncontroller = ["dsc"]\n\n[grid.gains.dsc]\nc1 = [10.0, -5.0]\n',

@@ -297,12 +297,13 @@ def _cmd_frames(args: argparse.Namespace) -> int:
     if args.scenario:
         if args.robot or args.free_flyer:
             raise InputError("frames: give a robot or --scenario, not both", key="robot", value=args.robot)
-        from .config.scenario import build_robot, load_scenario
+        from .config import build_robot, load_scenario
 
         scn = load_scenario(args.scenario)
         robot = build_robot(scn).model
-        where = "q_seed of the scenario" if scn.q_seed else "neutral configuration"
-        q = robot.check_q(scn.q_seed) if scn.q_seed else robot.neutral()
+        seed = scn.reference.q_seed
+        where = "q_seed of the scenario" if seed else "neutral configuration"
+        q = robot.check_q(seed) if seed else robot.neutral()
     elif args.robot:
         robot = _load_robot(args.robot, args.free_flyer)
         q, where = robot.neutral(), "neutral configuration"

@@ -263,7 +263,9 @@ class SimulationSection:
         checks.choice(self.plant_load, (*k, "plant_load"), PLANT_LOAD_MODES, "plant load mode")
         step = checks.number(self.contact_step, (*k, "contact_step"), low=0.0, strict=True)
         per_period = 1.0 / (rate * step)
-        if round(per_period) < 1 or abs(per_period - round(per_period)) > 1e-6 * per_period:
+        if self.plant_load == "contact" and (
+            round(per_period) < 1 or abs(per_period - round(per_period)) > 1e-6 * per_period
+        ):
             raise SettingError(
                 (*k, "contact_step"),
                 f"the contact step {step:g} s does not divide the control period {1.0 / rate:g} s",

@@ -71,7 +71,7 @@ def test_twice_the_squeeze_holds_the_box(paper, mu):
     assert len(records) == 2000  # never lost
     assert all(r.states == ("stick", "stick") for r in records[10:])
     drift = np.linalg.norm(tips - tips[0], axis=2).max()
-    assert drift < 0.5e-3  # the box moves less than 0.5 mm against the tips
+    assert drift < 1e-6  # the box moves less than 1 um against the tips (measured: 0.01 um, 0.1 um)
     last = records[-1]
     # Each contact carries half the weight (eq. 3) with the commanded squeeze as its normal force.
     np.testing.assert_allclose(last.tangential_norm, 0.5 * grasp.mass * 9.81, rtol=0.02)

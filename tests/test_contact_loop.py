@@ -8,7 +8,7 @@ import warnings
 import numpy as np
 import pytest
 
-from dsc_framework.config.scenario import Scenario, prepare
+from dsc_framework.config.scenario import Scenario, prepare, run
 from dsc_framework.control import make_controller
 from dsc_framework.errors import LoadEventWarning
 from dsc_framework.results import metrics as mt
@@ -30,7 +30,8 @@ def contact_run(safety: float, duration: float = 2.25):
 
 @pytest.fixture(scope="module")
 def held():
-    return contact_run(2.0)
+    """Twice the squeeze the friction cone needs, held from the grasp start (2 s) for 2 s."""
+    return contact_run(2.0, duration=4.0)
 
 
 def test_a_well_squeezed_load_is_carried_by_the_contacts(held) -> None:
@@ -41,7 +42,9 @@ def test_a_well_squeezed_load_is_carried_by_the_contacts(held) -> None:
     assert np.all(np.abs(width - 0.25) < 2e-4)  # the box's width, within 0.2 mm
     centre = r.tip_positions[k:].mean(axis=1)
     assert np.max(np.linalg.norm(r.load_position[k:] - centre, axis=1)) < 1e-3  # the box moves with the tips
-    assert mt.max_load_slip(r) < 1e-3
+    # The tips stay put on the box (measured: 0.08 um over the 2 s).
+    assert mt.max_load_slip(r) < 1e-6
+    assert (r.signals["contact_state"][k:] == 0).all()  # both stick throughout
     assert mt.load_dropped(r) is None
     assert mt.max_contact_violation(r) < 1e-4
     s = mt.summary(r)
@@ -65,3 +68,20 @@ def test_too_weak_a_squeeze_drops_the_load() -> None:
     fall = r.load_position[-1] - r.load_position[k0]
     assert fall[2] < -0.05  # it fell (gravity is -z)
     assert np.all(np.isfinite(r.q)) and np.max(np.abs(r.v)) < 100.0  # the arms go on without it
+
+
+@pytest.mark.parametrize("path", ["line", "arc"])
+def test_the_papers_scenario_holds_the_load_without_creeping(path) -> None:
+    """The paper's scenario (DSC, multisine disturbance, 4 s) with 1.5 times the
+    squeeze the friction cone needs: the box is carried, the tips neither slip on
+    it nor change their distance (measured: slip 0.09 um on the line, 0.24 um on
+    the arc; the tip distance within 7.4 um of 0.25 m)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", LoadEventWarning)
+        r = run(prepare(Scenario(path=path, load_safety=1.5, plant_load="contact")), "dsc", engine="python")
+    assert r.success
+    k = np.flatnonzero(r.grasp_active)[0] + 50  # from 50 ms after the grasp start
+    width = np.linalg.norm(r.tip_positions[k:, 0] - r.tip_positions[k:, 1], axis=1)
+    assert np.all(np.abs(width - 0.25) < 2e-4)
+    assert mt.max_load_slip(r) < 1e-3
+    assert mt.load_dropped(r) is None

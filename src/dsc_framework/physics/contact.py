@@ -26,27 +26,31 @@ Model (our choices, not the paper's; docs/contact.md has the measurements):
   touch it) until the grasp start; from then on it is released as soon as both
   contacts carry a normal force, or at the latest ``release_window`` seconds
   after the grasp start.
-* A contact patch: ``patch_points`` points on a circle of radius
-  ``patch_radius`` in the face plane, centred on the tip's projection onto the
-  face (one point at the projection when the radius is 0). The box-side points
-  follow the tip along the face and the tip-side points are placed on the
-  face's plane around the tip each step (a pad that conforms to the face between
-  steps, rigid within one). The patch gives the torsional friction a point
-  contact lacks (without it a held box rolls freely about the line through the
-  two contacts). The contact is *lost* while the tip's projection lies outside
-  its face (the box's size); it is then left out of the solve.
+* A contact is a soft finger: a point contact at the tip, anchored on the
+  face, plus a patch of ``patch_points`` points on a circle of radius
+  ``patch_radius`` around it in the face plane (one point when the radius is
+  0). Each patch point has its own friction cone and moves against the box
+  like the centre plus the relative spin about the face normal times its
+  offset, so the patch carries torsional friction (without it a held box rolls
+  freely about the line through the two contacts) but no moment about the
+  face's own axes: the tip may roll on the face. The anchor, the box-side
+  point, stays fixed on the face while the contact sticks and is put back at
+  the tip's projection once it slides, opens or is lost. The contact is *lost*
+  while the tip's projection lies outside its face (the box's size); it is
+  then left out of the solve.
 * Friction: static = kinetic = ``mu`` (Coulomb), solved as the exact
   nonlinear complementarity problem (``solve_ncp = True``: the convex
   relaxation lets a sliding contact separate) by Pinocchio's ADMM solver
-  (default; it handles the patch's redundant points), warm-started from the
+  (default; it copes with the patch's redundant normal rows), warm-started from the
   last step, with PGS as the fallback (:mod:`~dsc_framework.physics.impulses`).
 * Time stepping: velocity level (semi-implicit Euler), the torque held over the
   control period, the disturbance ``W(t)`` and the damping ``B v`` (Pinocchio
   reads ``model.damping`` but applies it nowhere) evaluated at each step's
   start. Drift: a gap ``phi > 0`` enters the free constraint velocity as
   ``phi / h`` (a contact closes only when the tip would reach the face within
-  the step); a penetration ``phi < 0`` as ``baumgarte * phi / h`` (that
-  fraction of it is removed per step).
+  the step); a penetration ``phi < 0`` and the tip's tangential offset from
+  its anchor (while sticking) as ``baumgarte * error / h`` (that fraction of
+  them is removed per step).
 """
 
 from __future__ import annotations
@@ -137,7 +141,8 @@ class ContactPlant:
         grasp_q: the robot configuration at the grasp start (puts the box);
             None: the configuration given to :meth:`reset`.
         mass, size, mu: override the grasp's load mass [kg], size [m] and friction coefficient.
-        baumgarte: the fraction of a penetration removed per step, in (0, 1].
+        baumgarte: the fraction of a penetration and of a sticking tip's drift from its
+            anchor removed per step, in (0, 1].
         solver: "admm" (default) or "pgs", Pinocchio's ADMM or projected Gauss-Seidel.
         tolerance: the solver's absolute and relative tolerance (> 0).
         max_iterations: the solver's iteration limit per step (>= 1).
@@ -243,28 +248,24 @@ class ContactPlant:
         e1, e2, e3 = np.eye(3)
         self._face_R = [np.column_stack([e2, e3, e1]), np.column_stack([e3, e2, -e1])]
         angles = 2.0 * np.pi * np.arange(points) / points
-        #: The patch's points in the face plane, box axes, shape (points, 3).
-        self._offsets = self.patch_radius * (np.cos(angles)[:, None] * e2 + np.sin(angles)[:, None] * e3)
-        self._contacts: list[list[pin.ConstraintModel]] = []
-        self._cdatas: list[list[pin.ConstraintData]] = []
+        #: The patch's points in the face frame's (x, y) plane [m], shape (points, 2).
+        self._offsets = self.patch_radius * np.column_stack([np.cos(angles), np.sin(angles)])
+        #: Per contact: the point contact at the patch's centre (body 1 the box at
+        #: its face, body 2 the tip's joint), its data and its point contact by reference.
+        self._centres = []
         for i in range(2):
-            models, datas = [], []
-            for _ in range(points):
-                face = pin.SE3(self._face_R[i], np.zeros(3))
-                pc = pin.PointContactConstraintModel(
-                    self.model, self._box_joint, face, self._tip_joints[i], pin.SE3.Identity()
-                )
-                pc.setFriction(self.mu)
-                cm = pin.ConstraintModel(pc)
-                models.append(cm)
-                datas.append(cm.createData())
-            self._contacts.append(models)
-            self._cdatas.append(datas)
-        # (model, data, the model's point contact by reference) of each patch point.
-        self._points = [
-            [(cm, cd, cm.extract()) for cm, cd in zip(self._contacts[i], self._cdatas[i], strict=True)]
-            for i in range(2)
-        ]
+            pc = pin.PointContactConstraintModel(
+                self.model,
+                self._box_joint,
+                pin.SE3(self._face_R[i], np.zeros(3)),
+                self._tip_joints[i],
+                pin.SE3.Identity(),
+            )
+            pc.setFriction(self.mu)
+            cm = pin.ConstraintModel(pc)
+            self._centres.append((cm, cm.createData(), cm.extract()))
+        #: Each contact's patch points for the solver: one friction cone each (its centre's).
+        self._cones = [([cm] * points, [cd] * points) for cm, cd, _ in self._centres]
 
     # ------------------------------------------------------------ state
     def reset(self, q0: np.ndarray, v0: np.ndarray, load_twist: np.ndarray | None = None) -> None:
@@ -294,6 +295,7 @@ class ContactPlant:
                 )
             self._initial_twist = tw
         self.supported = True
+        self._anchors: list[np.ndarray | None] = [None, None]
         self._impulses.reset()
 
     @property
@@ -362,33 +364,57 @@ class ContactPlant:
             **out,
         )
 
-    def _contact_points(self, i: int, R_box: np.ndarray, p_box: np.ndarray) -> tuple[float, bool]:
-        """Place contact i's patch at its tip (the box at ``p_box``, rotated by
-        ``R_box``) and compute its constraint; return (gap [m], lost)."""
+    def _contact_error(self, i: int, R_box: np.ndarray, p_box: np.ndarray) -> np.ndarray | None:
+        """Place contact i's centre point and compute its constraint (the box at
+        ``p_box``, rotated by ``R_box``); return the tip's position relative to
+        its anchor on the face, face axes (z: the gap) [m], or None when lost."""
         d = self.data
         p = d.oMf[self._tip_frames[i]].translation
         pb = R_box.T @ (p - p_box)
         sign = 1.0 if i == 0 else -1.0
-        gap = sign * pb[0] - 0.5 * self.size[0]
         # Lost: the tip's projection is off the face, or the tip is deeper in the
         # box than its half width (it is not at this face: a box that tumbled
         # away and turned; our choice of test).
-        if abs(pb[1]) > 0.5 * self.size[1] or abs(pb[2]) > 0.5 * self.size[2] or gap < -0.5 * self.size[0]:
-            return gap, True
+        if abs(pb[1]) > 0.5 * self.size[1] or abs(pb[2]) > 0.5 * self.size[2] or sign * pb[0] < 0:
+            self._anchors[i] = None
+            return None
+        if self._anchors[i] is None:  # a new anchor: the tip's projection onto the face
+            self._anchors[i] = pb[1:].copy()
+        box_point = np.array([sign * 0.5 * self.size[0], *self._anchors[i]])
         oMj = d.oMi[self._tip_joints[i]]
         Rj = oMj.rotation
-        R_jb = Rj.T @ R_box
-        R2 = R_jb @ self._face_R[i]
-        box_side = np.array([sign * 0.5 * self.size[0], pb[1], pb[2]]) + self._offsets
-        tip_side = Rj.T @ (p - oMj.translation) + self._offsets @ R_jb.T
+        cm, cd, pc = self._centres[i]
         # In place: the placements' translation and rotation are references into the constraint.
-        for k, (cm, cd, pc) in enumerate(self._points[i]):
-            pc.joint1_placement.translation[:] = box_side[k]
-            second = pc.joint2_placement
-            second.translation[:] = tip_side[k]
-            second.rotation[:] = R2
-            cm.calc(self.model, d, cd)
-        return gap, False
+        pc.joint1_placement.translation[:] = box_point
+        second = pc.joint2_placement
+        second.translation[:] = Rj.T @ (p - oMj.translation)
+        second.rotation[:] = Rj.T @ R_box @ self._face_R[i]
+        cm.calc(self.model, d, cd)
+        return self._face_R[i].T @ (pb - box_point)
+
+    def _patch_jacobian(self, active: list[int], R_box: np.ndarray) -> np.ndarray:
+        """The constraint Jacobian of the active contacts' patch points, 3 rows
+        (face x, y, normal) per point. A point at ``o`` in the face plane moves
+        against the box like the centre plus the relative spin about the normal
+        times ``o`` (a soft finger, our choice): the patch carries the torsional
+        friction, and a rotation of the tip about an axis in the face plane
+        (rolling on the face) leaves the points' normal velocities alone."""
+        m, d = self.model, self.data
+        Jc = pin.getConstraintsJacobian(
+            m, d, [self._centres[i][0] for i in active], [self._centres[i][1] for i in active]
+        )
+        w_box = pin.getJointJacobian(m, d, self._box_joint, pin.ReferenceFrame.WORLD)[3:]
+        o = self._offsets
+        rows = []
+        for j, i in enumerate(active):
+            n = R_box @ self._face_R[i][:, 2]
+            w_tip = pin.getJointJacobian(m, d, self._tip_joints[i], pin.ReferenceFrame.WORLD)[3:]
+            spin = n @ (w_tip - w_box)  # the tip's spin about the face normal, relative to the box
+            block = np.repeat(Jc[None, 3 * j : 3 * j + 3], len(o), axis=0)
+            block[:, 0] -= o[:, 1, None] * spin  # (spin n) x o = spin (-o_y, o_x, 0)
+            block[:, 1] += o[:, 0, None] * spin
+            rows.append(block.reshape(-1, m.nv))
+        return np.vstack(rows)
 
     def _substep(self, t: float, tau_robot: np.ndarray, stats: SolveStats) -> tuple:
         m, d, h, nvr = self.model, self.data, self.step, self.nv_robot
@@ -409,28 +435,28 @@ class ContactPlant:
             v_free[nvr:] = 0.0
         oMb = d.oMi[self._box_joint]
         R_box, p_box = oMb.rotation, oMb.translation
-        gaps, lost = [0.0, 0.0], [True, True]
-        models, datas, active = [], [], []
-        for i in range(2):
-            gaps[i], lost[i] = self._contact_points(i, R_box, p_box)
-            if not lost[i]:
-                models += self._contacts[i]
-                datas += self._cdatas[i]
-                active.append(i)
+        errors = [self._contact_error(i, R_box, p_box) for i in range(2)]
+        lost = [e is None for e in errors]
+        gaps = [0.0 if e is None else float(e[2]) for e in errors]
+        active = [i for i in range(2) if not lost[i]]
         normal, tangential, slip, sliding = np.zeros(2), np.zeros((2, 3)), np.zeros(2), [False, False]
         v_next = v_free
-        if models:
-            J = pin.getConstraintsJacobian(m, d, models, datas)
+        if active:
+            J = self._patch_jacobian(active, R_box)
+            models = [cm for i in active for cm in self._cones[i][0]]
+            datas = [cd for i in active for cd in self._cones[i][1]]
             MJt = Minv @ J.T
-            g = J @ v_free
-            per = [gaps[i] for i in active for _ in self._offsets]
-            corr = np.array([phi / h if phi > 0 else self.baumgarte * phi / h for phi in per])
-            g[2::3] += corr
+            npts = len(self._offsets)
+            err = np.repeat(np.array([errors[i] for i in active]), npts, axis=0)
+            # Drift: a gap phi > 0 closes within the step at the latest; a penetration and the
+            # tangential error from the anchor lose the fraction baumgarte per step.
+            corr = np.where(err > 0, err, self.baumgarte * err) / h
+            corr[:, :2] = self.baumgarte * err[:, :2] / h
+            g = J @ v_free + corr.reshape(-1)
             lam = self._impulses.solve(t, J @ MJt, g, models, datas, tuple(active), stats)
             v_next = v_free + MJt @ lam
             sigma = (J @ v_next).reshape(-1, 3)
             lam3 = lam.reshape(-1, 3)
-            npts = len(self._offsets)
             for j, i in enumerate(active):
                 block = slice(j * npts, (j + 1) * npts)
                 # The impulse acts on the tip (body 2); the box gets its opposite.
@@ -442,6 +468,9 @@ class ContactPlant:
                 # Sliding: a point that moves and whose friction is on its cone's edge.
                 edge = np.linalg.norm(lam3[block, :2], axis=1) >= CONE_EDGE * self.mu * lam3[block, 2]
                 sliding[i] = bool(np.any((speed > STICK_SPEED) & edge & (lam3[block, 2] > 0)))
+        for i in range(2):  # a contact that does not stick lets go of its anchor (re-placed next step)
+            if sliding[i] or normal[i] <= 1e-6:
+                self._anchors[i] = None
         self.v = v_next
         self.q = pin.integrate(m, q, h * v_next)
         if self.supported and t >= self.grasp_start - 1e-12:

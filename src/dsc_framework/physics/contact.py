@@ -38,19 +38,15 @@ Model (our choices, not the paper's; docs/contact.md has the measurements):
   the tip's projection once it slides, opens or is lost. The contact is *lost*
   while the tip's projection lies outside its face (the box's size); it is
   then left out of the solve.
-* Friction: static = kinetic = ``mu`` (Coulomb), solved as the exact
-  nonlinear complementarity problem (``solve_ncp = True``: the convex
-  relaxation lets a sliding contact separate) by Pinocchio's ADMM solver
-  (default; it copes with the patch's redundant normal rows), warm-started from the
-  last step, with PGS as the fallback (:mod:`~dsc_framework.physics.impulses`).
+* Friction: static = kinetic = ``mu`` (Coulomb), the exact nonlinear
+  complementarity problem solved by Pinocchio's ADMM or PGS solver
+  (:mod:`~dsc_framework.physics.impulses`).
 * Time stepping: velocity level (semi-implicit Euler), the torque held over the
-  control period, the disturbance ``W(t)`` and the damping ``B v`` (Pinocchio
-  reads ``model.damping`` but applies it nowhere) evaluated at each step's
-  start. Drift: a gap ``phi > 0`` enters the free constraint velocity as
-  ``phi / h`` (a contact closes only when the tip would reach the face within
-  the step); a penetration ``phi < 0`` and the tip's tangential offset from
-  its anchor (while sticking) as ``baumgarte * error / h`` (that fraction of
-  them is removed per step).
+  control period, ``W(t)`` and ``B v`` (applied here: Pinocchio applies
+  ``model.damping`` nowhere) at each step's start. Drift: a gap ``phi > 0``
+  enters the free constraint velocity as ``phi / h`` (a contact closes only
+  when the tip would reach the face within the step); a penetration and a
+  sticking tip's offset from its anchor as ``baumgarte * error / h``.
 """
 
 from __future__ import annotations
@@ -378,9 +374,10 @@ class ContactPlant:
         if abs(pb[1]) > 0.5 * self.size[1] or abs(pb[2]) > 0.5 * self.size[2] or sign * pb[0] < 0:
             self._anchors[i] = None
             return None
-        if self._anchors[i] is None:  # a new anchor: the tip's projection onto the face
-            self._anchors[i] = pb[1:].copy()
-        box_point = np.array([sign * 0.5 * self.size[0], *self._anchors[i]])
+        anchor = self._anchors[i]
+        if anchor is None:  # a new anchor: the tip's projection onto the face
+            anchor = self._anchors[i] = pb[1:].copy()
+        box_point = np.array([sign * 0.5 * self.size[0], *anchor])
         oMj = d.oMi[self._tip_joints[i]]
         Rj = oMj.rotation
         cm, cd, pc = self._centres[i]

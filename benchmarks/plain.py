@@ -10,7 +10,7 @@ J^T F and calling ``np.linalg.solve(M, ...)`` at every stage. With the
 "actual" load the grasp forces (eq. 6-7) depend on the load's acceleration,
 which depends on q'': the plant solves that by fixed-point iteration.
 
-It implements SCENARIO.md's reading of the paper (same numbers as the project's
+It implements docs/paper.md's reading of the paper (same numbers as the project's
 defaults) so that its tracking errors can be checked against the project's:
 the race is only fair if both compute the same thing.
 
@@ -44,7 +44,7 @@ _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 @dataclass(frozen=True)
 class PaperConstants:
-    """The paper's numbers (Table 1) and SCENARIO.md's choices, in SI units."""
+    """The paper's numbers (Table 1) and docs/paper.md's choices, in SI units."""
 
     link_length: float = 1.2  #: L_i [m] (Table 1)
     base_x: float = 0.6  #: |x| of the arm bases, d2 / 2 [m] (Table 1)
@@ -54,18 +54,19 @@ class PaperConstants:
     load_width: float = 0.25  #: d1 [m] (Table 1)
     c1: float = 50.0  #: DSC gain [1/s] (Table 1)
     c2: float = 50.0  #: DSC gain [1/s] (Table 1)
-    tau_f: float = 0.005  #: DSC filter time constant [s] (SCENARIO.md, our choice)
+    tau_f: float = 0.005  #: DSC filter time constant [s] (docs/paper.md, C12, our choice)
     t_grasp: float = 2.0  #: end of the approach [s] (eq. 25-26)
     p_i: tuple[tuple[float, float], ...] = ((0.76, 0.6), (-0.76, 0.6))  #: tip start points [m] (eq. 24)
     p_f: tuple[tuple[float, float], ...] = ((-0.275, 1.4), (-0.525, 1.4))  #: tip end points [m] (eq. 24)
-    c_i: tuple[float, float] = (-0.4, 1.4)  #: load centre at the grasp [m] ("line", SCENARIO.md)
-    c_f: tuple[float, float] = (0.4, 1.4)  #: load centre at the end [m] ("line", SCENARIO.md)
-    q_seed: tuple[float, ...] = (0.0, 5 * math.pi / 6, math.pi, -5 * math.pi / 6)  #: elbow branches (errata 5)
+    c_i: tuple[float, float] = (-0.4, 1.4)  #: load centre at the grasp [m] ("line", docs/paper.md, C1)
+    c_f: tuple[float, float] = (0.4, 1.4)  #: load centre at the end [m] ("line", docs/paper.md, C1)
+    #: elbow branches (erratum E5 of docs/paper.md)
+    q_seed: tuple[float, ...] = (0.0, 5 * math.pi / 6, math.pi, -5 * math.pi / 6)
 
 
 # ---------------------------------------------------------------------- the paper's formulas
 def multisine(t: float) -> np.ndarray:
-    """SCENARIO.md's disturbance W(t) [N m] (Fig. 3; the paper prints no formula):
+    """The disturbance W(t) of docs/paper.md, C16, [N m] (Fig. 3; the paper prints no formula):
     W = (w1, w2, w1, w2), subtracted from the joint torques in eq. 8."""
     s, c = math.sin, math.cos
     w1 = 2 * c(5 * t) - s(8.1 * t) - s(2.5 * t) * c(3.5 * t) - s(10.5 * t + 3)
@@ -118,7 +119,7 @@ def tip_forces(a_load: np.ndarray, k: PaperConstants) -> tuple[np.ndarray, np.nd
     F_1 = (1/mu) sqrt((m y''/2)^2 + (m g/2)^2) + max(0, -m x''),
     F_2 = (1/mu) sqrt((m y''/2)^2 + (m g/2)^2) + max(0, m x''),
     F_s1y = F_s2y = m y'' / 2. The load pushes tip 1 with (+F_1, -F_s1y) and
-    tip 2 with (-F_2, -F_s2y) (SCENARIO.md).
+    tip 2 with (-F_2, -F_s2y) (docs/paper.md#interaction-forces).
     """
     m = k.load_mass
     squeeze = math.hypot(m * a_load[1] / 2.0, m * k.g / 2.0) / k.mu
@@ -144,12 +145,12 @@ class DSCLaw:
 
     def step(self, q: np.ndarray, v: np.ndarray, q_ref: np.ndarray, v_ref: np.ndarray) -> np.ndarray:
         S1 = q - q_ref  # eq. 18
-        x_bar2 = v_ref - self.c1 * S1  # eq. 13 (erratum 6: x_1d')
+        x_bar2 = v_ref - self.c1 * S1  # eq. 13 (erratum E6 of docs/paper.md: x_1d')
         if self.x2d is None:
             self.x2d = x_bar2.copy()  # eq. 14: x2d(0) = x_bar2(0)
         x2d_dot = (x_bar2 - self.x2d) / self.tau_f  # eq. 14: tau x2d' + x2d = x_bar2
         S2 = v - self.x2d  # eq. 20
-        self.x2d = self.x2d + self.dt * x2d_dot  # forward Euler (SCENARIO.md)
+        self.x2d = self.x2d + self.dt * x2d_dot  # forward Euler (docs/paper.md, C13)
         return S1 + self.c2 * S2 - x2d_dot  # eq. 23: u = -K - M (S1 + c2 S2 - x2d')
 
 
@@ -236,7 +237,7 @@ class PlainPaperSimulation:
     def acceleration(
         self, t: float, q: np.ndarray, v: np.ndarray, u: np.ndarray, grasp: bool, a_load_ref: np.ndarray
     ) -> np.ndarray:
-        """Joint acceleration [rad/s^2] from eq. 8 (erratum 4: +J^T F):
+        """Joint acceleration [rad/s^2] from eq. 8 (erratum E4 of docs/paper.md: +J^T F):
         M q'' = u + J^T F - W - C q' - G - b q'."""
         M, C, G = self.dynamics(q, v)
         rhs = u - multisine(t) - C @ v - G - self.b * v
@@ -278,7 +279,7 @@ class PlainPaperSimulation:
         return q_ref, v_ref, a_load, grasp
 
     def run(self, duration: float = 4.0) -> PlainResult:
-        """Simulate ``duration`` [s]; the state starts on the reference (SCENARIO.md)."""
+        """Simulate ``duration`` [s]; the state starts on the reference (docs/paper.md, C8)."""
         k = self.k
         n = round(duration / self.dt)
         t_ticks = np.arange(n + 1) / self.rate  # the project's tick times, exactly

@@ -59,7 +59,7 @@ def engines() -> list[str]:
 
 
 LOAD_MODES = ("actual", "reference")
-#: The grasp begins at 2 s (SCENARIO.md); durations up to it are all approach.
+#: The grasp begins at 2 s (docs/paper.md, C6); durations up to it are all approach.
 T_GRASP = 2.0
 
 

@@ -1,5 +1,5 @@
 """Cross-check Pinocchio on the shipped URDF against the paper's closed-form
-appendix (errata of SCENARIO.md corrected) at random states, and show what the
+appendix (errata of docs/paper.md corrected) at random states, and show what the
 printed c11/c31 would do to the power balance q'^T (Mdot q' / 2 - C q') = 0.
 
     python examples/appendix_crosscheck.py [--states N] [--seed S]

@@ -1,5 +1,5 @@
 """Tests of ``dsc_framework.verify.appendix`` (the paper's closed form) against
-Pinocchio on the shipped URDF, and of the paper's errata (SCENARIO.md)."""
+Pinocchio on the shipped URDF, and of the paper's errata (docs/paper.md#errata)."""
 
 from __future__ import annotations
 
@@ -28,7 +28,7 @@ def states() -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
 
 def _tip_wrenches(F: np.ndarray) -> dict[str, list[float]]:
     """The forces F = (F1, Fs1y, F2, Fs2y) as world forces on the tips:
-    (+F1, -Fs1y) on arm 1's, (-F2, -Fs2y) on arm 2's (SCENARIO.md)."""
+    (+F1, -Fs1y) on arm 1's, (-F2, -Fs2y) on arm 2's (docs/paper.md)."""
     F1, Fs1y, F2, Fs2y = F
     return {"arm1_tip": [F1, -Fs1y, 0.0], "arm2_tip": [-F2, -Fs2y, 0.0]}
 
@@ -54,7 +54,7 @@ def test_coriolis_matches_pinocchio(paper_robot: RobotModel, states) -> None:
         worst = max(worst, np.abs(ap.coriolis_vector(q, v) - pin_cv).max())
         worst_printed = max(worst_printed, np.abs(ap.coriolis_vector(q, v, printed=True) - pin_cv).max())
     assert worst < 1e-10
-    # erratum 1: the printed c11/c31 are not what the URDF's physics gives
+    # erratum E1 of docs/paper.md: the printed c11/c31 are not what the URDF's physics gives
     assert worst_printed > 1.0, worst_printed
 
 
@@ -161,7 +161,8 @@ def test_printed_friction_uses_b2_in_row_4() -> None:
     p = ap.AppendixParameters(b=(1.0, 2.0, 3.0, 4.0))
     v = np.array([1.0, 1.0, 1.0, 1.0])
     np.testing.assert_array_equal(ap.friction_vector(v, p), [1.0, 2.0, 3.0, 4.0])
-    np.testing.assert_array_equal(ap.friction_vector(v, p, printed=True), [1.0, 2.0, 3.0, 2.0])  # erratum 2
+    # erratum E2 of docs/paper.md
+    np.testing.assert_array_equal(ap.friction_vector(v, p, printed=True), [1.0, 2.0, 3.0, 2.0])
     # no effect with Table 1 (every b_i = 110)
     np.testing.assert_array_equal(ap.friction_vector(v), ap.friction_vector(v, printed=True))
 
@@ -174,7 +175,7 @@ def test_damping_vector_contains_friction_once(states) -> None:
 
 
 def test_printed_eq8_counts_friction_twice() -> None:
-    # erratum 3: the printed model subtracts b q' inside C and again as d (and keeps erratum 1's c11)
+    # erratum E3 of docs/paper.md: the printed model subtracts b q' inside C and again as d (and keeps erratum E1's c11)
     q, v, u = np.array([0.2, 1.0, 2.0, -1.0]), np.array([1.0, -0.5, 0.7, 0.3]), np.zeros(4)
     M = ap.mass_matrix(q)
     a_corrected = ap.forward_dynamics(q, v, u)
@@ -185,7 +186,7 @@ def test_printed_eq8_counts_friction_twice() -> None:
 
 
 def test_forward_dynamics_sign_of_interaction_and_disturbance() -> None:
-    # erratum 4: + J^T F (eq. 8), and - W
+    # erratum E4 of docs/paper.md: + J^T F (eq. 8), and - W
     q, v, u = np.array([0.4, 1.2, 2.6, -1.1]), np.zeros(4), np.zeros(4)
     F, W = np.array([10.0, 2.0, 12.0, 2.0]), np.array([1.0, -2.0, 0.5, 3.0])
     M = ap.mass_matrix(q)
@@ -224,7 +225,7 @@ def test_interaction_forces_at_rest_and_continuity() -> None:
 
 
 def test_load_centre_from_eq_1_2() -> None:
-    # theta(0) = (0, 5pi/6, pi, -5pi/6): tips at (+-0.76, 0.6) approximately (SCENARIO.md erratum 5)
+    # theta(0) = (0, 5pi/6, pi, -5pi/6): tips at (+-0.76, 0.6) approximately (erratum E5 of docs/paper.md)
     q = np.array([0.0, 5 * math.pi / 6, math.pi, -5 * math.pi / 6])
     tips = ap.tip_positions(q)
     np.testing.assert_allclose(

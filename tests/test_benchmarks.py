@@ -88,7 +88,7 @@ def test_plain_reference_is_on_the_paper_paths() -> None:
     p, _, a_load, grasp = plain.paper_reference(2.0, k)
     assert grasp
     np.testing.assert_allclose(p.mean(axis=0), k.c_i)  # eq. 25-26 at the grasp
-    assert a_load[0] == pytest.approx(20.0 * (k.c_f[0] - k.c_i[0]))  # the acceleration jump of SCENARIO.md
+    assert a_load[0] == pytest.approx(20.0 * (k.c_f[0] - k.c_i[0]))  # the acceleration jump of docs/paper.md#reference
 
 
 def test_plain_rejects_unknown_load_mode() -> None:

@@ -4,7 +4,7 @@ The arms hold the box in the paper's grasp configuration (the reference's
 configuration at the grasp start) with a joint PD plus a squeeze feed-forward
 ``J_1^T (-N n) + J_2^T (N n)``; Coulomb's law then says the box sticks for a
 squeeze s >= 1 times the minimum ``N = s m g / (2 mu)`` and slides down with
-acceleration ``g (1 - s)`` for s < 1 (SCENARIO.md, "the load as a body").
+acceleration ``g (1 - s)`` for s < 1 (docs/paper.md, "the load as a body").
 """
 
 from __future__ import annotations

@@ -73,17 +73,18 @@ def test_dsc_torque_is_eq_23(robot: RobotModel) -> None:
         u = ctrl.torque(q, v, q_ref, v_ref, a_ref, w)
         ctrl.advance(q, v, q_ref, v_ref, a_ref)  # the loop's order: torque, advance, lyapunov
         S1 = q - q_ref  # eq. 18
-        x_bar2 = v_ref - 50 * S1  # eq. 13 (erratum 6)
+        x_bar2 = v_ref - 50 * S1  # eq. 13 (erratum E6 of docs/paper.md)
         if x2d is None:
             x2d = x_bar2  # x2d(0) = x_bar2(0)
         x2d_dot = (x_bar2 - x2d) / 0.005
         S2 = v - x2d  # eq. 20
         M = robot.mass_matrix(q)
-        K = jt - robot.coriolis_matrix(q, v) @ v - robot.gravity_torque(q) - 110 * v  # eq. 17 (erratum 4: +J^T F)
+        # eq. 17 (erratum E4 of docs/paper.md: +J^T F)
+        K = jt - robot.coriolis_matrix(q, v) @ v - robot.gravity_torque(q) - 110 * v
         expected = -K - M @ (S1 + np.array([40, 45, 50, 55]) * S2 - x2d_dot)  # eq. 23
         assert u == pytest.approx(expected, rel=1e-10, abs=1e-9)
         assert ctrl.lyapunov() == pytest.approx(0.5 * (S1 @ S1 + S2 @ S2))  # eq. 21
-        x2d = x2d + DT * x2d_dot  # forward Euler (SCENARIO.md)
+        x2d = x2d + DT * x2d_dot  # forward Euler (docs/paper.md, C13)
 
 
 def test_dsc_exact_filter_discretisation(robot: RobotModel) -> None:

@@ -1,4 +1,4 @@
-"""Disturbances: SCENARIO.md's multi-sine, bounds, per-joint sizes, sizes relative to
+"""Disturbances: the multi-sine of docs/paper.md, C16, bounds, per-joint sizes, sizes relative to
 the effort limits, options checked by name and type, bad input."""
 
 import math
@@ -21,7 +21,7 @@ def test_multisine_is_scenario_md() -> None:
     )
     assert MultiSine(4, 2.0)(t) == pytest.approx([2 * w1, 2 * w2, 2 * w1, 2 * w2])
     W = MultiSine(4).sample(np.linspace(0, 20, 20001))
-    assert np.abs(W[:, 0]).max() <= 5 and np.abs(W[:, 1]).max() <= 6  # SCENARIO.md's bounds
+    assert np.abs(W[:, 0]).max() <= 5 and np.abs(W[:, 1]).max() <= 6  # the bounds of docs/paper.md, C16
     assert np.abs(W[:, 0]).max() > 3.5
 
 

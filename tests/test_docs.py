@@ -122,6 +122,8 @@ def test_dotted_names_resolve() -> None:
         for m in DOTTED.finditer(p.read_text(encoding="utf-8")):
             names.setdefault(m.group(0), str(p.relative_to(ROOT)))
     assert "dsc_framework.verify.appendix" in names  # the scan sees docs/paper.md
+    # Not Python names: the entry point group under which packages register controllers.
+    names.pop("dsc_framework.controllers", None)
     broken = {name: where for name, where in names.items() if not resolves(name)}
     assert not broken, f"dotted names that do not resolve (name: first file): {broken}"
 

@@ -32,7 +32,7 @@ def test_planar_equals_eq_6_7(grasp: FrictionGrasp, ax: float, ay: float) -> Non
     F1, F2, Fs = eq6_7(ax, ay)
     c = grasp.forces([ax, ay, 0.0])
     assert c.normal == pytest.approx([F1, F2], rel=1e-14, abs=1e-14)
-    # SCENARIO.md: the load pushes arm 1's tip with (+F1, -Fs1y), arm 2's with (-F2, -Fs2y).
+    # docs/paper.md#interaction-forces: the load pushes arm 1's tip with (+F1, -Fs1y), arm 2's with (-F2, -Fs2y).
     assert c.on_tips[0, :2] == pytest.approx([F1, -Fs], rel=1e-14, abs=1e-14)
     assert c.on_tips[1, :2] == pytest.approx([-F2, -Fs], rel=1e-14, abs=1e-14)
     # The weight is carried in z, half by each contact.

@@ -38,7 +38,7 @@ def test_two_link_ik_round_trip(robot: RobotModel, chains: list[TwoLinkIK]) -> N
 
 
 def test_initial_reference_configuration_is_5pi_over_6(robot: RobotModel, chains: list[TwoLinkIK]) -> None:
-    # SCENARIO.md errata 5: the start points correspond to (0, 5 pi/6, pi, -5 pi/6).
+    # erratum E5 of docs/paper.md: the start points correspond to (0, 5 pi/6, pi, -5 pi/6).
     s = PaperReference().sample(np.array([0.0]))
     q1 = chains[0].solve(s.p[0, 0])
     q2 = chains[1].solve(s.p[0, 1], q_near=[math.pi, 0])

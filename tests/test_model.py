@@ -63,7 +63,7 @@ def test_rnea_equals_mass_matrix_times_a_plus_nle(any_robot: RobotModel, rng: np
 
 
 def test_friction_counted_once(any_robot: RobotModel, rng: np.random.Generator) -> None:
-    # SCENARIO.md erratum 3: inverse dynamics adds B v exactly once
+    # erratum E3 of docs/paper.md: inverse dynamics adds B v exactly once
     q, v, a = next(_states(any_robot, rng))
     expected = any_robot.friction_torque(v)
     np.testing.assert_allclose(expected, any_robot.damping * v)
@@ -291,7 +291,7 @@ def test_paper_robot_tips_at_full_reach(paper_robot: RobotModel) -> None:
     reach = 1.2 + 1.2
     np.testing.assert_allclose(paper_robot.frame_position(q, "arm1_tip"), [0.6 + reach, 0.0, 0.0], atol=1e-14)
     np.testing.assert_allclose(paper_robot.frame_position(q, "arm2_tip"), [-0.6 + reach, 0.0, 0.0], atol=1e-14)
-    # at theta(0) = (0, 5pi/6, pi, -5pi/6) the tips start at (+-0.76, 0.6) (SCENARIO.md erratum 5), to 1 cm
+    # at theta(0) = (0, 5pi/6, pi, -5pi/6) the tips start at (+-0.76, 0.6) (erratum E5 of docs/paper.md), to 1 cm
     q0 = np.array([0.0, 5 * math.pi / 6, math.pi, -5 * math.pi / 6])
     np.testing.assert_allclose(paper_robot.frame_position(q0, "arm1_tip")[:2], [0.76, 0.6], atol=0.01)
     np.testing.assert_allclose(paper_robot.frame_position(q0, "arm2_tip")[:2], [-0.76, 0.6], atol=0.01)

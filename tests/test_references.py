@@ -61,7 +61,7 @@ def test_approach_ends_where_transport_begins(path: str) -> None:
     assert at.pd == pytest.approx(before.pd, abs=1e-6)
     # Tips at (-0.275, 1.4) and (-0.525, 1.4): the load centre (x0 - r_m, y0) +- d1/2.
     assert at.p[0, :, :2] == pytest.approx(np.array([[-0.275, 1.4], [-0.525, 1.4]]), abs=1e-12)
-    # The acceleration jumps by 20 |c_i - c_f| in x on the line (SCENARIO.md).
+    # The acceleration jumps by 20 |c_i - c_f| in x on the line (docs/paper.md#reference).
     if path == "line":
         assert at.pdd[0, 0, 0] - before.pdd[0, 0, 0] == pytest.approx(20 * 0.8, rel=1e-6)
     t = np.linspace(2, 4, 201)

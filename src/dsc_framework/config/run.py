@@ -59,7 +59,7 @@ def run(
     name), or a :class:`Controller` built for ``prepared.model``. ``plant``:
     the plant's model mismatch (default: the scenario's ``[plant]``); the
     controller always uses the nominal model and load. ``engine``: as
-    :func:`dsc_framework.simulate` ("auto", "native", "python").
+    :func:`dsc_framework.simulation.simulate` ("auto", "native", "python").
     """
     scn = prepared.scenario
     model = prepared.model

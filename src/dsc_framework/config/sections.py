@@ -1,7 +1,7 @@
 """A scenario's settings: one frozen dataclass per TOML table, nested as the file is.
 
 :class:`Scenario` holds the sections; ``Scenario()`` is the paper's scenario
-(SCENARIO.md). Every section checks its own values when constructed
+(docs/paper.md). Every section checks its own values when constructed
 (:class:`SettingError` with the TOML key path, the value and what is valid);
 nothing here touches the filesystem: the robot's URDF is resolved when it is
 built (:mod:`.build`). ``docs/scenarios.md`` documents every key.
@@ -45,14 +45,14 @@ __all__ = [
 ]
 
 #: Initial states: on the reference (default), or at rest at ``q_initial``
-#: ("paper-literal": Table 1's theta(0) for the paper robot, errata 5; "at-rest"
+#: ("paper-literal": Table 1's theta(0) for the paper robot, erratum E5 of docs/paper.md; "at-rest"
 #: is the same for any robot, ``q_initial`` defaulting to ``q_seed``).
 INITIAL_MODES = ("on-reference", "paper-literal", "at-rest")
-#: The paper reference's transport paths: "line" (SCENARIO.md's reading of eq. 25-26), "arc" (our choice).
+#: The paper reference's transport paths: "line" (our reading of eq. 25-26, docs/paper.md, C1), "arc" (our choice).
 PATHS = ("line", "arc")
-#: Table 1's theta(0), which does not put the tips at the start points (errata 5).
+#: Table 1's theta(0), which does not put the tips at the start points (erratum E5 of docs/paper.md).
 PAPER_LITERAL_Q0 = (0.0, math.pi / 2, math.pi, -math.pi / 2)
-#: The start configuration on the reference's elbow branches (errata 5).
+#: The start configuration on the reference's elbow branches (erratum E5 of docs/paper.md).
 PAPER_SEED_Q0 = (0.0, 5 * math.pi / 6, math.pi, -5 * math.pi / 6)
 #: Valid values of a string ``torque_limit``.
 TORQUE_LIMIT_MODES = ("none", "urdf")
@@ -150,7 +150,7 @@ class ReferenceSection:
 
     Attributes:
         kind: "paper" (eq. 24-26), "task" or "joint" (``docs/scenarios.md``).
-        path: the paper reference's transport path, "line" (SCENARIO.md) or "arc" (our choice).
+        path: the paper reference's transport path, "line" (docs/paper.md) or "arc" (our choice).
         initial: one of :data:`INITIAL_MODES`.
         q_seed: configuration that picks the IK's branches and starts task paths
             (empty: the neutral configuration clipped into the limits).
@@ -457,7 +457,7 @@ SECTIONS: dict[str, type] = {
 @dataclass(frozen=True)
 class Scenario:
     """One run's settings, a section per TOML table. Defaults: the paper's
-    scenario (SCENARIO.md). ``source`` is the TOML file it came from, if any.
+    scenario (docs/paper.md). ``source`` is the TOML file it came from, if any.
 
     Constructing it checks every setting that needs no robot model and no file
     (:class:`SettingError`); :func:`dsc_framework.config.build_robot` and

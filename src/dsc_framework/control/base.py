@@ -17,8 +17,8 @@ A controller is called by the simulation loop once per control tick k:
 .. math::  \tau = \mathrm{RNEA}(q, v, a_{des}) + B v - \sum J^T \hat F
    = M a_{des} + C v + g + B v - \sum J^T \hat F
 
-(eq. 8 solved for u, with the expected load wrenches F_hat, SCENARIO.md
-erratum 4: +J^T F); such a controller writes only :meth:`Controller.outer_law`
+(eq. 8 solved for u, with the expected load wrenches F_hat, erratum E4
+of docs/paper.md: +J^T F); such a controller writes only :meth:`Controller.outer_law`
 and declares ``compiled_inverse_dynamics = True`` (inferred when it does not
 override ``torque_unchecked``), so the native engine evaluates
 that inverse dynamics in compiled code. A controller with its own torque law

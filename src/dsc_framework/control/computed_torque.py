@@ -1,5 +1,5 @@
 r"""``ComputedTorque``: PD plus model feed-forward, the textbook baseline
-(our choice of a third controller; SCENARIO.md asks for one).
+(our choice of a third controller; docs/paper.md, C15).
 
 a_des = q_ref'' - Kd e' - Kp e, e = q - q_ref.
 Defaults (our choice): Kp = 2500 [1/s^2], Kd = 100 [1/s]: the error dynamics of

@@ -1,9 +1,9 @@
 r"""``DynamicSurface``: the paper's dynamic surface controller (sec. 3.2, eq. 18-23).
 
-Per tick, with the filter state x2d (SCENARIO.md's sampled form):
+Per tick, with the filter state x2d (the sampled form of docs/paper.md, C13):
 
 * S1 = q - q_ref                                   (eq. 18)
-* x_bar2 = q_ref' - c1 S1                          (eq. 13 with erratum 6: x_1d')
+* x_bar2 = q_ref' - c1 S1                          (eq. 13 with erratum E6 of docs/paper.md: x_1d')
 * tau_f x2d' + x2d = x_bar2, x2d(0) = x_bar2(0)    (eq. 14 / sec. 3.2 filter)
 * S2 = v - x2d                                     (eq. 20)
 * a_des = x2d' - S1 - c2 S2                        (eq. 23: u = -K - M (S1 + c2 S2 - x2d'))
@@ -11,7 +11,7 @@ Per tick, with the filter state x2d (SCENARIO.md's sampled form):
 
 The outer law reads the filter state; :meth:`DynamicSurface.advance` (called
 by the loop after the tick's torque) records V and moves it over one period: forward Euler
-``x2d <- x2d + dt x2d'`` (SCENARIO.md, our choice) or the exact
+``x2d <- x2d + dt x2d'`` (docs/paper.md, C13, our choice) or the exact
 discretisation of the first-order filter with x_bar2 held,
 ``x2d <- x_bar2 + (x2d - x_bar2) exp(-dt / tau_f)`` (option).
 The reference acceleration is not used: the filter replaces differentiation.
@@ -39,7 +39,7 @@ class DynamicSurface(Controller):
         dt: control period [s].
         c1, c2: surface gains [1/s] (Table 1: diag(50)); a number or nv numbers.
         tau_f: filter time constant [s] (our choice: 0.005; the paper gives none); a number or nv numbers.
-        discretization: "euler" (SCENARIO.md's choice) or "exact".
+        discretization: "euler" (docs/paper.md, C13) or "exact".
     """
 
     name: ClassVar[str] = "dsc"
@@ -86,7 +86,7 @@ class DynamicSurface(Controller):
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(S1, S2, x_bar2, x2d') at this tick, from the current filter state (no state change)."""
         S1 = self.error(q, q_ref)  # eq. 18
-        x_bar2 = v_ref - self.c1 * S1  # eq. 13 (erratum 6)
+        x_bar2 = v_ref - self.c1 * S1  # eq. 13 (erratum E6 of docs/paper.md)
         x2d = x_bar2 if self.x2d is None else self.x2d  # x2d(0) = x_bar2(0), eq. 14
         x2d_dot = (x_bar2 - x2d) / self.tau_f  # eq. 14
         S2 = v - x2d  # eq. 20

@@ -1,13 +1,13 @@
 r"""``SlidingMode``: the paper's comparison controller (after Yagiz et al.).
 
-The paper prints no law; SCENARIO.md fixes this one (our choice):
+The paper prints no law; docs/paper.md, C14, fixes this one (our choice):
 
 * e = q - q_ref, s = e' + lambda e
 * a_des = q_ref'' - lambda e' - k sat(s / phi)
 * u = M a_des + C q' + G + b q' - J^T F_hat
 
 with lambda = diag(10) and phi = sigma = 1e-10 (Table 1, which makes sat a
-sign function) and k = 20 rad/s^2 (SCENARIO.md). A larger phi is a boundary
+sign function) and k = 20 rad/s^2 (docs/paper.md, C14). A larger phi is a boundary
 layer that removes the chattering.
 """
 
@@ -30,7 +30,7 @@ class SlidingMode(Controller):
         model: the controller's model.
         dt: control period [s].
         lam: surface slope lambda [1/s] (Table 1: 10).
-        k: switching gain [rad/s^2] (SCENARIO.md: 20).
+        k: switching gain [rad/s^2] (docs/paper.md, C14: 20).
         phi: boundary layer width [rad/s] (Table 1's sigma = 1e-10: a sign function); a number or nv numbers.
     """
 

@@ -66,7 +66,7 @@ class PaperRobotParameters:
     #: physically valid (triangle inequality) for engines that check it.
     axial_inertia: float = 1.0e-3
     #: Our choice: joint limits [rad] as (lower, upper) for joints q1, q2, q3, q4.
-    #: They contain the paper's references on the elbow branches of SCENARIO.md
+    #: They contain the paper's references on the elbow branches of docs/paper.md, C3
     #: (q2 > 0, q4 < 0) with margin.
     joint_limits: tuple[tuple[float, float], ...] = (
         (-math.pi, math.pi),

@@ -19,7 +19,7 @@ Conventions
 * Joint viscous friction ``B = diag(model.damping)`` (URDF
   ``<dynamics damping>``): Pinocchio reads it but never applies it; this layer
   adds ``B v`` once, in :meth:`inverse_dynamics` and :meth:`forward_dynamics`
-  (SCENARIO.md, errata 3: friction is counted once).
+  (erratum E3 of docs/paper.md: friction is counted once).
 * The caller's ``pin.Model`` is copied, never mutated.
 """
 

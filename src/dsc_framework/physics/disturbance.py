@@ -1,9 +1,9 @@
 r"""Disturbance torques W(t) [N m], subtracted from the joint torques (eq. 8).
 
 Each disturbance is a deterministic function of time, so the plant evaluates
-it at every integrator stage (SCENARIO.md: W acts on the continuous plant).
+it at every integrator stage (docs/paper.md, C16: W acts on the continuous plant).
 
-* :class:`MultiSine` — SCENARIO.md's bounded multi-sine of Fig. 3 (our choice:
+* :class:`MultiSine` — the bounded multi-sine of Fig. 3 (docs/paper.md, C16; our choice:
   the paper prints no formula), with an amplitude scale.
 * :class:`Step`, :class:`Pulse` — constant torques from a time on / in a window.
 * :class:`BandLimitedNoise` — seeded sum of random sinusoids below a cut-off,
@@ -124,7 +124,7 @@ class NoDisturbance(Disturbance):
 
 
 class MultiSine(Disturbance):
-    r"""SCENARIO.md's disturbance (Fig. 3; our choice, the paper prints none):
+    r"""The disturbance of Fig. 3 (docs/paper.md, C16; our choice, the paper prints none):
 
     w1(t) = 2 cos 5t - sin 8.1t - sin 2.5t cos 3.5t - sin(10.5t + 3)
     w2(t) = cos^2 8t + sin(4.5t - 2) + 3 sin 7t cos 2t sin t - cos 6.5t

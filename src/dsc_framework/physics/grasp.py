@@ -23,11 +23,11 @@ eq. 7 (``x'' <= 0``): ``F_1 = N_1``, ``F_2 = N_2``, ``F_s1y = F_s2y = m y''/2``.
 
 The force the load applies **to** each tip is the opposite of what the tip
 applies to the load: on tip 1 ``N_1 n - f_t/2``, on tip 2 ``-N_2 n - f_t/2``
-(SCENARIO.md: arm 1's tip gets (+F1, -Fs1y), arm 2's (-F2, -Fs2y)). These
+(docs/paper.md#interaction-forces: arm 1's tip gets (+F1, -Fs1y), arm 2's (-F2, -Fs2y)). These
 reach the arms as world-aligned wrenches at the tool frames
 (:meth:`FrictionGrasp.wrenches`), through the model layer.
 
-"Actual" load acceleration (SCENARIO.md): the plant takes the load's
+"Actual" load acceleration (docs/paper.md, C5): the plant takes the load's
 acceleration as the mean of the two tips' actual accelerations, so the forces
 depend on q''. :meth:`FrictionGrasp.solve_coupled` solves that relation in
 closed form (a quadratic in N_min on each branch of ``sign(f_n)``).

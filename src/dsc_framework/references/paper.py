@@ -1,5 +1,5 @@
 r"""The paper's references (sec. 4, eq. 24-26): the tips' approach and the
-load's transport on a "line" (SCENARIO.md's reading) or an "arc" (our choice)."""
+load's transport on a "line" (the reading of docs/paper.md, C1) or an "arc" (our choice)."""
 
 from __future__ import annotations
 
@@ -17,14 +17,14 @@ __all__ = ["PaperReference"]
 
 @dataclass(frozen=True)
 class PaperReference:
-    r"""The paper's references (sec. 4; numbers of Table 1 and SCENARIO.md).
+    r"""The paper's references (sec. 4; numbers of Table 1 and docs/paper.md).
 
     Approach, ``t < t_grasp`` (eq. 24), each tip:
     ``p(t) = p_f + (p_i - p_f) exp(-10 t^2)``.
     Transport, ``t >= t_grasp`` (eq. 25-26), the load centre:
     ``c(t) = c_f + (c_i - c_f) exp(-10 (t - t_grasp)^2)`` with
-    ``c_i = (x0 - r_m, y0)``, ``c_f = (x0 + r_m, y0)`` ("line", SCENARIO.md's
-    reading), or along the upper half circle of radius r_m about (x0, y0),
+    ``c_i = (x0 - r_m, y0)``, ``c_f = (x0 + r_m, y0)`` ("line", the reading of
+    docs/paper.md, C1), or along the upper half circle of radius r_m about (x0, y0),
     ``phi = pi exp(-10 (t - t_grasp)^2)`` ("arc", our choice). Tips during
     transport: ``c +- (d1/2, 0)``. Before the grasp the load rests at c_i.
     """

@@ -1,6 +1,6 @@
 r"""Metrics: pure functions of a :class:`SimulationResult`.
 
-All are taken at the control ticks (SCENARIO.md). ``after`` [s] restricts a
+All are taken at the control ticks (docs/paper.md, C11). ``after`` [s] restricts a
 metric to ticks with t >= after: :func:`summary` reports each figure over the
 whole run and over the steady part after the initial transient window
 (our choice of window: 0.2 s, ``[metrics] transient``; with the on-reference

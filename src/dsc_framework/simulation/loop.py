@@ -8,7 +8,7 @@ hold, the plant integrated with RK4 between the ticks.
   leaves the plant between two ticks to a :class:`~.stepper.PlantStepper`
   (:class:`~.python_plant.PythonStepper` or :class:`~.native.NativeStepper`).
   The grasp begins at the first tick at or after its start time, for the
-  controller and the plant alike (SCENARIO.md).
+  controller and the plant alike (docs/paper.md, C6).
 * :class:`Plant` (from :mod:`.python_plant`) — the plant of eq. 8.
 """
 
@@ -130,7 +130,7 @@ def simulate(
     engine_name, module = resolve_engine(engine)
 
     # Expected load wrenches for the controller, from the reference load
-    # acceleration (SCENARIO.md: the controller knows it without measuring q'').
+    # acceleration (docs/paper.md, C4: the controller knows it without measuring q'').
     hat: list[Any] = [()] * N
     hat_table = np.zeros((N, 2, 3))  # the same forces as one array (the compiled inverse dynamics')
     hat_fids: tuple[int, int] | None = None

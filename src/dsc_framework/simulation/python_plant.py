@@ -4,7 +4,7 @@ r"""The Python engine: the plant of eq. 8 and its RK4 step, in Python on Pinocch
   controller's: model mismatch), an optional :class:`FrictionGrasp` and a
   disturbance. Its acceleration is eq. 8:
   ``M q'' + C q' + G + B q' = u + J^T F - W``.
-  Load acceleration "actual" (default, SCENARIO.md): the mean of the two tips'
+  Load acceleration "actual" (default, docs/paper.md, C5): the mean of the two tips'
   actual accelerations, solved exactly at every evaluation; "reference": the
   reference load acceleration of the current tick (our simple model);
   "contact": the load is a rigid body held by frictional contacts
@@ -141,7 +141,7 @@ class Plant:
 
     def _actual(self, q: np.ndarray, v: np.ndarray, tau_net: np.ndarray) -> tuple[np.ndarray, ContactForces]:
         r"""Eq. 8 with the load acceleration = the mean of the tips' actual
-        accelerations (rigid grasp; SCENARIO.md), solved in closed form.
+        accelerations (rigid grasp; docs/paper.md, C5), solved in closed form.
 
         Without the grasp the robot accelerates by ``a0`` (ABA) and the load by
         ``a_load0`` (mean of the tips' classical accelerations at a0). The

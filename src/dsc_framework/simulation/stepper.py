@@ -1,6 +1,6 @@
 r"""The plant-stepper interface between the sampled-data loop and its engines.
 
-:func:`dsc_framework.simulate` owns the controller call, the saturation, the
+:func:`dsc_framework.simulation.simulate` owns the controller call, the saturation, the
 recording of q, v, torque and disturbance, and the divergence test. A
 :class:`PlantStepper` owns the plant between two ticks: :meth:`~PlantStepper.reset`
 takes the initial state and the run's :class:`RunTables`, and
@@ -8,7 +8,7 @@ takes the initial state and the run's :class:`RunTables`, and
 torque, writing the next state and the tick's tool-frame positions, contact
 forces and friction use into its :class:`Records`. Two implementations share
 this interface: :class:`~dsc_framework.simulation.python_plant.PythonStepper`
-(the reference) and :class:`~dsc_framework.simulation.native.NativeStepper`
+(the reference) and :class:`~the native loop of dsc_framework.simulation.loop`
 (the compiled plant step). Grasp failures come back as a :class:`Status`
 (a :class:`StepCode` with its data), turned into exceptions by the loop.
 (Our design.)

@@ -8,7 +8,7 @@ transposed Jacobian, assembled into eq. 8,
 
 .. math::  M(q) \ddot q + C(q, \dot q) \dot q + G(q) + b \dot q = u + J^T(q) F - W
 
-with the errata of ``SCENARIO.md`` corrected (each correction cites its
+with the errata of ``docs/paper.md`` corrected (each correction cites its
 erratum number). Where a printed formula is wrong, a ``printed=True`` switch
 returns the paper's literal version, so that the error can be shown.
 
@@ -25,7 +25,7 @@ Conventions
 * ``F = (F1, Fs1y, F2, Fs2y)`` [N] (Appendix): normal forces F1, F2 and the
   friction components Fs1y, Fs2y. The load pushes arm 1's tip with
   (+F1, -Fs1y) and arm 2's tip with (-F2, -Fs2y) in world (x, y)
-  (SCENARIO.md, "Interaction forces").
+  (docs/paper.md#interaction-forces).
 * Appendix entries ``m_ij``, ``c_i1``, ``J_ij`` use the paper's 1-based
   indices; ``J_ij`` is the (i, j) entry of the matrix J^T (row i = joint i,
   column j = component j of F), see :func:`jacobian_transpose`.
@@ -226,21 +226,21 @@ def coriolis_vector(
     r"""Coriolis and centrifugal torques C(q, q') q' [N m], **without** friction.
 
     These are the Appendix's c11..c41 minus their b_i q_i' terms (the friction
-    is :func:`friction_vector`; SCENARIO.md erratum 3):
+    is :func:`friction_vector`; erratum E3 of docs/paper.md):
 
     c11 = -A3 sin q2 (q2'^2 + 2 q1' q2'),   c21 = A3 q1'^2 sin q2,
     c31 = -A6 sin q4 (q4'^2 + 2 q3' q4'),   c41 = A6 q3'^2 sin q4.
 
     The Appendix prints c11 and c31 with ``q1' q2'`` and ``q3' q4'`` not
-    doubled; the Euler-Lagrange equations give the factor 2 (SCENARIO.md
-    erratum 1). ``printed=True`` returns the printed, wrong, form; it breaks
+    doubled; the Euler-Lagrange equations give the factor 2 (erratum E1
+    of docs/paper.md). ``printed=True`` returns the printed, wrong, form; it breaks
     the power balance q'^T (M' q' / 2 - C q') = 0.
     """
     q = _vec(q, 4, "q")
     v = _vec(v, 4, "v")
     _, _, A3, _, _, A6 = inertia_constants(p)
     s2, s4 = math.sin(q[1]), math.sin(q[3])
-    cross = 1.0 if printed else 2.0  # erratum 1
+    cross = 1.0 if printed else 2.0  # erratum E1 of docs/paper.md
     return np.array(
         [
             -A3 * s2 * (v[1] ** 2 + cross * v[0] * v[1]),
@@ -257,14 +257,14 @@ def friction_vector(
     r"""Viscous joint friction d = (b1 q1', b2 q2', b3 q3', b4 q4') [N m]
     (Appendix, vector d; the b_i q_i' terms of c11..c41).
 
-    The Appendix's c41 prints ``b2 q4'``; b4 is meant (SCENARIO.md erratum 2).
+    The Appendix's c41 prints ``b2 q4'``; b4 is meant (erratum E2 of docs/paper.md).
     ``printed=True`` uses b2 in row 4 (no numerical effect with Table 1, where
     every b_i is 110).
     """
     v = _vec(v, 4, "v")
     b = np.array(_params(p).b)
     if printed:
-        b[3] = b[1]  # erratum 2: the printed c41 uses b2
+        b[3] = b[1]  # erratum E2 of docs/paper.md: the printed c41 uses b2
     return b * v
 
 
@@ -278,9 +278,9 @@ def damping_vector(
     centrifugal torques **plus** viscous friction, C q' + b q'.
 
     The Appendix's C already contains b_i q_i', while eq. 8 subtracts d = b q'
-    again; friction is counted once (SCENARIO.md erratum 3), so use either this
+    again; friction is counted once (erratum E3 of docs/paper.md), so use either this
     vector or :func:`coriolis_vector` + :func:`friction_vector`, never both.
-    ``printed=True`` returns the literal entries (errata 1 and 2 uncorrected).
+    ``printed=True`` returns the literal entries (errata E1 and E2 of docs/paper.md uncorrected).
     """
     return coriolis_vector(q, v, p, printed=printed) + friction_vector(v, p, printed=printed)
 
@@ -338,7 +338,7 @@ def jacobian_transpose(q: Sequence[float] | np.ndarray, p: AppendixParameters | 
     J13 = J14 = J23 = J24 = J31 = J32 = J41 = J42 = 0.
 
     These are the tip Jacobians of :func:`tip_jacobians` with the force
-    directions folded in (SCENARIO.md, "Interaction forces"): the load pushes
+    directions folded in (docs/paper.md#interaction-forces): the load pushes
     tip 1 with (+F1, -Fs1y) and tip 2 with (-F2, -Fs2y), so
 
     J^T F = J_1^T (F1, -Fs1y) + J_2^T (-F2, -Fs2y),
@@ -415,8 +415,8 @@ def forward_dynamics(
     .. math::  M(q) \ddot q = u + J^T(q) F - W - C(q, \dot q) \dot q - G(q) - b \dot q
 
     with G = 0 (Appendix: the joint axes are vertical). The sign of J^T F is
-    eq. 8's (SCENARIO.md erratum 4: eq. 17's -J^T F is wrong), friction is
-    counted once (erratum 3) and c11, c31 carry the factor 2 (erratum 1).
+    eq. 8's (erratum E4 of docs/paper.md: eq. 17's -J^T F is wrong), friction is
+    counted once (erratum E3 of docs/paper.md) and c11, c31 carry the factor 2 (erratum E1 of docs/paper.md).
 
     Args:
         q: joint angles [rad], (q1, q2, q3, q4).
@@ -426,7 +426,7 @@ def forward_dynamics(
         W: disturbance torques [N m], subtracted (eq. 8); zero when omitted.
         p: parameters; Table 1 when omitted.
         printed: the literal paper instead: the printed "damping matrix" C
-            (with b q' inside, errata 1 and 2) **and** eq. 8's d = b q', so
+            (with b q' inside, errata E1 and E2 of docs/paper.md) **and** eq. 8's d = b q', so
             friction counts twice.
     """
     v = _vec(v, 4, "v")

@@ -1,6 +1,6 @@
 r"""The compiled plant step: one control period of the simulation in C++.
 
-The Python loop (:func:`dsc_framework.simulate`) spends most of its time
+The Python loop (:func:`dsc_framework.simulation.simulate`) spends most of its time
 outside Pinocchio: numpy calls on 3- and 6-vectors, the grasp solve in Python
 arithmetic, and the call overhead of four plant evaluations per tick. This
 module compiles ``plant_step.cpp`` — the same plant (eq. 8 by ABA, the grasp
@@ -25,7 +25,7 @@ first imported in a child process. A cache that cannot be written makes the
 native engine unavailable (engine "auto": the Python loop with one warning).
 The compiler is ``$CXX`` (default ``g++``).
 
-Engines (``engine=`` of :func:`dsc_framework.simulate`, ``--engine`` of the
+Engines (``engine=`` of :func:`dsc_framework.simulation.simulate`, ``--engine`` of the
 CLI; the default is ``$DSC_FRAMEWORK_ENGINE`` or "auto"):
 
 * ``"native"`` — the compiled step; :class:`NativeUnavailable` if it cannot be built;

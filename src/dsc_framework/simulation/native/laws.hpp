@@ -2,7 +2,7 @@
 //   * forces_of: the grasp forces of eq. 3-7 (FrictionGrasp.forces);
 //   * solve_coupled: the "actual" load relation in closed form (FrictionGrasp.solve_coupled);
 //   * inverse_dynamics: the controllers' shared inverse dynamics (control/base.py),
-//     tau = RNEA(q, v, a_des) + B v - sum J^T F_hat (eq. 8 solved for u, erratum 4).
+//     tau = RNEA(q, v, a_des) + B v - sum J^T F_hat (eq. 8 solved for u, erratum E4 of docs/paper.md).
 // Plain C++ on Eigen and Pinocchio; plant_step.cpp binds them to Python and
 // builds eq. 8 and the RK4 step on them. A grasp failure is thrown as a
 // GraspFailure and returned to Python as a status code.

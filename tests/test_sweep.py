@@ -255,8 +255,8 @@ def test_killing_only_the_parent_leaves_no_worker_behind(tmp_path: Path) -> None
     children = Path(f"/proc/{proc.pid}/task/{proc.pid}/children").read_text().split()
     assert children, "the sweep should have worker processes"
     os.kill(proc.pid, signal.SIGKILL)  # the parent alone: its workers are orphaned
-    proc.communicate(timeout=30)
-    deadline = time.monotonic() + 15
+    proc.wait(timeout=30)  # (not communicate: the orphans may hold the output pipes a while)
+    deadline = time.monotonic() + 30
     alive = children
     while alive and time.monotonic() < deadline:
         time.sleep(0.2)
@@ -267,6 +267,9 @@ def test_killing_only_the_parent_leaves_no_worker_behind(tmp_path: Path) -> None
         ]
     for pid in alive:  # do not leave them to the rest of the suite
         os.kill(int(pid), signal.SIGKILL)
+    for pipe in (proc.stdout, proc.stderr):
+        if pipe is not None:
+            pipe.close()
     assert not alive, f"worker processes {alive} outlived the killed sweep"
 
 

@@ -232,6 +232,7 @@ def summary(result: SimulationResult, transient: float = 0.2) -> dict[str, Any]:
     if "tau_applied" in result.signals:
         out["saturation_fraction"] = saturation_fraction(result).tolist()
         out["max_saturation_Nm"] = max_saturation(result)
+        out["max_saturation_per_joint_Nm"] = np.max(np.abs(result.tau - applied_torque(result)), axis=0).tolist()
     if "contact_state" in result.signals:
         out["max_load_slip_m"] = max_load_slip(result)
         out["max_contact_violation_m"] = max_contact_violation(result)

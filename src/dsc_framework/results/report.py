@@ -59,5 +59,6 @@ def saturation_note(name: str, m: dict[str, Any], joints: list[str]) -> str | No
     joint = joints[j] if j < len(joints) else f"#{j}"
     return (
         f"{name}: the torque limits were hit: {joint!r} saturated {100 * frac[j]:.1f} % of the ticks, "
-        f"commanded up to {m['max_saturation_Nm']:.4g} N m beyond its limit"
+        f"commanded up to {m.get('max_saturation_per_joint_Nm', [m['max_saturation_Nm']] * len(frac))[j]:.4g} N m "
+        "beyond its limit"
     )

@@ -63,8 +63,16 @@ def imported_units(path: Path) -> set[str]:
 
 
 def first_line(path: Path) -> str:
+    """The docstring's first sentence (of its first paragraph; at most about 150 characters)."""
     doc = ast.get_docstring(ast.parse(path.read_text())) or ""
-    return doc.strip().splitlines()[0].strip() if doc.strip() else "(no docstring)"
+    para = " ".join(doc.strip().split("\n\n")[0].split())
+    if not para:
+        return "(no docstring)"
+    if ". " in para:
+        para = para.split(". ")[0] + "."
+    if len(para) > 150:
+        para = para[:147].rsplit(" ", 1)[0] + " ..."
+    return para.replace("|", "\\|")
 
 
 def layers() -> list[tuple[str, list[tuple[str, str, int]], list[str]]]:

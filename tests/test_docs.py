@@ -133,3 +133,15 @@ def test_resolves_tells_names_apart() -> None:
     assert resolves("dsc_framework.model.robot.RobotModel.mass_matrix")
     assert not resolves("dsc_framework.simulate_nothing")
     assert not resolves("dsc_framework.model.robot.NoSuchThing")
+
+
+def test_architecture_layers_are_current() -> None:
+    """docs/architecture.md's layer table is what docs/architecture_gen.py makes from the code."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("architecture_gen", ROOT / "docs" / "architecture_gen.py")
+    assert spec is not None and spec.loader is not None
+    gen = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(gen)
+    page = (ROOT / "docs" / "architecture.md").read_text(encoding="utf-8")
+    assert gen.render(page) == page, "run: python docs/architecture_gen.py"

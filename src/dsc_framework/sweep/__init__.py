@@ -121,7 +121,7 @@ from .executors import make_executor as make_executor
 from .progress import SweepProgress
 from .report import SweepReport
 from .results import COLUMNS, read_results
-from .runner import execute_run
+from .runner import execute_run, simulate_run
 from .runs import RunSpec, Sweep
 from .spec import load_sweep
 from .summary import SUMMARY_FILES, format_table, summarize, write_summary
@@ -140,6 +140,7 @@ __all__ = [
     "load_sweep",
     "read_results",
     "run_sweep",
+    "simulate_run",
     "summarize",
     "write_summary",
 ]

@@ -1,5 +1,7 @@
 """One run, in a worker: :func:`execute_run` turns a run's settings into
-its status and metric columns (the base scenario prepared once per process)."""
+its status and metric columns (the base scenario prepared once per process);
+:func:`simulate_run` gives the run's whole :class:`SimulationResult` (for
+studies that need more than the metric columns)."""
 
 from __future__ import annotations
 
@@ -9,10 +11,11 @@ from dataclasses import replace
 from ..config import DisturbanceSection, Prepared, Scenario, prepare, run
 from ..errors import DSCError
 from ..results.metrics import summary as metrics_summary
+from ..results.result import SimulationResult
 from .results import clean_field
 from .runs import RunSpec, canonical_json
 
-__all__ = ["execute_run"]
+__all__ = ["execute_run", "simulate_run"]
 
 _PREPARED: dict[str, Prepared] = {}
 
@@ -26,6 +29,21 @@ def _prepared(base: Scenario) -> Prepared:
     return _PREPARED[key]
 
 
+def simulate_run(base: Scenario, spec: RunSpec) -> tuple[SimulationResult, Scenario]:
+    """The result of one sweep run and the run's scenario (the base with the
+    run's controller, gains and disturbance; its plant is ``spec.plant()``).
+    A divergence is returned (``meta["success"]`` False), not raised."""
+    prepared = _prepared(base)
+    ctrl = spec.controller
+    spec_class, _ = prepared.scenario.controllers.spec(ctrl)
+    scn = prepared.scenario.with_options(
+        controllers={"run": (ctrl,), "settings": {ctrl: {"class": spec_class, **spec.gains}}},
+        disturbance=DisturbanceSection.from_dict(spec.disturbance),
+    )
+    result = run(replace(prepared, scenario=scn), ctrl, plant=spec.plant(), on_divergence="return")
+    return result, scn
+
+
 def execute_run(base: Scenario, spec: RunSpec) -> dict[str, str]:
     """Run one sweep run and return its status and metric columns (as text).
 
@@ -35,15 +53,7 @@ def execute_run(base: Scenario, spec: RunSpec) -> dict[str, str]:
     t0 = time.perf_counter()
     row = {"status": "ok", "message": ""}
     try:
-        prepared = _prepared(base)
-        ctrl = spec.controller
-        spec_class, _ = prepared.scenario.controllers.spec(ctrl)
-        scn = prepared.scenario.with_options(
-            controllers={"run": (ctrl,), "settings": {ctrl: {"class": spec_class, **spec.gains}}},
-            disturbance=DisturbanceSection.from_dict(spec.disturbance),
-        )
-        prep = replace(prepared, scenario=scn)
-        result = run(prep, ctrl, plant=spec.plant(), on_divergence="return")
+        result, scn = simulate_run(base, spec)
         if not result.meta.get("success", True):
             row.update(
                 status="failed",

@@ -1,9 +1,15 @@
 """The open controller registry: every kind of spec, entry points, and the
-one-line errors of specs, modules and gains that do not work."""
+one-line errors of specs, modules and gains that do not work; the tutorial's
+controller in a file outside the package, run by ``dsc-sim run`` and in sweeps
+on the local and Dask executors."""
 
 import importlib.metadata
+import importlib.util
 import itertools
+import json
 import multiprocessing
+import re
+import sys
 import textwrap
 from pathlib import Path
 
@@ -268,8 +274,6 @@ def test_overriding_only_torque_is_refused() -> None:
 
 
 def test_the_tutorial_controllers_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    import re
-
     from dsc_framework.config import Scenario, prepare, run
 
     doc = (Path(__file__).resolve().parents[1] / "docs" / "controllers.md").read_text(encoding="utf-8")
@@ -283,3 +287,135 @@ def test_the_tutorial_controllers_run(tmp_path: Path, monkeypatch: pytest.Monkey
         assert np.allclose(py.tau, native.tau, rtol=1e-9, atol=1e-9)
         assert np.abs(py.q - py.q_ref).max() < 0.1  # it tracks (measured over 4 s: 84 and 18 mrad)
     assert py.meta["gains"] == {"name": "MyOuterLaw", "dt": DT, "kp": 400.0, "kd": 40.0}
+
+
+# ------------------------------------------- a user controller from a file: the CLI, sweeps, bad input
+
+SCENARIO = """
+[simulation]
+duration = 0.3
+
+[controllers]
+run = ["mine"]
+
+[controllers.mine]
+{settings}
+"""
+
+SWEEP = """
+[sweep]
+executor = "{executor}"
+workers = 1
+
+[base]
+scenario = "my.toml"
+
+[grid]
+controller = ["mine"]
+disturbance_scale = [0.0, 1.0]
+
+[grid.gains.mine]
+kp = [3000.0, 4000.0]
+"""
+
+
+@pytest.fixture(scope="module")
+def user_folder(tmp_path_factory: pytest.TempPathFactory):
+    """A folder outside the package with the tutorial's ``my_controller.py``
+    (docs/controllers.md, its first Python block) and ``my.toml`` using it."""
+    folder = tmp_path_factory.mktemp("user")
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "controllers.md").read_text(encoding="utf-8")
+    (folder / "my_controller.py").write_text(re.findall(r"```python\n(.*?)```", doc, flags=re.S)[0])
+    settings = 'class = "my_controller:MyController"\nkp = 3000.0'
+    (folder / "my.toml").write_text(SCENARIO.format(settings=settings))
+    yield folder
+    sys.modules.pop("my_controller", None)  # the next module of that name may live elsewhere
+
+
+def test_user_controller_from_a_scenario_file_through_the_cli(user_folder: Path, tmp_path: Path) -> None:
+    from dsc_framework.cli import main
+    from dsc_framework.results.result import SimulationResult
+
+    out = tmp_path / "out"
+    rc = main(["run", str(user_folder / "my.toml"), "--controller", "mine", "--out", str(out), "--no-html"])
+    assert rc == 0
+    result = SimulationResult.load(out / "mine.npz")
+    assert result.meta["gains"] == {"name": "pd_gravity", "dt": DT, "kp": 3000.0, "kd": 400.0}
+    assert result.t[-1] == pytest.approx(0.3)
+    # It tracks (the tutorial's PD + gravity: measured 100 mrad at most over these 0.3 s).
+    assert np.abs(result.q - result.q_ref).max() < 0.2
+
+
+@pytest.mark.parametrize("executor", ["local", "dask"])
+def test_user_controller_in_a_sweep(user_folder: Path, tmp_path: Path, executor: str) -> None:
+    from dsc_framework.sweep import load_sweep, read_results, run_sweep
+
+    if executor == "dask" and importlib.util.find_spec("distributed") is None:
+        pytest.skip("dask.distributed is not installed (pip install 'dask[distributed]')")
+    path = user_folder / f"sweep_{executor}.toml"
+    path.write_text(SWEEP.format(executor=executor))
+    sweep = load_sweep(path)
+    report = run_sweep(sweep, tmp_path / executor)  # worker processes import my_controller by that name
+    assert (report.done, report.ok) == (4, 4), read_results(report.results)
+    rows = read_results(report.results)
+    assert sorted(r["status"] for r in rows) == ["ok"] * 4
+    assert sorted(json.loads(r["gains"])["kp"] for r in rows) == [3000.0, 3000.0, 4000.0, 4000.0]
+    # The gains reach the worker's controller: a stiffer kp gives another torque history.
+    tv = {(json.loads(r["gains"])["kp"], r["disturbance_scale"]): float(r["torque_tv_Nm"]) for r in rows}
+    assert tv[(3000.0, "0.0")] != tv[(4000.0, "0.0")]
+
+
+BAD_MODULES = {
+    "broken_mod": "x = 1\ny = 1 / 0\n",
+    "helper_mod": "def helper():\n    return 1\n",
+}
+
+
+#: The error's line: the ``[controllers.mine]`` header (8) for a class that does not
+#: load, the key's own line for a bad name (9) or gain (10).
+@pytest.mark.parametrize(
+    "settings, line, match",
+    [
+        (
+            'class = "my_controller:NoSuch"',
+            8,
+            r"module 'my_controller' \(.*\) has no attribute 'NoSuch'; "
+            r"its Controller classes: \['Controller', 'MyController'\]",
+        ),
+        ('class = "no_such_mod:X"', 8, r"no module 'no_such_mod' in .* or sys.path; registry names: \['dsc'"),
+        ('class = "pidd"', 9, r"unknown controller 'pidd'; valid controllers: \['dsc', 'smc', 'ctc'"),
+        (
+            'class = "broken_mod:C"',
+            8,
+            r"importing its module failed: ZeroDivisionError: division by zero "
+            r"\(.*broken_mod\.py:2\)",
+        ),
+        ('class = "helper_mod:helper"', 8, r"'helper_mod:helper' is not a Controller subclass \(got function"),
+        (
+            'class = "my_controller:MyController"\nk = 3.0',
+            10,
+            r"unknown gain\(s\) \['k'\] for controller 'pd_gravity'; valid gains: \['kp', 'kd'\]",
+        ),
+        ('class = "adaptive"\ngamma = -1.0', 10, r"gamma must be a number >= 0, got -1.0"),
+        ('class = "rbf_dsc"\ngamma = -1.0', 10, r"gain gamma must be finite and >= 0, got -1.0"),
+    ],
+)
+def test_bad_controllers_in_a_scenario_file_are_one_line(
+    user_folder: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], settings: str, line: int, match: str
+) -> None:
+    from dsc_framework.cli import main
+
+    for name, text in BAD_MODULES.items():
+        (user_folder / f"{name}.py").write_text(text)
+    path = user_folder / f"bad_{next(_count)}.toml"
+    path.write_text(SCENARIO.format(settings=settings))
+    try:
+        rc = main(["run", str(path), "--controller", "mine", "--out", str(tmp_path / "out"), "--no-html"])
+    finally:
+        for name in BAD_MODULES:
+            sys.modules.pop(name, None)
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert err.count("\n") == 1 and err.startswith(f"dsc-sim: error: {path}, line {line}: "), err
+    assert re.search(match, err), err
+    assert not (tmp_path / "out").exists()  # nothing written

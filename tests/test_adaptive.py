@@ -1,19 +1,21 @@
 """The adaptive controllers: the regressors against Pinocchio's dynamics, the
 Slotine-Li law in closed loop (exact model, heavier load, wrong link masses,
-nq != nv), and the RBF network DSC against the plain DSC."""
+nq != nv), the RBF network DSC against the plain DSC, and both against their
+own gamma = 0 under the study's mismatch (docs/adaptive_study.md)."""
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
 from dsc_framework import InputError, RobotModel, urdf_path
-from dsc_framework.config import Scenario, prepare
+from dsc_framework.config import PlantSection, Scenario, prepare, run
 from dsc_framework.control import make_controller
 from dsc_framework.control.adaptive import SlotineLi, inertial_parameters
 from dsc_framework.control.rbf_dsc import NeuralDynamicSurface
 from dsc_framework.model.robots import ExampleRobotDataMissing, resolve_robot
 from dsc_framework.physics.disturbance import make_disturbance
 from dsc_framework.physics.perturb import perturb_load
+from dsc_framework.results.metrics import rms_joint_error
 from dsc_framework.simulation import Plant, RunReference, simulate, tick_times
 
 DT = 1e-3
@@ -218,3 +220,27 @@ def test_rbf_dsc_outer_law_does_not_move_the_state(paper_robot: RobotModel) -> N
 def test_rbf_dsc_settings_are_checked(paper_robot: RobotModel, gains: dict, match: str) -> None:
     with pytest.raises(InputError, match=match):
         make_controller("rbf_dsc", paper_robot, DT, **gains)
+
+
+#: The study's mismatch (examples/adaptive_mismatch.toml): links 1.3 times heavier, the load 1.5 times.
+MISMATCH = PlantSection(link_mass_factor=1.3, load_mass_factor=1.5)
+
+
+@pytest.mark.parametrize(
+    "name, gains",
+    [
+        ("adaptive", {}),  # measured ratio 0.042
+        # The default sigma-modification (0.1) leaks what the network learns: measured ratio 0.88
+        # (docs/adaptive_study.md); with 0.01 it is 0.47.
+        ("rbf_dsc", {"sigma": 0.01}),
+    ],
+)
+def test_adaptation_reduces_the_error_under_mismatch(quiet_paper, name: str, gains: dict) -> None:
+    _, p = quiet_paper
+    rms = {}
+    for gamma in (0.0, None):
+        settings = gains if gamma is None else {**gains, "gamma": gamma}
+        result = run(p, make_controller(name, p.model, DT, **settings), plant=MISMATCH)
+        rms[gamma] = float(rms_joint_error(result, after=1.0).max())
+    assert rms[0.0] > 1e-3  # the mismatch matters: measured 4.6 mrad (adaptive), 2.3 mrad (rbf_dsc)
+    assert rms[None] <= 0.8 * rms[0.0], rms

@@ -3,6 +3,8 @@ Slotine-Li law in closed loop (exact model, heavier load, wrong link masses,
 nq != nv), the RBF network DSC against the plain DSC, and both against their
 own gamma = 0 under the study's mismatch (docs/adaptive_study.md)."""
 
+from pathlib import Path
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -17,6 +19,7 @@ from dsc_framework.physics.disturbance import make_disturbance
 from dsc_framework.physics.perturb import perturb_load
 from dsc_framework.results.metrics import rms_joint_error
 from dsc_framework.simulation import Plant, RunReference, simulate, tick_times
+from dsc_framework.sweep import load_sweep
 
 DT = 1e-3
 
@@ -244,3 +247,16 @@ def test_adaptation_reduces_the_error_under_mismatch(quiet_paper, name: str, gai
         rms[gamma] = float(rms_joint_error(result, after=1.0).max())
     assert rms[0.0] > 1e-3  # the mismatch matters: measured 4.6 mrad (adaptive), 2.3 mrad (rbf_dsc)
     assert rms[None] <= 0.8 * rms[0.0], rms
+
+
+def test_the_study_sweep_file() -> None:
+    sweep = load_sweep(Path(__file__).resolve().parents[1] / "examples" / "adaptive_mismatch.toml")
+    assert len(sweep.runs) == 12
+    assert sorted({(r.controller, r.gains.get("sigma")) for r in sweep.runs}) == [
+        ("adaptive", None), ("ctc", None), ("dsc", None), ("rbf_dsc", 0.01), ("rbf_dsc", 0.1), ("smc", None),
+    ]  # fmt: skip
+    assert sorted(r.disturbance_scale for r in sweep.runs) == [0.0] * 6 + [1.0] * 6
+    for r in sweep.runs:  # every link with a mass x1.3, the load x1.5, nothing else perturbed
+        assert r.perturbation.link_mass_factor == {f"arm{a}_link{k}": 1.3 for a in (1, 2) for k in (1, 2)}
+        assert not (r.perturbation.link_com_factor or r.perturbation.link_inertia_factor)
+        assert (r.load_mass_factor, r.load_mu_factor) == (1.5, 1.0)

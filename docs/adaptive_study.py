@@ -42,7 +42,7 @@ from dsc_framework.sweep import RunSpec, load_sweep, simulate_run  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 SWEEP = ROOT / "examples" / "adaptive_mismatch.toml"
 FIGURE = ROOT / "docs" / "img" / "adaptive_mismatch.png"
-TRANSPORT = (2.0, 4.0)  # [s] SCENARIO.md: the grasp starts at t = 2 s
+TRANSPORT = (2.0, 4.0)  # [s] the transport: from the grasp start (eq. 25-26, docs/paper.md#reference) to the end
 ADAPTIVE = ("adaptive", "rbf_dsc")
 
 

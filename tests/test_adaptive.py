@@ -19,7 +19,7 @@ from dsc_framework.physics.disturbance import make_disturbance
 from dsc_framework.physics.perturb import perturb_load
 from dsc_framework.results.metrics import rms_joint_error
 from dsc_framework.simulation import Plant, RunReference, simulate, tick_times
-from dsc_framework.sweep import load_sweep
+from dsc_framework.sweep import load_sweep, simulate_run
 
 DT = 1e-3
 
@@ -260,3 +260,9 @@ def test_the_study_sweep_file() -> None:
         assert r.perturbation.link_mass_factor == {f"arm{a}_link{k}": 1.3 for a in (1, 2) for k in (1, 2)}
         assert not (r.perturbation.link_com_factor or r.perturbation.link_inertia_factor)
         assert (r.load_mass_factor, r.load_mu_factor) == (1.5, 1.0)
+    # A run's whole result (simulate_run): Slotine-Li learns the plant's load, 1.5 times the nominal.
+    spec = next(r for r in sweep.runs if r.controller == "adaptive" and r.disturbance_scale == 0.0)
+    result, scn = simulate_run(sweep.base, spec)
+    assert scn.disturbance.options == {"scale": 0.0} and result.meta["controller"] == "adaptive"
+    assert result.signals["load_scale"].shape == result.t.shape
+    assert result.signals["load_scale"][-1] == pytest.approx(1.5, abs=1e-4)  # measured: 1.5 to 4e-9

@@ -57,3 +57,16 @@ def test_disturbance_shows_every_joint() -> None:
     lines = fig.axes[0].get_lines()
     assert len(lines) == 2
     assert len({(str(ln.get_linestyle()), ln.get_marker()) for ln in lines}) == 2
+
+
+def test_contact_forces_against_the_cone() -> None:
+    r = _run("dsc")
+    n = r.t.size
+    r.signals["contact_normal"] = np.full((n, 2), 10.0)
+    r.signals["contact_tangential"] = np.full((n, 2), 3.0)
+    r.meta["load"] = {"mu": 0.35}
+    fig = fg.plot_contact_forces([r])
+    lines = fig.axes[0].get_lines()
+    held = r.grasp_active
+    assert np.allclose(lines[1].get_ydata()[held], 3.5)  # mu f_n
+    assert np.allclose(lines[0].get_ydata()[held], 3.0)

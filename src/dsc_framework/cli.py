@@ -41,7 +41,16 @@ ENGINE_HELP = (
 __all__ = ["main"]
 
 #: The figures ``dsc-sim run`` may write (results.figures.write_figures), claimed before the runs.
-FIGURES = ("fig3_disturbance", "fig4_joints", "fig5_tip_paths", "torques", "errors", "friction_use", "lyapunov")
+FIGURES = (
+    "fig3_disturbance",
+    "fig4_joints",
+    "fig5_tip_paths",
+    "torques",
+    "errors",
+    "friction_use",
+    "lyapunov",
+    "contact_forces",
+)
 
 
 def _warn(message: str) -> None:

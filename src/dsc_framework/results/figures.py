@@ -5,6 +5,8 @@
 * :func:`plot_tip_paths` — both tips' paths with the references (Fig. 5): the xy plane,
   or three views (xy, xz, yz) when the tips move out of a plane.
 * :func:`plot_torques`, :func:`plot_errors`, :func:`plot_friction_use`, :func:`plot_lyapunov`.
+* :func:`plot_contact_forces` — with the contact plant: each contact's friction
+  force against the friction cone's limit mu N.
 * :func:`write_figures` — all of them into a folder, as PNG, each written atomically.
 """
 
@@ -33,6 +35,7 @@ __all__ = [
     "plot_errors",
     "plot_friction_use",
     "plot_lyapunov",
+    "plot_contact_forces",
     "write_figures",
 ]
 
@@ -276,6 +279,36 @@ def plot_lyapunov(results: Sequence[SimulationResult]) -> Figure:
     return fig
 
 
+def plot_contact_forces(results: Sequence[SimulationResult]) -> Figure:
+    """The contact plant's forces: per contact, the friction force |f_t| [N]
+    against the cone's limit mu f_n (solid vs dashed); above the limit is
+    impossible, on it the contact slides."""
+    runs = [r for r in results if "contact_normal" in r.signals]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.4), sharey=True, squeeze=False)
+    for k, ax in enumerate(axes.flat):
+        for i, r in enumerate(runs):
+            mu = float(r.meta.get("load", {}).get("mu", float("nan")))
+            kw = _run_kwargs(r.controller, i, r.t.size)
+            held = r.grasp_active
+            ft = np.where(held, r.signals["contact_tangential"][:, k], np.nan)
+            limit = np.where(held, mu * r.signals["contact_normal"][:, k], np.nan)
+            ax.plot(r.t, ft, lw=1.0, label=f"{r.controller.upper()} |f_t|", **kw)
+            ax.plot(r.t, limit, lw=0.9, alpha=0.7, color=kw["color"], ls="--", label=f"{r.controller.upper()} mu f_n")
+        ax.set_title(f"contact {k + 1}", fontsize=10)
+        ax.set_xlabel("t [s]")
+        ax.grid(True, alpha=0.3)
+    limits = [mu_n for r in runs for mu_n in np.ravel(r.signals["contact_normal"][r.grasp_active])]
+    if limits:  # the axis for the held load, not for the impulses of an impact (our choice)
+        top = float(np.percentile(limits, 99)) * float(max(r.meta.get("load", {}).get("mu", 1.0) for r in runs))
+        if top > 0:
+            axes.flat[0].set_ylim(0.0, 2.0 * top)
+    axes.flat[0].set_ylabel("force [N]")
+    axes.flat[0].legend(fontsize=7, ncol=2)
+    fig.suptitle("Friction force against the friction cone's limit (contact plant; impacts off the scale)")
+    fig.tight_layout()
+    return fig
+
+
 def _save(fig: Figure, path: Path) -> Path:
     try:
         with atomic_path(path, suffix=".png") as tmp:
@@ -300,4 +333,6 @@ def write_figures(results: Sequence[SimulationResult], folder: str | os.PathLike
         out.append(_save(plot_friction_use(results), folder / "friction_use.png"))
     if any(not np.all(np.isnan(r.lyapunov)) for r in results):
         out.append(_save(plot_lyapunov(results), folder / "lyapunov.png"))
+    if any("contact_normal" in r.signals for r in results):
+        out.append(_save(plot_contact_forces(results), folder / "contact_forces.png"))
     return out

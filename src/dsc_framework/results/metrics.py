@@ -170,13 +170,17 @@ def _quat_matrices(quat: np.ndarray) -> np.ndarray:
 def max_load_slip(result: SimulationResult, settle: float = SETTLE_TIME) -> float:
     """The load's largest displacement against the contact points [m]: each
     tool frame's position in the load's own frame, compared with where it was
-    ``settle`` seconds after the grasp start (NaN unless the load is a body:
-    the contact plant's ``load_quaternion`` signal)."""
+    ``settle`` seconds after the grasp start, up to the drop if the load was
+    dropped (NaN unless the load is a body: the contact plant's
+    ``load_quaternion`` signal)."""
     quat = result.signals.get("load_quaternion")
     if quat is None or not result.grasp_active.any() or result.tip_positions.shape[1] != 2:
         return float("nan")
     t0 = float(result.t[np.flatnonzero(result.grasp_active)[0]]) + settle
     m = result.t >= t0 - 1e-12
+    dropped = load_dropped(result)
+    if dropped is not None:  # a dropped load's fall is not slip: up to the drop
+        m &= result.t < dropped
     if not m.any():
         return float("nan")
     R = _quat_matrices(np.asarray(quat, float)[m])

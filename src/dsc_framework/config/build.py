@@ -150,11 +150,12 @@ def build_controller(scn: Scenario, name: str, model: RobotModel) -> Controller:
         ) from None
 
 
-def build_disturbance(scn: Scenario, nv: int) -> Disturbance:
-    """The scenario's disturbance for a robot with ``nv`` velocities."""
+def build_disturbance(scn: Scenario, model: RobotModel) -> Disturbance:
+    """The scenario's disturbance for the controlled ``model`` (its nv, and its
+    effort limits for ``relative_to = "effort_limit"``)."""
     d = scn.disturbance
     try:
-        return make_disturbance(d.kind, nv, **d.options)
+        return make_disturbance(d.kind, model, **d.options)
     except DSCError as e:
         key = getattr(e, "key", None)
         keypath: KeyPath = ("disturbance", key) if key in d.options else ("disturbance",)
@@ -181,7 +182,7 @@ def check_components(scn: Scenario) -> RobotBuild:
     built = build_robot(scn)
     for name in scn.controllers.run:
         build_controller(scn, name, built.model)
-    build_disturbance(scn, built.model.nv)
+    build_disturbance(scn, built.model)
     try:
         check_plant(scn.plant, built.urdf_text)
     except SettingError as e:

@@ -71,7 +71,7 @@ def run(
         raise SettingError(
             ("controllers",), f"must be a controller name or a Controller, got {controller!r}", value=controller
         )
-    disturbance = build_disturbance(scn, model.nv)
+    disturbance = build_disturbance(scn, model)
     plant_model, plant_grasp = plant_of(prepared, scn.plant if plant is None else plant)
     sim = scn.simulation
     sim_plant = Plant(

@@ -537,3 +537,91 @@ def test_docs_describe_every_key() -> None:
         keys |= set(cls.defaults)
     missing = sorted(k for k in keys if not re.search(rf"`[^`\n]*\b{re.escape(k)}\b[^`\n]*`", doc))
     assert not missing, missing
+
+
+# ---------------------------------------------------------------------- five example-robot-data arms, default numerics
+# Short runs (0.4 s, the files' disturbances, substeps "auto") of every controller
+# each file runs. Bounds: about 2.5 x the largest error measured over the five
+# robots at 0.4 s (max joint [rad], max tip [m], max orientation [rad]):
+#   dsc 1.0e-2, 9.1e-4, 7.5e-3; smc 1.2e-3, 1.8e-4, 1.1e-3; ctc 9.9e-3, 8.7e-4, 7.2e-3;
+#   adaptive 1.5e-2, 5.9e-3, 1.6e-2; rbf_dsc 1.0e-2, 8.3e-4, 6.3e-3
+ROBOT_EXAMPLES = {  # file: (the substeps "auto" chooses, tool frames with an orientation reference)
+    "xarm7_reach": (15, 1),
+    "baxter_box": (1, 2),
+    "ur10_circle": (1, 1),
+    "kinova_line": (1, 1),
+    "z1_reach": (2, 0),
+}
+ROBOT_BOUNDS = {
+    "dsc": (2.5e-2, 2.5e-3, 2e-2),
+    "smc": (3e-3, 5e-4, 3e-3),
+    "ctc": (2.5e-2, 2.5e-3, 2e-2),
+    "adaptive": (4e-2, 1.5e-2, 4e-2),
+    "rbf_dsc": (2.5e-2, 2.5e-3, 2e-2),
+}
+
+
+@needs_erd
+@pytest.mark.parametrize("name", list(ROBOT_EXAMPLES))
+def test_the_robot_examples_track_with_every_controller_at_default_numerics(name: str) -> None:
+    from dsc_framework.results.metrics import summary
+
+    scn = load_scenario(EXAMPLES / f"{name}.toml")
+    assert scn.simulation.substeps == "auto"
+    assert set(scn.controllers.run) == set(ROBOT_BOUNDS)
+    substeps, oriented = ROBOT_EXAMPLES[name]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the substeps "auto" note
+        prepared = prepare(scn.with_options(simulation={"duration": 0.4}))
+    for ctrl in scn.controllers.run:
+        res = run(prepared, ctrl)
+        assert res.meta["success"] and res.meta["substeps"] == substeps, (ctrl, res.meta["message"])
+        m = summary(res)
+        joint, tip, orient = ROBOT_BOUNDS[ctrl]
+        assert max(m["max_joint_error_rad"]) < joint, ctrl
+        assert m["max_tip_error_m"] < tip, ctrl
+        if oriented:
+            assert len(m["max_orientation_error_rad"]) == oriented
+            assert all(e is not None and e < orient for e in m["max_orientation_error_rad"]), ctrl
+        else:
+            assert "max_orientation_error_rad" not in m
+
+
+@needs_erd
+def test_the_xarm7_needs_the_substeps_auto_chooses() -> None:
+    from dsc_framework.errors import SimulationDiverged
+
+    scn = load_scenario(EXAMPLES / "xarm7_reach.toml").with_options(simulation={"duration": 0.05, "substeps": 1})
+    with pytest.raises(SimulationDiverged):
+        run(prepare(scn), "ctc")
+
+
+@needs_erd
+def test_baxter_saturates_its_shoulder_and_says_so(tmp_path: Path) -> None:
+    import json
+
+    proc = subprocess.run(
+        [sys.executable, "-m", "dsc_framework.cli", "run", str(EXAMPLES / "baxter_box.toml"), "--controller", "ctc"]
+        + ["--out", str(tmp_path / "out"), "--no-html", "--no-figures"],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "ctc: the torque limits were hit: 'left_s1' saturated" in proc.stderr, proc.stderr
+    m = json.loads((tmp_path / "out" / "metrics.json").read_text())["controllers"]["ctc"]
+    s1 = m["saturation_fraction"][1]  # left_s1, in the model's joint order
+    assert 0.02 < s1 < 0.1 and s1 == max(m["saturation_fraction"])
+    assert 0.0 < m["max_saturation_Nm"] < 5.0
+    assert max(m["peak_torque_Nm"]) == pytest.approx(50.0)  # the applied torque stops at the URDF's 50 N m
+    assert max(m["max_joint_error_rad"]) < 1e-2
+
+
+def test_a_scenario_file_sizes_the_disturbance_by_the_effort_limits(tmp_path: Path) -> None:
+    from dsc_framework.config.build import build_disturbance
+
+    text = '[robot]\nurdf = "paper_dual_arm"\n[simulation]\nduration = 0.1\n[disturbance]\nkind = "step"\n'
+    scn = load_scenario(write(tmp_path, text + 'relative_to = "effort_limit"\namplitude = [0.01, 0.02, 0.0, 0.1]\n'))
+    prepared = prepare(scn)
+    assert build_disturbance(scn, prepared.model)(0.05) == pytest.approx([20.0, 40.0, 0.0, 200.0])  # of 2000 N m
+    assert run(prepared, "ctc").meta["success"]

@@ -251,7 +251,7 @@ def prepare(scn: Scenario) -> Prepared:
             size=size,  # type: ignore[arg-type]
         )
     rotations = None
-    if ref.kind == "task" and any(task.oriented):  # the tracked frames' reference orientations
+    if ref.kind == "task" and any(task.oriented) and task.R is not None:  # the tracked frames' orientations
         rotations = np.where(np.array(task.oriented)[None, :, None, None], task.R, np.nan)
     reference = RunReference(
         t=t,

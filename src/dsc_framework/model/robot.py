@@ -126,13 +126,13 @@ def _check_structure(root: ET.Element, where: str) -> None:
             raise ModelError(f"URDF {where} has two joints named {jname!r}")
         joint_names.add(jname)
         for tag in ("parent", "child"):
-            el = joint.find(tag)
-            link = el.get("link") if el is not None else None
-            if link is None:
+            found = joint.find(tag)
+            end = found.get("link") if found is not None else None
+            if end is None:
                 raise ModelError(f"joint {jname!r} in {where} has no <{tag} link=...>")
-            if link not in seen:
+            if end not in seen:
                 raise ModelError(
-                    f"joint {jname!r} in {where} names {tag} link {link!r}, which does not exist; "
+                    f"joint {jname!r} in {where} names {tag} link {end!r}, which does not exist; "
                     f"links: {', '.join(repr(n) for n in links)}"
                 )
 

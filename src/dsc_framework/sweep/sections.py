@@ -179,16 +179,18 @@ def check_disturbances(
     kinds: list[str],
     grid_values: dict[str, list[float]],
     random_bounds: dict[str, tuple[float, float]],
-    nv: int,
+    robot: Any,
 ) -> None:
-    """Build each disturbance kind at the smallest and largest scale once."""
+    """Build each disturbance kind at the smallest and largest scale once, for
+    ``robot`` (the base scenario's :class:`RobotModel`: sizes relative to its
+    effort limits need it)."""
     scales = grid_values.get("disturbance_scale") or list(random_bounds["disturbance_scale"])
     in_grid = "disturbance_scale" in grid_values and grid_values["disturbance_scale"] != [1.0]
     for kind in kinds:
         for scale in (min(scales), max(scales)):
             dist = scale_disturbance(base, kind, scale, 0)
             try:
-                make_disturbance(kind, nv, **{k: v for k, v in dist.items() if k != "kind"})
+                make_disturbance(kind, robot, **{k: v for k, v in dist.items() if k != "kind"})
             except DSCError as e:
                 key = "disturbance_scale" if (in_grid or "disturbance_scale" in random_bounds) else "disturbance_kind"
                 section = "random" if "disturbance_scale" in random_bounds else "grid"

@@ -79,7 +79,6 @@ def load_sweep(path: str | os.PathLike[str]) -> Sweep:
         raise rd.fail(f"results must be a file name inside the output folder, got {results!r}", "results", "sweep")
 
     base, prepared = read_base(rd, path, raw.get("base", {}))
-    nv = prepared.model.nv
     urdf_text = prepared.urdf_text
 
     # [grid] and [random]
@@ -136,7 +135,7 @@ def load_sweep(path: str | os.PathLike[str]) -> Sweep:
 
     gain_grid, gain_bounds = read_gains(rd, grid.get("gains", {}), rnd.get("gains", {}), controllers)
     check_controllers(rd, prepared, base, controllers, gain_grid, gain_bounds)
-    check_disturbances(rd, base.disturbance.as_dict(), kinds, grid_values, random_bounds, nv)
+    check_disturbances(rd, base.disturbance.as_dict(), kinds, grid_values, random_bounds, prepared.model)
 
     # [perturb], on top of the base scenario's [plant]
     plant, random_pert = read_perturb(rd, raw.get("perturb", {}), urdf_text)

@@ -18,7 +18,7 @@ The figures per run (our choices):
 * the estimates at the end: Slotine-Li's load-mass estimate p_hat (the plant's
   load over the nominal one; true value 1.5) and its link masses' sum over the
   nominal sum (true value 1.3); the RBF network's weight norm |W_hat|_F;
-* the check of tests/test_adaptive.py: each adaptive controller's RMS joint
+* the check of tests/control/test_adaptive.py: each adaptive controller's RMS joint
   error after t = 1 s (the max over the joints) without disturbance, over the
   same run with gamma = 0.
 """

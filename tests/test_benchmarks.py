@@ -177,6 +177,7 @@ def test_agreement_flags_a_baseline_that_tracks_differently() -> None:
     assert not bad["ok"] and not bad["checks"]["max_joint_error_rad"]["ok"]
 
 
+@pytest.mark.slow
 def test_quick_run_writes_a_complete_report(tmp_path: Path, capsys: pytest.CaptureFixture[str], native_build) -> None:
     import run as bench
 

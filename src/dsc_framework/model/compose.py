@@ -22,7 +22,7 @@ Transmissions and gazebo elements (simulator plumbing) are dropped.
 Pinocchio merges fixed joints into their parents, so the composed model's
 dynamics are block diagonal: each arm's block equals that arm alone, and its
 tool-frame Jacobians are the arm's own, rotated by the base placement
-(``tests/test_compose.py`` checks both).
+(``tests/model/test_compose.py`` checks both).
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ the package.
 
 yourdfpy builds and writes the XML; Pinocchio never sees anything but the
 written text, so the shipped file and the generator cannot drift apart
-(``tests/test_description.py`` compares them).
+(``tests/model/test_description.py`` compares them).
 """
 
 from __future__ import annotations

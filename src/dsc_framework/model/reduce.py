@@ -9,7 +9,7 @@ only the controlled joints.
 * :func:`lock_joints_in_urdf` — the same lock written into the URDF text
   (each locked joint turned ``fixed`` with its position folded into its
   origin), so a run stores a URDF whose model *is* the reduced one (playback
-  needs the run's joints). ``tests/test_robots.py`` checks the two agree.
+  needs the run's joints). ``tests/model/test_robots.py`` checks the two agree.
 
 A joint's value is its position: an angle [rad] for revolute and continuous
 joints (a continuous joint is stored as (cos, sin) in q), a displacement [m]

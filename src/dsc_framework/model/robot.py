@@ -514,7 +514,7 @@ class RobotModel:
         Jacobians, without input checks (items as :meth:`wrench_items`).
 
         The same torque as the ``fext`` route of :meth:`wrench_torque`
-        (``tests/test_model.py`` checks it), at a fraction of its cost: no
+        (``tests/model/test_robot.py`` checks it), at a fraction of its cost: no
         ``pin.Force`` objects are touched.
         """
         pm, data = self.model, self.data

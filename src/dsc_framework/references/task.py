@@ -4,7 +4,7 @@ between two of them: :class:`TaskReference` and its parser :func:`task_reference
 A path (:mod:`.paths`: points, lines, circles, splines) and an orientation
 reference per tool frame, and optionally the path of a load carried between
 the first two (the tips then follow the load from the grasp on). The paper's
-reference (:mod:`.paper`) is one instance (``tests/test_generic_scenarios.py``).
+reference (:mod:`.paper`) is one instance (``tests/config/test_generic_scenarios.py``).
 :class:`TaskSample` is what every task-space reference gives at the ticks.
 """
 

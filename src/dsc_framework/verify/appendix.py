@@ -345,7 +345,7 @@ def jacobian_transpose(q: Sequence[float] | np.ndarray, p: AppendixParameters | 
 
     i.e. columns (1, 2) of J^T are J_1^T diag(+1, -1) and columns (3, 4) are
     J_2^T diag(-1, -1). Every printed entry, sign included, agrees with this
-    reading when the index convention is "row = joint" (``tests/test_appendix.py``
+    reading when the index convention is "row = joint" (``tests/verify/test_appendix.py``
     checks it); read as J (row = force component) instead, J12 and J21 would
     swap, which no sign folding repairs. No erratum here.
     """

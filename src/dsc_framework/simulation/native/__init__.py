@@ -8,8 +8,8 @@ of eq. 3-7 and its "actual" load relation in closed form, RK4 with the torque
 held) on Pinocchio's C++ API — and the loop calls it once per tick through
 :class:`NativeStepper`, the same :class:`~dsc_framework.simulation.stepper.PlantStepper`
 interface as the Python engine's. The controllers stay in Python. (Our design;
-``tests/test_native.py`` checks the two engines agree run by run,
-``tests/test_native_twins.py`` law by law.)
+``tests/simulation/test_native.py`` checks the two engines agree run by run,
+``tests/simulation/test_native_twins.py`` law by law.)
 
 It is built on first use with the machine's C++ compiler against the headers
 and libraries of the installed ``pin`` wheel (Eigen's headers come from the

@@ -8,7 +8,7 @@ import dataclasses
 import numpy as np
 
 from dsc_framework.results import figures as fg
-from tests.test_metrics import synthetic
+from tests.results.test_metrics import synthetic
 
 
 def _run(name: str, z_amplitude: float = 0.0):

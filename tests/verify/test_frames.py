@@ -58,7 +58,7 @@ def test_cli_neutral_and_q(capsys: pytest.CaptureFixture[str]) -> None:
 
 
 def test_cli_scenario_uses_q_seed(capsys: pytest.CaptureFixture[str]) -> None:
-    examples = Path(__file__).resolve().parent.parent / "examples"
+    examples = Path(__file__).resolve().parents[2] / "examples"
     assert main(["frames", "--scenario", str(examples / "paper.toml")]) == 0
     out = capsys.readouterr().out
     assert "(q_seed of the scenario)" in out and "q = 0 2.61799 3.14159 -2.61799" in out

@@ -250,7 +250,7 @@ def test_adaptation_reduces_the_error_under_mismatch(quiet_paper, name: str, gai
 
 
 def test_the_study_sweep_file() -> None:
-    sweep = load_sweep(Path(__file__).resolve().parents[1] / "examples" / "adaptive_mismatch.toml")
+    sweep = load_sweep(Path(__file__).resolve().parents[2] / "examples" / "adaptive_mismatch.toml")
     assert len(sweep.runs) == 12
     assert sorted({(r.controller, r.gains.get("sigma")) for r in sweep.runs}) == [
         ("adaptive", None), ("ctc", None), ("dsc", None), ("rbf_dsc", 0.01), ("rbf_dsc", 0.1), ("smc", None),

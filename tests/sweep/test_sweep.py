@@ -1,7 +1,7 @@
 """Sweeps (dsc_framework.sweep, ``dsc-sim sweep``): validation with file and
 line, executors giving identical results, the crash-safe results file
 (SIGKILL) and --resume, failures recorded, summaries. The results file's own
-checks, the folder lock and Ctrl-C: tests/test_sweep_files.py."""
+checks, the folder lock and Ctrl-C: tests/sweep/test_sweep_files.py."""
 
 from __future__ import annotations
 
@@ -24,7 +24,7 @@ from dsc_framework import sweep as sw
 from dsc_framework.cli import main
 from dsc_framework.sweep import COLUMNS, SweepProgress, SweepReport, load_sweep, read_results, run_sweep
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 HAVE_DASK = importlib.util.find_spec("distributed") is not None
 
 
@@ -159,6 +159,7 @@ seed = [3]
 
 
 # ---------------------------------------------------------------------- executors
+@pytest.mark.slow
 def test_local_and_dask_give_identical_metrics(tmp_path: Path) -> None:
     if not HAVE_DASK:
         pytest.skip("dask.distributed is not installed (pip install 'dask[distributed]'); CI installs it")
@@ -232,6 +233,7 @@ def resume_and_check(toml: Path, out: Path, sweep: sw.Sweep, capsys: pytest.Capt
     assert sorted(ids) == sorted(sweep.run_ids())  # every run exactly once
 
 
+@pytest.mark.slow
 def test_sigkill_then_resume_every_run_once(tmp_path: Path, capsys) -> None:
     toml = write(tmp_path, LONG)
     sweep = load_sweep(toml)
@@ -247,6 +249,7 @@ def test_sigkill_then_resume_every_run_once(tmp_path: Path, capsys) -> None:
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads the process tree from /proc")
+@pytest.mark.slow
 def test_killing_only_the_parent_leaves_no_worker_behind(tmp_path: Path) -> None:
     toml = write(tmp_path, LONG)
     out = tmp_path / "out"

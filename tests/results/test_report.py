@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dsc_framework.results import metrics as mt
 from dsc_framework.results.report import run_table, saturation_note
-from tests.test_metrics import synthetic
+from tests.results.test_metrics import synthetic
 
 
 def test_columns_follow_what_the_run_has() -> None:

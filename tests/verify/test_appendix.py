@@ -269,7 +269,7 @@ def test_crosscheck_example_passes() -> None:
     import sys
     from pathlib import Path
 
-    script = Path(__file__).resolve().parents[1] / "examples" / "appendix_crosscheck.py"
+    script = Path(__file__).resolve().parents[2] / "examples" / "appendix_crosscheck.py"
     proc = subprocess.run([sys.executable, str(script), "--states", "40"], capture_output=True, text=True, check=False)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "printed c11/c31" in proc.stdout

@@ -31,7 +31,7 @@ from dsc_framework.errors import SettingError
 from dsc_framework.model.robots import has_example_robot_data
 from dsc_framework.verify.checks import run_identity_checks
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 needs_erd = pytest.mark.skipif(
     not has_example_robot_data(),
     reason="example-robot-data is not installed (optional: pip install 'dsc_framework[robots]')",
@@ -528,7 +528,7 @@ def test_docs_describe_every_key() -> None:
     from dsc_framework.references.paths import PROFILES
     from dsc_framework.references.paths import SEGMENT_KEYS as _SEGMENT_KEYS
 
-    doc = (Path(__file__).resolve().parents[1] / "docs" / "scenarios.md").read_text(encoding="utf-8")
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "scenarios.md").read_text(encoding="utf-8")
     keys = {f.name for cls in SECTIONS.values() for f in dataclasses.fields(cls)} | set(SECTIONS)
     keys = (keys - {"settings", "options"}) | set(REFERENCE_SETTINGS) | {"class", "run"}
     keys |= {k for ks in _SEGMENT_KEYS.values() for k in ks} | set(_SEGMENT_KEYS) | set(PROFILES)

@@ -36,6 +36,7 @@ def held():
     return contact_run(2.0, duration=4.0)
 
 
+@pytest.mark.slow
 def test_a_well_squeezed_load_is_carried_by_the_contacts(held) -> None:
     r, events = held
     assert r.success and not [e for e in events if e.event == "drop"]
@@ -54,6 +55,7 @@ def test_a_well_squeezed_load_is_carried_by_the_contacts(held) -> None:
     assert r.signals["contact_normal"][-1].min() > 0  # both contacts press
 
 
+@pytest.mark.slow
 def test_the_load_rests_on_its_support_before_the_grasp(held) -> None:
     r, _ = held
     before = ~r.grasp_active
@@ -72,6 +74,7 @@ def test_too_weak_a_squeeze_drops_the_load() -> None:
     assert np.all(np.isfinite(r.q)) and np.max(np.abs(r.v)) < 100.0  # the arms go on without it
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("path", ["line", "arc"])
 def test_the_papers_scenario_holds_the_load_without_creeping(path) -> None:
     """The paper's scenario (DSC, multisine disturbance, 4 s) with 1.5 times the

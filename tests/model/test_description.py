@@ -9,7 +9,7 @@ import pytest
 from dsc_framework import NameNotFound, RobotModel, urdf_path
 from dsc_framework.model.description import PaperRobotParameters, paper_robot_urdf, shipped_urdfs, write_paper_robot
 
-REPO_URDF = Path(__file__).resolve().parents[1] / "urdf" / "paper_dual_arm.urdf"
+REPO_URDF = Path(__file__).resolve().parents[2] / "urdf" / "paper_dual_arm.urdf"
 
 
 def test_shipped_file_equals_the_generator() -> None:

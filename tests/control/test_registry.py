@@ -276,7 +276,7 @@ def test_overriding_only_torque_is_refused() -> None:
 def test_the_tutorial_controllers_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     from dsc_framework.config import Scenario, prepare, run
 
-    doc = (Path(__file__).resolve().parents[1] / "docs" / "controllers.md").read_text(encoding="utf-8")
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "controllers.md").read_text(encoding="utf-8")
     blocks = re.findall(r"```python\n(.*?)```", doc, flags=re.S)
     mod = _module(tmp_path, blocks[0] + "\n" + blocks[1])  # the PD + gravity module, then the outer law
     monkeypatch.syspath_prepend(str(tmp_path))
@@ -324,7 +324,7 @@ def user_folder(tmp_path_factory: pytest.TempPathFactory):
     """A folder outside the package with the tutorial's ``my_controller.py``
     (docs/controllers.md, its first Python block) and ``my.toml`` using it."""
     folder = tmp_path_factory.mktemp("user")
-    doc = (Path(__file__).resolve().parents[1] / "docs" / "controllers.md").read_text(encoding="utf-8")
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "controllers.md").read_text(encoding="utf-8")
     (folder / "my_controller.py").write_text(re.findall(r"```python\n(.*?)```", doc, flags=re.S)[0])
     settings = 'class = "my_controller:MyController"\nkp = 3000.0'
     (folder / "my.toml").write_text(SCENARIO.format(settings=settings))
@@ -346,6 +346,7 @@ def test_user_controller_from_a_scenario_file_through_the_cli(user_folder: Path,
     assert np.abs(result.q - result.q_ref).max() < 0.2
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("executor", ["local", "dask"])
 def test_user_controller_in_a_sweep(user_folder: Path, tmp_path: Path, executor: str) -> None:
     from dsc_framework.sweep import load_sweep, read_results, run_sweep

@@ -1,4 +1,4 @@
-"""The paper's errata that ``tests/test_appendix.py`` does not already show
+"""The paper's errata that ``tests/verify/test_appendix.py`` does not already show
 (docs/paper.md lists every erratum with its check): each test shows the
 printed form failing where the corrected one holds."""
 

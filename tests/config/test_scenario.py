@@ -28,7 +28,7 @@ from dsc_framework.errors import SettingError
 from dsc_framework.results import metrics as mt
 from dsc_framework.sweep import execute_run, load_sweep
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
 
 def write(tmp_path: Path, text: str, name: str = "scn.toml") -> Path:

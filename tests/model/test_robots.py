@@ -32,7 +32,7 @@ from dsc_framework.model.robots import (
 )
 from dsc_framework.verify.checks import run_identity_checks
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 needs_erd = pytest.mark.skipif(
     not has_example_robot_data(),
     reason="example-robot-data is not installed (optional: pip install 'dsc_framework[robots]')",

@@ -19,7 +19,7 @@ ERRATUM_CITE = re.compile(r"\berrat(?:um|a)\s+(E\d+)(?:\s+and\s+(E\d+))?")
 ID_CITE = re.compile(r"docs/paper\.md,\s+([EC]\d+)")
 SECTION_CITE = re.compile(r"docs/paper\.md#([A-Za-z0-9-]+)")
 OLD_ERRATUM = re.compile(r"\berrat(?:um|a)\s+\d")
-TEST_CITE = re.compile(r"`(tests/test_\w+\.py)::(test_\w+)`")
+TEST_CITE = re.compile(r"`(tests/(?:\w+/)?test_\w+\.py)::(test_\w+)`")
 
 
 def _text_files(root: Path) -> list[Path]:

@@ -8,7 +8,12 @@ What it measures, each by running the shipped command in a subprocess:
 * the native module's compile time (``dsc-sim build-native --force`` into an
   empty cache folder);
 * the 100-run Monte Carlo (``dsc-sim sweep examples/paper_montecarlo.toml``);
-* optionally (``--tests``) the test suite's time, warm and on a cold cache.
+* the contact plant's 4 s DSC run (``--plant-load contact``, the Python engine);
+* optionally (``--tests``) the quick test suite's time, warm and on a cold cache.
+
+It also redraws the figures README.md shows (``docs/img/``): those of the
+default run, and ``lyapunov.png`` from a DSC run that starts off the reference
+(Table 1's theta(0) at rest, no disturbance), where V's decrease shows.
 
 Times are wall-clock on the machine it runs on; the page says which.
 """
@@ -19,6 +24,7 @@ import argparse
 import json
 import os
 import platform
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -65,6 +71,13 @@ def main(argv: list[str] | None = None) -> int:
         metrics = json.loads((out / "metrics.json").read_text())
         page = out / "playback.html"
         lines += ["## `dsc-sim run` (the paper's scenario)", "", "```", table.rstrip(), "```", ""]
+        img = ROOT / "docs" / "img"
+        for name in ("fig3_disturbance", "fig4_joints", "fig5_tip_paths", "torques", "errors", "friction_use"):
+            shutil.copyfile(out / f"{name}.png", img / f"{name}.png")
+        off = Path(tmp) / "off"
+        args_off = ["--controller", "dsc", "--initial", "paper-literal", "--disturbance-scale", "0", "--no-html"]
+        timed([_cmd("dsc-sim"), "run", *args_off, "--out", str(off), "--quiet"], {"DSC_FRAMEWORK_CACHE": str(cache)})
+        shutil.copyfile(off / "lyapunov.png", img / "lyapunov.png")
         walls = {name: m.get("wall_time_s") for name, m in metrics["controllers"].items()}
         lines += [
             f"* whole command: {wall:.1f} s (three runs, figures, page)",
@@ -79,6 +92,13 @@ def main(argv: list[str] | None = None) -> int:
                 {"DSC_FRAMEWORK_CACHE": str(cache)},
             )
             lines += [f"* Monte Carlo `{sweep.relative_to(ROOT)}`: {wall:.1f} s", ""]
+        wall, _ = timed(
+            [_cmd("dsc-sim"), "run", "--plant-load", "contact", "--controller", "dsc", "--no-html", "--no-figures"]
+            + ["--out", str(Path(tmp) / "contact"), "--quiet"],
+            {"DSC_FRAMEWORK_CACHE": str(cache)},
+        )
+        contact = json.loads((Path(tmp) / "contact" / "metrics.json").read_text())["controllers"]["dsc"]
+        lines += [f"* the contact plant, 4 s DSC run (Python engine): {contact['wall_time_s']:.1f} s", ""]
         if args.tests:
             py = sys.executable
             cold, _ = timed(

@@ -273,7 +273,9 @@ def plot_lyapunov(results: Sequence[SimulationResult]) -> Figure:
         ax.semilogy(r.t, r.lyapunov + 1e-16, label=r.controller.upper(), **_run_kwargs(r.controller, i, r.t.size))
     ax.set_xlabel("t [s]")
     ax.set_ylabel("V")
-    ax.set_title("Lyapunov function V = (S1'S1 + S2'S2)/2 (eq. 21)")
+    starts = {str(r.meta.get("scenario", {}).get("reference", {}).get("initial", "")) for r in results}
+    start = f"; start: {', '.join(sorted(s for s in starts if s))}" if any(starts) else ""
+    ax.set_title(f"Lyapunov function V = (S1'S1 + S2'S2)/2 (eq. 21){start}")
     ax.grid(True, alpha=0.3)
     fig.tight_layout()
     return fig

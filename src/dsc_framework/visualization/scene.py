@@ -21,7 +21,16 @@ from .inputs import PathsLike, RunLike, as_results
 from .page import page_html
 from .paths import fill_nan_rows, path_segments
 from .recording import RecordingWindow
-from .style import FADED_OPACITY, LOAD_COLOR, LOAD_GHOST_OPACITY, PATH_COLORS, REFERENCE_COLOR, hex_rgb, make_material
+from .style import (
+    FADED_OPACITY,
+    GHOST_OPACITY,
+    LOAD_COLOR,
+    LOAD_GHOST_OPACITY,
+    REFERENCE_COLOR,
+    hex_rgb,
+    make_material,
+    run_color,
+)
 
 SCENE_ROOT = "dsc"
 #: The tool paths are drawn through the samples that keep them within this
@@ -58,8 +67,8 @@ class Playback:
     Args:
         results: a :class:`~dsc_framework.results.result.SimulationResult`, a run file
             path, or a sequence of them (several runs are drawn on top of each
-            other, the second and later robots faded, each under its
-            controller's name).
+            other, the second and later robots as ghosts in their run's
+            colour (see :mod:`.style`), each under its controller's name).
         fps: animation frames per second of motion time.
         urdf: draw this URDF (path or XML text) instead of the one stored in
             the run; :class:`InputError` if its joints or nq differ from the run's.
@@ -218,6 +227,7 @@ class Playback:
         for i, run in enumerate(self.runs):
             node = vis[SCENE_ROOT][run.label]
             fade = 1.0 if i == 0 else FADED_OPACITY
+            color = run_color(i)
             model = run.robot.model
             for j, shapes in run.robot.shapes_by_joint.items():
                 jnode = node["robot"][_joint_node(model, j)]
@@ -225,11 +235,11 @@ class Playback:
                     jnode.set_transform(run.joint_poses[j][0])
                 for s in shapes:
                     snode = jnode[s.name]
-                    snode.set_object(s.geometry, make_material(s.rgba, fade))
+                    rgba = s.rgba if i == 0 else (*hex_rgb(color), GHOST_OPACITY)
+                    snode.set_object(s.geometry, make_material(rgba))
                     snode.set_transform(s.placement)
             tips = np.asarray(run.result.tip_positions, dtype=float)
             refs = np.asarray(run.result.tip_references, dtype=float)
-            color = PATH_COLORS[i % len(PATH_COLORS)]
             dash = max(0.01, 0.015 * float(np.max(hi - lo)))
             path_tolerance = _PATH_TOLERANCE * float(np.max(hi - lo))
             for k, frame in enumerate(_tool_frames(run.result, tips)):
@@ -299,7 +309,7 @@ class Playback:
     def html(self, *, loop: bool = False, title: str | None = None) -> str:
         """A self-contained HTML page that plays the runs (see :func:`export_html`)."""
         window = self._record(loop=loop)
-        return page_html(self, window.commands, window.payloads, title=title)
+        return page_html(self, window.commands, window.payloads, root=("meshcat", SCENE_ROOT), title=title, loop=loop)
 
 
 def _joint_node(model: pin.Model, j: int) -> str:

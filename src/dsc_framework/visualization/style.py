@@ -7,11 +7,24 @@ from typing import Any
 
 from .backend import load_meshcat
 
-#: Opacity of the robots of the second and later runs in a comparison.
+#: The robots of the second and later runs in a comparison are ghosts: drawn
+#: whole in their run's colour (:func:`run_color`) at this opacity, so that
+#: each stands out from the first run's robot (in its URDF colours) and from
+#: the other ghosts. Our choice; the page's legend can also hide any run.
+GHOST_OPACITY = 0.5
+#: Opacity of the second and later runs' reference paths and load boxes.
 FADED_OPACITY = 0.35
 
 REFERENCE_COLOR = 0x7CFC00  # dashed reference paths (lawn green)
-PATH_COLORS = (0xD62728, 0x9467BD, 0x8C564B, 0xE377C2, 0x17BECF, 0x7F7F7F)  # actual paths, per run
+RUN_COLORS = (0xD62728, 0x9467BD, 0x8C564B, 0xE377C2, 0x17BECF, 0x7F7F7F)  # per run: actual paths, ghosts
+
+
+def run_color(index: int) -> int:
+    """The colour of run ``index`` (0-based): its tool paths, its ghost robot
+    (``index > 0``) and its swatch in the page's legend."""
+    return RUN_COLORS[index % len(RUN_COLORS)]
+
+
 LOAD_COLOR = 0xE8B02E
 LOAD_GHOST_OPACITY = 0.2
 

@@ -4,6 +4,7 @@ bad input."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -39,6 +40,7 @@ from dsc_framework.visualization.collada import read_collada
 from dsc_framework.visualization.geometry import box_corners
 from dsc_framework.visualization.live import LIVE_PLAYERS
 from dsc_framework.visualization.paths import path_segments
+from dsc_framework.visualization.style import GHOST_OPACITY, run_color
 
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM = "/usr/bin/chromium" if os.access("/usr/bin/chromium", os.X_OK) else shutil.which("chromium")
@@ -303,16 +305,34 @@ def test_several_runs_are_named_and_faded() -> None:
     assert pb.labels == ["dsc", "smc", "dsc_2"]
     assert pb.duration == pytest.approx(1.5)
     assert pb.frame_count == 46
+    colours, opacity, paths = _run_materials(pb)
+    assert opacity["dsc"] == {1.0} and len(colours["dsc"]) > 1  # the first run: solid, in the URDF's colours
+    for i, label in ((1, "smc"), (2, "dsc_2")):  # the others: ghosts, each whole in its run's colour
+        assert colours[label] == {run_color(i)} and opacity[label] == {GHOST_OPACITY}
+    assert 0.3 <= GHOST_OPACITY < 1.0
+    assert paths == {"dsc": {run_color(0)}, "smc": {run_color(1)}, "dsc_2": {run_color(2)}}
+    assert len({run_color(i) for i in range(3)}) == 3
+
+
+def _run_materials(pb: Playback) -> tuple[dict[str, set[int]], dict[str, set[float]], dict[str, set[int]]]:
+    """Per run label: its robot's material colours and opacities, its actual tool paths' colours."""
     import umsgpack
 
+    colours: dict[str, set[int]] = {}
     opacity: dict[str, set[float]] = {}
+    paths: dict[str, set[int]] = {}
     for c in pb.commands():
         cmd = umsgpack.unpackb(c)
-        if cmd["type"] == "set_object" and "/robot/" in cmd["path"]:
-            label = cmd["path"].split("/")[3]
-            opacity.setdefault(label, set()).update(m["opacity"] for m in cmd["object"]["materials"])
-    assert opacity["dsc"] == {1.0}
-    assert max(opacity["smc"]) < 0.5 and max(opacity["dsc_2"]) < 0.5
+        if cmd["type"] != "set_object":
+            continue
+        label = cmd["path"].split("/")[3]
+        materials = cmd["object"]["materials"]
+        if "/robot/" in cmd["path"]:
+            colours.setdefault(label, set()).update(m["color"] for m in materials)
+            opacity.setdefault(label, set()).update(m["opacity"] for m in materials)
+        elif cmd["path"].endswith("/actual"):
+            paths.setdefault(label, set()).update(m["color"] for m in materials)
+    return colours, opacity, paths
 
 
 def test_urdf_material_colours_are_used(run2s: SimulationResult) -> None:
@@ -678,11 +698,16 @@ def test_mesh_robot_page_is_drawn_and_framed_in_chromium(tmp_path: Path) -> None
     whole: its pixels fill a good part of the view and touch no border."""
     runs = [make_panda_run(c, swing=s) for c, s in (("dsc", 0.3), ("smc", 0.25), ("ctc", 0.35))]
     page = export_html(runs, tmp_path / "panda.html")
-    img = _pixels(_chromium(page.as_uri() + "#t=0.25", tmp_path, "panda", budget_ms=3000))
+    scene_only = tmp_path / "panda-scene.html"  # the page without its legend and controls panels
+    scene_only.write_text(
+        page.read_text(encoding="utf-8").replace("</body>", "<style>.dsc-panel { display: none; }</style></body>"),
+        encoding="utf-8",
+    )
+    img = _pixels(_chromium(scene_only.as_uri() + "#t=0.25", tmp_path, "panda", budget_ms=3000))
     r, g, b = img[..., 0], img[..., 1], img[..., 2]
     neutral = (np.abs(r - g) < 20) & (np.abs(g - b) < 20)  # the background is a blue gradient
     robot = neutral & ((r > 185) | (r < 90))  # white shells, dark joints (not the grey grid lines)
-    robot[:30] = False  # the legend and the controls bar
+    robot[:20] = False  # meshcat's "Open Controls" bar
     rows, cols = np.nonzero(robot)
     assert rows.size > 20_000, "the robot is not drawn"
     height, width = robot.shape
@@ -698,6 +723,182 @@ def test_page_request_detector_sees_remote_loads(tmp_path: Path) -> None:
     netlog = tmp_path / "net.json"
     _chromium(page.as_uri(), tmp_path, "remote", budget_ms=500, netlog=netlog)
     assert _page_requests(netlog) == ["http://example.invalid/x.png"]
+
+
+class _Browser:
+    """Headless Chromium driven over the DevTools protocol (``--remote-debugging-pipe``:
+    JSON messages ending in a NUL byte, commands on fd 3, answers and events on fd 4),
+    with one page open; :meth:`evaluate` runs JavaScript in it."""
+
+    def __init__(self, profile: Path) -> None:
+        import fcntl
+
+        assert CHROMIUM is not None
+        to_browser, from_browser = os.pipe(), os.pipe()
+        # the child's fds 3 and 4, copied from fds that cannot be 3 or 4 themselves
+        child_in = fcntl.fcntl(to_browser[0], fcntl.F_DUPFD_CLOEXEC, 10)
+        child_out = fcntl.fcntl(from_browser[1], fcntl.F_DUPFD_CLOEXEC, 10)
+
+        def wire() -> None:
+            os.dup2(child_in, 3)
+            os.dup2(child_out, 4)
+
+        args = [
+            CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader", "--no-first-run",
+            "--disable-background-networking", "--disable-component-update", "--disable-sync", "--hide-scrollbars",
+            "--remote-debugging-pipe", f"--user-data-dir={profile}", "--window-size=800,600", "about:blank",
+        ]  # fmt: skip
+        self.proc = subprocess.Popen(
+            args, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+            preexec_fn=wire, close_fds=False, start_new_session=True,
+        )  # fmt: skip
+        for fd in (to_browser[0], from_browser[1], child_in, child_out):
+            os.close(fd)
+        self._out, self._in = to_browser[1], from_browser[0]
+        self._buffer = b""
+        self._id = 0
+        self._events: list[dict] = []
+        self.session = None
+        target = self.call("Target.createTarget", url="about:blank")["targetId"]
+        self.session = self.call("Target.attachToTarget", targetId=target, flatten=True)["sessionId"]
+        self.call("Page.enable")
+
+    def _message(self) -> dict:
+        while b"\0" not in self._buffer:
+            chunk = os.read(self._in, 1 << 16)
+            assert chunk, "chromium closed its DevTools pipe"
+            self._buffer += chunk
+        text, self._buffer = self._buffer.split(b"\0", 1)
+        return json.loads(text)
+
+    def call(self, method: str, **params: object) -> dict:
+        self._id += 1
+        message: dict = {"id": self._id, "method": method, "params": params}
+        if self.session is not None:
+            message["sessionId"] = self.session
+        os.write(self._out, json.dumps(message).encode() + b"\0")
+        while True:
+            reply = self._message()
+            if reply.get("id") == self._id:
+                assert "error" not in reply, f"{method}: {reply['error']}"
+                return reply["result"]
+            self._events.append(reply)
+
+    def open(self, url: str) -> None:
+        """Navigate to ``url`` and return as soon as its load event fired."""
+        self._events.clear()
+        self.call("Page.navigate", url=url)
+        while not any(e.get("method") == "Page.loadEventFired" for e in self._events):
+            self._events.append(self._message())
+
+    def evaluate(self, expression: str) -> object:
+        reply = self.call("Runtime.evaluate", expression=expression, returnByValue=True, awaitPromise=True)
+        assert "exceptionDetails" not in reply, reply["exceptionDetails"]
+        return reply["result"].get("value")
+
+    def close(self) -> None:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(self.proc.pid, signal.SIGKILL)  # the browser we started, and its helpers
+        self.proc.wait()
+        os.close(self._out)
+        os.close(self._in)
+
+
+@pytest.fixture
+def browser(tmp_path: Path):
+    b = _Browser(tmp_path / "profile-devtools")
+    try:
+        yield b
+    finally:
+        b.close()
+
+
+_READOUT = "document.getElementById('dsc-time').textContent"
+_AFTER_TWO_FRAMES = "new Promise(r => requestAnimationFrame(() => requestAnimationFrame(() => r(0))))"
+
+
+def _readout_time(browser: _Browser) -> float:
+    """The seconds the page's time readout shows ("t = 1.23 s of 2.00 s"), checked against its total."""
+    text = browser.evaluate(_READOUT)
+    m = re.fullmatch(r"t = (\d+\.\d\d) s of (\d+\.\d\d) s", str(text))
+    assert m, text
+    assert float(m.group(2)) == pytest.approx(browser.evaluate("dscPlayback.facts.duration"), abs=0.005)
+    return float(m.group(1))
+
+
+def _wait_for(browser: _Browser, predicate, what: str, timeout: float = 90.0) -> None:
+    deadline = time.monotonic() + timeout  # a generous limit to give up, not a speed check
+    while not predicate():
+        assert time.monotonic() < deadline, f"{what}: not within {timeout} s"
+        browser.evaluate(_AFTER_TWO_FRAMES)
+
+
+@needs_chromium
+def test_page_time_readout_starts_at_zero_and_the_controls_work(
+    tmp_path: Path, run2s: SimulationResult, browser: _Browser
+) -> None:
+    pb = Playback(run2s)
+    page = export_html(run2s, tmp_path / "run.html")
+    browser.open(page.as_uri())
+    # right after load the motion is at its start (the clock starts once the scene is drawn) ...
+    assert _readout_time(browser) < 0.3
+    # ... and it plays: the readout advances, and it shows the animation's time
+    _wait_for(browser, lambda: _readout_time(browser) > 0.5, "the time readout did not advance")
+    assert browser.evaluate("document.getElementById('dsc-play').textContent") == "Pause"
+    shown, now = _readout_time(browser), float(browser.evaluate("dscPlayback.time()"))  # type: ignore[arg-type]
+    assert abs(shown - now) < 0.3  # a frame or two apart at most
+    # the scrubber seeks: it pauses there, and the robot is drawn in its pose at that time
+    browser.evaluate("var s = document.getElementById('dsc-scrub'); s.value = 1.5; s.dispatchEvent(new Event('input'))")
+    browser.evaluate(_AFTER_TWO_FRAMES)
+    browser.evaluate(_AFTER_TWO_FRAMES)
+    assert browser.evaluate(_READOUT) == "t = 1.50 s of 2.00 s"
+    assert browser.evaluate("document.getElementById('dsc-play').textContent") == "Play"
+    drawn = browser.evaluate(
+        "viewer.animator.mixer.update(0); "
+        "viewer.scene_tree.find(['meshcat', 'dsc', 'dsc', 'robot', 'arm1_joint2']).object.position.toArray()"
+    )
+    clips = {a["path"]: a["clip"] for a in pb.animation().lower()}
+    track = {tr["name"]: tr for tr in clips["/meshcat/dsc/dsc/robot/arm1_joint2"]["tracks"]}
+    np.testing.assert_allclose(drawn, track[".position"]["keys"][45]["value"], atol=1e-6)  # frame 1.5 * 30
+    # the play button resumes from there, and the run ends at its end
+    browser.evaluate("document.getElementById('dsc-play').click()")
+    _wait_for(browser, lambda: browser.evaluate("document.getElementById('dsc-play').textContent") == "Play", "end")
+    assert browser.evaluate(_READOUT) == "t = 2.00 s of 2.00 s"
+
+
+@needs_chromium
+def test_page_legend_shows_the_run_colours_and_hides_runs(tmp_path: Path, browser: _Browser) -> None:
+    runs = [make_fake_result(1.0), make_fake_result(1.0, controller="smc", error=0.2)]
+    runs.append(make_fake_result(1.0, controller="ctc", error=0.1))
+    pb = Playback(runs)
+    colours, _, paths = _run_materials(pb)
+    page = export_html(runs, tmp_path / "three.html")
+    browser.open(page.as_uri() + "#t=0.5")
+    swatches = browser.evaluate(
+        "Array.from(document.querySelectorAll('#dsc-legend label')).map(l => [l.querySelector('input').dataset.run,"
+        " getComputedStyle(l.querySelector('.dsc-swatch')).backgroundColor, l.textContent])"
+    )
+    assert [s[0] for s in swatches] == ["dsc", "smc", "ctc"]  # type: ignore[index, union-attr]
+    for i, (label, css, _) in enumerate(swatches):  # type: ignore[misc, union-attr]
+        rgb = tuple(int(x) for x in re.fullmatch(r"rgb\((\d+), (\d+), (\d+)\)", css).groups())  # type: ignore[union-attr]
+        colour = (rgb[0] << 16) + (rgb[1] << 8) + rgb[2]
+        assert {colour} == paths[label]  # the swatch is the colour of the run's tool paths ...
+        if i:
+            assert {colour} == colours[label]  # ... and of its ghost robot
+    # dark text on a light panel
+    text, panel = browser.evaluate(
+        "var e = document.getElementById('dsc-legend'), c = getComputedStyle(e); [c.color, c.backgroundColor]"
+    )  # type: ignore[misc]
+    luminance = [sum(float(x) for x in re.findall(r"[\d.]+", v)[:3]) / 3 for v in (text, panel)]
+    assert luminance[0] < 60 and luminance[1] > 200, (text, panel)
+    # the checkboxes show and hide whole runs
+    visible = "viewer.scene_tree.find(['meshcat', 'dsc', 'dsc']).object.visible"
+    assert browser.evaluate(visible) is True
+    browser.evaluate("document.querySelector('#dsc-legend input[data-run=\"dsc\"]').click()")
+    assert browser.evaluate(visible) is False
+    assert browser.evaluate("viewer.scene_tree.find(['meshcat', 'dsc', 'smc']).object.visible") is True
+    browser.evaluate("document.querySelector('#dsc-legend input[data-run=\"dsc\"]').click()")
+    assert browser.evaluate(visible) is True
 
 
 # ====================================================================== live viewer

@@ -102,11 +102,9 @@ var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
   // The page keeps the motion time itself and shows it through meshcat's
   // animator (seek), whose own clock stays stopped: meshcat starts that clock
   // when the animation command is read, so the time the page then takes to
-  // draw its first frame would be skipped. The clock here starts after the
-  // first frame is drawn, and a frame gap longer than MAX_STEP counts as
-  // MAX_STEP (a stall - a hidden tab, a slow draw - pauses the motion rather
-  // than skipping it). Our choice.
-  var MAX_STEP = 0.25;
+  // draw its first frames would be skipped. The clock here starts after the
+  // first frame is drawn, and stops while the page is hidden (the browser
+  // draws no frames then). Our choice.
   viewer.animator.pause();
   var end = facts.duration, now = 0, playing = false, last = null;
   var button = document.getElementById("dsc-play");
@@ -124,17 +122,19 @@ var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
     last = null;
     button.textContent = on ? "Pause" : "Play";
   }}
-  function tick(stamp) {{
+  function tick() {{
+    var stamp = window.performance.now();
     window.requestAnimationFrame(tick);
     if (!playing) return;
     if (last !== null) {{
-      var t = now + Math.min(MAX_STEP, (stamp - last) / 1000);
+      var t = now + (stamp - last) / 1000;
       if (t >= end && facts.loop && end > 0) t %= end;
       show(t);
       if (now >= end) setPlaying(false);
     }}
     last = stamp;
   }}
+  document.addEventListener("visibilitychange", function () {{ last = null; }});
   button.addEventListener("click", function () {{ setPlaying(!playing); }});
   scrub.addEventListener("input", function () {{ setPlaying(false); show(parseFloat(scrub.value)); }});
   document.addEventListener("keydown", function (e) {{

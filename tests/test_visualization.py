@@ -312,6 +312,15 @@ def test_several_runs_are_named_and_faded() -> None:
     assert 0.3 <= GHOST_OPACITY < 1.0
     assert paths == {"dsc": {run_color(0)}, "smc": {run_color(1)}, "dsc_2": {run_color(2)}}
     assert len({run_color(i) for i in range(3)}) == 3
+    import umsgpack
+
+    behind = {}  # run -> whether its robot is drawn behind what it coincides with (a depth offset)
+    for c in pb.commands():
+        cmd = umsgpack.unpackb(c)
+        if cmd["type"] == "set_object" and "/robot/" in cmd["path"]:
+            for m in cmd["object"]["materials"]:
+                behind.setdefault(cmd["path"].split("/")[3], set()).add(bool(m.get("polygonOffset")))
+    assert behind == {"dsc": {False}, "smc": {True}, "dsc_2": {True}}
 
 
 def _run_materials(pb: Playback) -> tuple[dict[str, set[int]], dict[str, set[float]], dict[str, set[int]]]:
@@ -791,6 +800,17 @@ class _Browser:
         while not any(e.get("method") == "Page.loadEventFired" for e in self._events):
             self._events.append(self._message())
 
+    def screenshot(self) -> np.ndarray:
+        """The page as RGB pixels."""
+        import base64
+        import io
+
+        from PIL import Image
+
+        png = base64.b64decode(self.call("Page.captureScreenshot", format="png")["data"])
+        with Image.open(io.BytesIO(png)) as im:
+            return np.asarray(im.convert("RGB")).astype(int)
+
     def evaluate(self, expression: str) -> object:
         reply = self.call("Runtime.evaluate", expression=expression, returnByValue=True, awaitPromise=True)
         assert "exceptionDetails" not in reply, reply["exceptionDetails"]
@@ -891,14 +911,26 @@ def test_page_legend_shows_the_run_colours_and_hides_runs(tmp_path: Path, browse
     )  # type: ignore[misc]
     luminance = [sum(float(x) for x in re.findall(r"[\d.]+", v)[:3]) / 3 for v in (text, panel)]
     assert luminance[0] < 60 and luminance[1] > 200, (text, panel)
-    # the checkboxes show and hide whole runs
-    visible = "viewer.scene_tree.find(['meshcat', 'dsc', 'dsc']).object.visible"
-    assert browser.evaluate(visible) is True
-    browser.evaluate("document.querySelector('#dsc-legend input[data-run=\"dsc\"]').click()")
-    assert browser.evaluate(visible) is False
-    assert browser.evaluate("viewer.scene_tree.find(['meshcat', 'dsc', 'smc']).object.visible") is True
-    browser.evaluate("document.querySelector('#dsc-legend input[data-run=\"dsc\"]').click()")
-    assert browser.evaluate(visible) is True
+
+    # the checkboxes show and hide whole runs: the ghosts are drawn, and seen once the first run is hidden
+    def visible(label: str) -> object:
+        return browser.evaluate(f"viewer.scene_tree.find(['meshcat', 'dsc', '{label}']).object.visible")
+
+    def toggle(label: str) -> np.ndarray:
+        browser.evaluate(f"document.querySelector('#dsc-legend input[data-run=\"{label}\"]').click()")
+        browser.evaluate(_AFTER_TWO_FRAMES)
+        return browser.screenshot()
+
+    everything = browser.screenshot()
+    assert [visible(r) for r in ("dsc", "smc", "ctc")] == [True, True, True]
+    ghosts = toggle("dsc")
+    assert [visible(r) for r in ("dsc", "smc", "ctc")] == [False, True, True]
+    assert _changed(everything, ghosts) > 0.003, "hiding the first run changed nothing"
+    toggle("smc")
+    nothing = toggle("ctc")
+    assert [visible(r) for r in ("dsc", "smc", "ctc")] == [False, False, False]
+    assert _changed(ghosts, nothing) > 0.003, "the ghost robots are not seen"
+    assert _changed(toggle("dsc"), everything) > 0.003  # the first run alone: the ghosts showed where they differ
 
 
 # ====================================================================== live viewer

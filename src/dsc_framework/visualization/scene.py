@@ -236,7 +236,7 @@ class Playback:
                 for s in shapes:
                     snode = jnode[s.name]
                     rgba = s.rgba if i == 0 else (*hex_rgb(color), GHOST_OPACITY)
-                    snode.set_object(s.geometry, make_material(rgba))
+                    snode.set_object(s.geometry, make_material(rgba, behind=i > 0))
                     snode.set_transform(s.placement)
             tips = np.asarray(run.result.tip_positions, dtype=float)
             refs = np.asarray(run.result.tip_references, dtype=float)
@@ -263,8 +263,10 @@ class Playback:
                 lnode = node["load"]
                 lnode.set_transform(mtf.translation_matrix(load[0][0]))
                 box = mg.Box(size)
-                lnode["held"]["box"].set_object(box, make_material((*hex_rgb(LOAD_COLOR), 1.0), fade))
-                lnode["free"]["box"].set_object(box, make_material((*hex_rgb(LOAD_COLOR), LOAD_GHOST_OPACITY), fade))
+                held = make_material((*hex_rgb(LOAD_COLOR), 1.0), fade, behind=i > 0)
+                lnode["held"]["box"].set_object(box, held)
+                free = make_material((*hex_rgb(LOAD_COLOR), LOAD_GHOST_OPACITY), fade, behind=i > 0)
+                lnode["free"]["box"].set_object(box, free)
                 lnode["held"].set_property("visible", bool(load[1][0]))
                 lnode["free"].set_property("visible", not bool(load[1][0]))
         repetitions = float("inf") if loop else 1

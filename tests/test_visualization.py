@@ -884,6 +884,16 @@ def test_page_time_readout_starts_at_zero_and_the_controls_work(
     browser.evaluate("document.getElementById('dsc-play').click()")
     _wait_for(browser, lambda: browser.evaluate("document.getElementById('dsc-play').textContent") == "Play", "end")
     assert browser.evaluate(_READOUT) == "t = 2.00 s of 2.00 s"
+    # the space bar plays (from the start, once at the end) and pauses; so does meshcat's own Play button
+    space = "document.body.dispatchEvent(new KeyboardEvent('keydown', {key: ' ', bubbles: true}))"
+    button = "document.getElementById('dsc-play').textContent"
+    browser.evaluate(space)
+    assert browser.evaluate(button) == "Pause" and _readout_time(browser) < 2.0
+    browser.evaluate(space)
+    assert browser.evaluate(button) == "Play"
+    browser.evaluate("viewer.animator.play()")
+    browser.evaluate(_AFTER_TWO_FRAMES)
+    assert browser.evaluate(button) == "Pause" and browser.evaluate("viewer.animator.playing") is False
 
 
 @needs_chromium

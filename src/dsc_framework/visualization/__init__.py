@@ -12,7 +12,10 @@ in :mod:`.backend`). It draws, for every run:
   positions, int8 normals with sharp edges kept, 16-bit indices), and the HTML
   page stores each distinct buffer once, however many runs (or arms of a
   composed robot) use it;
-* the actual tool-frame paths (solid lines) and their references (dashed);
+* the second and later runs' robots as ghosts in their run's colour (see
+  :mod:`.style`);
+* the actual tool-frame paths (solid lines, in the run's colour) and their
+  references (dashed);
 * the load as a box of its real size (``meta["load"]["size"]``) at
   ``load_position``: solid while ``grasp_active``, a faint ghost otherwise;
 * a meshcat animation of the motion at its true time scale, sampled at
@@ -30,10 +33,17 @@ Two outputs share the same scene (:class:`Playback`):
   scene commands are recorded in-process (the same msgpack bytes meshcat's
   server would store) and the page is assembled from meshcat's bundled
   ``main.min.js``, so no process or port is ever left behind. The page plays
-  the motion on load; ``page.html#t=1.5`` opens it paused at 1.5 s.
+  the motion from t = 0 once its scene is drawn; ``page.html#t=1.5`` opens it
+  paused at 1.5 s. It shows the motion time ("t = 1.50 s of 4.00 s"), a
+  play/pause button (or the space bar) and a scrubber, and a legend with a
+  row per run: a checkbox that shows or hides the run, a swatch of the run's
+  colour (its tool paths; its ghost robot for the second and later runs) and
+  its name. ``window.dscPlayback`` has ``seek(t)``, ``play()``, ``pause()``,
+  ``time()`` and the page's ``facts``.
 * :class:`LivePlayer` / :func:`play` start (or connect to) a meshcat server
   on localhost and play one or several runs in the browser; extra runs are
-  drawn faded, each under its controller's name.
+  drawn as ghosts, each under its controller's name. Its time and scrubber
+  are meshcat's own (the viewer's "Open Controls" panel, "Animations").
 
 Remote resources: the bundled ``main.min.js`` (meshcat 0.3.2) contains two
 URL-like strings, neither fetched: ``http://www.w3.org/1999/xhtml`` (four

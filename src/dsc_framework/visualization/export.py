@@ -25,9 +25,11 @@ def export_html(
     """Write a self-contained HTML playback of a run (or several) to ``path``.
 
     The file inlines meshcat's viewer and the scene; it opens offline from
-    disk (no server) and plays the motion at its true time scale, ``fps``
-    frames per second of motion time (``loop`` repeats it). ``page.html#t=T``
-    opens it paused at ``T`` seconds. Written atomically (temporary file in
+    disk (no server) and plays the motion at its true time scale from t = 0,
+    ``fps`` frames per second of motion time (``loop`` repeats it), with a
+    time readout, a play/pause button, a scrubber and a legend whose
+    checkboxes show and hide each run. ``page.html#t=T`` opens it paused at
+    ``T`` seconds. Written atomically (temporary file in
     the same folder, then ``os.replace``).
 
     Args:

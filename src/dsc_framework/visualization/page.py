@@ -125,6 +125,7 @@ var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
   function tick() {{
     var stamp = window.performance.now();
     window.requestAnimationFrame(tick);
+    if (viewer.animator.playing) {{ viewer.animator.pause(); setPlaying(true); }}  // meshcat's own Play button
     if (!playing) return;
     if (last !== null) {{
       var t = now + (stamp - last) / 1000;
@@ -138,7 +139,7 @@ var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
   button.addEventListener("click", function () {{ setPlaying(!playing); }});
   scrub.addEventListener("input", function () {{ setPlaying(false); show(parseFloat(scrub.value)); }});
   document.addEventListener("keydown", function (e) {{
-    if (e.key === " " && e.target.tagName !== "BUTTON") {{ e.preventDefault(); setPlaying(!playing); }}
+    if (e.key === " " && !/^(BUTTON|INPUT)$/.test(e.target.tagName)) {{ e.preventDefault(); setPlaying(!playing); }}
   }});
   // the legend's checkboxes show and hide whole runs
   var boxes = document.querySelectorAll("#dsc-legend input[data-run]");

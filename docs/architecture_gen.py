@@ -75,7 +75,7 @@ def first_line(path: Path) -> str:
     return para.replace("|", "\\|")
 
 
-def layers() -> list[tuple[str, list[tuple[str, str, int]], list[str]]]:
+def layers() -> list[tuple[str, list[tuple[str, str]], list[str]]]:
     files = sorted(p for p in PKG.rglob("*.py"))
     units: dict[str, list[Path]] = {}
     for f in files:
@@ -91,15 +91,15 @@ def layers() -> list[tuple[str, list[tuple[str, str, int]], list[str]]]:
         raise SystemExit(f"the layers import each other in a cycle: {exc.args[1]}") from None
     out = []
     for u in order:
-        mods = [(module_name(f), first_line(f), len(f.read_text().splitlines())) for f in units[u]]
+        mods = [(module_name(f), first_line(f)) for f in units[u]]
         out.append((u, mods, [d for d in deps[u] if d in units]))
     return out
 
 
 def section() -> str:
-    rows = [BEGIN, "", "| layer | imports | modules (lines): purpose |", "|---|---|---|"]
+    rows = [BEGIN, "", "| layer | imports | modules: purpose |", "|---|---|---|"]
     for unit, mods, deps in layers():
-        cells = "<br>".join(f"`{m}` ({n}): {doc}" for m, doc, n in mods)
+        cells = "<br>".join(f"`{m}`: {doc}" for m, doc in mods)
         rows.append(f"| `{unit}` | {', '.join(f'`{d}`' for d in deps) or '-'} | {cells} |")
     rows += ["", END]
     return "\n".join(rows)

@@ -1,5 +1,5 @@
 """Run the paper's scenario (DSC and SMC) and open the playback of both arms
-carrying the load, the SMC robot faded beside the DSC one.
+carrying the load, the SMC robot a ghost in its own colour over the DSC one.
 
     python examples/paper_playback.py            # writes paper_playback.html, opens it in a browser
     python examples/paper_playback.py --no-open --out /tmp/paper.html --duration 2.5

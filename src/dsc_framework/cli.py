@@ -427,7 +427,7 @@ def _parser() -> argparse.ArgumentParser:
     fr.set_defaults(func=_cmd_frames)
 
     e = sub.add_parser("export-html", help="write a saved run's self-contained HTML playback")
-    e.add_argument("run", nargs="+", help="saved run file(s) (.npz); several are shown side by side")
+    e.add_argument("run", nargs="+", help="saved run file(s) (.npz); several are drawn together")
     e.add_argument("file", help="HTML file to write (its name ends in .html)")
     e.add_argument("--force", action="store_true", help="replace FILE even if dsc-sim did not write it")
     e.add_argument("--fps", type=float, default=30.0, help="animation frames per second of motion")

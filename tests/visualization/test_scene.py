@@ -387,3 +387,25 @@ def test_tool_paths_are_thinned_within_tolerance() -> None:
 
 
 # ====================================================================== HTML
+
+
+def test_a_body_load_turns_and_its_fall_does_not_frame_the_scene() -> None:
+    """With the contact plant's records the box turns with its quaternion, and
+    the camera frames the scene up to the drop, not the dropped box's fall."""
+    run = make_fake_result(1.0)
+    n = run.t.size
+    angle = np.linspace(0.0, 1.0, n)
+    run.signals["load_quaternion"] = np.column_stack([np.zeros(n), np.zeros(n), np.sin(angle / 2), np.cos(angle / 2)])
+    held_bounds = Playback(run).bounds()
+    fall = run.load_position.copy()
+    fall[n // 2 :, 2] -= 50.0  # it falls 50 m in the second half ...
+    run.load_position = fall
+    states = np.zeros((n, 2), dtype=int)
+    states[n // 2 :] = 3  # ... with both contacts lost
+    run.signals.update(contact_state=states, load_supported=np.zeros(n, dtype=bool))
+    pb = Playback(run)
+    lo, _ = pb.bounds()
+    assert lo[2] > held_bounds[0][2] - 1.0  # not 50 m down
+    clip = next(a["clip"] for a in pb.animation().lower() if a["path"].endswith("/load"))
+    names = {tr["name"] for tr in clip["tracks"]}
+    assert {".position", ".quaternion"} <= names

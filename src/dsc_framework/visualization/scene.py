@@ -12,6 +12,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import InputError
+from ..results.metrics import load_dropped
 from ..results.result import SimulationResult
 from .backend import load_meshcat
 from .camera import frame_box, to_three
@@ -154,7 +155,12 @@ class Playback:
             load, size = self._load_series(run), _load_size(run.result)
             if load is not None and size is not None:
                 half = np.asarray(size) / 2.0
-                pts += [load[0] - half, load[0] + half]
+                where = load[0]
+                dropped = load_dropped(run.result)
+                if dropped is not None:  # frame the scene, not the dropped load's fall
+                    keep = np.asarray(run.result.t, dtype=float)[run.indices] < dropped
+                    where = where[keep] if keep.any() else where[:1]
+                pts += [where - half, where + half]
         allp = np.concatenate([p for p in pts if p.size] or [np.zeros((1, 3))], axis=0)
         return allp.min(axis=0), allp.max(axis=0)
 
@@ -185,14 +191,18 @@ class Playback:
             load = self._load_series(run)
             if load is not None:
                 positions, held = load
-                anim.clips[MPath((*run_root, "load"))] = ma.AnimationClip(
-                    tracks={
-                        "position": ma.AnimationTrack(
-                            "position", "vector3", frames, [[float(x) for x in p] for p in positions]
-                        )
-                    },
-                    fps=rate,
-                )
+                tracks = {
+                    "position": ma.AnimationTrack(
+                        "position", "vector3", frames, [[float(x) for x in p] for p in positions]
+                    )
+                }
+                quat = run.result.signals.get("load_quaternion")
+                if quat is not None:  # the load is a body (the contact plant): it turns too
+                    q = np.asarray(quat, dtype=float)[run.indices]
+                    tracks["quaternion"] = ma.AnimationTrack(
+                        "quaternion", "quaternion", frames, [[float(x) for x in row] for row in q]
+                    )
+                anim.clips[MPath((*run_root, "load"))] = ma.AnimationClip(tracks=tracks, fps=rate)
                 for node, visible in (("held", held), ("free", ~held)):
                     anim.clips[MPath((*run_root, "load", node))] = ma.AnimationClip(
                         tracks={"visible": ma.AnimationTrack("visible", "boolean", frames, [bool(v) for v in visible])},

@@ -187,13 +187,38 @@ class PhysicsError(DSCError, RuntimeError):
 
 
 class SimulationDiverged(PhysicsError):
-    """The simulated state became non-finite or exploded; carries time and state."""
+    """The simulated state became non-finite or exploded. Carries the ``time``,
+    the state ``q``, ``v``, the ``reason``, and when known the ``controller``'s
+    name and the ``joint`` with the largest |velocity|; the message names them
+    and what to try (not the raw arrays)."""
 
-    def __init__(self, time: float, q: object, v: object, reason: str) -> None:
+    def __init__(
+        self,
+        time: float,
+        q: object,
+        v: object,
+        reason: str,
+        *,
+        controller: str | None = None,
+        joint: str | None = None,
+        joint_velocity: float | None = None,
+    ) -> None:
         self.q = q
         self.v = v
         self.reason = reason
-        super().__init__(f"simulation diverged at t = {time:.6g} s ({reason}); q = {q}, v = {v}", time)
+        self.controller = controller
+        self.joint = joint
+        who = f" under controller {controller!r}" if controller else ""
+        where = ""
+        if joint is not None:
+            speed = f" ({joint_velocity:.3g} rad/s or m/s)" if joint_velocity is not None else ""
+            where = f"; fastest joint {joint!r}{speed}"
+        super().__init__(
+            f"simulation diverged at t = {time:.6g} s{who} ({reason}){where}; try substeps = 'auto' or more "
+            "substeps (a stiff plant), smaller gains or a higher control rate (gains too high for the control "
+            "period), or a smaller disturbance",
+            time,
+        )
 
 
 class GraspUnbounded(PhysicsError):

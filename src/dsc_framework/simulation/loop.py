@@ -29,6 +29,7 @@ from ..physics.grasp import FrictionGrasp
 from ..results.result import SimulationResult
 from .contact_stepper import ContactStepper
 from .native import NativeInverseDynamics, NativeStepper, resolve_engine
+from .numerics import velocity_joint_names
 from .python_plant import PLANT_LOAD_MODES, Plant, PythonStepper
 from .stepper import PlantStepper, RunTables
 
@@ -185,7 +186,16 @@ def simulate(
             if k and not (v.dot(v) < max_v2 and q.dot(q) < math.inf):
                 finite = math.isfinite(float(v.dot(v))) and math.isfinite(float(q.dot(q)))
                 reason = f"|v| > {max_velocity:g}" if finite else "non-finite state"
-                error = SimulationDiverged(float(t_ticks[k]), q.copy(), v.copy(), reason)
+                fast = int(np.nanargmax(np.abs(np.nan_to_num(v, nan=np.inf)))) if v.size else 0
+                error = SimulationDiverged(
+                    float(t_ticks[k]),
+                    q.copy(),
+                    v.copy(),
+                    reason,
+                    controller=controller.name,
+                    joint=velocity_joint_names(model)[fast] if v.size else None,
+                    joint_velocity=float(v[fast]) if v.size else None,
+                )
                 if on_divergence == "raise":
                     raise error
                 message, k_done = str(error), k

@@ -18,6 +18,19 @@ class ModelError(DSCError, ValueError):
     """A robot description could not be read or is not usable."""
 
 
+class ExampleRobotDataMissing(ModelError, ImportError):
+    """A spec names an example-robot-data robot but the package is not installed
+    (``spec``; the message says how to install it or where to point)."""
+
+    def __init__(self, spec: str, requirement: str = "example-robot-data", env: str = "") -> None:
+        self.spec = spec
+        where = f"; or set {env} to a folder that holds its robots/ folder" if env else ""
+        super().__init__(
+            f"robot {spec!r} needs the optional package example-robot-data, which is not installed: "
+            f"pip install 'dsc_framework[robots]' (or pip install {requirement}){where}"
+        )
+
+
 class URDFNotFound(ModelError, FileNotFoundError):
     """A URDF path does not exist."""
 

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 
-from ..errors import ModelError, NameNotFound, URDFNotFound
+from ..errors import ExampleRobotDataMissing, ModelError, NameNotFound, URDFNotFound
 from .description import shipped_urdfs
 
 __all__ = [
@@ -66,18 +66,6 @@ EXAMPLE_ROBOT_DATA: dict[str, str] = {
     "double_pendulum_continuous": "double_pendulum_description/urdf/double_pendulum_continuous.urdf",
     "talos_left_arm": "talos_data/robots/talos_left_arm.urdf",
 }
-
-
-class ExampleRobotDataMissing(ModelError, ImportError):
-    """A spec names an example-robot-data robot but the package is not installed."""
-
-    def __init__(self, spec: str) -> None:
-        self.spec = spec
-        super().__init__(
-            f"robot {spec!r} needs the optional package example-robot-data, which is not installed: "
-            f"pip install 'dsc_framework[robots]' (or pip install {ERD_REQUIREMENT}); or set {ERD_ENV} "
-            "to a folder that holds its robots/ folder"
-        )
 
 
 def example_robot_data_dir() -> Path | None:
@@ -158,7 +146,7 @@ def resolve_robot(
         name = spec[len(ERD_PREFIX) :]
         root = example_robot_data_dir()
         if root is None:
-            raise ExampleRobotDataMissing(spec)
+            raise ExampleRobotDataMissing(spec, ERD_REQUIREMENT, ERD_ENV)
         rel = EXAMPLE_ROBOT_DATA.get(name, name)
         path = root / "robots" / rel
         if name not in EXAMPLE_ROBOT_DATA and not (rel.endswith(".urdf") and path.is_file()):

@@ -194,12 +194,14 @@ def _load_robot(spec: str, free_flyer: bool) -> Any:
     source = resolve_robot(spec)
     text = source.text()
     try:
-        robot = RobotModel.from_urdf(text, root_joint=pin.JointModelFreeFlyer() if free_flyer else None)
+        robot = RobotModel.from_urdf(
+            text, root_joint=pin.JointModelFreeFlyer() if free_flyer else None, where=str(source.path)
+        )
     except ModelError as err:
         if free_flyer:
             raise
         try:  # a sound URDF that only fails on a fixed base has no moving joint
-            RobotModel.from_urdf(text, root_joint=pin.JointModelFreeFlyer())
+            RobotModel.from_urdf(text, root_joint=pin.JointModelFreeFlyer(), where=str(source.path))
         except ModelError:
             raise err from None
         raise ModelError(f"robot {spec!r} has no moving joint on a fixed base (nv = 0): add --free-flyer") from err

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import MASSLESS_LINK_URDF, SPATIAL_3DOF_URDF
+from urdfs import MASSLESS_LINK_URDF, SPATIAL_3DOF_URDF
 
 from dsc_framework import ConfigError
 from dsc_framework.config import (

@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import PLANAR_2LINK_URDF, SPATIAL_3DOF_URDF
+from urdfs import PLANAR_2LINK_URDF, SPATIAL_3DOF_URDF
 
 from dsc_framework import InputError, ModelError, RobotModel
 from dsc_framework.model.compose import ArmPlacement, base_placement, compose_arms

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import SPATIAL_3DOF_URDF
+from urdfs import SPATIAL_3DOF_URDF
 
 from dsc_framework import InputError, JointNotFound, NameNotFound, RobotModel, URDFNotFound
 from dsc_framework.model.description import (

@@ -15,9 +15,9 @@ import math
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import PLANAR_2LINK_URDF, SPATIAL_3DOF_URDF
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from urdfs import PLANAR_2LINK_URDF, SPATIAL_3DOF_URDF
 
 from dsc_framework import InputError, ModelError, NameNotFound, RobotModel, URDFNotFound, urdf_path
 from dsc_framework.config import (

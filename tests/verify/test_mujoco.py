@@ -7,7 +7,7 @@ import re
 from pathlib import Path
 
 import pytest
-from conftest import SPATIAL_3DOF_URDF
+from urdfs import SPATIAL_3DOF_URDF
 
 from dsc_framework import InputError
 from dsc_framework.cli import main

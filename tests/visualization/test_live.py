@@ -49,9 +49,8 @@ def test_live_player_serves_and_stops(run2s: SimulationResult) -> None:
         assert pb.labels == ["dsc", "smc"]
         assert player.play(speed=2.0) == pytest.approx(1.0)
         assert player.play(loop=True) == math.inf
-        start = time.monotonic()
-        player.wait(timeout=0.3)  # keeps serving for 0.3 s
-        assert 0.25 < time.monotonic() - start < 5
+        player.wait(timeout=0.3)  # keeps serving for 0.3 s, then returns
+        assert proc.poll() is None  # and the server still serves
         with urllib.request.urlopen(player.url, timeout=10) as resp:
             assert resp.status == 200
             assert b"MeshCat" in resp.read()

@@ -174,11 +174,15 @@ class RobotModel:
         *,
         gravity: Sequence[float] | None = None,
         root_joint: pin.JointModel | None = None,
+        where: str | None = None,
     ) -> RobotModel:
         """Build from a URDF path or XML text.
 
         Args:
             urdf: a file path, or the URDF's XML text.
+            where: what to call the URDF in error messages when ``urdf`` is
+                text (e.g. the file it was read from); default: its path, or
+                "<string>".
             gravity: gravity vector [m/s^2] in the world frame; Pinocchio's
                 default (0, 0, -9.81) when omitted.
             root_joint: optional root joint (e.g. ``pin.JointModelFreeFlyer()``).
@@ -188,7 +192,7 @@ class RobotModel:
             ModelError: malformed XML or a URDF Pinocchio rejects.
         """
         text, path = _read_urdf_text(urdf)
-        where = path or "<string>"
+        where = path or where or "<string>"
         try:
             root = ET.fromstring(text)
         except ET.ParseError as err:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import xml.etree.ElementTree as ET
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
@@ -11,7 +10,8 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ..errors import InputError, ModelError
+from ..errors import InputError
+from ..model.robot import RobotModel
 from ..results.result import SimulationResult
 
 RunLike = SimulationResult | str | os.PathLike
@@ -65,17 +65,11 @@ def urdf_text(urdf: str | os.PathLike[str]) -> tuple[str, Path | None]:
 
 
 def build_model(text: str, where: str) -> tuple[pin.Model, str]:
-    try:
-        root = ET.fromstring(text)
-    except ET.ParseError as err:
-        raise ModelError(f"malformed URDF XML in {where}: {err}") from err
-    if root.tag != "robot":
-        raise ModelError(f"{where} is not a URDF: root element is <{root.tag}>, expected <robot>")
-    try:
-        model = pin.buildModelFromXML(text)
-    except Exception as err:  # Pinocchio raises ValueError/RuntimeError/...
-        raise ModelError(f"Pinocchio rejected the URDF {where}: {err}") from err
-    return model, root.get("name") or model.name
+    """The Pinocchio model of a URDF's text through the model layer's loader
+    (:meth:`RobotModel.from_urdf`: the same checks and messages as everywhere
+    else, ``where`` naming the URDF in them), and the robot's name."""
+    robot = RobotModel.from_urdf(text, where=where)
+    return robot.model, robot.name
 
 
 def check_robot_matches(result: SimulationResult, urdf: str | os.PathLike[str]) -> None:

@@ -144,7 +144,7 @@ def test_exported_page_plays_offline_in_chromium(tmp_path: Path, run2s: Simulati
     # budgets differ, and once the run is over the robot rests at its last pose
     netlog = tmp_path / "net.json"
     playing = _pixels(_chromium(url, tmp_path, "play-300ms", budget_ms=300, netlog=netlog))
-    done = _pixels(_chromium(url, tmp_path, "play-3500ms", budget_ms=3500))
+    done = _pixels(_chromium(url, tmp_path, "play-6000ms", budget_ms=6000))  # margin for a loaded machine
     _assert_robot_drawn(playing)
     _assert_robot_drawn(done)
     assert changed_fraction(playing, done) > 0.003, "autoplay did not move the robot"

@@ -49,7 +49,7 @@ ADAPTIVE = ("adaptive", "rbf_dsc")
 def label(spec: RunSpec) -> str:
     """The controller's name, with the RBF network's sigma when it is not the default."""
     sigma = spec.gains.get("sigma")
-    return f"{spec.controller} sigma={sigma:g}" if spec.controller == "rbf_dsc" and sigma != 0.1 else spec.controller
+    return f"{spec.controller} sigma={sigma:g}" if spec.controller == "rbf_dsc" and sigma != 0.01 else spec.controller
 
 
 def link_mass_ratio(theta_hat: np.ndarray) -> np.ndarray:

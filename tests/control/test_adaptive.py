@@ -233,9 +233,9 @@ MISMATCH = PlantSection(link_mass_factor=1.3, load_mass_factor=1.5)
     "name, gains",
     [
         ("adaptive", {}),  # measured ratio 0.042
-        # The default sigma-modification (0.1) leaks what the network learns: measured ratio 0.88
-        # (docs/adaptive_study.md); with 0.01 it is 0.47.
-        ("rbf_dsc", {"sigma": 0.01}),
+        # measured ratio 0.47 with the default sigma-modification 0.01; 0.88 with 0.1, which
+        # leaks what the network learns (docs/adaptive_study.md)
+        ("rbf_dsc", {}),
     ],
 )
 def test_adaptation_reduces_the_error_under_mismatch(quiet_paper, name: str, gains: dict) -> None:

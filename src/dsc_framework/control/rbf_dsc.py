@@ -64,7 +64,8 @@ class NeuralDynamicSurface(DynamicSurface):
         gamma: adaptation gain Gamma (>= 0), a number or nv numbers (one per
             joint's output weights); 0: the plain DSC. Our choice: 500. Measured
             on the paper's scenario: bounded up to 2e4, diverges at 3e4 (docs/controllers.md).
-        sigma: sigma-modification [1/s] (>= 0), a number or nv numbers. Our choice: 0.1.
+        sigma: sigma-modification [1/s] (>= 0), a number or nv numbers. Our choice: 0.01
+            (0.1 leaks what the network learns: docs/adaptive_study.md).
         nodes: number of RBF nodes m (integer >= 1). Our choice: 9.
         span: centres evenly spaced in [-span, span] on every input (>= 0). Our choice: 2.
         width: the Gaussians' width b (> 0). Our choice: 4.
@@ -79,7 +80,7 @@ class NeuralDynamicSurface(DynamicSurface):
         model: RobotModel,
         dt: float,
         gamma: Any = 500.0,
-        sigma: Any = 0.1,
+        sigma: Any = 0.01,
         nodes: int = 9,
         span: float = 2.0,
         width: float = 4.0,

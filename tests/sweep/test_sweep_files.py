@@ -289,9 +289,11 @@ def test_ctrl_c_records_what_finished_and_prints_how_to_resume(tmp_path: Path, c
     err = capsys.readouterr().err
     assert "sweep interrupted" in err and f"--out {out} --resume" in err
     rows = read_results(out / "results.csv")
-    assert 3 <= len(rows) < len(sweep.runs)  # the running runs finish and are recorded; no new ones start
-    if executor == "inline":
+    assert 3 <= len(rows) <= len(sweep.runs)  # what finished is recorded
+    if executor == "inline":  # one run at a time: no new one starts after the Ctrl-C
         assert len(rows) == 3
+    # (the local pool's workers may finish every short run before the parent
+    # handles the Ctrl-C: how many is a race, so it is not asserted)
     monkeypatch.undo()
     assert main([*args, "--resume"]) == 0
     assert sorted(ids_of(out / "results.csv")) == sorted(sweep.run_ids())  # every run exactly once

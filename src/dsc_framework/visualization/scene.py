@@ -196,11 +196,11 @@ class Playback:
                         "position", "vector3", frames, [[float(x) for x in p] for p in positions]
                     )
                 }
-                quat = run.result.signals.get("load_quaternion")
-                if quat is not None:  # the load is a body (the contact plant): it turns too
-                    q = np.asarray(quat, dtype=float)[run.indices]
+                turns = run.result.signals.get("load_quaternion")
+                if turns is not None:  # the load is a body (the contact plant): it turns too
+                    rows = np.asarray(turns, dtype=float)[run.indices]
                     tracks["quaternion"] = ma.AnimationTrack(
-                        "quaternion", "quaternion", frames, [[float(x) for x in row] for row in q]
+                        "quaternion", "quaternion", frames, [[float(x) for x in row] for row in rows]
                     )
                 anim.clips[MPath((*run_root, "load"))] = ma.AnimationClip(tracks=tracks, fps=rate)
                 for node, visible in (("held", held), ("free", ~held)):

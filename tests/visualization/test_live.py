@@ -155,6 +155,7 @@ def test_no_server_at_zmq_url_is_viewer_error() -> None:
         LivePlayer(zmq_url=f"tcp://127.0.0.1:{port}", timeout=0.5)
 
 
+@pytest.mark.slow
 def test_server_dies_with_its_parent(tmp_path: Path) -> None:
     """Even when the Python process is killed (no atexit), the server goes."""
     script = "from dsc_framework.visualization import LivePlayer\nimport time\np = LivePlayer()\n"

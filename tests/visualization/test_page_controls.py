@@ -147,6 +147,7 @@ def _wait_for(browser: _Browser, predicate, what: str, timeout: float = 90.0) ->
         browser.evaluate(_AFTER_TWO_FRAMES)
 
 
+@pytest.mark.slow
 @needs_chromium
 def test_page_time_readout_starts_at_zero_and_the_controls_work(
     tmp_path: Path, run2s: SimulationResult, browser: _Browser
@@ -190,6 +191,7 @@ def test_page_time_readout_starts_at_zero_and_the_controls_work(
     assert browser.evaluate(button) == "Pause" and browser.evaluate("viewer.animator.playing") is False
 
 
+@pytest.mark.slow
 @needs_chromium
 def test_page_legend_shows_the_run_colours_and_hides_runs(tmp_path: Path, browser: _Browser) -> None:
     runs = [make_fake_result(1.0), make_fake_result(1.0, controller="smc", error=0.2)]

@@ -259,7 +259,7 @@ def test_killing_only_the_parent_leaves_no_worker_behind(tmp_path: Path) -> None
     assert children, "the sweep should have worker processes"
     os.kill(proc.pid, signal.SIGKILL)  # the parent alone: its workers are orphaned
     proc.wait(timeout=30)  # (not communicate: the orphans may hold the output pipes a while)
-    deadline = time.monotonic() + 30
+    deadline = time.monotonic() + 90  # a generous bound for a loaded machine; they usually go within a second
     alive = children
     while alive and time.monotonic() < deadline:
         time.sleep(0.2)

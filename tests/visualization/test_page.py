@@ -140,15 +140,16 @@ def test_exported_page_plays_offline_in_chromium(tmp_path: Path, run2s: Simulati
     for img in (early, late, end):
         _assert_robot_drawn(img)
     assert changed_fraction(early, late) > 0.003, "the robot did not move between t = 0.2 s and t = 1.8 s"
-    # 2. autoplay: the page plays on load; screenshots after two virtual-time
-    # budgets differ, and once the run is over the robot rests at its last pose
+    # 2. autoplay: the page plays on load; screenshots after two virtual-time budgets differ
     netlog = tmp_path / "net.json"
     playing = _pixels(_chromium(url, tmp_path, "play-300ms", budget_ms=300, netlog=netlog))
     done = _pixels(_chromium(url, tmp_path, "play-6000ms", budget_ms=6000))  # margin for a loaded machine
     _assert_robot_drawn(playing)
     _assert_robot_drawn(done)
     assert changed_fraction(playing, done) > 0.003, "autoplay did not move the robot"
-    assert changed_fraction(done, end) < 0.002, "after the run's duration the animation is not at its last frame"
+    # (where autoplay stands after a virtual-time budget depends on how fast the
+    # machine is: the page's clock is performance.now(); the readout and the end
+    # of the motion are checked in test_page_controls.py)
     # 3. nothing was fetched from the network
     assert _page_requests(netlog) == []
 

@@ -6,25 +6,12 @@ import math
 import numpy as np
 import pytest
 
-from dsc_framework import IKError, RobotModel, urdf_path
+from dsc_framework import IKError, RobotModel
 from dsc_framework.references.ik import DampedLeastSquaresIK, TwoLinkIK, chain_reach
 from dsc_framework.references.paper import PaperReference
 
 SEED = np.array([0.0, 5 * math.pi / 6, math.pi, -5 * math.pi / 6])
 FRAMES = ["arm1_tip", "arm2_tip"]
-
-
-@pytest.fixture(scope="module")
-def robot() -> RobotModel:
-    return RobotModel.from_urdf(urdf_path())
-
-
-@pytest.fixture(scope="module")
-def chains(robot: RobotModel) -> list[TwoLinkIK]:
-    return [
-        TwoLinkIK(robot, ["arm1_joint1", "arm1_joint2"], "arm1_tip", elbow=1),
-        TwoLinkIK(robot, ["arm2_joint1", "arm2_joint2"], "arm2_tip", elbow=-1),
-    ]
 
 
 def test_two_link_ik_round_trip(robot: RobotModel, chains: list[TwoLinkIK]) -> None:

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from dsc_framework import IKError, InputError, RobotModel, urdf_path
+from dsc_framework import IKError, InputError, RobotModel
 from dsc_framework.errors import SettingError
 from dsc_framework.references.ik import TwoLinkIK
 from dsc_framework.references.joint import JointSpaceReference, joint_space_reference
@@ -17,19 +17,6 @@ from dsc_framework.references.tabulate import joint_space_tabulate, limit_violat
 
 SEED = np.array([0.0, 5 * math.pi / 6, math.pi, -5 * math.pi / 6])
 FRAMES = ["arm1_tip", "arm2_tip"]
-
-
-@pytest.fixture(scope="module")
-def robot() -> RobotModel:
-    return RobotModel.from_urdf(urdf_path())
-
-
-@pytest.fixture(scope="module")
-def chains(robot: RobotModel) -> list[TwoLinkIK]:
-    return [
-        TwoLinkIK(robot, ["arm1_joint1", "arm1_joint2"], "arm1_tip", elbow=1),
-        TwoLinkIK(robot, ["arm2_joint1", "arm2_joint2"], "arm2_tip", elbow=-1),
-    ]
 
 
 def test_exp_profile_derivatives() -> None:

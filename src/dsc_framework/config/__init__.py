@@ -1,6 +1,7 @@
 """Scenario files (TOML): their sections, reading, building and running one scenario.
 
 * :mod:`.sections` — :class:`Scenario` and its sections (one per TOML table);
+* :mod:`.contact` — its ``[contact]`` section, the contact plant's settings;
 * :mod:`.loader` — :func:`load_scenario` (TOML file -> Scenario);
 * :mod:`.build` — the robot, controllers and disturbance (:func:`build_robot`);
 * :mod:`.budget` — a run's memory and time, checked before it starts;
@@ -10,6 +11,7 @@
 
 from .budget import LongRunWarning
 from .build import RobotBuild, build_robot
+from .contact import ContactSection, UnusedContactWarning
 from .loader import load_scenario
 from .prepare import Prepared, ReferenceLimitWarning, prepare
 from .run import run
@@ -28,6 +30,7 @@ from .sections import (
 
 __all__ = [
     "INITIAL_MODES",
+    "ContactSection",
     "ControllersSection",
     "DisturbanceSection",
     "LoadSection",
@@ -41,6 +44,7 @@ __all__ = [
     "RobotSection",
     "Scenario",
     "SimulationSection",
+    "UnusedContactWarning",
     "build_robot",
     "load_scenario",
     "prepare",

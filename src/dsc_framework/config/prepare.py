@@ -29,8 +29,9 @@ from ..simulation.numerics import SubstepsChosen, choose_substeps, velocity_join
 from .budget import check_budget
 from .build import build_robot, scenario_error
 from .checks import KeyPath
+from .contact import UnusedContactWarning
 from .sections import Scenario
-from .tomlpos import config_error
+from .tomlpos import config_error, line_of
 
 __all__ = ["Prepared", "ReferenceLimitWarning", "prepare"]
 
@@ -163,6 +164,22 @@ def _forward_tips(model: RobotModel, frames: list[str], joint: JointReference) -
     return out
 
 
+def _check_contact_used(scn: Scenario) -> None:
+    """Warn (:class:`UnusedContactWarning`) when ``[contact]`` sets something but the plant load is not "contact"."""
+    plant_load = scn.simulation.plant_load
+    if plant_load == "contact" or scn.contact.is_default():
+        return
+    line = line_of(scn.source, ("contact",))
+    where = f"{scn.source}, line {line}: " if line is not None else ""
+    warnings.warn(
+        UnusedContactWarning(
+            f"{where}[contact] is used only with plant_load = 'contact' (this run's is {plant_load!r}): "
+            "its settings are ignored"
+        ),
+        stacklevel=3,
+    )
+
+
 def _reference_error(scn: Scenario, e: DSCError, keypath: KeyPath) -> DSCError:
     if isinstance(e, SettingError):
         return config_error(scn.source, e)
@@ -184,6 +201,7 @@ def prepare(scn: Scenario) -> Prepared:
     """
     built = build_robot(scn)
     model = built.model
+    _check_contact_used(scn)
     ref, load, sim = scn.reference, scn.load, scn.simulation
     frames = list(scn.robot.tool_frames)
     for f in frames:

@@ -80,7 +80,7 @@ def run(
         disturbance,
         sim.plant_load,
         torque_limit=prepared.torque_limit,
-        contact={"step": sim.contact_step} if sim.plant_load == "contact" else None,
+        contact={"step": sim.contact_step, **scn.contact.plant_settings()} if sim.plant_load == "contact" else None,
     )
     substeps = prepared.substeps
     if plant_model is not None and sim.substeps == "auto":  # a perturbed plant may be stiffer

@@ -23,6 +23,7 @@ from ..physics.perturb import FACTOR_FIELDS, Perturbation
 from ..references import REFERENCE_KINDS, joint_space_reference, task_reference
 from ..simulation.loop import PLANT_LOAD_MODES
 from . import checks
+from .contact import ContactSection
 
 __all__ = [
     "INITIAL_MODES",
@@ -451,6 +452,7 @@ SECTIONS: dict[str, type] = {
     "controllers": ControllersSection,
     "plant": PlantSection,
     "metrics": MetricsSection,
+    "contact": ContactSection,
 }
 
 
@@ -471,6 +473,7 @@ class Scenario:
     controllers: ControllersSection = field(default_factory=ControllersSection)
     plant: PlantSection = field(default_factory=PlantSection)
     metrics: MetricsSection = field(default_factory=MetricsSection)
+    contact: ContactSection = field(default_factory=ContactSection)
     source: str | None = None
 
     def __post_init__(self) -> None:

@@ -1,0 +1,82 @@
+"""The ``[contact]`` table: the contact plant's settings (``plant_load = "contact"``).
+
+Its keys are keyword arguments of :class:`~dsc_framework.physics.contact.ContactPlant`
+and its defaults are read from that constructor's signature, so the two cannot
+differ. The step stays ``[simulation] contact_step``. ``docs/scenarios.md``
+documents the keys, ``docs/contact.md`` what they do.
+"""
+
+from __future__ import annotations
+
+import inspect
+from dataclasses import asdict, dataclass
+from typing import Any
+
+from ..physics.contact import SOLVERS, ContactPlant
+from . import checks
+
+__all__ = ["CONTACT_DEFAULTS", "CONTACT_KEYS", "ContactSection", "UnusedContactWarning"]
+
+#: The keys of ``[contact]``: keyword arguments of ContactPlant.
+CONTACT_KEYS = (
+    "release_window",
+    "solver",
+    "tolerance",
+    "max_iterations",
+    "max_unconverged",
+    "patch_radius",
+    "patch_points",
+    "baumgarte",
+)
+_PARAMETERS = inspect.signature(ContactPlant.__init__).parameters
+#: ContactPlant's defaults of the keys of ``[contact]``.
+CONTACT_DEFAULTS: dict[str, Any] = {key: _PARAMETERS[key].default for key in CONTACT_KEYS}
+
+
+class UnusedContactWarning(UserWarning):
+    """A ``[contact]`` table in a scenario whose plant load is not "contact" (its settings are not used)."""
+
+
+@dataclass(frozen=True)
+class ContactSection:
+    """``[contact]``: the contact plant's settings (:class:`ContactPlant`'s arguments).
+
+    Attributes:
+        release_window: the longest time [s] after the grasp start that the load's
+            support waits for both contacts to close (>= 0; 0: released at the grasp start).
+        solver: "admm" or "pgs", the constraint solver tried first.
+        tolerance: the solver's absolute and relative tolerance (> 0).
+        max_iterations: the solver's iteration limit per step (>= 1).
+        max_unconverged: unconverged steps in a row that stop the run (>= 1).
+        patch_radius: the soft-finger patch's radius [m] (>= 0; 0: point contacts).
+        patch_points: the points on the patch's circle (>= 3).
+        baumgarte: the fraction of a penetration or drift removed per step, in (0, 1].
+    """
+
+    release_window: float = CONTACT_DEFAULTS["release_window"]
+    solver: str = CONTACT_DEFAULTS["solver"]
+    tolerance: float = CONTACT_DEFAULTS["tolerance"]
+    max_iterations: int = CONTACT_DEFAULTS["max_iterations"]
+    max_unconverged: int = CONTACT_DEFAULTS["max_unconverged"]
+    patch_radius: float = CONTACT_DEFAULTS["patch_radius"]
+    patch_points: int = CONTACT_DEFAULTS["patch_points"]
+    baumgarte: float = CONTACT_DEFAULTS["baumgarte"]
+
+    def __post_init__(self) -> None:
+        k = ("contact",)
+        checks.number(self.release_window, (*k, "release_window"), low=0.0)
+        checks.choice(self.solver, (*k, "solver"), SOLVERS, "contact solver")
+        checks.number(self.tolerance, (*k, "tolerance"), low=0.0, strict=True)
+        checks.integer(self.max_iterations, (*k, "max_iterations"), low=1)
+        checks.integer(self.max_unconverged, (*k, "max_unconverged"), low=1)
+        checks.number(self.patch_radius, (*k, "patch_radius"), low=0.0)
+        checks.integer(self.patch_points, (*k, "patch_points"), low=3)
+        checks.number(self.baumgarte, (*k, "baumgarte"), low=0.0, strict=True, high=1.0)
+
+    def plant_settings(self) -> dict[str, Any]:
+        """The settings as :class:`ContactPlant`'s keyword arguments."""
+        return asdict(self)
+
+    def is_default(self) -> bool:
+        """True when every setting is ContactPlant's default."""
+        return self.plant_settings() == CONTACT_DEFAULTS

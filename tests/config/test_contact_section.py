@@ -20,6 +20,7 @@ from dsc_framework.config.contact import ContactSection, UnusedContactWarning
 from dsc_framework.errors import SettingError
 from dsc_framework.physics.contact import ContactPlant
 from dsc_framework.simulation import contact_stepper
+from dsc_framework.sweep import execute_run, load_sweep
 
 CONTACT_RUN = (
     '[load]\nsafety = 1.5\n[simulation]\nplant_load = "contact"\nduration = {duration}\ncontact_step = {step}\n'
@@ -123,8 +124,13 @@ def test_every_setting_reaches_the_contact_plant(tmp_path: Path, monkeypatch: py
     table = "".join(f"{k} = {v!r}\n".replace("'", '"') for k, v in settings.items())
     scn = load_scenario(write(tmp_path, CONTACT_RUN.format(duration=0.05, step=5e-4) + "[contact]\n" + table))
     run(prepare(scn), "dsc", engine="python")
-    (kwargs,) = built
-    assert {k: kwargs[k] for k in settings} == settings and kwargs["step"] == 5e-4
+    # A sweep over a scenario with the table runs it too (its keys are not axes).
+    sweep = write(tmp_path, '[base]\nscenario = "scn.toml"\n[grid]\ncontroller = ["dsc"]\n', "sweep.toml")
+    (spec,) = load_sweep(sweep).runs
+    assert execute_run(scn, spec)["status"] == "ok"
+    assert len(built) == 2
+    for kwargs in built:
+        assert {k: kwargs[k] for k in settings} == settings and kwargs["step"] == 5e-4
 
 
 @pytest.mark.filterwarnings("ignore::dsc_framework.errors.LoadEventWarning")  # a box released early settles

@@ -52,77 +52,17 @@ Model (our choices, not the paper's; docs/contact.md has the measurements):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
 from ..errors import InputError
 from ..model.robot import RobotModel
+from .contact_state import CONE_EDGE, STATES, STICK_SPEED, ContactParameters, ContactRecord, load_axes
 from .grasp import FrictionGrasp
 from .impulses import SOLVERS, ImpulseSolver, SolveStats, positive_setting
 
-__all__ = ["ContactPlant", "ContactRecord", "SOLVERS", "STATES", "load_axes"]
-
-#: A contact's states: stick, slip, open (no normal force), lost (the tip left its face).
-STATES = ("stick", "slip", "open", "lost")
-#: A contact point slides when it moves faster than STICK_SPEED [m/s] along the face
-#: with its friction at least CONE_EDGE times mu times its normal force (our choice:
-#: the solver's tolerance leaves sticking points creeping at up to a few um/s).
-STICK_SPEED = 1e-6
-CONE_EDGE = 0.99
-
-
-@dataclass(frozen=True)
-class ContactRecord:
-    """The plant's state at the end of a control period.
-
-    Attributes:
-        time: the time [s] at the period's end.
-        position: the box's centre [m], world frame.
-        quaternion: the box's orientation (x, y, z, w), world frame.
-        twist: the box's linear [m/s] and angular [rad/s] velocity, world axes, shape (6,).
-        normal: each contact's normal force [N] (on the box, along its face's inward normal), shape (2,).
-        tangential: each contact's friction force on the box [N], world axes, shape (2, 3).
-        tangential_norm: the friction forces' magnitudes [N], shape (2,).
-        friction_use: |f_t| / (mu f_n) per contact (0 when open or lost).
-        slip_speed: each contact's largest tangential slip speed over its patch [m/s].
-        states: each contact's state, one of :data:`STATES`.
-        violation: the deepest penetration of a tip into its face [m] (0 when none).
-        iterations: the solver's largest iteration count over the period's steps.
-        residual: the solver's largest residual (feasibility, complementarity) over the period.
-        unconverged: the steps of the period whose solve did not converge.
-        supported: whether the support still held the box at the period's end.
-    """
-
-    time: float
-    position: np.ndarray
-    quaternion: np.ndarray
-    twist: np.ndarray
-    normal: np.ndarray
-    tangential: np.ndarray
-    tangential_norm: np.ndarray
-    friction_use: np.ndarray
-    slip_speed: np.ndarray
-    states: tuple[str, str]
-    violation: float
-    iterations: int
-    residual: float
-    unconverged: int
-    supported: bool
-
-
-def load_axes(normal: np.ndarray, gravity: np.ndarray) -> np.ndarray:
-    """The box's body axes (e1, e2, e3) as the columns of a rotation matrix: e1
-    the grasp normal, e3 "up" (``-gravity`` made orthogonal to e1), e2 = e3 x e1."""
-    e1 = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
-    up = -np.asarray(gravity, dtype=float)
-    up = up - (up @ e1) * e1
-    if np.linalg.norm(up) < 1e-9:  # gravity along the normal (or none): any axis across e1
-        trial = np.eye(3)[int(np.argmin(np.abs(e1)))]
-        up = trial - (trial @ e1) * e1
-    e3 = up / np.linalg.norm(up)
-    return np.column_stack([e1, np.cross(e3, e1), e3])
+__all__ = ["ContactParameters", "ContactPlant", "ContactRecord", "SOLVERS", "STATES", "load_axes"]
 
 
 class ContactPlant:
@@ -203,7 +143,7 @@ class ContactPlant:
                 valid="a fraction in (0, 1]",
             )
         self.solver = solver
-        self._impulses = ImpulseSolver(solver, tolerance, max_iterations, max_unconverged)
+        self.impulses = ImpulseSolver(solver, tolerance, max_iterations, max_unconverged)
         self.patch_radius = positive_setting("patch_radius", patch_radius, "a radius >= 0 [m]", allow_zero=True)
         points = 1 if self.patch_radius == 0 else patch_points
         if not isinstance(points, int) or points < (1 if self.patch_radius == 0 else 3):
@@ -232,29 +172,29 @@ class ContactPlant:
         self.model.gravity = self.robot.model.gravity  # appendModel does not keep the robot's gravity
         self.data = self.model.createData()
         self.nq_robot, self.nv_robot = self.robot.nq, self.robot.nv
-        self._box_joint = self.model.getJointId("load_joint")
-        self._tip_frames = [self.model.getFrameId(f) for f in self.frames]
-        self._tip_joints = [self.model.frames[f].parentJoint for f in self._tip_frames]
-        self._damping = np.zeros(self.model.nv)
-        self._damping[: self.nv_robot] = self.robot.damping
+        self.box_joint = self.model.getJointId("load_joint")
+        self.tip_frames = [self.model.getFrameId(f) for f in self.frames]
+        self.tip_joints = [self.model.frames[f].parentJoint for f in self.tip_frames]
+        self.damping = np.zeros(self.model.nv)
+        self.damping[: self.nv_robot] = self.robot.damping
         self._lower = np.tril_indices(self.model.nv, -1)
 
     def _build_contacts(self, points: int) -> None:
         # Face frames in the box's body frame: z = the face's outward normal (the cone's axis).
         e1, e2, e3 = np.eye(3)
-        self._face_R = [np.column_stack([e2, e3, e1]), np.column_stack([e3, e2, -e1])]
+        self.face_rotations = [np.column_stack([e2, e3, e1]), np.column_stack([e3, e2, -e1])]
         angles = 2.0 * np.pi * np.arange(points) / points
         #: The patch's points in the face frame's (x, y) plane [m], shape (points, 2).
-        self._offsets = self.patch_radius * np.column_stack([np.cos(angles), np.sin(angles)])
+        self.offsets = self.patch_radius * np.column_stack([np.cos(angles), np.sin(angles)])
         #: Per contact: the point contact at the patch's centre (body 1 the box at
         #: its face, body 2 the tip's joint), its data and its point contact by reference.
         self._centres = []
         for i in range(2):
             pc = pin.PointContactConstraintModel(
                 self.model,
-                self._box_joint,
-                pin.SE3(self._face_R[i], np.zeros(3)),
-                self._tip_joints[i],
+                self.box_joint,
+                pin.SE3(self.face_rotations[i], np.zeros(3)),
+                self.tip_joints[i],
                 pin.SE3.Identity(),
             )
             pc.setFriction(self.mu)
@@ -279,7 +219,7 @@ class ContactPlant:
         self._support_pose = np.concatenate([0.5 * (tips[0] + tips[1]), quat])
         self.q = np.concatenate([q0, self._support_pose])
         self.v = np.concatenate([v0, np.zeros(6)])
-        self._initial_twist = None
+        self.initial_twist = None
         if load_twist is not None:
             tw = np.asarray(load_twist, dtype=float).reshape(-1)
             if tw.shape != (6,) or not np.all(np.isfinite(tw)):
@@ -289,10 +229,10 @@ class ContactPlant:
                     value=load_twist,
                     valid="6 finite numbers (linear [m/s], angular [rad/s])",
                 )
-            self._initial_twist = tw
+            self.initial_twist = tw
         self.supported = True
         self._anchors: list[np.ndarray | None] = [None, None]
-        self._impulses.reset()
+        self.impulses.reset()
 
     @property
     def q_robot(self) -> np.ndarray:
@@ -316,9 +256,9 @@ class ContactPlant:
 
     def _release(self) -> None:
         self.supported = False
-        if self._initial_twist is not None:
+        if self.initial_twist is not None:
             R = self._box_rotation()
-            self.v[self.nv_robot :] = np.concatenate([R.T @ self._initial_twist[:3], R.T @ self._initial_twist[3:]])
+            self.v[self.nv_robot :] = np.concatenate([R.T @ self.initial_twist[:3], R.T @ self.initial_twist[3:]])
 
     def energy(self) -> float:
         """The whole system's kinetic plus potential energy [J] (robot and box)."""
@@ -327,14 +267,9 @@ class ContactPlant:
         )
 
     # ------------------------------------------------------------ stepping
-    def advance(self, t0: float, period: float, u: np.ndarray, disturbance: object | None = None) -> ContactRecord:
-        """Integrate one control period from ``t0`` with the torque ``u`` held.
-
-        ``disturbance`` is a callable ``W(t)`` [N m] (nv of the robot) subtracted
-        from the torque (eq. 8), or None. Returns the record at ``t0 + period``.
-        Raises :class:`PhysicsError` when the contact solve fails to converge
-        for ``max_unconverged`` steps in a row.
-        """
+    def steps_per_period(self, period: float) -> int:
+        """The plant's steps in a control period of ``period`` s; an
+        :class:`InputError` unless the step divides it."""
         period = positive_setting("period", period, "a control period > 0 [s]")
         n = round(period / self.step)
         if n < 1 or abs(n * self.step - period) > 1e-9 * period:
@@ -344,11 +279,62 @@ class ContactPlant:
                 value=self.step,
                 valid=f"a step h with period / h a whole number (e.g. {period / max(n, 1)!r} s)",
             )
+        return n
+
+    def parameters(self) -> ContactParameters:
+        """The plant's constants as the native engine reads them (its twin of this class)."""
+        return ContactParameters(
+            nq_robot=self.nq_robot,
+            nv_robot=self.nv_robot,
+            box_joint=int(self.box_joint),
+            tip_joints=tuple(int(j) for j in self.tip_joints),
+            tip_frames=tuple(int(f) for f in self.tip_frames),
+            face_rotations=np.ascontiguousarray(np.stack(self.face_rotations), dtype=float),
+            offsets=np.ascontiguousarray(self.offsets, dtype=float),
+            size=np.array(self.size, dtype=float),
+            mu=self.mu,
+            baumgarte=self.baumgarte,
+            step=self.step,
+            damping=np.ascontiguousarray(self.damping, dtype=float),
+            solvers=tuple(SOLVERS.index(name) for name in self.impulses.order),
+            tolerance=self.impulses.tolerance,
+            max_iterations=self.impulses.max_iterations,
+            max_unconverged=self.impulses.max_unconverged,
+            grasp_start=self.grasp_start,
+            release_window=self.release_window,
+            initial_twist=None if self.initial_twist is None else np.array(self.initial_twist, dtype=float),
+            stick_speed=STICK_SPEED,
+            cone_edge=CONE_EDGE,
+        )
+
+    def advance(self, t0: float, period: float, u: np.ndarray, disturbance: object | None = None) -> ContactRecord:
+        """Integrate one control period from ``t0`` with the torque ``u`` held.
+
+        ``disturbance`` is a callable ``W(t)`` [N m] (nv of the robot), or W at
+        each step's start as an array (steps, nv), subtracted from the torque
+        (eq. 8); None: no disturbance. Returns the record at ``t0 + period``.
+        Raises :class:`PhysicsError` when the contact solve fails to converge
+        for ``max_unconverged`` steps in a row.
+        """
+        n = self.steps_per_period(period)
         u = self.robot.check_v(u, "u")
+        table = None
+        if disturbance is not None and not callable(disturbance):
+            table = np.asarray(disturbance, dtype=float)
+            if table.shape != (n, self.nv_robot):
+                raise InputError(
+                    f"the disturbance table must have shape ({n}, {self.nv_robot}), got {table.shape}",
+                    key="disturbance",
+                    value=table.shape,
+                    valid=f"({n}, {self.nv_robot}): W at each of the period's steps",
+                )
         stats = SolveStats()
         for k in range(n):
             t = t0 + k * self.step
-            w = np.zeros(self.nv_robot) if disturbance is None else self.robot.check_v(disturbance(t), "W(t)")  # type: ignore[operator]
+            if table is not None:
+                w = table[k]
+            else:
+                w = np.zeros(self.nv_robot) if disturbance is None else self.robot.check_v(disturbance(t), "W(t)")  # type: ignore[operator]
             raw = self._substep(t, u - w, stats)
         out = self._outputs(*raw)  # the period's last step
         return ContactRecord(
@@ -365,7 +351,7 @@ class ContactPlant:
         ``p_box``, rotated by ``R_box``); return the tip's position relative to
         its anchor on the face, face axes (z: the gap) [m], or None when lost."""
         d = self.data
-        p = d.oMf[self._tip_frames[i]].translation
+        p = d.oMf[self.tip_frames[i]].translation
         pb = R_box.T @ (p - p_box)
         sign = 1.0 if i == 0 else -1.0
         # Lost: the tip's projection is off the face, or the tip is deeper in the
@@ -378,16 +364,16 @@ class ContactPlant:
         if anchor is None:  # a new anchor: the tip's projection onto the face
             anchor = self._anchors[i] = pb[1:].copy()
         box_point = np.array([sign * 0.5 * self.size[0], *anchor])
-        oMj = d.oMi[self._tip_joints[i]]
+        oMj = d.oMi[self.tip_joints[i]]
         Rj = oMj.rotation
         cm, cd, pc = self._centres[i]
         # In place: the placements' translation and rotation are references into the constraint.
         pc.joint1_placement.translation[:] = box_point
         second = pc.joint2_placement
         second.translation[:] = Rj.T @ (p - oMj.translation)
-        second.rotation[:] = Rj.T @ R_box @ self._face_R[i]
+        second.rotation[:] = Rj.T @ R_box @ self.face_rotations[i]
         cm.calc(self.model, d, cd)
-        return self._face_R[i].T @ (pb - box_point)
+        return self.face_rotations[i].T @ (pb - box_point)
 
     def _patch_jacobian(self, active: list[int], R_box: np.ndarray) -> np.ndarray:
         """The constraint Jacobian of the active contacts' patch points, 3 rows
@@ -400,12 +386,12 @@ class ContactPlant:
         Jc = pin.getConstraintsJacobian(
             m, d, [self._centres[i][0] for i in active], [self._centres[i][1] for i in active]
         )
-        w_box = pin.getJointJacobian(m, d, self._box_joint, pin.ReferenceFrame.WORLD)[3:]
-        o = self._offsets
+        w_box = pin.getJointJacobian(m, d, self.box_joint, pin.ReferenceFrame.WORLD)[3:]
+        o = self.offsets
         rows = []
         for j, i in enumerate(active):
-            n = R_box @ self._face_R[i][:, 2]
-            w_tip = pin.getJointJacobian(m, d, self._tip_joints[i], pin.ReferenceFrame.WORLD)[3:]
+            n = R_box @ self.face_rotations[i][:, 2]
+            w_tip = pin.getJointJacobian(m, d, self.tip_joints[i], pin.ReferenceFrame.WORLD)[3:]
             spin = n @ (w_tip - w_box)  # the tip's spin about the face normal, relative to the box
             block = np.repeat(Jc[None, 3 * j : 3 * j + 3], len(o), axis=0)
             block[:, 0] -= o[:, 1, None] * spin  # (spin n) x o = spin (-o_y, o_x, 0)
@@ -418,7 +404,6 @@ class ContactPlant:
         q, v = self.q, self.v
         pin.computeJointJacobians(m, d, q)
         pin.updateFramePlacements(m, d)
-        pin.crba(m, d, q)
         Minv = np.array(pin.computeMinverse(m, d, q))
         Minv[self._lower] = Minv.T[self._lower]  # Pinocchio fills the upper triangle
         if self.supported:
@@ -426,11 +411,11 @@ class ContactPlant:
             Minv[:, nvr:] = 0.0
         tau = np.zeros(m.nv)
         tau[:nvr] = tau_robot
-        tau -= self._damping * v  # B v, applied here (eq. 8)
+        tau -= self.damping * v  # B v, applied here (eq. 8)
         v_free = v + h * (Minv @ (tau - pin.nle(m, d, q, v)))
         if self.supported:
             v_free[nvr:] = 0.0
-        oMb = d.oMi[self._box_joint]
+        oMb = d.oMi[self.box_joint]
         R_box, p_box = oMb.rotation, oMb.translation
         errors = [self._contact_error(i, R_box, p_box) for i in range(2)]
         lost = [e is None for e in errors]
@@ -443,14 +428,14 @@ class ContactPlant:
             models = [cm for i in active for cm in self._cones[i][0]]
             datas = [cd for i in active for cd in self._cones[i][1]]
             MJt = Minv @ J.T
-            npts = len(self._offsets)
+            npts = len(self.offsets)
             err = np.repeat(np.array([errors[i] for i in active]), npts, axis=0)
             # Drift: a gap phi > 0 closes within the step at the latest; a penetration and the
             # tangential error from the anchor lose the fraction baumgarte per step.
             corr = np.where(err > 0, err, self.baumgarte * err) / h
             corr[:, :2] = self.baumgarte * err[:, :2] / h
             g = J @ v_free + corr.reshape(-1)
-            lam = self._impulses.solve(t, J @ MJt, g, models, datas, tuple(active), stats)
+            lam = self.impulses.solve(t, J @ MJt, g, models, datas, tuple(active), stats)
             v_next = v_free + MJt @ lam
             sigma = (J @ v_next).reshape(-1, 3)
             lam3 = lam.reshape(-1, 3)
@@ -459,7 +444,7 @@ class ContactPlant:
                 # The impulse acts on the tip (body 2); the box gets its opposite.
                 normal[i] = lam3[block, 2].sum() / h
                 ft_face = -lam3[block, :2].sum(axis=0) / h
-                tangential[i] = R_box @ self._face_R[i][:, :2] @ ft_face
+                tangential[i] = R_box @ self.face_rotations[i][:, :2] @ ft_face
                 speed = np.linalg.norm(sigma[block, :2], axis=1)
                 slip[i] = float(speed.max())
                 # Sliding: a point that moves and whose friction is on its cone's edge.

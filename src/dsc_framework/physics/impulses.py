@@ -21,7 +21,7 @@ import pinocchio as pin
 
 from ..errors import InputError, PhysicsError
 
-__all__ = ["SOLVERS", "ImpulseSolver", "SolveStats", "positive_setting"]
+__all__ = ["SOLVERS", "ImpulseSolver", "SolveStats", "positive_setting", "unconverged_error"]
 
 #: The constraint solvers of Pinocchio: ADMM and projected Gauss-Seidel.
 SOLVERS = ("admm", "pgs")
@@ -68,17 +68,20 @@ class ImpulseSolver:
         self.tolerance = positive_setting("tolerance", tolerance, "a tolerance > 0")
         self.max_iterations = int(positive_setting("max_iterations", max_iterations, "an integer >= 1"))
         self.max_unconverged = int(positive_setting("max_unconverged", max_unconverged, "an integer >= 1"))
-        self._solvers: dict[tuple[str, int], tuple[Any, Any, Any]] = {}
         self.reset()
 
     def reset(self) -> None:
-        """Forget the warm start and the count of failed steps."""
+        """Forget the warm start, the count of failed steps and the solvers' state
+        (a reset plant steps as a new one would)."""
+        self._solvers: dict[tuple[str, int], tuple[Any, Any, Any]] = {}
         self._guess: dict[tuple, np.ndarray] = {}
         self._streak = 0
 
     def _settings(self, name: str) -> Any:
         s = pin.ADMMSolverSettings() if name == "admm" else pin.PGSSolverSettings()
         s.solve_ncp = True  # the exact Coulomb problem (the convex relaxation lets a sliding contact separate)
+        if name == "admm":  # our choice: start from the last solve's proximal parameter (rho) as well,
+            s.warmstart_rho_with_previous_result = True  # which spares the Delassus matrix's spectrum each step
         s.max_iterations = self.max_iterations
         for key in ("feasibility", "complementarity"):
             setattr(s, f"absolute_{key}_tol", self.tolerance)
@@ -130,9 +133,14 @@ class ImpulseSolver:
         stats.unconverged += 1
         self._streak += 1
         if self._streak >= self.max_unconverged:
-            raise PhysicsError(
-                f"the contact solver did not converge for {self._streak} steps in a row "
-                f"(residual {residual:.3g} at t = {t:.6g} s)",
-                time=t,
-            )
+            raise unconverged_error(self._streak, residual, t)
         return guess
+
+
+def unconverged_error(streak: int, residual: float, t: float) -> PhysicsError:
+    """The error of a contact solve that failed ``streak`` steps in a row, the
+    last at time ``t`` [s] with ``residual``."""
+    return PhysicsError(
+        f"the contact solver did not converge for {streak} steps in a row (residual {residual:.3g} at t = {t:.6g} s)",
+        time=t,
+    )

@@ -10,6 +10,12 @@ is released from its support into the two contacts (our choice of scheme:
 RK4 while no contact can act, velocity-level time stepping only while the box
 can be touched; docs/contact.md has the accuracy and the cost).
 
+Both engines run it: the Python engine steps :class:`ContactPlant`, the
+native engine its compiled twin (``NativeContactPlant`` of
+:mod:`dsc_framework.simulation.native`, the same formulas on Pinocchio's C++
+constraint API; ``tests/simulation/test_native_contact.py`` compares them),
+and the approach's RK4 periods run on the same engine.
+
 Recorded per tick (``SimulationResult.signals``): ``load_quaternion`` (x, y, z,
 w), ``load_twist`` (linear, angular; world axes), ``contact_normal`` [N],
 ``contact_tangential`` [N], ``contact_slip_speed`` [m/s], ``contact_state``
@@ -17,23 +23,27 @@ w), ``load_twist`` (linear, angular; world axes), ``contact_normal`` [N],
 ``contact_violation`` [m], ``solver_iterations``, ``solver_residual`` and
 ``load_supported``; ``load_position`` is the box's centre. Slip and drop are
 results, not errors: each is told once, as a :class:`LoadEventWarning` naming
-the time.
+the time, when the run ends.
 """
 
 from __future__ import annotations
 
 import warnings
-from dataclasses import replace
+from dataclasses import dataclass, replace
+from types import ModuleType
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
 from ..errors import LoadEventWarning
 from ..physics.contact import STATES, ContactPlant, ContactRecord
+from ..physics.impulses import unconverged_error
+from .native import NativeStepper
 from .python_plant import Plant, PythonStepper
 from .stepper import OK, PlantStepper, Records, RunTables, Status
 
-__all__ = ["ContactStepper", "DEFAULT_CONTACT_STEP", "DROP_TICKS"]
+__all__ = ["ContactRun", "ContactStepper", "DEFAULT_CONTACT_STEP", "DROP_TICKS", "SIGNALS"]
 
 #: The contact plant's step [s] unless the scenario gives one (our choice:
 #: within 1 % of the RK4 plant's tracking errors on the paper's robot).
@@ -41,8 +51,49 @@ DEFAULT_CONTACT_STEP = 1e-4
 #: The load counts as dropped after this many consecutive ticks with both
 #: contacts open or lost once released (our choice: 10 ms at 1 kHz).
 DROP_TICKS = 10
+#: The plant's signals: their widths per tick and their types in the result.
+SIGNALS: dict[str, tuple[int, Any]] = {
+    "load_position": (3, float),
+    "load_quaternion": (4, float),
+    "load_twist": (6, float),
+    "contact_normal": (2, float),
+    "contact_tangential": (2, float),
+    "contact_slip_speed": (2, float),
+    "contact_state": (2, np.int8),
+    "contact_violation": (1, float),
+    "solver_iterations": (1, np.int32),
+    "solver_residual": (1, float),
+    "load_supported": (1, bool),
+}
 
 _STATE_INDEX = {s: i for i, s in enumerate(STATES)}
+
+
+@dataclass(frozen=True)
+class ContactRun:
+    """What the native contact plant reads and writes during a run (bound once).
+
+    Attributes:
+        times: the tick times [s], (N,).
+        first_tick: the grasp tick, from which the contact plant steps.
+        steps: plant steps per control period.
+        W: the disturbance at each step's start from ``first_tick`` on, (N-1-first_tick, steps, nv).
+        q, v, tips, contact_forces, friction_use: the run's :class:`Records` arrays.
+        tool_frames: the recorded frames' ids in the contact plant's model.
+        signals: the :data:`SIGNALS` as float64 arrays (N, width).
+    """
+
+    times: np.ndarray
+    first_tick: int
+    steps: int
+    W: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    tips: np.ndarray
+    contact_forces: np.ndarray
+    friction_use: np.ndarray
+    tool_frames: list[int]
+    signals: dict[str, np.ndarray]
 
 
 class ContactStepper(PlantStepper):
@@ -55,46 +106,89 @@ class ContactStepper(PlantStepper):
         grasp_q: the robot's reference configuration at that tick (where the
             load's support puts it: centred between the tool frames).
         times: the tick times [s].
+        module: the compiled module (the native engine), or None (the Python engine).
     """
 
-    def __init__(self, plant: Plant, grasp_tick: int | None, grasp_q: np.ndarray | None, times: np.ndarray) -> None:
+    def __init__(
+        self,
+        plant: Plant,
+        grasp_tick: int | None,
+        grasp_q: np.ndarray | None,
+        times: np.ndarray,
+        module: ModuleType | None = None,
+    ) -> None:
         if plant.grasp is None:
             raise ValueError("the contact plant needs a load")  # the loop only builds it with one
         self.plant = plant
-        self.free = PythonStepper(plant)
+        self.free: PlantStepper = PythonStepper(plant) if module is None else NativeStepper(plant, module)
         self.grasp_tick = grasp_tick
         self.times = np.asarray(times, dtype=float)
         settings = {"step": DEFAULT_CONTACT_STEP, **plant.contact}
         start = float(self.times[grasp_tick]) if grasp_tick is not None else float("inf")
         self.contact = ContactPlant(plant.model, plant.grasp, grasp_start=start, grasp_q=grasp_q, **settings)  # type: ignore[arg-type]
+        self.steps = 0
+        if grasp_tick is not None and grasp_tick + 1 < self.times.size:
+            periods = np.diff(self.times[grasp_tick:])
+            counts = {self.contact.steps_per_period(float(p)) for p in periods}
+            if len(counts) != 1:  # the loop's ticks are uniform; a caller's may not be
+                raise ValueError(f"the control periods from the grasp on hold {sorted(counts)} plant steps")
+            self.steps = counts.pop()
+        self.native = (
+            None if module is None else module.NativeContactPlant(self.contact.model, self.contact.parameters())
+        )
+        self._bound = False
         self._pm, self._data = plant.model.model, plant.model.data
 
     def reset(self, q0: np.ndarray, v0: np.ndarray, tables: RunTables) -> Records:
+        self.close()
         free_tables = replace(tables, held=np.zeros_like(tables.held))
         self.records = self.free.reset(q0, v0, free_tables)
         self.tables = tables
-        self.contact.reset(q0, v0)
-        N = tables.held.size
         c = self.contact
-        self.signals_ = {
-            "load_position": np.tile(c.q[c.nq_robot : c.nq_robot + 3], (N, 1)),
-            "load_quaternion": np.tile(c.q[c.nq_robot + 3 : c.nq_robot + 7], (N, 1)),
-            "load_twist": np.zeros((N, 6)),
-            "contact_normal": np.zeros((N, 2)),
-            "contact_tangential": np.zeros((N, 2)),
-            "contact_slip_speed": np.zeros((N, 2)),
-            "contact_state": np.full((N, 2), _STATE_INDEX["open"], dtype=np.int8),
-            "contact_violation": np.zeros(N),
-            "solver_iterations": np.zeros(N, dtype=np.int32),
-            "solver_residual": np.zeros(N),
-            "load_supported": np.ones(N, dtype=bool),
-        }
-        self._told_slip = self._told_drop = False
-        self._free_ticks = 0
+        c.reset(q0, v0)
+        N = tables.held.size
+        self.stage = {name: np.zeros((N, width)) for name, (width, _) in SIGNALS.items()}
+        self.stage["load_position"][:] = c.q[c.nq_robot : c.nq_robot + 3]
+        self.stage["load_quaternion"][:] = c.q[c.nq_robot + 3 : c.nq_robot + 7]
+        self.stage["contact_state"][:] = _STATE_INDEX["open"]
+        self.stage["load_supported"][:] = 1.0
+        self.W = self._disturbance_table()
+        self._told = False
+        if self.native is not None and self.grasp_tick is not None:
+            rec = self.records
+            run = ContactRun(
+                times=self.times,
+                first_tick=self.grasp_tick,
+                steps=max(self.steps, 1),
+                W=self.W,
+                q=rec.q,
+                v=rec.v,
+                tips=rec.tips,
+                contact_forces=rec.contact_forces,
+                friction_use=rec.friction_use,
+                tool_frames=[c.model.getFrameId(self._pm.frames[f].name) for f in tables.tool_frames],
+                signals=self.stage,
+            )
+            self.native.bind(run)
+            self._bound = True
         return self.records
 
+    def _disturbance_table(self) -> np.ndarray:
+        """W at each plant step's start of the periods from the grasp tick on."""
+        nv = self.contact.nv_robot
+        if self.grasp_tick is None or self.steps == 0:
+            return np.zeros((0, 1, nv))
+        starts = self.times[self.grasp_tick : -1]
+        t = starts[:, None] + np.arange(self.steps)[None, :] * self.contact.step
+        W = self.plant.disturbance.sample(t.ravel())
+        return np.ascontiguousarray(W.reshape(starts.size, self.steps, nv), dtype=float)
+
     def signals(self) -> dict[str, np.ndarray]:
-        return self.signals_
+        out = {}
+        for name, (width, kind) in SIGNALS.items():
+            x = self.stage[name] if width > 1 else self.stage[name][:, 0]
+            out[name] = x.astype(kind) if kind is not float else x
+        return out
 
     def advance(self, k: int, u: np.ndarray) -> Status:
         if self.grasp_tick is None or k < self.grasp_tick:
@@ -102,19 +196,34 @@ class ContactStepper(PlantStepper):
         rec, c = self.records, self.contact
         if k == self.grasp_tick:  # hand the robot's state over; the box is on its support
             c.reset(rec.q[k], rec.v[k])
+            if self.native is not None:
+                self.native.reset(c.q, c.v)
+        if self.native is not None:
+            if self.native.advance(k, u):
+                n = self.native
+                raise unconverged_error(n.fail_streak, n.fail_residual, n.fail_time)
+            return OK
         pin.forwardKinematics(self._pm, self._data, rec.q[k])
         for i, f in enumerate(self.tables.tool_frames):
             rec.tips[k, i] = pin.updateFramePlacement(self._pm, self._data, f).translation
         if k + 1 == self.times.size:
             return OK
-        period = float(self.times[k + 1] - self.times[k])
-        out = c.advance(float(self.times[k]), period, u, self.plant.disturbance)
+        out = c.advance(float(self.times[k]), float(self.times[k + 1] - self.times[k]), u, self.W[k - self.grasp_tick])
         rec.q[k + 1], rec.v[k + 1] = c.q_robot, c.v_robot
         self._store(k + 1, out)
         return OK
 
+    def close(self) -> None:
+        self.free.close()
+        if self._bound:
+            self.native.unbind()  # type: ignore[union-attr]
+            self._bound = False
+        if hasattr(self, "stage") and not self._told:
+            self._told = True
+            self._tell_events()
+
     def _store(self, row: int, out: ContactRecord) -> None:
-        s, rec = self.signals_, self.records
+        s, rec = self.stage, self.records
         s["load_position"][row] = out.position
         s["load_quaternion"][row] = out.quaternion
         s["load_twist"][row] = out.twist
@@ -134,13 +243,20 @@ class ContactStepper(PlantStepper):
             on_box = -sign * out.normal[i] * e1 + out.tangential[i]
             rec.contact_forces[row, i] = -on_box
         rec.friction_use[row] = out.friction_use
-        t = out.time
-        if not self._told_slip and "slip" in out.states and not out.supported:
-            self._told_slip = True
-            warnings.warn(LoadEventWarning(f"the load slips at t = {t:.3f} s", t, "slip"), stacklevel=2)
-        free = all(x in ("open", "lost") for x in out.states) and not out.supported
-        self._free_ticks = self._free_ticks + 1 if free else 0
-        if not self._told_drop and self._free_ticks >= DROP_TICKS:
-            self._told_drop = True
-            t_drop = float(self.times[row - DROP_TICKS + 1])
-            warnings.warn(LoadEventWarning(f"the load is dropped at t = {t_drop:.3f} s", t_drop, "drop"), stacklevel=2)
+
+    def _tell_events(self) -> None:
+        """Warn once of the first slip and of the drop (the recorded rows)."""
+        s = self.stage
+        released = s["load_supported"][:, 0] == 0.0
+        states = s["contact_state"]
+        slipping = np.flatnonzero(released & (states == _STATE_INDEX["slip"]).any(axis=1))
+        if slipping.size:
+            t = float(self.times[slipping[0]])
+            warnings.warn(LoadEventWarning(f"the load slips at t = {t:.3f} s", t, "slip"), stacklevel=3)
+        free = released & (states >= _STATE_INDEX["open"]).all(axis=1)
+        # the first row that ends DROP_TICKS free ticks in a row
+        run = np.convolve(free.astype(int), np.ones(DROP_TICKS, dtype=int), mode="valid")
+        full = np.flatnonzero(run == DROP_TICKS)
+        if full.size:
+            t_drop = float(self.times[full[0]])
+            warnings.warn(LoadEventWarning(f"the load is dropped at t = {t_drop:.3f} s", t_drop, "drop"), stacklevel=3)

@@ -6,7 +6,8 @@ hold, the plant integrated with RK4 between the ticks.
 * :func:`simulate` — the loop, written once for both engines: it calls the
   controller, saturates and records the torque, tests for divergence, and
   leaves the plant between two ticks to a :class:`~.stepper.PlantStepper`
-  (:class:`~.python_plant.PythonStepper` or :class:`~.native.NativeStepper`).
+  (:class:`~.python_plant.PythonStepper` or :class:`~.native.NativeStepper`;
+  :class:`~.contact_stepper.ContactStepper` on either engine for the contact plant).
   The grasp begins at the first tick at or after its start time, for the
   controller and the plant alike (docs/paper.md, C6).
 * :class:`Plant` (from :mod:`.python_plant`) — the plant of eq. 8.
@@ -146,11 +147,10 @@ def simulate(
             hat[kk] = ((c0, table[i, 0]), (c1, table[i, 1]))
     tables = _tables(plant, reference, substeps, fids, hat_table, hat)
     stepper: PlantStepper
-    if plant.load == "contact" and grasp is not None:  # the contact plant runs on the Python engine (so far)
+    if plant.load == "contact" and grasp is not None:
         held_ticks = np.flatnonzero(reference.grasp)
         k_grasp = int(held_ticks[0]) if held_ticks.size else None
-        stepper = ContactStepper(plant, k_grasp, None if k_grasp is None else reference.q[k_grasp], t_ticks)
-        engine_name = "python"  # the controller's inverse dynamics may still be compiled
+        stepper = ContactStepper(plant, k_grasp, None if k_grasp is None else reference.q[k_grasp], t_ticks, module)
     else:
         stepper = PythonStepper(plant) if module is None else NativeStepper(plant, module)
 

@@ -86,7 +86,7 @@ _DEFINES = [
     "BOOST_FUSION_INVOKE_MAX_ARITY=12",
 ]
 # No -march=native: Eigen's alignment must match the one the pin wheel was built with.
-_FLAGS = ["-O2", "-std=c++17", "-shared", "-fPIC", "-w"]
+_FLAGS = ["-O2", "-DNDEBUG", "-std=c++17", "-shared", "-fPIC", "-w"]
 
 _lock = threading.Lock()
 _loaded: ModuleType | None = None

@@ -1,0 +1,429 @@
+// The contact plant of the native engine: the C++ twin of
+// dsc_framework.physics.contact.ContactPlant (the load a free-floating box held
+// by two frictional soft-finger contacts), the same formulas in the same order:
+//   * the robot part obeys eq. 8, M q'' + C q' + G + B q' = u + J^T F - W, with
+//     J^T F the contacts' impulses (velocity-level time stepping, semi-implicit Euler);
+//   * each contact: a PointContactConstraintModel (Coulomb cone, mu) from the box's
+//     face to the tip, its anchor kept while it sticks, plus a patch of points on a
+//     circle that carry the relative spin about the face normal (torsional friction);
+//   * the impulses from Pinocchio's ADMM solver (solve_ncp: the exact Coulomb
+//     problem) on a DelassusOperatorDense, warm-started, with PGS as the fallback
+//     (dsc_framework.physics.impulses.ImpulseSolver);
+//   * drift: a gap phi > 0 enters as phi / h, a penetration and a sticking tip's
+//     tangential offset as baumgarte * error / h.
+// The model choices are the project's (docs/contact.md). Plain C++ on Pinocchio's
+// constraint API; plant_step.cpp binds it to Python.
+#pragma once
+
+#include <pinocchio/algorithm/aba.hpp>
+#include <pinocchio/algorithm/delassus-operator.hpp>
+#include <pinocchio/algorithm/frames.hpp>
+#include <pinocchio/algorithm/jacobian.hpp>
+#include <pinocchio/algorithm/joint-configuration.hpp>
+#include <pinocchio/algorithm/rnea.hpp>
+#include <pinocchio/algorithm/solvers/admm-solver.hpp>
+#include <pinocchio/algorithm/solvers/pgs-solver.hpp>
+#include <pinocchio/constraints.hpp>
+
+#include "laws.hpp"
+
+#include <array>
+#include <cmath>
+#include <map>
+#include <memory>
+#include <utility>
+#include <vector>
+
+namespace dsc {
+
+using Mat = Eigen::MatrixXd;
+using Vec2 = Eigen::Vector2d;
+
+// A contact's states, the indices of dsc_framework.physics.contact.STATES.
+enum ContactState { STATE_STICK = 0, STATE_SLIP = 1, STATE_OPEN = 2, STATE_LOST = 3 };
+
+// The constants of ContactPlant (dsc_framework.physics.contact.ContactParameters).
+struct ContactConstants {
+  int nq_robot = 0, nv_robot = 0;
+  pinocchio::JointIndex box_joint = 0;
+  std::array<pinocchio::JointIndex, 2> tip_joints{};
+  std::array<pinocchio::FrameIndex, 2> tip_frames{};
+  std::array<Mat3, 2> face_R;       // face frames in the box's frame (z: the outward normal)
+  std::vector<Vec2> offsets;        // the patch's points in the face plane [m]
+  Vec3 size = Vec3::Ones();         // the box's extent along its axes [m]
+  double mu = 0.5, baumgarte = 0.2, step = 1e-4;
+  Vec damping;                      // B for the whole system (zeros on the box)
+  std::vector<int> solvers;         // the order tried: 0 ADMM, 1 PGS
+  double tolerance = 1e-7;
+  int max_iterations = 1000, max_unconverged = 20;
+  double grasp_start = INFINITY, release_window = 0.05;
+  bool has_twist = false;
+  Eigen::Matrix<double, 6, 1> initial_twist = Eigen::Matrix<double, 6, 1>::Zero();
+  double stick_speed = 1e-6, cone_edge = 0.99;  // STICK_SPEED, CONE_EDGE
+};
+
+// What one step leaves for the period's record (ContactPlant._substep's return).
+struct StepOutputs {
+  Eigen::Vector2d normal = Eigen::Vector2d::Zero(), slip = Eigen::Vector2d::Zero(), gaps = Eigen::Vector2d::Zero();
+  Eigen::Matrix<double, 2, 3> tangential = Eigen::Matrix<double, 2, 3>::Zero();
+  std::array<bool, 2> sliding{{false, false}}, lost{{false, false}};
+};
+
+// The solves of one control period (SolveStats).
+struct SolveStats {
+  int iterations = 0;
+  double residual = 0.0;
+  int unconverged = 0;
+};
+
+// The solver ran out of steps in a row without converging (the PhysicsError of ImpulseSolver).
+struct ContactUnconverged {
+  double time, residual;
+  int streak;
+};
+
+class ContactStep {
+ public:
+  using PointContact = pinocchio::PointContactConstraintModel;
+  using PointData = pinocchio::PointContactConstraintData;
+  using Models = std::vector<PointContact, Eigen::aligned_allocator<PointContact>>;
+  using Datas = std::vector<PointData, Eigen::aligned_allocator<PointData>>;
+
+  ContactStep(const pinocchio::Model &model, ContactConstants constants)
+      : model_(model), data_(model_), k_(std::move(constants)) {
+    const int nv = model_.nv;
+    for (int i = 0; i < 2; ++i) {
+      centres_.emplace_back(model_, k_.box_joint, pinocchio::SE3(k_.face_R[i], Vec3::Zero()), k_.tip_joints[i],
+                            pinocchio::SE3::Identity());
+      centres_.back().setFriction(k_.mu);
+    }
+    for (int i = 0; i < 2; ++i) centre_datas_.emplace_back(centres_[i]);
+    q_.setZero(model_.nq);
+    v_.setZero(nv);
+    Minv_.setZero(nv, nv);
+    tau_.setZero(nv);
+    v_free_.setZero(nv);
+    Jw_.setZero(6, nv);
+    Jb_.setZero(6, nv);
+    dq_.setZero(nv);
+    qn_.setZero(model_.nq);
+    reset(q_, v_);
+  }
+
+  const Vec &q() const { return q_; }
+  const Vec &v() const { return v_; }
+  bool supported() const { return supported_; }
+  const pinocchio::Model &model() const { return model_; }
+  pinocchio::Data &data() { return data_; }
+  const ContactConstants &constants() const { return k_; }
+
+  // ContactPlant.reset (the box's pose already in q): at rest on its support,
+  // no anchors, no warm start, fresh solvers.
+  template <typename Q, typename V>
+  void reset(const Q &q, const V &v) {
+    q_ = q;
+    v_ = v;
+    supported_ = true;
+    has_anchor_ = {false, false};
+    guess_key_ = -1;
+    guess_.resize(0);
+    streak_ = 0;
+    admm_.clear();
+    pgs_.clear();
+  }
+
+  // ContactPlant.advance: n steps from t0 with the robot torque u held and the
+  // disturbance W (n x nv_robot, each step's start) subtracted. Throws
+  // ContactUnconverged after max_unconverged failed solves in a row.
+  void period(double t0, int n, const double *u, const double *W, SolveStats &stats, StepOutputs &out) {
+    const int nvr = k_.nv_robot;
+    for (int j = 0; j < n; ++j) {
+      const double t = t0 + j * k_.step;
+      tau_.setZero();
+      tau_.head(nvr) = Eigen::Map<const Vec>(u, nvr) - Eigen::Map<const Vec>(W + static_cast<std::ptrdiff_t>(j) * nvr, nvr);
+      substep(t, stats, out);
+    }
+  }
+
+  // The box's linear and angular velocity, world axes (ContactPlant.load_twist).
+  Eigen::Matrix<double, 6, 1> load_twist() const {
+    const Mat3 R = box_rotation();
+    Eigen::Matrix<double, 6, 1> tw;
+    tw << R * v_.segment<3>(k_.nv_robot), R * v_.segment<3>(k_.nv_robot + 3);
+    return tw;
+  }
+
+  Mat3 box_rotation() const {
+    const int o = k_.nq_robot + 3;
+    return Eigen::Quaterniond(q_[o + 3], q_[o], q_[o + 1], q_[o + 2]).toRotationMatrix();
+  }
+
+ private:
+  // ContactPlant._contact_error: place contact i's centre point and compute its
+  // constraint; the tip's position from its anchor in face axes (z: the gap), or false when lost.
+  bool contact_error(int i, const Mat3 &R_box, const Vec3 &p_box, Vec3 &err) {
+    const Vec3 p = data_.oMf[k_.tip_frames[i]].translation();
+    const Vec3 pb = R_box.transpose() * (p - p_box);
+    const double sign = i == 0 ? 1.0 : -1.0;
+    if (std::abs(pb[1]) > 0.5 * k_.size[1] || std::abs(pb[2]) > 0.5 * k_.size[2] || sign * pb[0] < 0) {
+      has_anchor_[i] = false;
+      return false;
+    }
+    if (!has_anchor_[i]) {
+      anchor_[i] = pb.tail<2>();
+      has_anchor_[i] = true;
+    }
+    const Vec3 box_point(sign * 0.5 * k_.size[0], anchor_[i][0], anchor_[i][1]);
+    const pinocchio::SE3 &oMj = data_.oMi[k_.tip_joints[i]];
+    const Mat3 &Rj = oMj.rotation();
+    PointContact &pc = centres_[i];
+    pc.joint1_placement.translation() = box_point;
+    pc.joint2_placement.translation() = Rj.transpose() * (p - oMj.translation());
+    pc.joint2_placement.rotation() = Rj.transpose() * R_box * k_.face_R[i];
+    pc.calc(model_, data_, centre_datas_[i]);
+    err = k_.face_R[i].transpose() * (pb - box_point);
+    return true;
+  }
+
+  // ContactPlant._patch_jacobian: 3 rows (face x, y, normal) per patch point of the active contacts.
+  void patch_jacobian(const std::vector<int> &active, const Mat3 &R_box) {
+    const int nv = model_.nv, P = static_cast<int>(k_.offsets.size());
+    active_models_.clear();
+    active_datas_.clear();
+    for (int i : active) {
+      active_models_.push_back(centres_[i]);
+      active_datas_.push_back(centre_datas_[i]);
+    }
+    Jc_.setZero(3 * static_cast<int>(active.size()), nv);
+    pinocchio::getConstraintsJacobian(model_, data_, active_models_, active_datas_, Jc_);
+    Jb_.setZero();
+    pinocchio::getJointJacobian(model_, data_, k_.box_joint, pinocchio::WORLD, Jb_);
+    J_.setZero(3 * P * static_cast<int>(active.size()), nv);
+    for (std::size_t j = 0; j < active.size(); ++j) {
+      const int i = active[j];
+      const Vec3 n = R_box * k_.face_R[i].col(2);
+      Jw_.setZero();
+      pinocchio::getJointJacobian(model_, data_, k_.tip_joints[i], pinocchio::WORLD, Jw_);
+      const Eigen::RowVectorXd spin = n.transpose() * (Jw_.bottomRows<3>() - Jb_.bottomRows<3>());
+      for (int p = 0; p < P; ++p) {
+        auto block = J_.middleRows(3 * (static_cast<int>(j) * P + p), 3);
+        block = Jc_.middleRows(3 * static_cast<int>(j), 3);
+        block.row(0) -= k_.offsets[p][1] * spin;  // (spin n) x o = spin (-o_y, o_x, 0)
+        block.row(1) += k_.offsets[p][0] * spin;
+      }
+    }
+  }
+
+  // ImpulseSolver.solve: the first solver warm-started from the last impulses of
+  // the same active set, the other one from its iterate when it fails.
+  void solve(double t, const Mat &G, const Vec &g, const Models &models, const Datas &datas, int key,
+             SolveStats &stats) {
+    pinocchio::DelassusOperatorDense delassus(G);
+    const int size = static_cast<int>(g.size());
+    bool have_guess = guess_key_ == key && guess_.size() == size;
+    bool ok = false;
+    double residual = 0.0;
+    for (int name : k_.solvers) {
+      if (name == 0) {
+        Admm &s = admm(size);
+        ok = run(*s.solver, s.result, s.settings, delassus, g, models, datas, have_guess, stats, residual);
+      } else {
+        Pgs &s = pgs(size);
+        ok = run(*s.solver, s.result, s.settings, delassus, g, models, datas, have_guess, stats, residual);
+      }
+      have_guess = true;
+      if (ok) break;
+    }
+    guess_key_ = key;
+    stats.residual = std::max(stats.residual, residual);
+    if (ok) {
+      streak_ = 0;
+      return;
+    }
+    stats.unconverged += 1;
+    streak_ += 1;
+    if (streak_ >= k_.max_unconverged) throw ContactUnconverged{t, residual, streak_};
+  }
+
+  template <typename Solver, typename Result, typename Settings>
+  bool run(Solver &solver, Result &result, const Settings &settings, pinocchio::DelassusOperatorDense &delassus,
+           const Vec &g, const Models &models, const Datas &datas, bool have_guess, SolveStats &stats,
+           double &residual) {
+    if (have_guess) {
+      result.setConstraintImpulseGuess(guess_);
+    } else {
+      result.clearConstraintImpulseGuess();
+    }
+    const bool ok = solver.solve(delassus, g, models, datas, settings, result);
+    guess_.resize(g.size());
+    result.retrieveConstraintImpulses(guess_);
+    stats.iterations = std::max(stats.iterations, static_cast<int>(result.iterations));
+    residual = std::max({result.primal_feasibility, result.dual_feasibility, result.complementarity});
+    return ok;
+  }
+
+  void configure(pinocchio::ADMMSolverSettings &s) const {
+    configure_common(s);
+    s.warmstart_rho_with_previous_result = true;  // and the proximal parameter rho (ImpulseSolver._settings)
+  }
+  void configure(pinocchio::PGSSolverSettings &s) const { configure_common(s); }
+
+  template <typename Settings>
+  void configure_common(Settings &s) const {
+    s.solve_ncp = true;  // the exact Coulomb problem
+    s.max_iterations = static_cast<std::size_t>(k_.max_iterations);
+    s.absolute_feasibility_tol = k_.tolerance;
+    s.relative_feasibility_tol = k_.tolerance;
+    s.absolute_complementarity_tol = k_.tolerance;
+    s.relative_complementarity_tol = k_.tolerance;
+  }
+
+  struct Admm {
+    std::unique_ptr<pinocchio::ADMMConstraintSolver> solver;
+    pinocchio::ADMMSolverResult result;
+    pinocchio::ADMMSolverSettings settings;
+  };
+  struct Pgs {
+    std::unique_ptr<pinocchio::PGSConstraintSolver> solver;
+    pinocchio::PGSSolverResult result;
+    pinocchio::PGSSolverSettings settings;
+  };
+
+  // The solver, its result and settings for a problem of `size` rows (made once per reset).
+  Admm &admm(int size) {
+    auto it = admm_.find(size);
+    if (it == admm_.end()) {
+      it = admm_.emplace(size, std::make_unique<Admm>()).first;
+      it->second->solver = std::make_unique<pinocchio::ADMMConstraintSolver>(static_cast<std::size_t>(size));
+      configure(it->second->settings);
+    }
+    return *it->second;
+  }
+  Pgs &pgs(int size) {
+    auto it = pgs_.find(size);
+    if (it == pgs_.end()) {
+      it = pgs_.emplace(size, std::make_unique<Pgs>()).first;
+      it->second->solver = std::make_unique<pinocchio::PGSConstraintSolver>(static_cast<std::size_t>(size));
+      configure(it->second->settings);
+    }
+    return *it->second;
+  }
+
+  // ContactPlant._substep: one velocity-level step of size h at time t, with tau_ the robot's net torque.
+  void substep(double t, SolveStats &stats, StepOutputs &out) {
+    const double h = k_.step;
+    const int nvr = k_.nv_robot, nv = model_.nv;
+    pinocchio::computeJointJacobians(model_, data_, q_);
+    pinocchio::updateFramePlacements(model_, data_);
+    pinocchio::computeMinverse(model_, data_, q_);
+    Minv_ = data_.Minv;
+    Minv_.triangularView<Eigen::StrictlyLower>() = Minv_.transpose().triangularView<Eigen::StrictlyLower>();
+    if (supported_) {
+      Minv_.bottomRows(nv - nvr).setZero();
+      Minv_.rightCols(nv - nvr).setZero();
+    }
+    tau_ -= k_.damping.cwiseProduct(v_);  // B v, applied here (eq. 8)
+    tau_ -= pinocchio::nonLinearEffects(model_, data_, q_, v_);
+    v_free_ = v_ + h * (Minv_ * tau_);
+    if (supported_) v_free_.tail(nv - nvr).setZero();
+    const Mat3 R_box = data_.oMi[k_.box_joint].rotation();
+    const Vec3 p_box = data_.oMi[k_.box_joint].translation();
+    std::array<Vec3, 2> errors;
+    std::vector<int> active;
+    for (int i = 0; i < 2; ++i) {
+      out.lost[i] = !contact_error(i, R_box, p_box, errors[i]);
+      out.gaps[i] = out.lost[i] ? 0.0 : errors[i][2];
+      if (!out.lost[i]) active.push_back(i);
+    }
+    out.normal.setZero();
+    out.tangential.setZero();
+    out.slip.setZero();
+    out.sliding = {false, false};
+    Vec &v_next = v_free_;
+    if (!active.empty()) {
+      patch_jacobian(active, R_box);
+      const int P = static_cast<int>(k_.offsets.size());
+      const int rows = static_cast<int>(J_.rows());
+      cone_models_.clear();
+      cone_datas_.clear();
+      for (int i : active)
+        for (int p = 0; p < P; ++p) {
+          cone_models_.push_back(centres_[i]);
+          cone_datas_.push_back(centre_datas_[i]);
+        }
+      MJt_.noalias() = Minv_ * J_.transpose();
+      g_.resize(rows);
+      for (std::size_t j = 0; j < active.size(); ++j) {
+        const Vec3 &e = errors[active[j]];
+        // Drift: a gap closes within the step at the latest; a penetration and the
+        // tangential error from the anchor lose the fraction baumgarte per step.
+        const Vec3 corr(k_.baumgarte * e[0] / h, k_.baumgarte * e[1] / h, (e[2] > 0 ? e[2] : k_.baumgarte * e[2]) / h);
+        for (int p = 0; p < P; ++p) g_.segment<3>(3 * (static_cast<int>(j) * P + p)) = corr;
+      }
+      g_.noalias() += J_ * v_free_;
+      G_.noalias() = J_ * MJt_;
+      const int key = active.size() == 2 ? 2 : active[0];
+      solve(t, G_, g_, cone_models_, cone_datas_, key, stats);
+      const Vec &lam = guess_;
+      v_next.noalias() += MJt_ * lam;
+      sigma_.noalias() = J_ * v_next;
+      for (std::size_t j = 0; j < active.size(); ++j) {
+        const int i = active[j];
+        double nz = 0.0;
+        Vec2 ft = Vec2::Zero();
+        double speed_max = 0.0;
+        bool sliding = false;
+        for (int p = 0; p < P; ++p) {
+          const int r = 3 * (static_cast<int>(j) * P + p);
+          nz += lam[r + 2];
+          ft -= lam.segment<2>(r);
+          const double speed = sigma_.segment<2>(r).norm();
+          speed_max = std::max(speed_max, speed);
+          const bool edge = lam.segment<2>(r).norm() >= k_.cone_edge * k_.mu * lam[r + 2];
+          sliding = sliding || (speed > k_.stick_speed && edge && lam[r + 2] > 0);
+        }
+        // The impulse acts on the tip (body 2); the box gets its opposite.
+        out.normal[i] = nz / h;
+        out.tangential.row(i) = (R_box * (k_.face_R[i].leftCols<2>() * (ft / h))).transpose();
+        out.slip[i] = speed_max;
+        out.sliding[i] = sliding;
+      }
+    }
+    for (int i = 0; i < 2; ++i)  // a contact that does not stick lets go of its anchor
+      if (out.sliding[i] || out.normal[i] <= 1e-6) has_anchor_[i] = false;
+    v_ = v_next;
+    dq_ = h * v_;
+    pinocchio::integrate(model_, q_, dq_, qn_);
+    q_ = qn_;
+    if (supported_ && t >= k_.grasp_start - 1e-12) {
+      if ((out.normal[0] > 1e-6 && out.normal[1] > 1e-6) || t + h >= k_.grasp_start + k_.release_window - 1e-12)
+        release();
+    }
+  }
+
+  void release() {
+    supported_ = false;
+    if (k_.has_twist) {
+      const Mat3 R = box_rotation();
+      v_.segment<3>(k_.nv_robot) = R.transpose() * k_.initial_twist.head<3>();
+      v_.segment<3>(k_.nv_robot + 3) = R.transpose() * k_.initial_twist.tail<3>();
+    }
+  }
+
+  pinocchio::Model model_;
+  pinocchio::Data data_;
+  ContactConstants k_;
+  Models centres_, active_models_, cone_models_;
+  Datas centre_datas_, active_datas_, cone_datas_;
+  Vec q_, v_, tau_, v_free_, dq_, qn_, g_, sigma_, guess_;
+  Mat Minv_, Jc_, J_, MJt_, G_;
+  Matrix6x Jw_, Jb_;
+  bool supported_ = true;
+  std::array<bool, 2> has_anchor_{{false, false}};
+  std::array<Vec2, 2> anchor_;
+  int guess_key_ = -1, streak_ = 0;
+  std::map<int, std::unique_ptr<Admm>> admm_;
+  std::map<int, std::unique_ptr<Pgs>> pgs_;
+};
+
+}  // namespace dsc

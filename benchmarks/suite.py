@@ -59,6 +59,15 @@ def engines() -> list[str]:
 
 
 LOAD_MODES = ("actual", "reference")
+#: The plant load modes of the project's paper runs: the baselines' two, and the
+#: contact plant with the paper's squeeze (safety 1: the load slips and drops)
+#: and held (safety 1.5: the contacts act all through the 2 s of the grasp).
+PROJECT_MODES: dict[str, dict[str, Any]] = {
+    "actual": {"simulation": {"plant_load": "actual"}},
+    "reference": {"simulation": {"plant_load": "reference"}},
+    "contact": {"simulation": {"plant_load": "contact"}},
+    "contact_held": {"simulation": {"plant_load": "contact"}, "load": {"safety": 1.5}},
+}
 #: The grasp begins at 2 s (docs/paper.md, C6); durations up to it are all approach.
 T_GRASP = 2.0
 
@@ -153,12 +162,10 @@ def paper_and_baselines(s: Settings, log: Callable[[str], None] = print) -> dict
     interleaved repeat by repeat so that all see the same machine state."""
     prepared: dict[str, Prepared] = {}
     prepare_s: dict[str, float] = {}
-    for mode in LOAD_MODES:
-        wall, prepared[mode] = _timed(
-            lambda mode=mode: prepare(
-                Scenario(simulation=SimulationSection(plant_load=mode, duration=s.paper_duration))
-            )
-        )
+    for mode, options in PROJECT_MODES.items():
+        scn = Scenario().with_options(**options)
+        scn = scn.with_options(simulation={**options["simulation"], "duration": s.paper_duration})
+        wall, prepared[mode] = _timed(lambda scn=scn: prepare(scn))
         prepare_s[mode] = wall
     plain_sims = {mode: PlainPaperSimulation(mode) for mode in LOAD_MODES}
     have_mujoco = mujoco_baseline.available()
@@ -170,7 +177,7 @@ def paper_and_baselines(s: Settings, log: Callable[[str], None] = print) -> dict
     engine_names = engines()
     for rep in range(s.repeats):
         log(f"  paper scenario, repeat {rep + 1}/{s.repeats}")
-        for mode in LOAD_MODES:
+        for mode in PROJECT_MODES:
             for engine in engine_names:
                 for ctrl in CONTROLLERS:
                     wall, res = _timed(
@@ -179,6 +186,8 @@ def paper_and_baselines(s: Settings, log: Callable[[str], None] = print) -> dict
                     walls.setdefault(("project", engine, mode, ctrl), []).append(wall)
                     loops.setdefault((engine, mode, ctrl), []).append(float(res.meta["wall_time_s"]))
                     last[("project", engine, mode, ctrl)] = res
+            if mode not in LOAD_MODES:
+                continue
             wall, res = _timed(lambda mode=mode: plain_sims[mode].run(s.paper_duration))
             walls.setdefault(("plain", mode), []).append(wall)
             last[("plain", mode)] = res
@@ -189,7 +198,7 @@ def paper_and_baselines(s: Settings, log: Callable[[str], None] = print) -> dict
 
     paper: dict[str, Any] = {}
     main = engine_names[0]  # the default engine: the project's figures and ratios
-    for mode in LOAD_MODES:
+    for mode in PROJECT_MODES:
         by_engine: dict[str, Any] = {}
         for engine in engine_names:
             rows = {}
@@ -274,7 +283,7 @@ def micro(s: Settings, prepared: Prepared | None = None) -> dict[str, Any]:
     """One controller tick (``controller.torque`` with the expected wrenches) and
     one plant evaluation (``plant.acceleration`` with the grasp active), at the
     paper scenario's state 2.1 s in (the load held), in [us]."""
-    p = prepared or prepare(Scenario(simulation=SimulationSection(duration=2.2)))
+    p = prepared or prepare(Scenario(simulation=SimulationSection(duration=2.2, plant_load="actual")))
     ref, grasp, model = p.reference, p.grasp, p.model
     k = min(int(round(2.1 * p.scenario.simulation.control_rate)), ref.t.size - 1)
     t = float(ref.t[k])
@@ -450,7 +459,7 @@ def durations(s: Settings, spread_limit: float = 1.3) -> dict[str, Any]:
     agree to ``spread_limit`` (max / min)."""
     runs = []
     for T in s.durations:
-        p = prepare(Scenario(simulation=SimulationSection(duration=T)))
+        p = prepare(Scenario(simulation=SimulationSection(duration=T, plant_load="actual")))
         walls = [_timed(lambda p=p: run(p, "dsc"))[0] for _ in range(s.repeats)]
         best = min(walls)
         runs.append({"duration_s": T, "wall_s": best, "walls_s": walls, "cost_per_simulated_s": best / T})

@@ -80,7 +80,11 @@ def run(
         disturbance,
         sim.plant_load,
         torque_limit=prepared.torque_limit,
-        contact={"step": sim.contact_step, **scn.contact.plant_settings()} if sim.plant_load == "contact" else None,
+        contact=(
+            {**({} if sim.contact_step is None else {"step": sim.contact_step}), **scn.contact.plant_settings()}
+            if sim.plant_load == "contact"
+            else None
+        ),
     )
     substeps = prepared.substeps
     if plant_model is not None and sim.substeps == "auto":  # a perturbed plant may be stiffer

@@ -232,10 +232,13 @@ class SimulationSection:
         substeps: RK4 steps per control period, or "auto" (the default: the
             fewest that keep the plant's fastest mode stable and accurate,
             :mod:`dsc_framework.simulation.numerics`; 1 for the paper's robot).
-        plant_load: "actual", "reference" or "contact" (the load a body held by
-            frictional contacts, :mod:`dsc_framework.physics.contact`).
-        contact_step: the contact plant's time step [s] (a divisor of the control
-            period; our choice 1e-4, within 1 % of the RK4 plant's tracking
+        plant_load: "actual" (the default: the load's forces from the tips'
+            mean acceleration, eq. 3-7 and docs/paper.md, C5), "reference" (from
+            the reference's), or "contact" (the load a body held by frictional
+            contacts, :mod:`dsc_framework.physics.contact`). Without a load it is not used.
+        contact_step: the contact plant's time step [s], a divisor of the control
+            period; None (the default): the largest step of at most 1e-4 s that
+            divides it (our choice, within 1 % of the RK4 plant's tracking
             errors). Used with ``plant_load = "contact"`` only.
         torque_limit: None or "none" (off), "urdf" (the URDF's effort limits), or a
             number or one number per joint [N m].
@@ -246,7 +249,7 @@ class SimulationSection:
     substeps: int | str = "auto"
     plant_load: str = "actual"
     torque_limit: Any = None
-    contact_step: float = 1e-4
+    contact_step: float | None = None
 
     def __post_init__(self) -> None:
         k = ("simulation",)
@@ -262,17 +265,16 @@ class SimulationSection:
                 )
             checks.integer(self.substeps, (*k, "substeps"), low=1)
         checks.choice(self.plant_load, (*k, "plant_load"), PLANT_LOAD_MODES, "plant load mode")
-        step = checks.number(self.contact_step, (*k, "contact_step"), low=0.0, strict=True)
-        per_period = 1.0 / (rate * step)
-        if self.plant_load == "contact" and (
-            round(per_period) < 1 or abs(per_period - round(per_period)) > 1e-6 * per_period
-        ):
-            raise SettingError(
-                (*k, "contact_step"),
-                f"the contact step {step:g} s does not divide the control period {1.0 / rate:g} s",
-                value=step,
-                valid=f"the period divided by a whole number, e.g. {1.0 / rate / max(1, round(per_period)):g} s",
-            )
+        if self.contact_step is not None:
+            step = checks.number(self.contact_step, (*k, "contact_step"), low=0.0, strict=True)
+            per_period = 1.0 / (rate * step)
+            if round(per_period) < 1 or abs(per_period - round(per_period)) > 1e-6 * per_period:
+                raise SettingError(
+                    (*k, "contact_step"),
+                    f"the contact step {step:g} s does not divide the control period {1.0 / rate:g} s",
+                    value=step,
+                    valid=f"the period divided by a whole number, e.g. {1.0 / rate / max(1, round(per_period)):g} s",
+                )
         steps = duration * rate
         if round(steps) < 1 or abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
             raise SettingError(

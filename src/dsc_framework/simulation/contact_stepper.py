@@ -28,6 +28,7 @@ the time, when the run ends.
 
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import dataclass, replace
 from types import ModuleType
@@ -43,10 +44,10 @@ from .native import NativeStepper
 from .python_plant import Plant, PythonStepper
 from .stepper import OK, PlantStepper, Records, RunTables, Status
 
-__all__ = ["ContactRun", "ContactStepper", "DEFAULT_CONTACT_STEP", "DROP_TICKS", "SIGNALS"]
+__all__ = ["ContactRun", "ContactStepper", "DEFAULT_CONTACT_STEP", "DROP_TICKS", "SIGNALS", "auto_contact_step"]
 
-#: The contact plant's step [s] unless the scenario gives one (our choice:
-#: within 1 % of the RK4 plant's tracking errors on the paper's robot).
+#: The contact plant's longest step [s] unless the scenario gives one (our
+#: choice: within 1 % of the RK4 plant's tracking errors on the paper's robot).
 DEFAULT_CONTACT_STEP = 1e-4
 #: The load counts as dropped after this many consecutive ticks with both
 #: contacts open or lost once released (our choice: 10 ms at 1 kHz).
@@ -67,6 +68,11 @@ SIGNALS: dict[str, tuple[int, Any]] = {
 }
 
 _STATE_INDEX = {s: i for i, s in enumerate(STATES)}
+
+
+def auto_contact_step(period: float) -> float:
+    """The largest step of at most :data:`DEFAULT_CONTACT_STEP` that divides ``period`` [s]."""
+    return period / math.ceil(period / DEFAULT_CONTACT_STEP - 1e-9)
 
 
 @dataclass(frozen=True)
@@ -123,7 +129,9 @@ class ContactStepper(PlantStepper):
         self.free: PlantStepper = PythonStepper(plant) if module is None else NativeStepper(plant, module)
         self.grasp_tick = grasp_tick
         self.times = np.asarray(times, dtype=float)
-        settings = {"step": DEFAULT_CONTACT_STEP, **plant.contact}
+        settings = dict(plant.contact)
+        if "step" not in settings and self.times.size > 1:
+            settings["step"] = auto_contact_step(float(self.times[1] - self.times[0]))
         start = float(self.times[grasp_tick]) if grasp_tick is not None else float("inf")
         self.contact = ContactPlant(plant.model, plant.grasp, grasp_start=start, grasp_q=grasp_q, **settings)  # type: ignore[arg-type]
         self.steps = 0

@@ -5,7 +5,10 @@ outside Pinocchio: numpy calls on 3- and 6-vectors, the grasp solve in Python
 arithmetic, and the call overhead of four plant evaluations per tick. This
 module compiles ``plant_step.cpp`` — the same plant (eq. 8 by ABA, the grasp
 of eq. 3-7 and its "actual" load relation in closed form, RK4 with the torque
-held) on Pinocchio's C++ API — and the loop calls it once per tick through
+held) on Pinocchio's C++ API, and the contact plant's twin (``contact.hpp``:
+:class:`~dsc_framework.physics.contact.ContactPlant`'s formulas on Pinocchio's
+C++ constraint models and solvers, stepped by
+:class:`~dsc_framework.simulation.contact_stepper.ContactStepper`) — and the loop calls it once per tick through
 :class:`NativeStepper`, the same :class:`~dsc_framework.simulation.stepper.PlantStepper`
 interface as the Python engine's. The controllers stay in Python. (Our design;
 ``tests/simulation/test_native.py`` checks the two engines agree run by run,
@@ -305,7 +308,7 @@ def _build(out: Path, force: bool, verbose: bool) -> Path:
             cmd = _command(tmp)
             if verbose:
                 print(
-                    f"dsc_framework: compiling the native plant step once (about 20-60 s) into {out.parent}",
+                    f"dsc_framework: compiling the native plant step once (about 2-4 minutes) into {out.parent}",
                     file=sys.stderr,
                     flush=True,
                 )

@@ -394,7 +394,8 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument(
         "--plant-load",
         choices=["actual", "reference", "contact"],
-        help="the plant's load: the tips' mean acceleration, the reference's, or a body held by frictional contacts",
+        help="the plant's load: a body held by frictional contacts (the scenario's default: contact), "
+        "or the paper's model of it, from the tips' mean acceleration (actual) or the reference's (reference)",
     )
     r.add_argument("--out", default="results", help="output folder (default: results)")
     r.add_argument("--html", help="playback HTML file (default: OUT/playback.html)")

@@ -149,11 +149,14 @@ def test_release_window_zero_releases_the_load_at_the_grasp_start(tmp_path: Path
 
 
 def test_a_contact_table_without_the_contact_plant_warns_once(tmp_path: Path) -> None:
-    path = write(tmp_path, "[simulation]\nduration = 0.01\n\n[contact]\nrelease_window = 0.0\n")
+    path = write(tmp_path, '[simulation]\nduration = 0.01\nplant_load = "actual"\n\n[contact]\nrelease_window = 0.0\n')
     scn = load_scenario(path)
-    with pytest.warns(UnusedContactWarning, match=f"^{path}, line 4: \\[contact\\] is used only with plant_load"):
+    with pytest.warns(UnusedContactWarning, match=f"^{path}, line 5: \\[contact\\] is used only with plant_load"):
         prepare(scn)
     with warnings.catch_warnings():  # as the CLI's --plant-load contact runs it: no note
         warnings.simplefilter("error", UnusedContactWarning)
         prepare(scn.with_options(simulation={"plant_load": "contact"}))
-        prepare(load_scenario(write(tmp_path, "[simulation]\nduration = 0.01\n[contact]\n", "empty.toml")))
+        empty = '[simulation]\nduration = 0.01\nplant_load = "actual"\n[contact]\n'
+        prepare(load_scenario(write(tmp_path, empty, "empty.toml")))
+        default_plant = "[simulation]\nduration = 0.01\n[contact]\nrelease_window = 0.0\n"  # the contact plant
+        prepare(load_scenario(write(tmp_path, default_plant, "default.toml")))

@@ -87,11 +87,15 @@ _PREPARED: dict[str, object] = {}
 
 
 def _prepared(case: str):  # one preparation per case for all controllers
+    """The case's scenario undisturbed, on the closed-form load ("actual": the
+    load's forces as the grasp plans them), so that the bounds measure the
+    controllers; the contact plant has its own tests (tests/physics, tests/simulation)."""
     if case not in _PREPARED:
         scn = Scenario() if case == "paper" else load_scenario(EXAMPLES / f"{case}.toml")
         _PREPARED[case] = prepare(
             scn.with_options(
-                simulation={"duration": DURATIONS[case]}, disturbance=DisturbanceSection.from_dict(UNDISTURBED)
+                simulation={"duration": DURATIONS[case], "plant_load": "actual"},
+                disturbance=DisturbanceSection.from_dict(UNDISTURBED),
             )
         )
     return _PREPARED[case]

@@ -18,7 +18,10 @@ from dsc_framework.simulation import Plant, RunReference, simulate, tick_times
 
 @pytest.fixture(scope="module")
 def paper():
-    return prepare(Scenario())
+    """The paper's scenario on the paper's own model of the load (eq. 3-7: the
+    planned forces as external wrenches, "actual"): the claims below are the
+    paper's. The default plant (the load a body) drops it: see the last test."""
+    return prepare(Scenario(simulation=SimulationSection(plant_load="actual")))
 
 
 @pytest.fixture(scope="module")
@@ -60,7 +63,8 @@ def test_disturbed_errors_stay_bounded(paper_runs) -> None:
     # After the transient the error is set by the disturbance and the jump at 2 s.
     assert e[r.t >= 0.2].max() < 6e-3
     assert e[r.t >= 3.0].max() < 4e-3  # measured 2.9e-3 rad: the reference rests, W remains
-    undisturbed = run(prepare(Scenario(disturbance=DisturbanceSection("none", {}))), "dsc")
+    quiet = Scenario(simulation=SimulationSection(plant_load="actual"), disturbance=DisturbanceSection("none", {}))
+    undisturbed = run(prepare(quiet), "dsc")
     e0 = np.abs(undisturbed.q - undisturbed.q_ref)
     assert e0[undisturbed.t >= 3.0].max() < 1e-2 * e[r.t >= 3.0].max()
 
@@ -245,3 +249,17 @@ def test_applied_torque_and_orientation_errors_recorded(paper) -> None:
     err = r.signals["orientation_error"]
     assert err[0, 0] == pytest.approx(0.1, abs=1e-12) and np.all(np.isnan(err[:, 1]))
     assert not np.allclose(err[:, 0], 0.1)  # the frame turns under the torque
+
+
+def test_the_default_plant_drops_the_papers_load() -> None:
+    """The default plant makes the load a body: with the paper's squeeze (on the
+    friction cone's edge) it slips and drops under the disturbance (README's
+    table; measured: DSC drops it at 2.42 s), while "reference" carries it."""
+    scn = Scenario()
+    assert scn.simulation.plant_load == "contact"
+    with pytest.warns(Warning):
+        r = run(prepare(scn), "dsc")
+    assert r.meta["plant_load"] == "contact"
+    assert mt.load_dropped(r) == pytest.approx(2.42, abs=0.05)
+    ref = run(prepare(scn.with_options(simulation={"plant_load": "reference"})), "dsc")
+    assert mt.max_tip_error(ref) < 5e-3 and mt.max_friction_use(ref) == pytest.approx(1.0, abs=1e-9)

@@ -73,7 +73,7 @@ def test_arc_path_substeps_and_safety_same(module) -> None:
     p = prepare(
         Scenario(
             reference=ReferenceSection(path="arc"),
-            simulation=SimulationSection(duration=2.4, substeps=3),
+            simulation=SimulationSection(duration=2.4, substeps=3, plant_load="actual"),
             load=LoadSection(safety=1.2),
         )
     )
@@ -81,7 +81,7 @@ def test_arc_path_substeps_and_safety_same(module) -> None:
 
 
 def test_torque_limit_and_model_mismatch_same(module) -> None:
-    p = prepare(Scenario(simulation=SimulationSection(duration=2.3, torque_limit=300.0)))
+    p = prepare(Scenario(simulation=SimulationSection(duration=2.3, torque_limit=300.0, plant_load="actual")))
     assert p.torque_limit is not None
     plant = PlantSection(link_mass_factor=1.2, joint_damping_factor=0.5, load_mass_factor=1.3, load_mu_factor=0.7)
     kw = {"plant": plant}
@@ -94,7 +94,7 @@ def test_unbounded_squeeze_same_error(module) -> None:
     p = prepare(
         Scenario(
             reference=ReferenceSection(path="arc"),
-            simulation=SimulationSection(duration=3.0),
+            simulation=SimulationSection(duration=3.0, plant_load="actual"),  # the closed-form load's limit
             load=LoadSection(safety=1.6),
         )
     )

@@ -232,10 +232,11 @@ class SimulationSection:
         substeps: RK4 steps per control period, or "auto" (the default: the
             fewest that keep the plant's fastest mode stable and accurate,
             :mod:`dsc_framework.simulation.numerics`; 1 for the paper's robot).
-        plant_load: "actual" (the default: the load's forces from the tips'
-            mean acceleration, eq. 3-7 and docs/paper.md, C5), "reference" (from
-            the reference's), or "contact" (the load a body held by frictional
-            contacts, :mod:`dsc_framework.physics.contact`). Without a load it is not used.
+        plant_load: "contact" (the default, our choice: the load a body held by
+            frictional contacts, :mod:`dsc_framework.physics.contact`),
+            "reference" or "actual" (the paper's model, eq. 3-7: the load's
+            forces from the reference's or the tips' mean acceleration,
+            docs/paper.md, C5). Without a load it is not used.
         contact_step: the contact plant's time step [s], a divisor of the control
             period; None (the default): the largest step of at most 1e-4 s that
             divides it (our choice, within 1 % of the RK4 plant's tracking
@@ -247,7 +248,7 @@ class SimulationSection:
     duration: float = 4.0
     control_rate: float = 1000.0
     substeps: int | str = "auto"
-    plant_load: str = "actual"
+    plant_load: str = "contact"
     torque_limit: Any = None
     contact_step: float | None = None
 

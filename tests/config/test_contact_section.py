@@ -46,6 +46,7 @@ def test_the_defaults_are_the_contact_plants() -> None:
         "patch_radius",
         "patch_points",
         "baumgarte",
+        "correction_speed",
     ]
     for f in fields(section):
         assert getattr(section, f.name) == params[f.name].default, f.name
@@ -69,6 +70,7 @@ def test_the_defaults_are_the_contact_plants() -> None:
         ("patch_points", "true", "must be an integer >= 3, got True", "an integer >= 3"),
         ("baumgarte", "0", "must be > 0 and <= 1, got 0", "a number > 0 and <= 1"),
         ("baumgarte", "1.5", "must be > 0 and <= 1, got 1.5", "a number > 0 and <= 1"),
+        ("correction_speed", "0", "must be > 0, got 0", "a number > 0"),
     ],
 )
 def test_bad_values_name_the_file_line_and_key(tmp_path: Path, key: str, value: str, match: str, valid: object) -> None:
@@ -112,6 +114,7 @@ def test_every_setting_reaches_the_contact_plant(tmp_path: Path, monkeypatch: py
         "patch_radius": 0.002,
         "patch_points": 4,
         "baumgarte": 0.5,
+        "correction_speed": 0.02,
     }
     built: list[dict[str, object]] = []
 

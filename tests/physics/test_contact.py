@@ -248,6 +248,7 @@ def test_persistent_non_convergence_is_a_physics_error(paper):
         ({"size": (0.25, 0.1)}, "size"),
         ({"step": 0.0}, "step"),
         ({"baumgarte": 1.5}, "baumgarte"),
+        ({"correction_speed": 0.0}, "correction_speed"),
         ({"solver": "lcp"}, "solver"),
         ({"tolerance": -1e-6}, "tolerance"),
         ({"max_iterations": 0}, "max_iterations"),
@@ -285,3 +286,21 @@ def test_a_wrong_torque_size_is_refused(paper):
     with pytest.raises(InputError) as err:
         plant.reset(q_hold, np.zeros(robot.nv), load_twist=[0, 0, 1])
     assert err.value.key == "load_twist"
+
+
+@pytest.mark.parametrize("speed", [0.01, 1e3])
+def test_a_tip_inside_its_face_is_pushed_out_gently(paper, speed):
+    """Tips that start 0.3 mm inside their faces (a box 0.6 mm wider than the
+    tips' distance): the correction, bounded at 0.01 m/s, pushes them out while
+    the squeeze holds the box; unbounded (0.2 of 0.3 mm per 0.1 ms step: 0.6 m/s)
+    it kicks the arms off the box: both contacts are open after the first period."""
+    robot, grasp, q_hold = paper
+    wide = dataclasses.replace(grasp, size=(0.2506, *grasp.size[1:]))
+    plant, records, _ = run_hold(robot, wide, q_hold, 2.0, 0.2, step=1e-4, correction_speed=speed)
+    if speed < 1.0:
+        # out by 10 um per 1 ms period (measured: 291 um left after the first)
+        assert records[0].violation == pytest.approx(2.9e-4, rel=0.02)
+        assert len(records) == 200 and all(set(r.states) <= {"stick", "slip"} for r in records)  # never open
+        assert records[-1].states == ("stick", "stick") and records[-1].violation < 1e-5
+    else:
+        assert records[0].states == ("open", "open") and records[0].violation == 0.0

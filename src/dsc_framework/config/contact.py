@@ -27,6 +27,7 @@ CONTACT_KEYS = (
     "patch_radius",
     "patch_points",
     "baumgarte",
+    "correction_speed",
 )
 _PARAMETERS = inspect.signature(ContactPlant.__init__).parameters
 #: ContactPlant's defaults of the keys of ``[contact]``.
@@ -51,6 +52,7 @@ class ContactSection:
         patch_radius: the soft-finger patch's radius [m] (>= 0; 0: point contacts).
         patch_points: the points on the patch's circle (>= 3).
         baumgarte: the fraction of a penetration or drift removed per step, in (0, 1].
+        correction_speed: the fastest a penetration or drift is removed [m/s] (> 0).
     """
 
     release_window: float = CONTACT_DEFAULTS["release_window"]
@@ -61,6 +63,7 @@ class ContactSection:
     patch_radius: float = CONTACT_DEFAULTS["patch_radius"]
     patch_points: int = CONTACT_DEFAULTS["patch_points"]
     baumgarte: float = CONTACT_DEFAULTS["baumgarte"]
+    correction_speed: float = CONTACT_DEFAULTS["correction_speed"]
 
     def __post_init__(self) -> None:
         k = ("contact",)
@@ -72,6 +75,7 @@ class ContactSection:
         checks.number(self.patch_radius, (*k, "patch_radius"), low=0.0)
         checks.integer(self.patch_points, (*k, "patch_points"), low=3)
         checks.number(self.baumgarte, (*k, "baumgarte"), low=0.0, strict=True, high=1.0)
+        checks.number(self.correction_speed, (*k, "correction_speed"), low=0.0, strict=True)
 
     def plant_settings(self) -> dict[str, Any]:
         """The settings as :class:`ContactPlant`'s keyword arguments."""

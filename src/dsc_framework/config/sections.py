@@ -238,9 +238,10 @@ class SimulationSection:
             forces from the reference's or the tips' mean acceleration,
             docs/paper.md, C5). Without a load it is not used.
         contact_step: the contact plant's time step [s], a divisor of the control
-            period; None (the default): the largest step of at most 1e-4 s that
-            divides it (our choice, within 1 % of the RK4 plant's tracking
-            errors). Used with ``plant_load = "contact"`` only.
+            period; None (the default): the largest divisor of at most 0.2 ms,
+            and small enough for the joint damping (our choice,
+            :func:`dsc_framework.simulation.contact_stepper.auto_contact_step`;
+            docs/contact.md has the accuracy). Used with ``plant_load = "contact"`` only.
         torque_limit: None or "none" (off), "urdf" (the URDF's effort limits), or a
             number or one number per joint [N m].
     """

@@ -46,7 +46,9 @@ Model (our choices, not the paper's; docs/contact.md has the measurements):
   ``model.damping`` nowhere) at each step's start. Drift: a gap ``phi > 0``
   enters the free constraint velocity as ``phi / h`` (a contact closes only
   when the tip would reach the face within the step); a penetration and a
-  sticking tip's offset from its anchor as ``baumgarte * error / h``.
+  sticking tip's offset from its anchor as ``baumgarte * error / h``, at most
+  ``correction_speed`` (a tip that arrives inside its face is pushed out
+  gently, not kicked off the box).
 """
 
 from __future__ import annotations
@@ -86,6 +88,10 @@ class ContactPlant:
             :meth:`advance` raises :class:`PhysicsError` (>= 1).
         patch_radius: the contact patch's radius [m] (0: a single point contact).
         patch_points: the number of points on the patch's circle (>= 3 with a radius).
+        correction_speed: the fastest a penetration or a sticking tip's drift is
+            corrected [m/s] (> 0; our choice 0.01: a tip that arrives 0.3 mm
+            inside its face is pushed out over 30 ms, not kicked out at 0.6 m/s in
+            one 0.1 ms step, which throws the arms off the box).
         release_window: the longest time [s] after the grasp start that the
             support waits for both contacts to close.
     """
@@ -109,6 +115,7 @@ class ContactPlant:
         patch_radius: float = 0.003,
         patch_points: int = 3,
         release_window: float = 0.05,
+        correction_speed: float = 0.01,
     ) -> None:
         self.step = positive_setting("step", step, "a time step > 0 [s]")
         self.grasp_start = float(grasp_start)
@@ -135,6 +142,7 @@ class ContactPlant:
             )
         self.size = sizes
         self.baumgarte = positive_setting("baumgarte", baumgarte, "a fraction in (0, 1]")
+        self.correction_speed = positive_setting("correction_speed", correction_speed, "a speed > 0 [m/s]")
         if self.baumgarte > 1:
             raise InputError(
                 f"contact plant baumgarte must be a fraction in (0, 1], got {baumgarte!r}",
@@ -294,6 +302,7 @@ class ContactPlant:
             size=np.array(self.size, dtype=float),
             mu=self.mu,
             baumgarte=self.baumgarte,
+            correction_speed=self.correction_speed,
             step=self.step,
             damping=np.ascontiguousarray(self.damping, dtype=float),
             solvers=tuple(SOLVERS.index(name) for name in self.impulses.order),
@@ -432,8 +441,9 @@ class ContactPlant:
             err = np.repeat(np.array([errors[i] for i in active]), npts, axis=0)
             # Drift: a gap phi > 0 closes within the step at the latest; a penetration and the
             # tangential error from the anchor lose the fraction baumgarte per step.
-            corr = np.where(err > 0, err, self.baumgarte * err) / h
-            corr[:, :2] = self.baumgarte * err[:, :2] / h
+            vmax = self.correction_speed
+            corr = np.clip(self.baumgarte * err / h, -vmax, vmax)
+            corr[:, 2] = np.where(err[:, 2] > 0, err[:, 2] / h, corr[:, 2])
             g = J @ v_free + corr.reshape(-1)
             lam = self.impulses.solve(t, J @ MJt, g, models, datas, tuple(active), stats)
             v_next = v_free + MJt @ lam

@@ -76,6 +76,7 @@ class ContactParameters:
     size: np.ndarray
     mu: float
     baumgarte: float
+    correction_speed: float
     step: float
     damping: np.ndarray
     solvers: tuple[int, ...]

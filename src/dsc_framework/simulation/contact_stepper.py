@@ -41,14 +41,29 @@ from ..errors import LoadEventWarning
 from ..physics.contact import STATES, ContactPlant, ContactRecord
 from ..physics.impulses import unconverged_error
 from .native import NativeStepper
+from .numerics import fastest_rate
 from .python_plant import Plant, PythonStepper
 from .stepper import OK, PlantStepper, Records, RunTables, Status
 
-__all__ = ["ContactRun", "ContactStepper", "DEFAULT_CONTACT_STEP", "DROP_TICKS", "SIGNALS", "auto_contact_step"]
+__all__ = [
+    "ContactRun",
+    "ContactStepper",
+    "DEFAULT_CONTACT_STEP",
+    "DROP_TICKS",
+    "EULER_BUDGET",
+    "SIGNALS",
+    "auto_contact_step",
+]
 
 #: The contact plant's longest step [s] unless the scenario gives one (our
-#: choice: within 1 % of the RK4 plant's tracking errors on the paper's robot).
-DEFAULT_CONTACT_STEP = 1e-4
+#: choice, measured in docs/contact.md: on the paper's scenario the joint errors
+#: while the load is carried are within 0.5 % of a 25 us step's, at half the
+#: cost of 0.1 ms).
+DEFAULT_CONTACT_STEP = 2e-4
+#: The step also keeps h * lambda_max <= EULER_BUDGET, lambda_max the plant's
+#: fastest damping rate (:func:`~.numerics.fastest_rate`): the velocity-level step
+#: is explicit in the joint damping (our choice: 2 % off the exact decay per step).
+EULER_BUDGET = 0.2
 #: The load counts as dropped after this many consecutive ticks with both
 #: contacts open or lost once released (our choice: 10 ms at 1 kHz).
 DROP_TICKS = 10
@@ -70,9 +85,12 @@ SIGNALS: dict[str, tuple[int, Any]] = {
 _STATE_INDEX = {s: i for i, s in enumerate(STATES)}
 
 
-def auto_contact_step(period: float) -> float:
-    """The largest step of at most :data:`DEFAULT_CONTACT_STEP` that divides ``period`` [s]."""
-    return period / math.ceil(period / DEFAULT_CONTACT_STEP - 1e-9)
+def auto_contact_step(period: float, rate: float = 0.0) -> float:
+    """The largest step [s] that divides ``period`` [s], of at most
+    :data:`DEFAULT_CONTACT_STEP` and, for a plant whose fastest damping rate is
+    ``rate`` [1/s], of at most ``EULER_BUDGET / rate``."""
+    limit = DEFAULT_CONTACT_STEP if rate <= 0 else min(DEFAULT_CONTACT_STEP, EULER_BUDGET / rate)
+    return period / math.ceil(period / limit - 1e-9)
 
 
 @dataclass(frozen=True)
@@ -131,7 +149,8 @@ class ContactStepper(PlantStepper):
         self.times = np.asarray(times, dtype=float)
         settings = dict(plant.contact)
         if "step" not in settings and self.times.size > 1:
-            settings["step"] = auto_contact_step(float(self.times[1] - self.times[0]))
+            rate = fastest_rate(plant.model, [plant.model.neutral() if grasp_q is None else grasp_q])[0]
+            settings["step"] = auto_contact_step(float(self.times[1] - self.times[0]), rate)
         start = float(self.times[grasp_tick]) if grasp_tick is not None else float("inf")
         self.contact = ContactPlant(plant.model, plant.grasp, grasp_start=start, grasp_q=grasp_q, **settings)  # type: ignore[arg-type]
         self.steps = 0

@@ -10,7 +10,7 @@
 //     problem) on a DelassusOperatorDense, warm-started, with PGS as the fallback
 //     (dsc_framework.physics.impulses.ImpulseSolver);
 //   * drift: a gap phi > 0 enters as phi / h, a penetration and a sticking tip's
-//     tangential offset as baumgarte * error / h.
+//     tangential offset as baumgarte * error / h, at most correction_speed.
 // The model choices are the project's (docs/contact.md). Plain C++ on Pinocchio's
 // constraint API; plant_step.cpp binds it to Python.
 #pragma once
@@ -51,7 +51,7 @@ struct ContactConstants {
   std::array<Mat3, 2> face_R;       // face frames in the box's frame (z: the outward normal)
   std::vector<Vec2> offsets;        // the patch's points in the face plane [m]
   Vec3 size = Vec3::Ones();         // the box's extent along its axes [m]
-  double mu = 0.5, baumgarte = 0.2, step = 1e-4;
+  double mu = 0.5, baumgarte = 0.2, correction_speed = 0.01, step = 1e-4;
   Vec damping;                      // B for the whole system (zeros on the box)
   std::vector<int> solvers;         // the order tried: 0 ADMM, 1 PGS
   double tolerance = 1e-7;
@@ -356,8 +356,12 @@ class ContactStep {
       for (std::size_t j = 0; j < active.size(); ++j) {
         const Vec3 &e = errors[active[j]];
         // Drift: a gap closes within the step at the latest; a penetration and the
-        // tangential error from the anchor lose the fraction baumgarte per step.
-        const Vec3 corr(k_.baumgarte * e[0] / h, k_.baumgarte * e[1] / h, (e[2] > 0 ? e[2] : k_.baumgarte * e[2]) / h);
+        // tangential error from the anchor lose the fraction baumgarte per step,
+        // at most correction_speed.
+        const double vmax = k_.correction_speed;
+        auto clipped = [vmax](double x) { return std::min(std::max(x, -vmax), vmax); };
+        const Vec3 corr(clipped(k_.baumgarte * e[0] / h), clipped(k_.baumgarte * e[1] / h),
+                        e[2] > 0 ? e[2] / h : clipped(k_.baumgarte * e[2] / h));
         for (int p = 0; p < P; ++p) g_.segment<3>(3 * (static_cast<int>(j) * P + p)) = corr;
       }
       g_.noalias() += J_ * v_free_;

@@ -636,6 +636,7 @@ class NativeContactPlant {
     c.size = copy_array(p.attr("size"), 3, "size");
     c.mu = bp::extract<double>(p.attr("mu"));
     c.baumgarte = bp::extract<double>(p.attr("baumgarte"));
+    c.correction_speed = bp::extract<double>(p.attr("correction_speed"));
     c.step = bp::extract<double>(p.attr("step"));
     c.damping = copy_array(p.attr("damping"), model.nv, "damping");
     const bp::object order = p.attr("solvers");

@@ -225,10 +225,10 @@ class ContactStep {
     double residual = 0.0;
     for (int name : k_.solvers) {
       if (name == 0) {
-        Admm &s = admm(size);
+        Admm &s = cached(admm_, size);
         ok = run(*s.solver, s.result, s.settings, delassus, g, models, datas, have_guess, stats, residual);
       } else {
-        Pgs &s = pgs(size);
+        Pgs &s = cached(pgs_, size);
         ok = run(*s.solver, s.result, s.settings, delassus, g, models, datas, have_guess, stats, residual);
       }
       have_guess = true;
@@ -290,20 +290,13 @@ class ContactStep {
   };
 
   // The solver, its result and settings for a problem of `size` rows (made once per reset).
-  Admm &admm(int size) {
-    auto it = admm_.find(size);
-    if (it == admm_.end()) {
-      it = admm_.emplace(size, std::make_unique<Admm>()).first;
-      it->second->solver = std::make_unique<pinocchio::ADMMConstraintSolver>(static_cast<std::size_t>(size));
-      configure(it->second->settings);
-    }
-    return *it->second;
-  }
-  Pgs &pgs(int size) {
-    auto it = pgs_.find(size);
-    if (it == pgs_.end()) {
-      it = pgs_.emplace(size, std::make_unique<Pgs>()).first;
-      it->second->solver = std::make_unique<pinocchio::PGSConstraintSolver>(static_cast<std::size_t>(size));
+  template <typename Entry>
+  Entry &cached(std::map<int, std::unique_ptr<Entry>> &made, int size) {
+    auto it = made.find(size);
+    if (it == made.end()) {
+      it = made.emplace(size, std::make_unique<Entry>()).first;
+      using Solver = typename decltype(it->second->solver)::element_type;
+      it->second->solver = std::make_unique<Solver>(static_cast<std::size_t>(size));
       configure(it->second->settings);
     }
     return *it->second;

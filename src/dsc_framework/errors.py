@@ -202,8 +202,8 @@ class PhysicsError(DSCError, RuntimeError):
 class SimulationDiverged(PhysicsError):
     """The simulated state became non-finite or exploded. Carries the ``time``,
     the state ``q``, ``v``, the ``reason``, and when known the ``controller``'s
-    name and the ``joint`` with the largest |velocity|; the message names them
-    and what to try (not the raw arrays)."""
+    name, the ``joint`` with the largest |velocity| and the RK4 ``substeps`` per
+    control period; the message names them and what to try (not the raw arrays)."""
 
     def __init__(
         self,
@@ -215,23 +215,40 @@ class SimulationDiverged(PhysicsError):
         controller: str | None = None,
         joint: str | None = None,
         joint_velocity: float | None = None,
+        substeps: int | None = None,
     ) -> None:
         self.q = q
         self.v = v
         self.reason = reason
         self.controller = controller
         self.joint = joint
+        self.substeps = substeps
         who = f" under controller {controller!r}" if controller else ""
         where = ""
         if joint is not None:
             speed = f" ({joint_velocity:.3g} rad/s or m/s)" if joint_velocity is not None else ""
             where = f"; fastest joint {joint!r}{speed}"
+        steps = f" with {substeps} RK4 step{'s' if substeps != 1 else ''} per control period" if substeps else ""
         super().__init__(
-            f"simulation diverged at t = {time:.6g} s{who} ({reason}){where}; try substeps = 'auto' or more "
-            "substeps (a stiff plant), smaller gains or a higher control rate (gains too high for the control "
-            "period), or a smaller disturbance",
+            f"simulation diverged at t = {time:.6g} s{who} ({reason}){where}{steps}; try smaller gains or a "
+            "higher control rate (gains too fast for the control period), a smaller disturbance, or more "
+            "substeps for a stiff plant (dsc-sim check-model shows its fastest joints)",
             time,
         )
+
+
+class ControllerFailed(DSCError, RuntimeError):
+    """A controller's code failed in the middle of a run: it raised, or returned
+    a torque or acceleration of the wrong type, shape or a non-finite value.
+    Carries the ``controller``'s name, the ``time`` [s] and ``tick`` it happened
+    at, and the ``reason`` (what it raised or returned, shortened)."""
+
+    def __init__(self, controller: str, time: float, tick: int, reason: str) -> None:
+        self.controller = controller
+        self.time = time
+        self.tick = tick
+        self.reason = reason
+        super().__init__(f"controller {controller!r} failed at t = {time:.6g} s (tick {tick}): {reason}")
 
 
 class GraspUnbounded(PhysicsError):
@@ -286,3 +303,17 @@ class GraspWarning(UserWarning):
 
 class TorqueLimitWarning(UserWarning):
     """The torque limits cannot hold the robot along its reference, or a run saturated."""
+
+
+class RunFailedWarning(UserWarning):
+    """A run stopped early (it diverged, its controller failed, or the plant's
+    solve did): a result, kept with the others; the message says why."""
+
+
+class TrackingLostWarning(UserWarning):
+    """A run lost its track (:func:`dsc_framework.results.metrics.tracking_lost`):
+    carries ``where`` (the time, tick, joint or frame, error and bound)."""
+
+    def __init__(self, message: str, where: dict[str, object]) -> None:
+        self.where = where
+        super().__init__(message)

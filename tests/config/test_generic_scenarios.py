@@ -595,9 +595,15 @@ def test_the_robot_examples_track_with_every_controller_at_default_numerics(name
 def test_the_xarm7_needs_the_substeps_auto_chooses() -> None:
     from dsc_framework.errors import SimulationDiverged
 
+    from dsc_framework.errors import RunFailedWarning
+
     scn = load_scenario(EXAMPLES / "xarm7_reach.toml").with_options(simulation={"duration": 0.05, "substeps": 1})
+    prepared = prepare(scn)
     with pytest.raises(SimulationDiverged):
-        run(prepare(scn), "ctc")
+        run(prepared, "ctc", on_failure="raise")
+    with pytest.warns(RunFailedWarning, match="diverged .* with 1 RK4 step per control period"):
+        r = run(prepared, "ctc")
+    assert r.success is False and r.meta["failure"]["kind"] == "diverged"
 
 
 @needs_erd

@@ -168,7 +168,7 @@ def test_divergence_stops_with_time_and_state(paper) -> None:
     ctrl = HeldTorque(robot, 1e-3, np.array([1e9, 0, 0, 0]))
     with pytest.raises(SimulationDiverged, match=r"diverged at t = 0\.00\d+ s under controller .*fastest joint .*try"):
         simulate(Plant(robot), ctrl, ref, np.zeros(4), np.zeros(4), max_velocity=100.0)
-    r = simulate(Plant(robot), ctrl, ref, np.zeros(4), np.zeros(4), max_velocity=100.0, on_divergence="return")
+    r = simulate(Plant(robot), ctrl, ref, np.zeros(4), np.zeros(4), max_velocity=100.0, on_failure="return")
     assert r.success is False and r.message.startswith("simulation diverged at t = ")
     assert r.meta["success"] is False and r.meta["message"] == r.message
     assert r.t.size < n

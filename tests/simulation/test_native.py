@@ -17,7 +17,7 @@ import pytest
 from dsc_framework import InputError, RobotModel, SimulationDiverged
 from dsc_framework.config import LoadSection, PlantSection, ReferenceSection, Scenario, SimulationSection, prepare, run
 from dsc_framework.control import make_controller
-from dsc_framework.errors import GraspUnbounded
+from dsc_framework.errors import GraspUnbounded, RunFailedWarning
 from dsc_framework.physics.disturbance import MultiSine
 from dsc_framework.physics.grasp import FrictionGrasp
 from dsc_framework.simulation import Plant, RunReference, native, simulate, tick_times
@@ -98,11 +98,17 @@ def test_unbounded_squeeze_same_error(module) -> None:
             load=LoadSection(safety=1.6),
         )
     )
-    errors = []
+    errors, kept = [], []
     for engine in ("python", "native"):
         with pytest.raises(GraspUnbounded, match="no bounded squeeze force") as err:
-            run(p, "dsc", engine=engine)
+            run(p, "dsc", engine=engine, on_failure="raise")
         errors.append(err.value)
+        with pytest.warns(RunFailedWarning, match="no bounded squeeze force"):
+            kept.append(run(p, "dsc", engine=engine))  # the default: the failure is a result
+    for r, e in zip(kept, errors, strict=True):
+        assert r.success is False and r.message == str(e)
+        assert r.meta["failure"]["kind"] == "physics" and r.meta["failure"]["time"] == e.time
+        assert r.t[-1] < e.time  # truncated before the failing period
     a, b = errors
     assert str(a) == str(b) and a.time == b.time and a.time is not None and a.time >= 2.0  # while held
     assert a.loop_gain == pytest.approx(b.loop_gain, rel=1e-9) and a.loop_gain >= 1.0
@@ -176,7 +182,7 @@ def test_divergence_same(module, paper_robot: RobotModel) -> None:
             np.zeros(4),
             np.zeros(4),
             max_velocity=100.0,
-            on_divergence="return",
+            on_failure="return",
             engine=engine,
         )
         out.append(r)

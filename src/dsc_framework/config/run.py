@@ -3,14 +3,16 @@ plant the scenario's ``[plant]`` section (or a sweep run) perturbs."""
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import asdict
 from typing import Any
 
 from ..control import Controller
-from ..errors import SettingError
+from ..errors import RunFailedWarning, SettingError, TrackingLostWarning
 from ..model.robot import RobotModel
 from ..physics.grasp import FrictionGrasp
 from ..physics.perturb import perturb_load, perturbed_model
+from ..results.metrics import tracking_lost
 from ..results.result import SimulationResult
 from ..simulation.loop import Plant, simulate
 from .build import build_controller, build_disturbance, check_plant, scenario_error
@@ -49,7 +51,7 @@ def run(
     controller: str | Controller,
     *,
     plant: PlantSection | None = None,
-    on_divergence: str = "raise",
+    on_failure: str = "return",
     progress: Any = None,
     engine: str | None = None,
 ) -> SimulationResult:
@@ -60,11 +62,20 @@ def run(
     the plant's model mismatch (default: the scenario's ``[plant]``); the
     controller always uses the nominal model and load. ``engine``: as
     :func:`dsc_framework.simulation.simulate` ("auto", "native", "python").
+
+    A run that fails (it diverged, the controller raised or returned a bad
+    torque, the plant's solve failed) is a result: with ``on_failure =
+    "return"`` (the default) it comes back truncated, ``success = False``, its
+    ``message`` and ``meta["failure"]``, and one :class:`RunFailedWarning` says
+    so; ``"raise"`` raises the failure instead. A run that loses its track
+    (:func:`~dsc_framework.results.metrics.tracking_lost` with the scenario's
+    ``[metrics]`` bounds, kept in ``meta["tracking_bounds"]``) warns once
+    (:class:`TrackingLostWarning`).
     """
     scn = prepared.scenario
     model = prepared.model
     if isinstance(controller, str):
-        ctrl = build_controller(scn, controller, model)
+        ctrl = build_controller(scn, controller, model.copy())  # its own model: it cannot change the plant's
     elif isinstance(controller, Controller):
         ctrl = controller
     else:
@@ -92,12 +103,17 @@ def run(
     robot_meta: dict[str, Any] = {"urdf": prepared.urdf_text}
     if prepared.locked:
         robot_meta["locked"] = {k: v.tolist() for k, v in prepared.locked.items()}
-    meta: dict[str, Any] = {"scenario": scn.to_dict(), "disturbance": disturbance.describe(), "robot": robot_meta}
+    meta: dict[str, Any] = {
+        "scenario": scn.to_dict(),
+        "disturbance": disturbance.describe(),
+        "robot": robot_meta,
+        "tracking_bounds": scn.metrics.tracking_bounds(),
+    }
     if plant is not None:
         meta["plant"] = plain(asdict(plant))
     if prepared.torque_limit is not None:
         meta["torque_limit_Nm"] = prepared.torque_limit.tolist()
-    return simulate(
+    result = simulate(
         sim_plant,
         ctrl,
         prepared.reference,
@@ -105,9 +121,35 @@ def run(
         prepared.v0,
         tool_frames=list(scn.robot.tool_frames),
         substeps=substeps,
-        on_divergence=on_divergence,
+        on_failure=on_failure,
         meta=meta,
         progress=progress,
         expected_grasp=prepared.grasp,
         engine=engine,
     )
+    _tell_outcome(result)
+    return result
+
+
+def _tell_outcome(result: SimulationResult) -> None:
+    """One warning when a run failed or lost its track."""
+    if not result.success:
+        warnings.warn(RunFailedWarning(result.message), stacklevel=3)
+        return
+    lost = tracking_lost(result, **_bound_arguments(result))
+    if lost:
+        where = f"joint {lost['joint']!r}" if "joint" in lost else f"tool frame {lost['frame']!r}"
+        unit, scale = ("rad", 1.0) if "joint" in lost else ("mm", 1e3)
+        warnings.warn(
+            TrackingLostWarning(
+                f"lost the track at t = {lost['time']:.3f} s: {where} is {scale * lost['error']:.4g} {unit} off its "
+                f"reference (bound {scale * lost['bound']:.4g} {unit}; [metrics] lost_joint_error, lost_tip_error)",
+                lost,
+            ),
+            stacklevel=3,
+        )
+
+
+def _bound_arguments(result: SimulationResult) -> dict[str, float]:
+    b = result.meta["tracking_bounds"]
+    return {"joint_bound": b["joint_error_rad"], "tip_bound": b["tip_error_m"]}

@@ -21,6 +21,7 @@ from ..model.description import PAPER_ROBOT
 from ..physics.disturbance import DISTURBANCES
 from ..physics.perturb import FACTOR_FIELDS, Perturbation
 from ..references import REFERENCE_KINDS, joint_space_reference, task_reference
+from ..results.metrics import LOST_JOINT_ERROR, LOST_TIP_ERROR
 from ..simulation.loop import PLANT_LOAD_MODES
 from . import checks
 from .contact import ContactSection
@@ -438,12 +439,23 @@ class PlantSection:
 @dataclass(frozen=True)
 class MetricsSection:
     """``[metrics]``: ``transient`` [s], the initial window left out of the
-    "after_transient" figures (our choice: 0.2)."""
+    "after_transient" figures (our choice: 0.2); ``lost_joint_error`` [rad] and
+    ``lost_tip_error`` [m], how far a joint's or a tool frame's error may grow
+    beyond its first-tick value before the run counts as having lost its track
+    (:func:`dsc_framework.results.metrics.tracking_lost`; our choice: 0.2 rad, 10 cm)."""
 
     transient: float = 0.2
+    lost_joint_error: float = LOST_JOINT_ERROR
+    lost_tip_error: float = LOST_TIP_ERROR
 
     def __post_init__(self) -> None:
         checks.number(self.transient, ("metrics", "transient"), low=0.0)
+        checks.number(self.lost_joint_error, ("metrics", "lost_joint_error"), low=0.0, strict=True)
+        checks.number(self.lost_tip_error, ("metrics", "lost_tip_error"), low=0.0, strict=True)
+
+    def tracking_bounds(self) -> dict[str, float]:
+        """The bounds as a run's ``meta["tracking_bounds"]`` holds them."""
+        return {"joint_error_rad": float(self.lost_joint_error), "tip_error_m": float(self.lost_tip_error)}
 
 
 #: The sections of a scenario file, by table name.

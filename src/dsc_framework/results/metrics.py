@@ -19,14 +19,18 @@ start the transient is the filter's and the controllers' first reaction).
 * with the contact plant (the load a body): the load's largest slip against the
   contact points [m], the deepest contact violation [m], and when the load was
   dropped (None: never)
+* the run's outcome: "tracked", "lost" (:func:`tracking_lost`: a joint's or a
+  tool frame's error grew past a bound), "diverged" or "failed" (the run
+  stopped early: ``meta["failure"]``)
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
+from ..errors import InputError
 from .result import SimulationResult
 
 __all__ = [
@@ -49,12 +53,23 @@ __all__ = [
     "max_orientation_error",
     "rms_orientation_error",
     "max_tip_error_per_frame",
+    "tracking_lost",
+    "outcome",
+    "LOST_JOINT_ERROR",
+    "LOST_TIP_ERROR",
     "summary",
 ]
 
 #: The load's slip is measured from this long after the grasp start [s] (our
 #: choice: the contacts close and the support lets go within it).
 SETTLE_TIME = 0.05
+#: Tracking is lost when a joint's |error| grows this much [rad] beyond its
+#: error at the first tick (our choice: 0.2 rad, about 11 degrees, forty times
+#: the paper's DSC error on its own scenario; ``[metrics] lost_joint_error``).
+LOST_JOINT_ERROR = 0.2
+#: ... or a tool frame's distance from its reference grows this much [m]
+#: beyond its first-tick distance (our choice: 10 cm, the 0.2 rad at half a metre; ``[metrics] lost_tip_error``).
+LOST_TIP_ERROR = 0.1
 
 
 def _mask(result: SimulationResult, after: float) -> np.ndarray:
@@ -212,8 +227,70 @@ def load_dropped(result: SimulationResult, ticks: int = 10) -> float | None:
     return None
 
 
+def tracking_lost(
+    result: SimulationResult, joint_bound: float = LOST_JOINT_ERROR, tip_bound: float = LOST_TIP_ERROR
+) -> dict[str, Any] | Literal[False]:
+    """Where the run lost its track, or False.
+
+    Lost at the first tick at which a joint's |q - q_ref| exceeds its value at
+    the first tick by more than ``joint_bound`` [rad], or a tool frame's
+    distance from its reference exceeds its first-tick distance by more than
+    ``tip_bound`` [m] (our rule: relative to the start, so that a run that starts
+    off its reference and converges is not lost; a run that stays off is not
+    lost either, its errors say so). Returns ``{"time": t [s], "tick": k,
+    "joint": name}`` (or ``"frame"``), with the ``"error"`` and the ``"bound"``
+    it passed (the first-tick error plus the bound), or False."""
+    for name, value in (("joint_bound", joint_bound), ("tip_bound", tip_bound)):
+        if not (isinstance(value, (int, float)) and value > 0):
+            raise InputError(f"tracking_lost: {name} must be a number > 0, got {value!r}", key=name, value=value)
+    found: list[tuple[int, dict[str, Any]]] = []
+    e = np.abs(joint_error(result))
+    if e.size:
+        over = e > e[0] + joint_bound
+        if over.any():
+            k = int(np.flatnonzero(over.any(axis=1))[0])  # the first tick; at it, the joint furthest past its bound
+            j = int(np.argmax(np.where(over[k], e[k] - e[0], -np.inf)))
+            names = list(result.meta.get("robot", {}).get("joint_names", []))
+            joint = names[j] if len(names) == e.shape[1] else f"v[{j}]"
+            found.append((k, {"joint": joint, "error": float(e[k, j]), "bound": float(e[0, j] + joint_bound)}))
+    tip = result.tip_error
+    if tip.size and np.any(np.isfinite(tip)):
+        start = np.nan_to_num(tip[0], nan=0.0)
+        over = np.nan_to_num(tip, nan=-np.inf) > start + tip_bound
+        if over.any():
+            k = int(np.flatnonzero(over.any(axis=1))[0])
+            i = int(np.flatnonzero(over[k])[0])
+            frames = result.tool_frames
+            frame = frames[i] if i < len(frames) else f"frame {i}"
+            found.append((k, {"frame": frame, "error": float(tip[k, i]), "bound": float(start[i] + tip_bound)}))
+    if not found:
+        return False
+    k, where = min(found, key=lambda item: item[0])
+    return {"time": float(result.t[k]), "tick": k, **where}
+
+
+def outcome(result: SimulationResult, lost: dict[str, Any] | Literal[False] | None = None) -> str:
+    """The run's outcome: "diverged" or "failed" (it stopped early: ``meta["failure"]``'s
+    kind "diverged", or a controller's or the plant's failure), "lost"
+    (``lost``, default :func:`tracking_lost` with the run's bounds), or "tracked"."""
+    if not result.success:
+        failure = result.meta.get("failure") or {}
+        return "diverged" if failure.get("kind", "diverged") == "diverged" else "failed"
+    if lost is None:
+        lost = tracking_lost(result, *_bounds(result))
+    return "lost" if lost else "tracked"
+
+
+def _bounds(result: SimulationResult) -> tuple[float, float]:
+    """The lost-tracking bounds a run was made with (``meta["tracking_bounds"]``), else the defaults."""
+    b = result.meta.get("tracking_bounds") or {}
+    return float(b.get("joint_error_rad", LOST_JOINT_ERROR)), float(b.get("tip_error_m", LOST_TIP_ERROR))
+
+
 def summary(result: SimulationResult, transient: float = 0.2) -> dict[str, Any]:
-    """The figures of metrics.json for one run, over the whole run and after ``transient`` [s]."""
+    """The figures of metrics.json for one run, over the whole run and after
+    ``transient`` [s], and its outcome (``"outcome"``, ``"tracking_lost"`` with
+    the bounds of ``meta["tracking_bounds"]`` or the defaults, ``"failure"``)."""
 
     def figures(after: float) -> dict[str, Any]:
         out = {
@@ -241,6 +318,10 @@ def summary(result: SimulationResult, transient: float = 0.2) -> dict[str, Any]:
         out["max_load_slip_m"] = max_load_slip(result)
         out["max_contact_violation_m"] = max_contact_violation(result)
         out["load_dropped"] = load_dropped(result)
+    lost = tracking_lost(result, *_bounds(result)) if result.success else False
+    out["outcome"] = outcome(result, lost)
+    out["tracking_lost"] = lost
+    out["failure"] = result.meta.get("failure")
     out["wall_time_s"] = float(result.meta.get("wall_time_s", float("nan")))
     # A run shorter than the window: the window shrinks to leave the last half of the run (reported).
     window = transient if transient < float(result.t[-1]) else 0.5 * float(result.t[-1])

@@ -25,7 +25,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..control import Controller
-from ..errors import InputError, SimulationDiverged
+from ..errors import ControllerFailed, DSCError, InputError, PhysicsError, SimulationDiverged
 from ..physics.grasp import FrictionGrasp
 from ..results.result import SimulationResult
 from .contact_stepper import ContactStepper
@@ -73,7 +73,7 @@ def simulate(
     tool_frames: list[str] | None = None,
     substeps: int = 1,
     max_velocity: float = 1.0e4,
-    on_divergence: str = "raise",
+    on_failure: str = "raise",
     meta: dict[str, Any] | None = None,
     progress: Callable[[int, int], None] | None = None,
     expected_grasp: FrictionGrasp | None = None,
@@ -87,13 +87,30 @@ def simulate(
     configuration manifold for nq != nv). The disturbance is evaluated at each
     stage's time; the grasp flag and reference load acceleration are the tick's.
 
+    The loop's stages, in order (each a function of this module):
+
+    1. :func:`_set_up` — the inputs checked, the engine chosen, the controller's
+       expected load wrenches and everything the plant reads tabulated, the
+       plant stepper made (:class:`_Run`);
+    2. :func:`_controller_law` — the controller's call per tick: its torque, or
+       its outer law through the compiled inverse dynamics; its output checked;
+    3. :func:`_tick_loop` — per tick: the divergence test, the controller, its
+       ``advance`` and ``lyapunov``, the saturation, the plant's period; a
+       failure ends the ticks (:class:`_End`), it does not escape them;
+    4. :func:`_result` — the recorded rows up to the failure (if any) as a
+       :class:`SimulationResult`, its outcome in ``meta``.
+
     The controller contract: per tick ``torque_unchecked(q, v, q_ref, v_ref,
     a_ref, wrench_items)`` (or, for a controller whose ``compiled_inverse_dynamics``
     is true — by default one that keeps :meth:`Controller.torque_unchecked` —
     its ``outer_law`` through the compiled inverse dynamics, native engine
     only), then ``advance(q, v, q_ref, v_ref, a_ref)`` if the controller has it
     (its state update for the next tick), then ``lyapunov()`` (V of this tick,
-    which a controller may compute in ``advance``).
+    which a controller may compute in ``advance``). The arrays it receives are
+    read-only views (a controller cannot move the plant or the reference); a
+    torque or acceleration that is not ``nv`` finite numbers, or an exception
+    (``SystemExit`` included) raised by its code, ends the run as a
+    :class:`~dsc_framework.errors.ControllerFailed` naming the controller and the tick.
 
     Args:
         plant, controller: the two sides.
@@ -102,10 +119,12 @@ def simulate(
         tool_frames: frames whose positions are recorded (default: the grasp's).
         substeps: RK4 steps per control period (>= 1).
         max_velocity: |v| (Euclidean norm) [rad/s or m/s] above which the run has diverged.
-        on_divergence: "raise" (:class:`SimulationDiverged`) or "return" (a
-            truncated result with ``success = False`` and the ``message``, also
-            in ``meta``). A grasp failure mid-run always raises
-            (:class:`GraspUnbounded`, :class:`GraspSingular`, with the time of the tick).
+        on_failure: what a failed run does: "raise" its exception
+            (:class:`SimulationDiverged`, :class:`ControllerFailed`, a
+            :class:`PhysicsError` of the plant such as :class:`GraspUnbounded`),
+            or "return" the result truncated before the failing tick with
+            ``success = False``, the ``message``, and ``meta["failure"]``
+            (``{"kind": "diverged" | "controller" | "physics", "time", "tick", "message"}``).
         meta: extra settings stored in the result.
         progress: called as ``progress(k, N)`` every few hundred ticks.
         expected_grasp: the grasp the controller assumes for its feed-forward
@@ -114,13 +133,76 @@ def simulate(
             or "python" (:mod:`dsc_framework.simulation.python_plant`); None: ``$DSC_FRAMEWORK_ENGINE`` or
             "auto". The result's ``meta["engine"]`` says which one ran.
     """
+    if on_failure not in ("raise", "return"):
+        raise InputError(
+            f"on_failure must be 'raise' or 'return', got {on_failure!r}",
+            key="on_failure",
+            value=on_failure,
+            valid=["raise", "return"],
+        )
+    run = _set_up(plant, controller, reference, q0, v0, tool_frames, substeps, expected_grasp, engine)
+    law, release = _controller_law(run, controller)
+    try:
+        end = _tick_loop(run, controller, law, max_velocity, progress)
+    finally:
+        run.stepper.close()
+        release()
+    if end.failure is not None and on_failure == "raise":
+        raise end.failure
+    return _result(run, controller, end, meta)
+
+
+@dataclass
+class _Run:
+    """Stage 1's product: what the ticks read and write."""
+
+    plant: Plant
+    reference: RunReference
+    model: Any  # the plant's RobotModel
+    frames: list[str]
+    t: np.ndarray  # tick times [s], (N,)
+    substeps: int
+    engine: str
+    module: Any  # the compiled module, or None (the Python engine)
+    hat: list[Any]  # per tick: the controller's expected load wrenches ((frame id, force), ...)
+    hat_fids: tuple[int, int] | None
+    tables: RunTables
+    stepper: PlantStepper
+    records: Any  # the stepper's Records
+    W: np.ndarray  # the disturbance at the ticks, (N, nv)
+    V: np.ndarray  # the controller's Lyapunov function per tick, (N,)
+    u: np.ndarray | None  # the applied (clipped) torque per tick, with torque limits
+    signals: dict[str, np.ndarray]  # the controller's recorded signals
+
+
+@dataclass(frozen=True)
+class _End:
+    """Stage 3's product: how many ticks were completed and why the run stopped early."""
+
+    ticks: int
+    failure: DSCError | None
+    kind: str = ""
+    wall: float = 0.0
+
+
+def _set_up(
+    plant: Plant,
+    controller: Controller,
+    reference: RunReference,
+    q0: np.ndarray,
+    v0: np.ndarray,
+    tool_frames: list[str] | None,
+    substeps: int,
+    expected_grasp: FrictionGrasp | None,
+    engine: str | None,
+) -> _Run:
+    """Stage 1: check the inputs, choose the engine, tabulate the controller's
+    expected load wrenches and what the plant reads, make the stepper."""
     model = plant.model
     q0 = model.check_q(q0).copy()
     v0 = model.check_v(v0, "v0").copy()
-    if int(substeps) < 1:
-        raise InputError(f"substeps must be an integer >= 1, got {substeps!r}")
-    if on_divergence not in ("raise", "return"):
-        raise InputError(f"on_divergence must be 'raise' or 'return', got {on_divergence!r}")
+    if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or int(substeps) < 1:
+        raise InputError(f"substeps must be an integer >= 1, got {substeps!r}", key="substeps", value=substeps)
     grasp = plant.grasp
     frames = list(tool_frames) if tool_frames is not None else (list(grasp.frames) if grasp else [])
     fids = [model.frame_id(f) for f in frames]
@@ -128,7 +210,6 @@ def simulate(
     N = t_ticks.size
     if N < 2:
         raise InputError("a run needs at least two control ticks")
-    nq, nv, F = model.nq, model.nv, len(frames)
     engine_name, module = resolve_engine(engine)
 
     # Expected load wrenches for the controller, from the reference load
@@ -145,7 +226,7 @@ def simulate(
         hat_table[held_ticks] = table[:, :, :3]
         for i, kk in enumerate(held_ticks.tolist()):
             hat[kk] = ((c0, table[i, 0]), (c1, table[i, 1]))
-    tables = _tables(plant, reference, substeps, fids, hat_table, hat)
+    tables = _tables(plant, reference, int(substeps), fids, hat_table, hat)
     stepper: PlantStepper
     if plant.load == "contact" and grasp is not None:
         held_ticks = np.flatnonzero(reference.grasp)
@@ -153,109 +234,236 @@ def simulate(
         stepper = ContactStepper(plant, k_grasp, None if k_grasp is None else reference.q[k_grasp], t_ticks, module)
     else:
         stepper = PythonStepper(plant) if module is None else NativeStepper(plant, module)
+    W = np.zeros((N, model.nv))
+    W[:-1], W[-1] = tables.W[:, 0], tables.W_last
+    records = stepper.reset(q0, v0, tables)
+    return _Run(
+        plant=plant,
+        reference=reference,
+        model=model,
+        frames=frames,
+        t=t_ticks,
+        substeps=int(substeps),
+        engine=engine_name,
+        module=module,
+        hat=hat,
+        hat_fids=hat_fids,
+        tables=tables,
+        stepper=stepper,
+        records=records,
+        W=W,
+        V=np.full(N, np.nan),
+        u=np.zeros((N, model.nv)) if plant.torque_limit is not None else None,
+        signals={},
+    )
 
-    rec_w = np.zeros((N, nv))
-    rec_w[:-1], rec_w[-1] = tables.W[:, 0], tables.W_last
-    rec_V = np.full(N, np.nan)
-    rec_u = np.zeros((N, nv)) if plant.torque_limit is not None else None  # the applied (clipped) torque
-    ref_q, ref_v, ref_a = reference.q, reference.v, reference.a
-    limit = plant.torque_limit
-    max_v2 = max_velocity * max_velocity
-    message = ""
-    k_done: int = N
-    controller.reset()
-    rec = stepper.reset(q0, v0, tables)
-    rec_q, rec_v, rec_tau = rec.q, rec.v, rec.tau
-    # A controller that composes outer law + the shared inverse dynamics gets
-    # the inverse dynamics compiled too (on its own model), if it says so.
-    idyn = None
+
+class _BadOutput(Exception):
+    """A controller returned something that is not a torque or acceleration (the message says what)."""
+
+
+def _checked(x: Any, nv: int, what: str) -> np.ndarray:
+    """``x`` as nv finite float64 numbers, else :class:`_BadOutput` saying what it was.
+    (The common case, a float64 array of shape (nv,), costs one dot product.)"""
+    if type(x) is not np.ndarray or x.dtype != np.float64 or x.shape != (nv,):
+        try:
+            arr = np.asarray(x, dtype=float)
+        except (TypeError, ValueError):
+            raise _BadOutput(f"its {what} is {_short(x)}, not {nv} numbers") from None
+        if arr.shape != (nv,):
+            shape = "a scalar" if arr.ndim == 0 else f"shape {arr.shape}"
+            raise _BadOutput(f"its {what} has {shape}, not ({nv},): {_short(x)}")
+        x = arr
+    if not math.isfinite(x.dot(x)) and not np.all(np.isfinite(x)):
+        bad = int(np.flatnonzero(~np.isfinite(x))[0])
+        raise _BadOutput(f"its {what} is not finite ({float(x[bad])!r} at index {bad}): the controller returned it")
+    return x
+
+
+def _short(x: Any, limit: int = 60) -> str:
+    """A value's repr, cut to ``limit`` characters for a one-line message."""
+    return _cut(repr(x) if not isinstance(x, np.ndarray) else np.array2string(x, threshold=6, precision=4), limit)
+
+
+def _cut(text: str, limit: int) -> str:
+    """``text`` on one line, cut to ``limit`` characters."""
+    text = " ".join(text.split())
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _controller_law(run: _Run, controller: Controller) -> tuple[Callable[..., np.ndarray], Callable[[], None]]:
+    """Stage 2: the controller's call of one tick, ``law(k, q, v, q_ref, v_ref,
+    a_ref) -> tau`` (written into the records' torque row k), and what releases it.
+
+    A controller that composes outer law + the shared inverse dynamics gets the
+    inverse dynamics compiled (on its own model) on the native engine, if it
+    says so (``compiled_inverse_dynamics``)."""
+    nv = run.model.nv
+    rec_tau = run.records.tau
     composes = type(controller).torque_unchecked is Controller.torque_unchecked
-    if module is not None and getattr(controller, "compiled_inverse_dynamics", composes):
-        idyn = NativeInverseDynamics(controller.model, hat_fids, module)
-        idyn.bind(tables, rec)
-    torque, lyapunov, advance = controller.torque_unchecked, controller.lyapunov, stepper.advance
+    if run.module is not None and getattr(controller, "compiled_inverse_dynamics", composes):
+        idyn = NativeInverseDynamics(controller.model, run.hat_fids, run.module)
+        idyn.bind(run.tables, run.records)
+        outer, torque = controller.outer_law, idyn.torque
+
+        def compiled(
+            k: int, q: np.ndarray, v: np.ndarray, qr: np.ndarray, vr: np.ndarray, ar: np.ndarray
+        ) -> np.ndarray:
+            torque(k, q, v, _checked(outer(q, v, qr, vr, ar), nv, "acceleration (outer_law)"))
+            return rec_tau[k]
+
+        return compiled, idyn.close
+    hat = run.hat
+    if composes:  # the same outer law through the same inverse dynamics, in Python
+        outer, inverse_dynamics = controller.outer_law, controller.model.inverse_dynamics_unchecked
+
+        def composed(
+            k: int, q: np.ndarray, v: np.ndarray, qr: np.ndarray, vr: np.ndarray, ar: np.ndarray
+        ) -> np.ndarray:
+            a = _checked(outer(q, v, qr, vr, ar), nv, "acceleration (outer_law)")
+            tau = rec_tau[k] = _checked(inverse_dynamics(q, v, a, hat[k]), nv, "torque")
+            return tau
+
+        return composed, lambda: None
+    own_torque = controller.torque_unchecked
+
+    def python(k: int, q: np.ndarray, v: np.ndarray, qr: np.ndarray, vr: np.ndarray, ar: np.ndarray) -> np.ndarray:
+        tau = rec_tau[k] = _checked(own_torque(q, v, qr, vr, ar, hat[k]), nv, "torque")
+        return tau
+
+    return python, lambda: None
+
+
+def _read_only(x: np.ndarray) -> np.ndarray:
+    """A read-only view of ``x`` (its rows are read-only views too)."""
+    view = x.view()
+    view.flags.writeable = False
+    return view
+
+
+def _tick_loop(
+    run: _Run,
+    controller: Controller,
+    law: Callable[..., np.ndarray],
+    max_velocity: float,
+    progress: Callable[[int, int], None] | None,
+) -> _End:
+    """Stage 3: the ticks. Returns how many were completed and the failure that
+    stopped them (None: all of them): a divergence of the state, a controller's
+    failure (an exception or a bad output), or the plant's (a grasp without a
+    bounded solution, a contact solve that does not converge)."""
+    rec = run.records
+    rec_q, rec_v = _read_only(rec.q), _read_only(rec.v)
+    ref_q, ref_v, ref_a = (_read_only(np.asarray(x)) for x in (run.reference.q, run.reference.v, run.reference.a))
+    rec_V, rec_u, limit = run.V, run.u, run.plant.torque_limit
+    t_ticks, N = run.t, run.t.size
+    max_v2 = max_velocity * max_velocity
+    lyapunov, step = controller.lyapunov, run.stepper.advance
     advance_controller = getattr(controller, "advance", None)
     signals = getattr(controller, "signals", None)
-    rec_signals: dict[str, np.ndarray] = {}
+    controller.reset()
     wall0 = _time.perf_counter()
-    try:
-        for k in range(N):
-            q, v = rec_q[k], rec_v[k]
-            # Divergence (of the step that led here): a non-finite state or |v| (Euclidean)
-            # above the limit; q . q < inf fails for inf and NaN alike.
-            if k and not (v.dot(v) < max_v2 and q.dot(q) < math.inf):
-                finite = math.isfinite(float(v.dot(v))) and math.isfinite(float(q.dot(q)))
-                reason = f"|v| > {max_velocity:g}" if finite else "non-finite state"
-                fast = int(np.nanargmax(np.abs(np.nan_to_num(v, nan=np.inf)))) if v.size else 0
-                error = SimulationDiverged(
-                    float(t_ticks[k]),
-                    q.copy(),
-                    v.copy(),
-                    reason,
-                    controller=controller.name,
-                    joint=velocity_joint_names(model)[fast] if v.size else None,
-                    joint_velocity=float(v[fast]) if v.size else None,
-                )
-                if on_divergence == "raise":
-                    raise error
-                message, k_done = str(error), k
-                break
-            if idyn is not None:
-                idyn.torque(k, q, v, np.asarray(controller.outer_law(q, v, ref_q[k], ref_v[k], ref_a[k]), dtype=float))
-                tau = rec_tau[k]
-            else:
-                tau = torque(q, v, ref_q[k], ref_v[k], ref_a[k], hat[k])
-                rec_tau[k] = tau
+    k = 0
+    for k in range(N):
+        q, v = rec_q[k], rec_v[k]
+        # Divergence (of the step that led here): a non-finite state or |v| (Euclidean)
+        # above the limit; q . q < inf fails for inf and NaN alike.
+        if k and not (v.dot(v) < max_v2 and q.dot(q) < math.inf):
+            return _End(k, _diverged(run, controller, k, max_velocity), "diverged", _time.perf_counter() - wall0)
+        qr, vr, ar = ref_q[k], ref_v[k], ref_a[k]
+        try:
+            tau = law(k, q, v, qr, vr, ar)
             if advance_controller is not None:
-                advance_controller(q, v, ref_q[k], ref_v[k], ref_a[k])
+                advance_controller(q, v, qr, vr, ar)
             rec_V[k] = lyapunov()
             if signals is not None:
-                signals = _record_signals(signals, rec_signals, k, N)
-            if limit is None:
-                u = np.asarray(tau, dtype=float)
-            else:
-                u = rec_u[k] = np.clip(tau, -limit, limit)  # type: ignore[index]
-            status = advance(k, u)
-            if status.code:
-                raise status.error(grasp, float(t_ticks[k]))
-            if progress is not None and k % 200 == 0:
-                progress(k, N)
-    finally:
-        stepper.close()
-        if idyn is not None:
-            idyn.close()
-    wall = _time.perf_counter() - wall0
+                signals = _record_signals(signals, run.signals, k, N)
+        except _BadOutput as exc:
+            failed = ControllerFailed(controller.name, float(t_ticks[k]), k, str(exc))
+            return _End(k, failed, "controller", _time.perf_counter() - wall0)
+        except (Exception, SystemExit) as exc:  # the controller's own code raised
+            what = f"it raised {type(exc).__name__}: {_cut(str(exc), 120) or '(no message)'}"
+            failed = ControllerFailed(controller.name, float(t_ticks[k]), k, what)
+            failed.__cause__ = exc
+            return _End(k, failed, "controller", _time.perf_counter() - wall0)
+        if limit is None:
+            u = tau
+        else:
+            u = rec_u[k] = np.clip(tau, -limit, limit)  # type: ignore[index]
+        try:
+            status = step(k, u)
+        except PhysicsError as exc:  # the contact solve did not converge
+            return _End(k, exc, "physics", _time.perf_counter() - wall0)
+        if status.code:
+            return _End(k, status.error(run.plant.grasp, float(t_ticks[k])), "physics", _time.perf_counter() - wall0)
+        if progress is not None and k % 200 == 0:
+            progress(k, N)
+    return _End(N, None, "", _time.perf_counter() - wall0)
+
+
+def _diverged(run: _Run, controller: Controller, k: int, max_velocity: float) -> SimulationDiverged:
+    """The divergence found at tick k: why, and the fastest joint."""
+    q, v = run.records.q[k], run.records.v[k]
+    finite = math.isfinite(float(v.dot(v))) and math.isfinite(float(q.dot(q)))
+    reason = f"|v| > {max_velocity:g}" if finite else "non-finite state"
+    fast = int(np.nanargmax(np.abs(np.nan_to_num(v, nan=np.inf)))) if v.size else 0
+    return SimulationDiverged(
+        float(run.t[k]),
+        q.copy(),
+        v.copy(),
+        reason,
+        controller=controller.name,
+        joint=velocity_joint_names(run.model)[fast] if v.size else None,
+        joint_velocity=float(v[fast]) if v.size else None,
+        substeps=run.substeps,
+    )
+
+
+def _result(run: _Run, controller: Controller, end: _End, meta: dict[str, Any] | None) -> SimulationResult:
+    """Stage 4: the recorded rows before the failing tick (all of them without a
+    failure; at least the first) as a :class:`SimulationResult`."""
+    model, rec, frames, reference, N = run.model, run.records, run.frames, run.reference, run.t.size
+    k_done = N if end.failure is None else max(end.ticks, 1)
+    message = "" if end.failure is None else str(end.failure)
+    grasp = run.plant.grasp
     rec_tips = rec.tips
     rec_load = np.full((N, 3), np.nan)
-    plant_signals = stepper.signals()
+    plant_signals = run.stepper.signals()
     if "load_position" in plant_signals:  # the load is a body: its centre
         rec_load = plant_signals["load_position"]
     elif grasp is not None:  # the load's centre: the tips' mean while held (two tool frames), else the reference
-        held_k = tables.held != 0.0
+        held_k = run.tables.held != 0.0
         rec_load[:] = reference.load
-        if F == 2:
+        if len(frames) == 2:
             rec_load[held_k] = rec_tips[held_k].mean(axis=1)
-    if progress is not None:
-        progress(k_done, N)
-
     sl = slice(0, k_done)
+    failure = None
+    if end.failure is not None:
+        when = getattr(end.failure, "time", None)
+        failure = {
+            "kind": end.kind,
+            "time": float(run.t[end.ticks]) if when is None else float(when),
+            "tick": int(end.ticks),
+            "message": message,
+        }
     info = dict(meta or {})
     info.update(
         {
             "controller": controller.name,
             "gains": controller.describe(),
             "tool_frames": frames,
-            "substeps": int(substeps),
-            "plant_load": plant.load,
-            "engine": engine_name,
-            "success": not message,
+            "substeps": run.substeps,
+            "plant_load": run.plant.load,
+            "engine": run.engine,
+            "success": end.failure is None,
             "message": message,
-            "wall_time_s": wall,
+            "failure": failure,
+            "wall_time_s": end.wall,
             "robot": {
                 "name": model.name,
                 "joint_names": model.joint_names,
-                "nq": nq,
-                "nv": nv,
+                "nq": model.nq,
+                "nv": model.nv,
                 **(info.get("robot") or {}),
             },
         }
@@ -263,18 +471,18 @@ def simulate(
     if grasp is not None:
         info.setdefault("load", {"size": list(grasp.size), "mass": grasp.mass, "mu": grasp.mu, "safety": grasp.safety})
     q_error = None
-    if nq != nv:  # continuous or free joints: the error lives in the tangent space
+    if model.nq != model.nv:  # continuous or free joints: the error lives in the tangent space
         pm = model.model
-        q_error = np.array([pin.difference(pm, reference.q[k], rec_q[k]) for k in range(k_done)])
+        q_error = np.array([pin.difference(pm, reference.q[k], rec.q[k]) for k in range(k_done)])
     return SimulationResult(
-        t=np.array(t_ticks[sl]),
-        q=rec_q[sl],
-        v=rec_v[sl],
+        t=np.array(run.t[sl]),
+        q=rec.q[sl],
+        v=rec.v[sl],
         q_ref=np.array(reference.q[sl]),
         v_ref=np.array(reference.v[sl]),
         a_ref=np.array(reference.a[sl]),
-        tau=rec_tau[sl],
-        disturbance=rec_w[sl],
+        tau=rec.tau[sl],
+        disturbance=run.W[sl],
         tip_positions=rec_tips[sl],
         tip_references=np.array(reference.tips[sl]),
         load_position=rec_load[sl],
@@ -282,16 +490,16 @@ def simulate(
         contact_forces=rec.contact_forces[sl],
         friction_use=rec.friction_use[sl],
         grasp_active=np.array(reference.grasp[sl], dtype=bool),
-        lyapunov=rec_V[sl],
+        lyapunov=run.V[sl],
         meta=info,
         q_error=q_error,
-        success=not message,
+        success=end.failure is None,
         message=message,
         signals={
             **{n: s[sl] for n, s in plant_signals.items() if n != "load_position"},
-            **{n: s[sl] for n, s in rec_signals.items()},
-            **({"tau_applied": rec_u[sl]} if rec_u is not None else {}),
-            **_orientation_errors(model, reference, frames, rec_q[sl]),
+            **{n: s[sl] for n, s in run.signals.items()},
+            **({"tau_applied": run.u[sl]} if run.u is not None else {}),
+            **_orientation_errors(model, reference, frames, rec.q[sl]),
         },
     )
 

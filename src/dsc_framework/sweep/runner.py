@@ -40,7 +40,7 @@ def simulate_run(base: Scenario, spec: RunSpec) -> tuple[SimulationResult, Scena
         controllers={"run": (ctrl,), "settings": {ctrl: {"class": spec_class, **spec.gains}}},
         disturbance=DisturbanceSection.from_dict(spec.disturbance),
     )
-    result = run(replace(prepared, scenario=scn), ctrl, plant=spec.plant(), on_divergence="return")
+    result = run(replace(prepared, scenario=scn), ctrl, plant=spec.plant(), on_failure="return")
     return result, scn
 
 

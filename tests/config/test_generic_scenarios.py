@@ -593,9 +593,7 @@ def test_the_robot_examples_track_with_every_controller_at_default_numerics(name
 
 @needs_erd
 def test_the_xarm7_needs_the_substeps_auto_chooses() -> None:
-    from dsc_framework.errors import SimulationDiverged
-
-    from dsc_framework.errors import RunFailedWarning
+    from dsc_framework.errors import RunFailedWarning, SimulationDiverged
 
     scn = load_scenario(EXAMPLES / "xarm7_reach.toml").with_options(simulation={"duration": 0.05, "substeps": 1})
     prepared = prepare(scn)

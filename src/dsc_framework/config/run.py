@@ -54,6 +54,7 @@ def run(
     on_failure: str = "return",
     progress: Any = None,
     engine: str | None = None,
+    loop: str = "auto",
 ) -> SimulationResult:
     """Simulate one controller on a prepared scenario.
 
@@ -61,7 +62,8 @@ def run(
     name), or a :class:`Controller` built for ``prepared.model``. ``plant``:
     the plant's model mismatch (default: the scenario's ``[plant]``); the
     controller always uses the nominal model and load. ``engine``: as
-    :func:`dsc_framework.simulation.simulate` ("auto", "native", "python").
+    :func:`dsc_framework.simulation.simulate` ("auto", "native", "python");
+    ``loop``: its tick loop ("auto", "compiled", "python").
 
     A run that fails (it diverged, the controller raised or returned a bad
     torque, the plant's solve failed) is a result: with ``on_failure =
@@ -126,6 +128,7 @@ def run(
         progress=progress,
         expected_grasp=prepared.grasp,
         engine=engine,
+        loop=loop,
     )
     _tell_outcome(result)
     return result

@@ -47,7 +47,7 @@ import pinocchio as pin
 
 from ..errors import InputError
 from ..model.robot import RobotModel
-from .base import Controller, positive_gain
+from .base import Controller, NativeLaw, keeps_methods, positive_gain
 
 __all__ = ["SlotineLi", "inertial_parameters"]
 
@@ -148,3 +148,29 @@ class SlotineLi(Controller):
         """The estimates after the last advanced tick: ``theta_hat`` (10 (njoints - 1),)
         and ``load_scale`` () (load mass over the nominal one)."""
         return {"theta_hat": self.theta_hat.copy(), "load_scale": np.array(self.load_scale)}
+
+    #: The methods the compiled twin reproduces (``AdaptiveLaw`` of the native engine's controllers.hpp).
+    TWIN_METHODS: ClassVar[tuple[str, ...]] = (
+        "reset", "error", "regressor", "_terms", "torque_unchecked", "advance", "lyapunov", "signals",
+    )  # fmt: skip
+
+    def native_law(self) -> NativeLaw | None:
+        """The twin ``adaptive`` with this instance's gains and estimates (None for
+        a subclass that replaces one of :attr:`TWIN_METHODS`)."""
+        if not keeps_methods(self, SlotineLi, SlotineLi.TWIN_METHODS):
+            return None
+        parameters = {
+            "lam": self.lam,
+            "kd": self.kd,
+            "gamma": self.gamma,
+            "dt": self.dt,
+            "theta_hat": self.theta_hat,
+            "load_scale": self.load_scale,
+        }
+        return NativeLaw("adaptive", parameters, {"theta_hat": self.theta_hat.shape, "load_scale": ()})
+
+    def restore_native_state(self, state: dict[str, np.ndarray]) -> None:
+        """The estimates and V of the twin's last tick."""
+        self.theta_hat = np.asarray(state["theta_hat"], dtype=float)
+        self.load_scale = float(state["load_scale"][0])
+        self._V = float(state["V"][0])

@@ -25,6 +25,14 @@ that inverse dynamics in compiled code. A controller with its own torque law
 overrides :meth:`Controller.torque_unchecked` (:meth:`Controller.torque` is its
 checked wrapper; overriding only ``torque`` is refused, since the loop would not call it).
 
+The built-in controllers also have compiled twins of their laws (the native
+engine's ``controllers.hpp``): :meth:`Controller.native_law` returns the twin's
+kind and the instance's gains and state (a :class:`NativeLaw`), or None — the
+default, and what a built-in returns for a subclass that replaces one of the
+methods its twin reproduces (its own law then runs in Python). With a twin, the
+native engine runs the whole loop in compiled code and hands the final state
+back through :meth:`Controller.restore_native_state`.
+
 Gains are the keyword parameters of the subclass's ``__init__`` after
 ``model`` and ``dt``: their defaults there are the only copy
 (:attr:`Controller.defaults` is derived from the signature), and
@@ -35,7 +43,7 @@ from __future__ import annotations
 
 import inspect
 import math
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -43,7 +51,7 @@ import pinocchio as pin
 from ..errors import InputError
 from ..model.robot import RobotModel, Wrenches
 
-__all__ = ["Controller", "gain_defaults", "gain_names", "positive_gain"]
+__all__ = ["Controller", "NativeLaw", "gain_defaults", "gain_names", "positive_gain"]
 
 _NOT_GAINS = ("self", "model", "dt")
 
@@ -103,6 +111,33 @@ def _plain(value: Any) -> Any:
     if isinstance(value, (list, tuple)):
         return [_plain(x) for x in value]
     return value
+
+
+class NativeLaw(NamedTuple):
+    """A controller's compiled twin, as :meth:`Controller.native_law` describes it.
+
+    Attributes:
+        kind: which twin ("dsc", "smc", "ctc", "rbf_dsc", "adaptive": the classes of
+            the native engine's ``controllers.hpp``).
+        parameters: the instance's gains and its state after ``reset()``, by the
+            twin's names: numbers and float64 arrays (read once per run).
+        signals: the names and per-tick shapes of what :meth:`Controller.signals`
+            returns, in its order (the twin writes them in that order).
+    """
+
+    kind: str
+    parameters: dict[str, Any]
+    signals: dict[str, tuple[int, ...]] = {}
+
+
+def keeps_methods(controller: Controller, owner: type, names: tuple[str, ...]) -> bool:
+    """Whether ``controller`` runs ``owner``'s own code for every method in ``names``:
+    its class inherits them from ``owner`` unchanged and the instance does not
+    replace them (a twin of ``owner``'s law is then the controller's law)."""
+    cls = type(controller)
+    if not isinstance(controller, owner):
+        return False
+    return all(getattr(cls, n) is getattr(owner, n) for n in names) and not any(n in vars(controller) for n in names)
 
 
 class Controller:
@@ -235,6 +270,15 @@ class Controller:
         """Extra signals of the last advanced tick, recorded per tick: name ->
         array of a fixed shape over the run. Default: none."""
         return {}
+
+    def native_law(self) -> NativeLaw | None:
+        """The compiled twin of this controller's law (read after ``reset()``,
+        once per run), or None: the law runs in Python (the default)."""
+        return None
+
+    def restore_native_state(self, state: dict[str, np.ndarray]) -> None:  # noqa: B027 - no state by default
+        """Take the state the compiled twin ended a run with (the names of its
+        ``state()``), as if the ticks had run in Python. Default: nothing."""
 
     def describe(self) -> dict[str, Any]:
         """Name, period and the gains the controller was built with, as plain data (for metrics.json)."""

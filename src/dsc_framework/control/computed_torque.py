@@ -15,7 +15,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ..model.robot import RobotModel
-from .base import Controller, positive_gain
+from .base import Controller, NativeLaw, keeps_methods, positive_gain
 
 __all__ = ["ComputedTorque"]
 
@@ -42,3 +42,15 @@ class ComputedTorque(Controller):
         self, q: np.ndarray, v: np.ndarray, q_ref: np.ndarray, v_ref: np.ndarray, a_ref: np.ndarray
     ) -> np.ndarray:
         return a_ref - self.kd * (v - v_ref) - self.kp * self.error(q, q_ref)
+
+    #: The methods the compiled twin reproduces (``CtcLaw`` of the native engine's controllers.hpp).
+    TWIN_METHODS: ClassVar[tuple[str, ...]] = (
+        "reset", "error", "outer_law", "advance", "lyapunov", "signals", "torque_unchecked",
+    )  # fmt: skip
+
+    def native_law(self) -> NativeLaw | None:
+        """The twin ``ctc`` with this instance's gains (None for a subclass that
+        replaces one of :attr:`TWIN_METHODS`)."""
+        if not keeps_methods(self, ComputedTorque, ComputedTorque.TWIN_METHODS):
+            return None
+        return NativeLaw("ctc", {"kp": self.kp, "kd": self.kd})

@@ -26,7 +26,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..model.robot import RobotModel
-from .base import Controller, positive_gain
+from .base import Controller, NativeLaw, keeps_methods, positive_gain
 
 __all__ = ["DynamicSurface"]
 
@@ -111,3 +111,35 @@ class DynamicSurface(Controller):
     def lyapunov(self) -> float:
         """V = (S1^T S1 + S2^T S2) / 2 at the last advanced tick (eq. 21)."""
         return self._V
+
+    #: The methods the compiled twin reproduces (``DscLaw`` of the native engine's
+    #: controllers.hpp); a subclass that replaces one of them runs in Python.
+    TWIN_METHODS: ClassVar[tuple[str, ...]] = (
+        "reset", "error", "surfaces", "outer_law", "advance", "lyapunov", "signals", "torque_unchecked",
+    )  # fmt: skip
+
+    def native_law(self) -> NativeLaw | None:
+        """The twin ``dsc`` with this instance's gains and filter state (None for a
+        subclass that replaces one of :attr:`TWIN_METHODS`)."""
+        if not keeps_methods(self, DynamicSurface, DynamicSurface.TWIN_METHODS):
+            return None
+        return NativeLaw("dsc", self._surface_parameters())
+
+    def _surface_parameters(self) -> dict[str, Any]:
+        """The twin's gains and state: c1, c2, tau_f, exp(-dt / tau_f), dt, the
+        discretization, x2d (empty before the first tick)."""
+        return {
+            "c1": self.c1,
+            "c2": self.c2,
+            "tau_f": self.tau_f,
+            "decay": self._decay,
+            "dt": self.dt,
+            "euler": self.discretization == "euler",
+            "x2d": np.zeros(0) if self.x2d is None else self.x2d,
+        }
+
+    def restore_native_state(self, state: dict[str, np.ndarray]) -> None:
+        """The filter state x2d and V of the twin's last tick."""
+        x2d = np.asarray(state["x2d"], dtype=float)
+        self.x2d = None if x2d.size == 0 else x2d
+        self._V = float(state["V"][0])

@@ -42,7 +42,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..model.robot import RobotModel
-from .base import positive_gain
+from .base import NativeLaw, keeps_methods, positive_gain
 from .dynamic_surface import DynamicSurface
 
 __all__ = ["NeuralDynamicSurface"]
@@ -129,3 +129,26 @@ class NeuralDynamicSurface(DynamicSurface):
     def signals(self) -> dict[str, np.ndarray]:
         """``weights`` W_hat after the last advanced tick, shape (nodes, nv)."""
         return {"weights": self.weights.copy()}
+
+    #: The methods the compiled twin reproduces (``RbfDscLaw`` of the native engine's controllers.hpp).
+    TWIN_METHODS: ClassVar[tuple[str, ...]] = (*DynamicSurface.TWIN_METHODS, "basis")
+
+    def native_law(self) -> NativeLaw | None:
+        """The twin ``rbf_dsc`` with this instance's gains, centres, weights and
+        filter state (None for a subclass that replaces one of :attr:`TWIN_METHODS`)."""
+        if not keeps_methods(self, NeuralDynamicSurface, NeuralDynamicSurface.TWIN_METHODS):
+            return None
+        parameters = {
+            **self._surface_parameters(),
+            "gamma": self.gamma,
+            "sigma": self.sigma,
+            "centres": self.centres,
+            "inv_b2": self._inv_b2,
+            "weights": self.weights,
+        }
+        return NativeLaw("rbf_dsc", parameters, {"weights": self.weights.shape})
+
+    def restore_native_state(self, state: dict[str, np.ndarray]) -> None:
+        """The filter state, V and the weights of the twin's last tick."""
+        super().restore_native_state(state)
+        self.weights = np.asarray(state["weights"], dtype=float).reshape(self.weights.shape)

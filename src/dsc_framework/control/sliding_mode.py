@@ -18,7 +18,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ..model.robot import RobotModel
-from .base import Controller, positive_gain
+from .base import Controller, NativeLaw, keeps_methods, positive_gain
 
 __all__ = ["SlidingMode"]
 
@@ -50,3 +50,15 @@ class SlidingMode(Controller):
         ed = v - v_ref
         s = ed + self.lam * e
         return a_ref - self.lam * ed - self.k * np.clip(s / self.phi, -1.0, 1.0)
+
+    #: The methods the compiled twin reproduces (``SmcLaw`` of the native engine's controllers.hpp).
+    TWIN_METHODS: ClassVar[tuple[str, ...]] = (
+        "reset", "error", "outer_law", "advance", "lyapunov", "signals", "torque_unchecked",
+    )  # fmt: skip
+
+    def native_law(self) -> NativeLaw | None:
+        """The twin ``smc`` with this instance's gains (None for a subclass that
+        replaces one of :attr:`TWIN_METHODS`)."""
+        if not keeps_methods(self, SlidingMode, SlidingMode.TWIN_METHODS):
+            return None
+        return NativeLaw("smc", {"lam": self.lam, "k": self.k, "phi": self.phi})

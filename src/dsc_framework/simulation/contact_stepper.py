@@ -37,13 +37,13 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ..errors import LoadEventWarning
+from ..errors import LoadEventWarning, PhysicsError
 from ..physics.contact import STATES, ContactPlant, ContactRecord
 from ..physics.impulses import unconverged_error
 from .native import NativeStepper
 from .numerics import fastest_rate
 from .python_plant import Plant, PythonStepper
-from .stepper import OK, PlantStepper, Records, RunTables, Status
+from .stepper import OK, CompiledPhase, PlantStepper, Records, RunTables, Status
 
 __all__ = [
     "ContactRun",
@@ -221,10 +221,8 @@ class ContactStepper(PlantStepper):
         if self.grasp_tick is None or k < self.grasp_tick:
             return self.free.advance(k, u)
         rec, c = self.records, self.contact
-        if k == self.grasp_tick:  # hand the robot's state over; the box is on its support
-            c.reset(rec.q[k], rec.v[k])
-            if self.native is not None:
-                self.native.reset(c.q, c.v)
+        if k == self.grasp_tick:
+            self._hand_over(k)
         if self.native is not None:
             if self.native.advance(k, u):
                 n = self.native
@@ -239,6 +237,29 @@ class ContactStepper(PlantStepper):
         rec.q[k + 1], rec.v[k + 1] = c.q_robot, c.v_robot
         self._store(k + 1, out)
         return OK
+
+    def _hand_over(self, k: int) -> None:
+        """At the grasp tick: the robot's state to the contact plant; the box is on its support."""
+        c = self.contact
+        c.reset(self.records.q[k], self.records.v[k])
+        if self.native is not None:
+            self.native.reset(c.q, c.v)
+
+    def compiled_phases(self) -> list[CompiledPhase] | None:
+        """The approach on the free plant's native RK4 step, then (from the grasp
+        tick, after the hand-over) the native contact plant; None on the Python engine."""
+        free = self.free.compiled_phases()
+        if free is None or self.native is None:
+            return None
+        k = self.grasp_tick
+        if k is None:
+            return free
+        native = self.native
+
+        def unconverged(code: int, time: float) -> PhysicsError:
+            return unconverged_error(native.fail_streak, native.fail_residual, native.fail_time)
+
+        return [*free, CompiledPhase(k, native, lambda: self._hand_over(k), unconverged)]
 
     def close(self) -> None:
         self.free.close()

@@ -9,7 +9,10 @@ hold, the plant integrated with RK4 between the ticks.
   (:class:`~.python_plant.PythonStepper` or :class:`~.native.NativeStepper`;
   :class:`~.contact_stepper.ContactStepper` on either engine for the contact plant).
   The grasp begins at the first tick at or after its start time, for the
-  controller and the plant alike (docs/paper.md, C6).
+  controller and the plant alike (docs/paper.md, C6). On the native engine, a
+  controller with a compiled twin (:meth:`~dsc_framework.control.Controller.native_law`:
+  the built-in dsc, smc, ctc, rbf_dsc and adaptive) has its ticks run by the
+  compiled loop (``loop.hpp``), a few calls per run, with the same outcomes.
 * :class:`Plant` (from :mod:`.python_plant`) — the plant of eq. 8.
 """
 
@@ -25,6 +28,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..control import Controller
+from ..control.base import NativeLaw
 from ..errors import ControllerFailed, DSCError, InputError, PhysicsError, SimulationDiverged
 from ..physics.grasp import FrictionGrasp
 from ..results.result import SimulationResult
@@ -32,9 +36,14 @@ from .contact_stepper import ContactStepper
 from .native import NativeInverseDynamics, NativeStepper, resolve_engine
 from .numerics import velocity_joint_names
 from .python_plant import PLANT_LOAD_MODES, Plant, PythonStepper
-from .stepper import PlantStepper, RunTables
+from .stepper import CompiledPhase, PlantParameters, PlantStepper, RunTables
 
-__all__ = ["Plant", "RunReference", "simulate", "PLANT_LOAD_MODES"]
+__all__ = ["Plant", "RunReference", "simulate", "PLANT_LOAD_MODES", "LOOPS"]
+
+#: The tick loops of :func:`simulate` (its ``loop`` argument).
+LOOPS = ("auto", "compiled", "python")
+#: Ticks between two ``progress`` calls (the compiled loop runs this many per call when there is one).
+PROGRESS_TICKS = 200
 
 
 @dataclass(frozen=True)
@@ -78,6 +87,7 @@ def simulate(
     progress: Callable[[int, int], None] | None = None,
     expected_grasp: FrictionGrasp | None = None,
     engine: str | None = None,
+    loop: str = "auto",
 ) -> SimulationResult:
     """Run the sampled-data loop over the ticks of ``reference``.
 
@@ -97,6 +107,9 @@ def simulate(
     3. :func:`_tick_loop` — per tick: the divergence test, the controller, its
        ``advance`` and ``lyapunov``, the saturation, the plant's period; a
        failure ends the ticks (:class:`_End`), it does not escape them;
+       or, for a controller with a compiled twin on the native engine,
+       :func:`_compiled_ticks` — the same ticks in compiled code (stage 2 is
+       then the twin's), the same failures;
     4. :func:`_result` — the recorded rows up to the failure (if any) as a
        :class:`SimulationResult`, its outcome in ``meta``.
 
@@ -132,6 +145,11 @@ def simulate(
         engine: "auto", "native" (the compiled plant step, :mod:`dsc_framework.simulation.native`)
             or "python" (:mod:`dsc_framework.simulation.python_plant`); None: ``$DSC_FRAMEWORK_ENGINE`` or
             "auto". The result's ``meta["engine"]`` says which one ran.
+        loop: the tick loop: "auto" (the compiled loop when the engine is native,
+            the controller has a compiled twin and the plant a native stepper;
+            else the Python loop), "compiled" (that, or :class:`InputError` saying
+            why not) or "python" (the Python loop, any controller). The
+            result's ``meta["loop"]`` says which one ran.
     """
     if on_failure not in ("raise", "return"):
         raise InputError(
@@ -140,13 +158,21 @@ def simulate(
             value=on_failure,
             valid=["raise", "return"],
         )
-    run = _set_up(plant, controller, reference, q0, v0, tool_frames, substeps, expected_grasp, engine)
-    law, release = _controller_law(run, controller)
-    try:
-        end = _tick_loop(run, controller, law, max_velocity, progress)
-    finally:
-        run.stepper.close()
-        release()
+    if loop not in LOOPS:
+        raise InputError(f"loop must be one of {list(LOOPS)}, got {loop!r}", key="loop", value=loop, valid=list(LOOPS))
+    run = _set_up(plant, controller, reference, q0, v0, tool_frames, substeps, expected_grasp, engine, loop)
+    if run.phases is not None:
+        try:
+            end = _compiled_ticks(run, controller, max_velocity, progress)
+        finally:
+            run.stepper.close()
+    else:
+        law, release = _controller_law(run, controller)
+        try:
+            end = _tick_loop(run, controller, law, max_velocity, progress)
+        finally:
+            run.stepper.close()
+            release()
     if end.failure is not None and on_failure == "raise":
         raise end.failure
     return _result(run, controller, end, meta)
@@ -173,6 +199,7 @@ class _Run:
     V: np.ndarray  # the controller's Lyapunov function per tick, (N,)
     u: np.ndarray | None  # the applied (clipped) torque per tick, with torque limits
     signals: dict[str, np.ndarray]  # the controller's recorded signals
+    phases: list[CompiledPhase] | None  # the compiled loop's plants, or None: the Python loop
 
 
 @dataclass(frozen=True)
@@ -195,9 +222,11 @@ def _set_up(
     substeps: int,
     expected_grasp: FrictionGrasp | None,
     engine: str | None,
+    loop: str = "auto",
 ) -> _Run:
     """Stage 1: check the inputs, choose the engine, tabulate the controller's
-    expected load wrenches and what the plant reads, make the stepper."""
+    expected load wrenches and what the plant reads, make the stepper, and
+    choose the tick loop (:func:`_loop_choice`)."""
     model = plant.model
     q0 = model.check_q(q0).copy()
     v0 = model.check_v(v0, "v0").copy()
@@ -237,6 +266,11 @@ def _set_up(
     W = np.zeros((N, model.nv))
     W[:-1], W[-1] = tables.W[:, 0], tables.W_last
     records = stepper.reset(q0, v0, tables)
+    try:
+        phases = _loop_choice(loop, module, controller, stepper)
+    except InputError:
+        stepper.close()
+        raise
     return _Run(
         plant=plant,
         reference=reference,
@@ -255,7 +289,33 @@ def _set_up(
         V=np.full(N, np.nan),
         u=np.zeros((N, model.nv)) if plant.torque_limit is not None else None,
         signals={},
+        phases=phases,
     )
+
+
+def _loop_choice(loop: str, module: Any, controller: Controller, stepper: PlantStepper) -> list[CompiledPhase] | None:
+    """The compiled loop's phases when ``loop`` allows it and the run can have
+    it (the native engine, a controller with a compiled twin, a plant stepper
+    with native plants), else None; :class:`InputError` naming what is missing
+    when ``loop`` is "compiled"."""
+    if loop == "python":
+        return None
+    why = ""
+    phases = None
+    if module is None:
+        why = "the engine is 'python' (the compiled loop needs the native engine)"
+    elif _twin(controller) is None:
+        why = (
+            f"controller {controller.name!r} has no compiled twin (only the built-in dsc, smc, ctc, rbf_dsc and "
+            "adaptive have one, and not a subclass that replaces a method of their law)"
+        )
+    else:
+        phases = stepper.compiled_phases()
+        if phases is None:
+            why = "the plant's stepper has no native plant"
+    if phases is None and loop == "compiled":
+        raise InputError(f"loop 'compiled' is not possible here: {why}", key="loop", value=loop, valid=list(LOOPS))
+    return phases
 
 
 class _BadOutput(Exception):
@@ -310,7 +370,8 @@ def _controller_law(run: _Run, controller: Controller) -> tuple[Callable[..., np
             k: int, q: np.ndarray, v: np.ndarray, qr: np.ndarray, vr: np.ndarray, ar: np.ndarray
         ) -> np.ndarray:
             torque(k, q, v, _checked(outer(q, v, qr, vr, ar), nv, "acceleration (outer_law)"))
-            return rec_tau[k]
+            tau = rec_tau[k]
+            return tau if math.isfinite(tau.dot(tau)) else _checked(tau, nv, "torque")  # (the check's fast path first)
 
         return compiled, idyn.close
     hat = run.hat
@@ -401,6 +462,170 @@ def _tick_loop(
     return _End(N, None, "", _time.perf_counter() - wall0)
 
 
+@dataclass(frozen=True)
+class CompiledRun:
+    """What the compiled loop (the native module's ``CompiledLoop``) reads and
+    writes during a run, bound once: float64, C-contiguous arrays of N rows.
+
+    Attributes:
+        hat_held, hat_forces: the controller's expected load forces per tick (:class:`RunTables`'s).
+        q_ref, v_ref, a_ref: the joint references.
+        q, v, tau: the records (state and commanded torque).
+        lyapunov: the controller's V per tick.
+        u, limit: the applied torque and its limit (None without torque limits).
+        signals: the twin's signals per tick, (N, their total size), or None.
+    """
+
+    hat_held: np.ndarray
+    hat_forces: np.ndarray
+    q_ref: np.ndarray
+    v_ref: np.ndarray
+    a_ref: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    tau: np.ndarray
+    lyapunov: np.ndarray
+    u: np.ndarray | None
+    limit: np.ndarray | None
+    signals: np.ndarray | None
+
+
+def _native_parameters(parameters: dict[str, Any]) -> dict[str, Any]:
+    """A twin's parameters as the compiled law reads them: float64 C-contiguous
+    arrays and floats (booleans as 1.0 / 0.0)."""
+    out: dict[str, Any] = {}
+    for name, x in parameters.items():
+        if isinstance(x, (bool, np.bool_, int, float, np.integer, np.floating)):
+            out[name] = float(x)
+        else:
+            out[name] = np.ascontiguousarray(x, dtype=float)
+    return out
+
+
+def _twin(controller: Controller) -> NativeLaw | None:
+    """The controller's compiled twin (None also for a controller without ``native_law``)."""
+    native_law = getattr(controller, "native_law", None)
+    return None if native_law is None else native_law()
+
+
+def _segments(N: int, phases: list[CompiledPhase], every: int | None) -> list[tuple[int, int, CompiledPhase]]:
+    """The compiled loop's calls: (first tick, end tick, phase), split at the
+    phases' first ticks and, with ``every``, after each tick k with k % every == 0
+    (where the Python loop calls ``progress``)."""
+    cuts = {N} | {p.first_tick for p in phases if 0 < p.first_tick < N}
+    if every:
+        cuts |= set(range(1, N, every))
+    out = []
+    k = 0
+    for end in sorted(cuts):
+        out.append((k, end, [p for p in phases if p.first_tick <= k][-1]))  # the last phase begun by tick k
+        k = end
+    return out
+
+
+def _compiled_ticks(
+    run: _Run, controller: Controller, max_velocity: float, progress: Callable[[int, int], None] | None
+) -> _End:
+    """Stage 3 for a controller with a compiled twin on the native engine: the
+    ticks of :func:`_tick_loop` run by the compiled loop (``loop.hpp``), one call
+    per phase of the plant (the contact plant's approach, then its grasp) and,
+    with ``progress``, per :data:`PROGRESS_TICKS` ticks. The same records, the
+    same failures and messages (made here from the loop's outcome), and the
+    controller left in the state the Python loop would leave it in."""
+    controller.reset()
+    twin = _twin(controller)
+    if twin is None:
+        raise InputError(
+            f"controller {controller.name!r}: native_law() returned a twin before reset() and None after it",
+            key="native_law",
+        )
+    module, rec, N = run.module, run.records, run.t.size
+    params = PlantParameters(
+        damping=np.ascontiguousarray(controller.model.damping, dtype=float),
+        grasp_frames=run.hat_fids,
+        grasp=None,
+        actual_load=False,
+    )
+    loop = module.CompiledLoop(controller.model.model, params, twin.kind, _native_parameters(twin.parameters))
+    sizes = {name: int(np.prod(shape, dtype=int)) for name, shape in twin.signals.items()}
+    packed = np.full((N, sum(sizes.values())), np.nan) if sizes else None
+    limit = run.plant.torque_limit
+    loop.bind(
+        CompiledRun(
+            hat_held=run.tables.hat_held,
+            hat_forces=run.tables.hat_forces,
+            q_ref=np.ascontiguousarray(run.reference.q, dtype=float),
+            v_ref=np.ascontiguousarray(run.reference.v, dtype=float),
+            a_ref=np.ascontiguousarray(run.reference.a, dtype=float),
+            q=rec.q,
+            v=rec.v,
+            tau=rec.tau,
+            lyapunov=run.V,
+            u=run.u,
+            limit=None if limit is None else np.ascontiguousarray(limit, dtype=float),
+            signals=packed,
+        )
+    )
+    phases = run.phases or []
+    max_v2 = max_velocity * max_velocity
+    end = _End(N, None)
+    wall0 = _time.perf_counter()
+    try:
+        for k0, k1, phase in _segments(N, phases, PROGRESS_TICKS if progress is not None else None):
+            if k0 == phase.first_tick and phase.start is not None:
+                phase.start()
+            k, outcome, code = loop.run(k0, k1, phase.plant, max_v2)
+            if outcome != module.LOOP_DONE:
+                end = _compiled_end(run, controller, loop, phase, k, outcome, code, max_velocity)
+                break
+            if progress is not None and (k1 - 1) % PROGRESS_TICKS == 0:
+                progress(k1 - 1, N)
+        state = {name: np.asarray(x, dtype=float) for name, x in loop.state().items()}
+    finally:
+        loop.unbind()
+    end = _End(end.ticks, end.failure, end.kind, _time.perf_counter() - wall0)
+    if packed is not None and not (end.ticks == 0 and end.kind == "controller"):  # as _record_signals's tables
+        offset = 0
+        for name, shape in twin.signals.items():
+            run.signals[name] = packed[:, offset : offset + sizes[name]].reshape(N, *shape).copy()
+            offset += sizes[name]
+    restore = getattr(controller, "restore_native_state", None)
+    if restore is not None:
+        restore(state)
+    return end
+
+
+def _compiled_end(
+    run: _Run,
+    controller: Controller,
+    loop: Any,
+    phase: CompiledPhase,
+    k: int,
+    outcome: int,
+    code: int,
+    max_velocity: float,
+) -> _End:
+    """The :class:`_End` of a compiled run that stopped at tick k: the failure the
+    Python loop makes there, with its message."""
+    module, t_k = run.module, float(run.t[k])
+    if outcome == module.LOOP_DIVERGED:
+        return _End(k, _diverged(run, controller, k, max_velocity), "diverged")
+    if outcome == module.LOOP_PLANT:
+        return _End(k, phase.failure(code, t_k), "physics")
+    if outcome in (module.LOOP_BAD_ACCELERATION, module.LOOP_BAD_TORQUE):
+        what = "acceleration (outer_law)" if outcome == module.LOOP_BAD_ACCELERATION else "torque"
+        try:
+            _checked(np.array(loop.bad_output(), dtype=float), run.model.nv, what)
+            message = (
+                f"its {what} was refused by the compiled loop"  # pragma: no cover - the loop saw a non-finite number
+            )
+        except _BadOutput as exc:
+            message = str(exc)
+        return _End(k, ControllerFailed(controller.name, t_k, k, message), "controller")
+    what = f"it raised an error in its compiled law: {_cut(str(loop.message()), 120) or '(no message)'}"
+    return _End(k, ControllerFailed(controller.name, t_k, k, what), "controller")
+
+
 def _diverged(run: _Run, controller: Controller, k: int, max_velocity: float) -> SimulationDiverged:
     """The divergence found at tick k: why, and the fastest joint."""
     q, v = run.records.q[k], run.records.v[k]
@@ -455,6 +680,7 @@ def _result(run: _Run, controller: Controller, end: _End, meta: dict[str, Any] |
             "substeps": run.substeps,
             "plant_load": run.plant.load,
             "engine": run.engine,
+            "loop": "python" if run.phases is None else "compiled",
             "success": end.failure is None,
             "message": message,
             "failure": failure,

@@ -18,16 +18,17 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass
 from enum import IntEnum
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from ..errors import GraspSingular, GraspUnbounded, PhysicsError
 from ..physics.grasp import FrictionGrasp, GraspLaw
 
-__all__ = ["StepCode", "Status", "OK", "RunTables", "Records", "PlantParameters", "PlantStepper"]
+__all__ = ["StepCode", "Status", "OK", "RunTables", "Records", "PlantParameters", "PlantStepper", "CompiledPhase"]
 
 
 class StepCode(IntEnum):
@@ -144,6 +145,27 @@ class Records:
         return rec
 
 
+@dataclass(frozen=True)
+class CompiledPhase:
+    """Ticks from ``first_tick`` on that the compiled loop runs on one native plant
+    (until the next phase's first tick).
+
+    Attributes:
+        first_tick: the phase's first tick.
+        plant: the bound native plant object (the module's ``NativePlant`` or
+            ``NativeContactPlant``), stepped through its ``tick``.
+        start: called once before the phase's first tick (a hand-over of the
+            state), or None.
+        failure: the exception of a period that failed with a status code
+            (code, the time the period began [s]).
+    """
+
+    first_tick: int
+    plant: Any
+    start: Callable[[], None] | None
+    failure: Callable[[int, float], PhysicsError]
+
+
 class PlantStepper(ABC):
     """One engine's plant, advanced one control period at a time."""
 
@@ -157,6 +179,12 @@ class PlantStepper(ABC):
     def advance(self, k: int, u: np.ndarray) -> Status:
         """Record tick k's tool frames and contact forces and integrate to tick
         k+1 with the held torque ``u`` (only the records at the last tick)."""
+
+    def compiled_phases(self) -> list[CompiledPhase] | None:
+        """The native plants the compiled loop may step instead of :meth:`advance`
+        (bound by :meth:`reset`), in tick order; None: this stepper has none (the
+        Python engine)."""
+        return None
 
     def signals(self) -> dict[str, np.ndarray]:
         """Further per-tick series this plant records (name -> (N, ...) array;

@@ -196,6 +196,18 @@ class NativePlant {
     u_.bind(u_obj, nv, "u", false);
     un_ = VecMap(u_.data, nv);
     u_.release();
+    return period(k);
+  }
+
+  // advance with the torque as nv numbers (the compiled loop's call, loop.hpp).
+  int tick(int k, const double *u) {
+    un_ = CVecMap(u, model_.nv);
+    return period(k);
+  }
+
+ private:
+  int period(int k) {
+    const int nq = model_.nq, nv = model_.nv;
     VecMap q(rec_q_.data + static_cast<Py_ssize_t>(k) * nq, nq);
     VecMap v(rec_v_.data + static_cast<Py_ssize_t>(k) * nv, nv);
     if (!tips_.empty()) {
@@ -232,6 +244,7 @@ class NativePlant {
     return STATUS_OK;
   }
 
+ public:
   // twin_rk4_step: one RK4 step from (q, v) with stage disturbances W (3, nv).
   bp::tuple twin_step(bp::object q_obj, bp::object v_obj, bp::object u_obj, bp::object W_obj, double h, bool held,
                       bp::object ref_obj) {
@@ -522,6 +535,20 @@ class NativeContactPlant {
     u_.bind(u_obj, nvr, "u", false);
     un_ = VecMap(u_.data, nvr);
     u_.release();
+    return period_from(k);
+  }
+
+  // advance with the torque as nv_robot numbers (the compiled loop's call, loop.hpp).
+  int tick(int k, const double *u) {
+    if (k < first_ || k >= N_) throw std::invalid_argument("tick index out of range (bind the run first)");
+    un_ = CVecMap(u, step_.constants().nv_robot);
+    return period_from(k);
+  }
+
+ private:
+  int period_from(int k) {
+    const ContactConstants &c = step_.constants();
+    const int nqr = c.nq_robot, nvr = c.nv_robot;
     if (!tips_.empty()) {
       pinocchio::Data &d = step_.data();
       pinocchio::forwardKinematics(step_.model(), d, step_.q());
@@ -697,6 +724,8 @@ bp::list twin_inverse_dynamics(const pinocchio::Model &model, bp::object params,
 
 }  // namespace
 
+#include "loop.hpp"  // the compiled loop and the controllers' twins (after the classes it drives)
+
 BOOST_PYTHON_MODULE(_dsc_native) {
   bp::scope().attr("STATUS_OK") = static_cast<int>(STATUS_OK);
   bp::scope().attr("STATUS_GRASP_UNBOUNDED") = static_cast<int>(STATUS_GRASP_UNBOUNDED);
@@ -730,4 +759,5 @@ BOOST_PYTHON_MODULE(_dsc_native) {
   bp::def("twin_solve_coupled", &twin_solve_coupled);
   bp::def("twin_rk4_step", &twin_rk4_step);
   bp::def("twin_inverse_dynamics", &twin_inverse_dynamics);
+  def_compiled_loop();
 }

@@ -10,8 +10,9 @@ from typing import Any
 
 import numpy as np
 
+from ...errors import PhysicsError
 from ..python_plant import Plant
-from ..stepper import OK, PlantParameters, PlantStepper, Records, RunTables, Status, StepCode
+from ..stepper import OK, CompiledPhase, PlantParameters, PlantStepper, Records, RunTables, Status, StepCode
 
 __all__ = ["NativeStepper", "NativeInverseDynamics"]
 
@@ -27,6 +28,7 @@ class NativeStepper(PlantStepper):
 
     def __init__(self, plant: Plant, module: ModuleType) -> None:
         self._native = module.NativePlant(plant.model.model, plant.parameters)
+        self._grasp = plant.grasp
         self._bound = False
 
     def reset(self, q0: np.ndarray, v0: np.ndarray, tables: RunTables) -> Records:
@@ -42,6 +44,13 @@ class NativeStepper(PlantStepper):
         if code == 0:
             return OK
         return Status(StepCode(code), float(self._native.loop_gain))
+
+    def compiled_phases(self) -> list[CompiledPhase]:
+        return [CompiledPhase(0, self._native, None, self._failure)]
+
+    def _failure(self, code: int, time: float) -> PhysicsError:
+        """The grasp's error of a period that returned ``code`` (as :meth:`advance`'s status)."""
+        return Status(StepCode(code), float(self._native.loop_gain)).error(self._grasp, time)
 
     def close(self) -> None:
         if self._bound:

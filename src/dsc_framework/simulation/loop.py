@@ -190,7 +190,7 @@ class _Run:
     substeps: int
     engine: str
     module: Any  # the compiled module, or None (the Python engine)
-    hat: list[Any]  # per tick: the controller's expected load wrenches ((frame id, force), ...)
+    hat6: np.ndarray  # per tick: the controller's expected load wrenches on its two grasp frames, (N, 2, 6)
     hat_fids: tuple[int, int] | None
     tables: RunTables
     stepper: PlantStepper
@@ -243,19 +243,17 @@ def _set_up(
 
     # Expected load wrenches for the controller, from the reference load
     # acceleration (docs/paper.md, C4: the controller knows it without measuring q'').
-    hat: list[Any] = [()] * N
-    hat_table = np.zeros((N, 2, 3))  # the same forces as one array (the compiled inverse dynamics')
+    hat6 = np.zeros((N, 2, 6))  # force and zero torque (the Python loop's items: _hat_items)
+    hat_held = np.zeros(N)
     hat_fids: tuple[int, int] | None = None
     nominal = expected_grasp if expected_grasp is not None else grasp
     if nominal is not None:
-        c0, c1 = (controller.model.frame_id(f) for f in nominal.frames)
-        hat_fids = (c0, c1)
+        hat_fids = (controller.model.frame_id(nominal.frames[0]), controller.model.frame_id(nominal.frames[1]))
         held_ticks = np.flatnonzero(reference.grasp)
-        table = nominal.forces_table(reference.load_acc[held_ticks]).on_tips6
-        hat_table[held_ticks] = table[:, :, :3]
-        for i, kk in enumerate(held_ticks.tolist()):
-            hat[kk] = ((c0, table[i, 0]), (c1, table[i, 1]))
-    tables = _tables(plant, reference, int(substeps), fids, hat_table, hat)
+        hat6[held_ticks] = nominal.forces_table(reference.load_acc[held_ticks]).on_tips6
+        hat_held[held_ticks] = 1.0
+    hat_table = np.ascontiguousarray(hat6[:, :, :3])  # the forces alone (the compiled inverse dynamics')
+    tables = _tables(plant, reference, int(substeps), fids, hat_table, hat_held)
     stepper: PlantStepper
     if plant.load == "contact" and grasp is not None:
         held_ticks = np.flatnonzero(reference.grasp)
@@ -280,7 +278,7 @@ def _set_up(
         substeps=int(substeps),
         engine=engine_name,
         module=module,
-        hat=hat,
+        hat6=hat6,
         hat_fids=hat_fids,
         tables=tables,
         stepper=stepper,
@@ -374,7 +372,7 @@ def _controller_law(run: _Run, controller: Controller) -> tuple[Callable[..., np
             return tau if math.isfinite(tau.dot(tau)) else _checked(tau, nv, "torque")  # (the check's fast path first)
 
         return compiled, idyn.close
-    hat = run.hat
+    hat = _hat_items(run)
     if composes:  # the same outer law through the same inverse dynamics, in Python
         outer, inverse_dynamics = controller.outer_law, controller.model.inverse_dynamics_unchecked
 
@@ -393,6 +391,16 @@ def _controller_law(run: _Run, controller: Controller) -> tuple[Callable[..., np
         return tau
 
     return python, lambda: None
+
+
+def _hat_items(run: _Run) -> list[Any]:
+    """Per tick, the expected load wrenches as the Python controller reads them:
+    ((frame id, force and torque), (frame id, ...)) where the load is held, else ()."""
+    if run.hat_fids is None:
+        return [()] * run.t.size
+    c0, c1 = run.hat_fids
+    hat6, held = run.hat6, run.tables.hat_held
+    return [((c0, hat6[k, 0]), (c1, hat6[k, 1])) if held[k] else () for k in range(run.t.size)]
 
 
 def _read_only(x: np.ndarray) -> np.ndarray:
@@ -770,7 +778,7 @@ def _record_signals(
 
 
 def _tables(
-    plant: Plant, reference: RunReference, substeps: int, fids: list[int], hat_table: np.ndarray, hat: list[Any]
+    plant: Plant, reference: RunReference, substeps: int, fids: list[int], hat_table: np.ndarray, hat_held: np.ndarray
 ) -> RunTables:
     """Everything the stepper reads, tabulated before the run: the disturbance
     at every integrator stage's time (stages fall on half steps), and in the
@@ -798,7 +806,7 @@ def _tables(
         tool_frames=list(fids),
         substeps=int(substeps),
         hat_forces=hat_table,
-        hat_held=np.array([1.0 if h else 0.0 for h in hat]),
+        hat_held=hat_held,
     )
 
 

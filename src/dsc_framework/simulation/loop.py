@@ -316,6 +316,10 @@ def _loop_choice(loop: str, module: Any, controller: Controller, stepper: PlantS
     return phases
 
 
+#: float64 (numpy's own dtype instance; an equal one that is not it takes the conversion path).
+_F64 = np.dtype(np.float64)
+
+
 class _BadOutput(Exception):
     """A controller returned something that is not a torque or acceleration (the message says what)."""
 
@@ -323,7 +327,7 @@ class _BadOutput(Exception):
 def _checked(x: Any, nv: int, what: str) -> np.ndarray:
     """``x`` as nv finite float64 numbers, else :class:`_BadOutput` saying what it was.
     (The common case, a float64 array of shape (nv,), costs one dot product.)"""
-    if type(x) is not np.ndarray or x.dtype != np.float64 or x.shape != (nv,):
+    if type(x) is not np.ndarray or x.dtype is not _F64 or x.shape != (nv,):  # (any other dtype: converted)
         try:
             arr = np.asarray(x, dtype=float)
         except (TypeError, ValueError):

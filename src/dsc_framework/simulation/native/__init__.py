@@ -10,9 +10,12 @@ held) on Pinocchio's C++ API, and the contact plant's twin (``contact.hpp``:
 C++ constraint models and solvers, stepped by
 :class:`~dsc_framework.simulation.contact_stepper.ContactStepper`) — and the loop calls it once per tick through
 :class:`NativeStepper`, the same :class:`~dsc_framework.simulation.stepper.PlantStepper`
-interface as the Python engine's. The controllers stay in Python. (Our design;
-``tests/simulation/test_native.py`` checks the two engines agree run by run,
-``tests/simulation/test_native_twins.py`` law by law.)
+interface as the Python engine's. The built-in controllers' laws have compiled
+twins (``controllers.hpp``), and for them the whole loop runs in C++
+(``loop.hpp``, many ticks per call: ``simulate(loop=...)``); other controllers
+stay in Python. (Our design; ``tests/simulation/test_native.py`` checks the two
+engines agree run by run, ``tests/simulation/test_native_twins.py`` and
+``test_native_laws.py`` law by law, ``test_compiled_loop.py`` the two loops.)
 
 It is built on first use with the machine's C++ compiler against the headers
 and libraries of the installed ``pin`` wheel (Eigen's headers come from the

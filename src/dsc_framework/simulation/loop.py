@@ -149,7 +149,9 @@ def simulate(
             the controller has a compiled twin and the plant a native stepper;
             else the Python loop), "compiled" (that, or :class:`InputError` saying
             why not) or "python" (the Python loop, any controller). The
-            result's ``meta["loop"]`` says which one ran.
+            result's ``meta["loop"]`` says which one ran; the compiled loop
+            also records ``meta["loop_timings"]``, its time [s] in the
+            controller's law (``controller_s``) and in the plant (``plant_s``).
     """
     if on_failure not in ("raise", "return"):
         raise InputError(
@@ -210,6 +212,7 @@ class _End:
     failure: DSCError | None
     kind: str = ""
     wall: float = 0.0
+    timings: dict[str, float] | None = None  # the compiled loop's: its time in the controller and in the plant [s]
 
 
 def _set_up(
@@ -593,9 +596,11 @@ def _compiled_ticks(
             if progress is not None and (k1 - 1) % PROGRESS_TICKS == 0:
                 progress(k1 - 1, N)
         state = {name: np.asarray(x, dtype=float) for name, x in loop.state().items()}
+        law_s, plant_s = loop.timings()
     finally:
         loop.unbind()
-    end = _End(end.ticks, end.failure, end.kind, _time.perf_counter() - wall0)
+    timings = {"controller_s": float(law_s), "plant_s": float(plant_s)}
+    end = _End(end.ticks, end.failure, end.kind, _time.perf_counter() - wall0, timings)
     if packed is not None and not (end.ticks == 0 and end.kind == "controller"):  # as _record_signals's tables
         offset = 0
         for name, shape in twin.signals.items():
@@ -697,6 +702,7 @@ def _result(run: _Run, controller: Controller, end: _End, meta: dict[str, Any] |
             "message": message,
             "failure": failure,
             "wall_time_s": end.wall,
+            **({"loop_timings": end.timings} if end.timings is not None else {}),
             "robot": {
                 "name": model.name,
                 "joint_names": model.joint_names,

@@ -12,6 +12,7 @@
 // to_list, frames_from, NativePlant and NativeContactPlant), bound by def_compiled_loop().
 #pragma once
 
+#include <chrono>
 #include <memory>
 #include <stdexcept>
 #include <string>
@@ -171,6 +172,7 @@ class CompiledLoop {
       if (s.is_none()) throw std::invalid_argument("compiled loop: this law records signals; give their array");
       signals_.bind(s, static_cast<Py_ssize_t>(N_) * signal_size_, "signals", true);
     }
+    law_s_ = plant_s_ = 0.0;
     bound_ = true;
   }
 
@@ -197,8 +199,14 @@ class CompiledLoop {
   bp::list bad_output() const { return to_list(bad_.data(), static_cast<int>(bad_.size())); }
   std::string message() const { return message_; }
   bp::dict state() const { return named_dict(runner_.law().state()); }
+  // The time [s] spent since bind() in the controller's law (torque, checks, advance,
+  // lyapunov, signals) and in the plant's periods (the rest of a tick is the loop's own).
+  bp::tuple timings() const { return bp::make_tuple(law_s_, plant_s_); }
 
  private:
+  using Clock = std::chrono::steady_clock;
+  static double seconds(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
+
   template <class Plant>
   bp::tuple ticks(Plant &plant, int k0, int k1, double max_v2) {
     int k = k0, outcome = LOOP_DONE, code = 0;
@@ -226,6 +234,7 @@ class CompiledLoop {
                    a_ref_.data + static_cast<Py_ssize_t>(k) * nv,
                    grasp && held_.data[k] != 0.0 ? hat_.data + static_cast<Py_ssize_t>(k) * 6 : nullptr};
       VecMap tau(tau_.data + static_cast<Py_ssize_t>(k) * nv, nv);
+      const Clock::time_point t0 = Clock::now();
       try {
         const int bad = runner_.torque(t, tau, bad_);
         if (bad != LOOP_DONE) return bad;
@@ -236,13 +245,17 @@ class CompiledLoop {
         message_ = exc.what();
         return LOOP_RAISED;
       }
+      const Clock::time_point t1 = Clock::now();
+      law_s_ += seconds(t0, t1);
       const double *u = tau.data();
       if (limited_) {  // the saturation: u = clip(tau, -limit, limit)
         VecMap applied(u_.data + static_cast<Py_ssize_t>(k) * nv, nv);
         applied = tau.cwiseMax(-limit_).cwiseMin(limit_);
         u = applied.data();
       }
+      const Clock::time_point t2 = Clock::now();
       code = plant.tick(k, u);
+      plant_s_ += seconds(t2, Clock::now());
       if (code != 0) return LOOP_PLANT;
     }
     return LOOP_DONE;
@@ -254,6 +267,7 @@ class CompiledLoop {
   bool bound_ = false, limited_ = false;
   int N_ = 0, signal_size_ = 0;
   std::string message_;
+  double law_s_ = 0.0, plant_s_ = 0.0;
 };
 
 // A law alone, method by method (the twin tests): each call copies its inputs.
@@ -329,7 +343,8 @@ void def_compiled_loop() {
       .def("run", &CompiledLoop::run)
       .def("bad_output", &CompiledLoop::bad_output)
       .def("message", &CompiledLoop::message)
-      .def("state", &CompiledLoop::state);
+      .def("state", &CompiledLoop::state)
+      .def("timings", &CompiledLoop::timings);
   bp::class_<TwinLaw, boost::noncopyable>("TwinLaw",
                                             bp::init<const pinocchio::Model &, bp::object, std::string, bp::dict>())
       .def("outer_law", &TwinLaw::outer_law)

@@ -61,6 +61,7 @@ def format_report(data: dict[str, Any]) -> str:
                         _ms(r["wall_s"]),
                         r["real_time_factor"],
                         _ms(r["loop_wall_s"]),
+                        r.get("tick_us"),
                         _ms(sec["prepare_s"]),
                         1e3 * r["max_joint_error_rad"],
                         None if r["max_joint_error_grasp_rad"] is None else 1e3 * r["max_joint_error_grasp_rad"],
@@ -73,6 +74,7 @@ def format_report(data: dict[str, Any]) -> str:
                 "run [ms]",
                 "real-time x",
                 "loop [ms]",
+                "tick [us]",
                 "prepare [ms]",
                 "max |e| [mrad]",
                 "grasp |e| [mrad]",
@@ -84,6 +86,13 @@ def format_report(data: dict[str, Any]) -> str:
         if sec.get("engine_difference_rad"):
             diffs = ", ".join(f"{c} {d:.1e}" for c, d in sec["engine_difference_rad"].items())
             parts.append(f"   {mode}: max |q_native - q_python| [rad]: {diffs}")
+        if sec.get("loop_difference_rad"):
+            diffs = ", ".join(f"{c} {d:.1e}" for c, d in sec["loop_difference_rad"].items())
+            parts.append(f"   {mode}: max |q_compiled loop - q_Python loop| [rad] (native plant): {diffs}")
+    parts.append(
+        "   engines: native = the compiled loop for these built-in controllers; native_python_loop = the "
+        "native plant under the Python tick loop (a user's controller); python = the pure-Python engine."
+    )
 
     base = data["baselines"]
     parts.append("\n2. Baselines, same process, interleaved with the runs above (DSC)")
@@ -111,6 +120,23 @@ def format_report(data: dict[str, Any]) -> str:
                 None,
             ]
         )
+    speed_rows = []
+    for (peer, mode), r in [(("plain", m), x) for m, x in base["plain"].items()] + [
+        (("mujoco", m), x) for m, x in base["mujoco"].items() if isinstance(x, dict)
+    ]:
+        if "speedup_native" not in r:
+            continue
+        target = r.get("target_speedup")
+        speed_rows.append(
+            [
+                f"{peer} / {mode}",
+                r["speedup_native"],
+                r.get("speedup_native_python_loop"),
+                r.get("speedup_python"),
+                None if target is None else f"{target:g}x",
+                r.get("target_met"),
+            ]
+        )
     main = next(iter(data["paper"].values())).get("engine", "python")
     parts.append(
         table(
@@ -125,6 +151,14 @@ def format_report(data: dict[str, Any]) -> str:
             rows,
         )
     )
+    if speed_rows:
+        parts.append("   times faster than the baseline (baseline / project, DSC), per project variant:")
+        parts.append(
+            table(
+                ["baseline / plant load", "native (compiled loop)", "native, Python loop", "python", "aim", "met"],
+                speed_rows,
+            )
+        )
     if "actual" in base["plain"]:
         iters = base["plain"]["actual"]["fixed_point_iterations_mean"]
         parts.append(f"   plain / actual: {iters:.1f} fixed-point iterations per grasped plant evaluation (mean).")
@@ -161,6 +195,25 @@ def format_report(data: dict[str, Any]) -> str:
             ]
         )
     parts.append(table(["check", "project [mrad]", "baseline [mrad]", "diff [mrad]", "tol [mrad]", "ok"], rows))
+
+    ticks = data.get("ticks", {})
+    if ticks and "skipped" not in ticks:
+        parts.append("\n3b. One tick of the paper's DSC run [us] (best of the repeats)")
+        labels = {
+            "compiled_tick_us": "compiled loop: the whole tick",
+            "compiled_controller_us": "compiled loop: the controller (as the loop times it)",
+            "compiled_plant_us": "compiled loop: the plant's period (as the loop times it)",
+            "compiled_loop_overhead_us": "compiled loop: its own overhead (the rest)",
+            "python_loop_tick_us": "Python loop (native plant): the whole tick",
+            "python_controller_us": "Python loop: the controller's calls (replayed)",
+            "python_plant_us": "Python loop: the plant's period called from Python (replayed)",
+            "python_loop_overhead_us": "Python loop: its own overhead (tick - plant - controller)",
+        }
+        modes = list(ticks)
+        rows = [[label, *(ticks[m][key] for m in modes)] for key, label in labels.items()]
+        parts.append(table(["per tick", *modes], rows))
+    elif ticks:
+        parts.append(f"\n3b. Tick costs skipped: {ticks['skipped']}")
 
     m = data["micro"]
     parts.append(f"\n4. One call, at the paper state t = {m['state_time_s']:g} s (load held), median [us]")

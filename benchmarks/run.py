@@ -91,6 +91,8 @@ def collect(settings: suite.Settings, quick: bool, log: Any = print) -> dict[str
     t0 = time.perf_counter()
     log("paper scenario and baselines ...")
     data.update(suite.paper_and_baselines(settings, log))
+    log("tick costs ...")
+    data["ticks"] = suite.tick_costs(settings, log)
     log("micro benchmarks ...")
     data["micro"] = suite.micro(settings)
     log("scaling ...")

@@ -8,6 +8,9 @@ Sections
   plant load mode (wall time, real-time factor, best of N), raced in the same
   loop, repeat by repeat, against the plain Pinocchio loop (:mod:`plain`) and
   MuJoCo (:mod:`mujoco_baseline`), with the tracking-error agreement check.
+* :func:`tick_costs` — what one tick of the paper's DSC run costs [us]: the
+  compiled loop and the Python loop on the native plant, the plant's period
+  and the Python controller's calls replayed on the run's states.
 * :func:`micro` — one controller tick and one plant evaluation [us].
 * :func:`scaling` — cost per simulated second for 4, 6 and 14 DOF (DSC on a
   joint-space sinusoid).
@@ -20,6 +23,7 @@ Only the project's public API is used (``prepare``, ``run``, ``Plant``,
 
 from __future__ import annotations
 
+import dataclasses
 import gc
 import math
 import statistics
@@ -47,15 +51,30 @@ __all__ = ["Settings", "FULL", "QUICK", "paper_and_baselines", "micro", "scaling
 CONTROLLERS = ("dsc", "smc", "ctc")
 
 
+#: The project's variants raced, by name: ``run()``'s keywords. "native" is the
+#: default (the native engine; for the built-in controllers the compiled loop),
+#: "native_python_loop" the native plant under the Python tick loop (what a
+#: user's controller gets), "python" the pure-Python engine.
+VARIANTS: dict[str, dict[str, str]] = {
+    "native": {"engine": "native"},
+    "native_python_loop": {"engine": "native", "loop": "python"},
+    "python": {"engine": "python"},
+}
+#: The paper's DSC run with the compiled loop against the peers, measured side by
+#: side (the project's aims): at least this many times faster than the naive loop
+#: on "actual" and than the MuJoCo peer on "reference".
+TARGETS = {("plain", "actual"): 250.0, ("mujoco", "reference"): 15.0}
+
+
 def engines() -> list[str]:
-    """The simulation engines to race: the compiled plant step first (the
-    default engine), then the pure-Python loop; only "python" if the native
+    """The variants to race (:data:`VARIANTS`): the native ones first (the
+    default first), then the pure-Python loop; only "python" if the native
     module cannot be built here."""
     try:
         load_native()
     except NativeUnavailable:
         return ["python"]
-    return ["native", "python"]
+    return list(VARIANTS)
 
 
 LOAD_MODES = ("actual", "reference")
@@ -181,7 +200,7 @@ def paper_and_baselines(s: Settings, log: Callable[[str], None] = print) -> dict
             for engine in engine_names:
                 for ctrl in CONTROLLERS:
                     wall, res = _timed(
-                        lambda mode=mode, ctrl=ctrl, engine=engine: run(prepared[mode], ctrl, engine=engine)
+                        lambda mode=mode, ctrl=ctrl, engine=engine: run(prepared[mode], ctrl, **VARIANTS[engine])
                     )
                     walls.setdefault(("project", engine, mode, ctrl), []).append(wall)
                     loops.setdefault((engine, mode, ctrl), []).append(float(res.meta["wall_time_s"]))
@@ -205,24 +224,30 @@ def paper_and_baselines(s: Settings, log: Callable[[str], None] = print) -> dict
             for ctrl in CONTROLLERS:
                 res = last[("project", engine, mode, ctrl)]
                 best = _best(walls[("project", engine, mode, ctrl)])
+                loop_wall = min(loops[(engine, mode, ctrl)])
                 rows[ctrl] = {
                     **best,
                     "real_time_factor": s.paper_duration / best["wall_s"],
-                    "loop_wall_s": min(loops[(engine, mode, ctrl)]),
+                    "loop_wall_s": loop_wall,
+                    "loop": res.meta["loop"],
+                    "tick_us": loop_wall / (res.t.size - 1) * 1e6,
                     **_errors(res.q, res.q_ref, res.t),
                 }
             by_engine[engine] = rows
-        diffs = {}
+        diffs, loop_diffs = {}, {}
         if len(engine_names) > 1:  # the engines solve the same equations: their trajectories coincide
             for ctrl in CONTROLLERS:
                 a, b = last[("project", "native", mode, ctrl)], last[("project", "python", mode, ctrl)]
                 diffs[ctrl] = float(np.max(np.abs(a.q - b.q)))
+                c = last[("project", "native_python_loop", mode, ctrl)]
+                loop_diffs[ctrl] = float(np.max(np.abs(a.q - c.q)))  # the same run, the ticks in either loop
         paper[mode] = {
             "prepare_s": prepare_s[mode],
             "engine": main,
             "controllers": by_engine[main],
             "engines": by_engine,
             "engine_difference_rad": diffs,
+            "loop_difference_rad": loop_diffs,
         }
     for key in list(last):
         if key[0] == "project" and key[1] == main:
@@ -242,6 +267,7 @@ def paper_and_baselines(s: Settings, log: Callable[[str], None] = print) -> dict
             "ratio_project_run": proj["wall_s"] / best["wall_s"],
             "ratio_python_engine_run": paper[mode]["engines"]["python"]["dsc"]["wall_s"] / best["wall_s"],
             "ratio_project_prepare_and_run": (proj["wall_s"] + prepare_s[mode]) / best["wall_s"],
+            **_speedups(paper[mode]["engines"], best["wall_s"], ("plain", mode)),
             "fixed_point_iterations_mean": res.fixed_point_iterations,
             **errs,
         }
@@ -257,6 +283,7 @@ def paper_and_baselines(s: Settings, log: Callable[[str], None] = print) -> dict
             "real_time_factor": s.paper_duration / best["wall_s"],
             "ratio_project_run": proj["wall_s"] / best["wall_s"],
             "ratio_python_engine_run": paper["reference"]["engines"]["python"]["dsc"]["wall_s"] / best["wall_s"],
+            **_speedups(paper["reference"]["engines"], best["wall_s"], ("mujoco", "reference")),
             "mujoco_version": mujoco_baseline.mujoco.__version__,
             **errs,
         }
@@ -264,6 +291,143 @@ def paper_and_baselines(s: Settings, log: Callable[[str], None] = print) -> dict
     else:
         baselines["mujoco"] = {"skipped": "the 'mujoco' package is not importable (pip install mujoco)"}
     return {"paper": paper, "baselines": baselines, "agreement": checks}
+
+
+def _speedups(by_engine: dict[str, Any], baseline_wall: float, peer: tuple[str, str]) -> dict[str, Any]:
+    """How many times faster than the baseline the paper's DSC run is, per
+    variant (baseline wall / project wall), and whether the default meets its target."""
+    out: dict[str, Any] = {
+        f"speedup_{engine}": baseline_wall / rows["dsc"]["wall_s"] for engine, rows in by_engine.items()
+    }
+    target = TARGETS.get(peer)
+    if target is not None and "speedup_native" in out:
+        out["target_speedup"] = target
+        out["target_met"] = out["speedup_native"] >= target
+    return out
+
+
+# ---------------------------------------------------------------------- the cost of one tick
+def tick_costs(s: Settings, log: Callable[[str], None] = print) -> dict[str, Any]:
+    """What one tick of the paper's DSC run costs [us], per plant load mode
+    ("actual", "reference"), each the best of ``max(repeats, 5)``:
+
+    * the compiled loop: its wall time per tick (``meta["wall_time_s"]``), and
+      of it the time in the controller's law and in the plant, as the loop
+      measures them (``meta["loop_timings"]``); the rest is the loop's own;
+    * the Python loop on the same native plant (what a user's controller gets,
+      and what the built-in ones ran before the compiled loop): its wall time
+      per tick; the plant's periods called from Python as it calls them,
+      replayed with the run's torques (``NativeStepper.advance``); the Python
+      controller's calls of a tick replayed on the run's states
+      (``outer_law``, the compiled inverse dynamics, ``advance``,
+      ``lyapunov``); the rest is the loop's own overhead.
+    """
+    try:
+        module = load_native()
+    except NativeUnavailable as exc:
+        return {"skipped": str(exc)}
+    out: dict[str, Any] = {}
+    for mode in LOAD_MODES:
+        log(f"  tick costs, {mode}")
+        p = prepare(Scenario(simulation=SimulationSection(plant_load=mode, duration=s.paper_duration)))
+        walls: dict[str, list[float]] = {k: [] for k in ("compiled", "python_loop", "plant", "controller")}
+        compiled: list[tuple[float, float, float]] = []
+        res = None
+        for _ in range(max(s.repeats, 5)):
+            gc.collect()
+            res = run(p, "dsc", **VARIANTS["native"])
+            timings = res.meta["loop_timings"]
+            compiled.append((float(res.meta["wall_time_s"]), timings["controller_s"], timings["plant_s"]))
+            gc.collect()
+            res = run(p, "dsc", **VARIANTS["native_python_loop"])
+            walls["python_loop"].append(float(res.meta["wall_time_s"]))
+            walls["plant"].append(_replay_plant(p, res, module))
+            walls["controller"].append(_replay_controller(p, res, module))
+        assert res is not None
+        ticks = res.t.size - 1
+        us = 1e6 / ticks
+        wall, law, plant = min(compiled)  # the least disturbed compiled run, its parts
+        per = {k: min(v) * us for k, v in walls.items()}
+        out[mode] = {
+            "ticks": ticks,
+            "compiled_tick_us": wall * us,
+            "compiled_controller_us": law * us,
+            "compiled_plant_us": plant * us,
+            "compiled_loop_overhead_us": (wall - law - plant) * us,
+            "python_loop_tick_us": per["python_loop"],
+            "python_controller_us": per["controller"],
+            "python_plant_us": per["plant"],
+            "python_loop_overhead_us": per["python_loop"] - per["plant"] - per["controller"],
+        }
+    return out
+
+
+def _replay_plant(p: Prepared, res: Any, module: Any) -> float:
+    """Wall time [s] of the run's plant periods alone, stepped from Python with its torques."""
+    from dsc_framework.config.build import build_disturbance
+
+    plant = Plant(p.model, p.grasp, build_disturbance(p.scenario, p.model), p.scenario.simulation.plant_load)
+    stepper = NativeStepper(plant, module)
+    tables = _tables_like(p, res)
+    stepper.reset(res.q[0], res.v[0], tables)
+    torques = [np.ascontiguousarray(u) for u in res.tau]
+    advance = stepper.advance
+    t0 = time.perf_counter()
+    for k, u in enumerate(torques):
+        advance(k, u)
+    wall = time.perf_counter() - t0
+    stepper.close()
+    return wall
+
+
+def _tables_like(p: Prepared, res: Any) -> RunTables:
+    """Plant tables for replaying a run: its grasp flags and forces, and the tick's
+    disturbance held over the period's RK4 stages (the cost does not depend on it)."""
+    N = res.t.size
+    H = np.diff(res.t)
+    grasp = p.grasp
+    held = np.asarray(res.grasp_active, dtype=float)
+    ref = np.zeros((N, 2, 3))
+    if p.scenario.simulation.plant_load == "reference":
+        ref[held > 0] = grasp.forces_table(p.reference.load_acc[held > 0]).on_tips
+    W = np.repeat(res.disturbance[:-1, None, :], 3, axis=1)  # the tick's disturbance at its three stage times
+    return RunTables(
+        W=np.ascontiguousarray(W), W_last=np.ascontiguousarray(res.disturbance[-1]), H=H, held=held,
+        ref_forces=ref, ref_use=np.zeros((N, 2)), tool_frames=[p.model.frame_id(f) for f in grasp.frames],
+        substeps=1, hat_forces=np.zeros((N, 2, 3)), hat_held=np.zeros(N),
+    )  # fmt: skip
+
+
+def _replay_controller(p: Prepared, res: Any, module: Any) -> float:
+    """Wall time [s] of the Python DSC's calls over the run's states: the outer
+    law, the compiled inverse dynamics with the expected load forces, advance, lyapunov."""
+    from dsc_framework.simulation.native import NativeInverseDynamics
+    from dsc_framework.simulation.stepper import Records
+
+    ctrl = make_controller("dsc", p.model.copy(), 1.0 / p.scenario.simulation.control_rate)
+    ctrl.reset()
+    grasp = p.grasp
+    fids = tuple(ctrl.model.frame_id(f) for f in grasp.frames)
+    N = res.t.size
+    held = np.asarray(res.grasp_active, dtype=bool)
+    hat = np.zeros((N, 2, 3))
+    hat[held] = grasp.forces_table(p.reference.load_acc[held]).on_tips
+    tables = dataclasses.replace(_tables_like(p, res), hat_forces=hat, hat_held=held.astype(float))
+    records = Records.start(res.q[0], res.v[0], tables)
+    idyn = NativeInverseDynamics(ctrl.model, fids, module)  # type: ignore[arg-type]
+    idyn.bind(tables, records)
+    rows = [
+        tuple(np.ascontiguousarray(x[k]) for x in (res.q, res.v, res.q_ref, res.v_ref, res.a_ref)) for k in range(N)
+    ]
+    outer, torque, advance, lyapunov = ctrl.outer_law, idyn.torque, ctrl.advance, ctrl.lyapunov
+    t0 = time.perf_counter()
+    for k, (q, v, qr, vr, ar) in enumerate(rows):
+        torque(k, q, v, outer(q, v, qr, vr, ar))
+        advance(q, v, qr, vr, ar)
+        lyapunov()
+    wall = time.perf_counter() - t0
+    idyn.close()
+    return wall
 
 
 # ---------------------------------------------------------------------- micro benchmarks
@@ -417,7 +581,7 @@ def _scaling(s: Settings, engine: str) -> list[dict[str, Any]]:
                     ref.q[0],
                     ref.v[0],
                     tool_frames=["arm1_tip", "arm2_tip"],
-                    engine=engine,
+                    **VARIANTS[engine],  # type: ignore[arg-type]
                 )
             )
             walls.append(wall)

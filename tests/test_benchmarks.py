@@ -192,12 +192,20 @@ def test_quick_run_writes_a_complete_report(tmp_path: Path, capsys: pytest.Captu
         assert data["baselines"]["plain"][mode]["ratio_project_run"] > 0
     engines = suite.engines()
     has_native = native_build[0] is not None  # the compiled step builds where a C++ compiler is installed
-    assert engines == (["native", "python"] if has_native else ["python"])
+    assert engines == (["native", "native_python_loop", "python"] if has_native else ["python"])
     for mode in ("actual", "reference"):
         assert list(data["paper"][mode]["engines"]) == engines
         assert data["paper"][mode]["engine"] == engines[0]
-        if has_native:  # the engines coincide to round-off on every controller
+        if has_native:  # the engines coincide to round-off on every controller, and so do the two loops
             assert max(data["paper"][mode]["engine_difference_rad"].values()) < 1e-9
+            assert max(data["paper"][mode]["loop_difference_rad"].values()) < 1e-12
+            assert data["paper"][mode]["engines"]["native"]["dsc"]["loop"] == "compiled"
+            assert data["paper"][mode]["engines"]["native_python_loop"]["dsc"]["loop"] == "python"
+            ticks = data["ticks"][mode]
+            assert ticks["compiled_plant_us"] > 0 and ticks["compiled_controller_us"] > 0
+            assert ticks["compiled_plant_us"] + ticks["compiled_controller_us"] < ticks["compiled_tick_us"]
+            assert ticks["python_plant_us"] > 0 and ticks["python_controller_us"] > 0
+            assert data["baselines"]["plain"][mode]["speedup_native"] > 0
     for engine in engines:
         assert [r["nv"] for r in data["scaling"] if r["engine"] == engine] == [4, 6, 14]
     native_period = data["micro"]["native_period"]
@@ -211,3 +219,58 @@ def test_quick_run_writes_a_complete_report(tmp_path: Path, capsys: pytest.Captu
     assert {c["baseline"] for c in data["agreement"]} >= {"plain"}
     text = capsys.readouterr().out
     assert "Paper scenario" in text and "Agreement" in text
+
+
+# ---------------------------------------------------------------------- the published record (docs/bench.py)
+def _docs_bench():
+    import importlib.util
+
+    path = BENCH.parent / "docs" / "bench.py"
+    spec = importlib.util.spec_from_file_location("docs_bench", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _fake_data(bench, speedup: float) -> dict:
+    """The suite's sections as docs/bench.py reads them, with made-up numbers."""
+    row = {"wall_s": 0.04, "real_time_factor": 100.0, "tick_us": 9.5}
+    engines = {v: {c: dict(row) for c in ("dsc", "smc")} for v in ("native", "native_python_loop", "python")}
+    paper = {
+        mode: {"engines": engines, "engine_difference_rad": {"dsc": 1e-15}, "loop_difference_rad": {"dsc": 0.0}}
+        for mode in ("actual", "reference")
+    }
+    plain = {"wall_s": 0.04 * speedup, "speedup_native": speedup, "speedup_native_python_loop": speedup / 3}
+    plain.update({"target_speedup": 250.0, "target_met": speedup >= 250.0})
+    ticks = {k: 1.0 for k in bench.TICKS}
+    return {
+        "meta": {"date": "2026-01-01T00:00:00+00:00", "cpu": "cpu", "cpu_count": 2, "settings": {"repeats": 3}},
+        "paper": paper,
+        "baselines": {"plain": {"actual": plain}, "mujoco": {}},
+        "agreement": [{"ok": True}],
+        "ticks": {"actual": ticks, "reference": ticks},
+    }
+
+
+@pytest.mark.parametrize("speedup", [300.0, 120.0])
+def test_bench_record_renders_the_speed_tables(speedup: float) -> None:
+    bench = _docs_bench()
+    rec = bench.record(_fake_data(bench, speedup), "python docs/bench.py")
+    assert set(rec) == {"meta", "figures"} and rec["meta"]["engine"] == "native"
+    assert rec["figures"]["peer.plain.actual.speedup_native"] == speedup
+    blocks = bench.render(rec)
+    assert set(blocks) == {"speed", "peers", "ticks"}
+    assert '| plant load "actual" | 40 ms (100x real time) |' in blocks["speed"]
+    met = "met" if speedup >= 250 else "not met"
+    assert f"| {speedup:.0f}x faster | " in blocks["peers"] and f"250x: {met} |" in blocks["peers"]
+    assert blocks["ticks"].count("| 1.00 | 1.00 |") == len(bench.TICKS)
+
+
+def test_published_bench_record_renders() -> None:
+    bench = _docs_bench()
+    rec = json.loads(bench.RECORD.read_text())
+    assert {"command", "date", "machine", "engine"} <= set(rec["meta"])
+    blocks = bench.render(rec)
+    assert "naive Pinocchio loop" in blocks["peers"] and "whole tick, compiled loop" in blocks["ticks"]
+    assert rec["figures"]["agreement_ok"] is True

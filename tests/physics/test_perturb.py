@@ -366,3 +366,63 @@ def test_inverse_and_forward_dynamics_round_trip_with_wrenches(q, v, a, w1, w2) 
     JT = sum(PAPER.frame_jacobian(q, f)[:3].T @ w for f, w in wrenches.items())
     rhs = PAPER.mass_matrix(q) @ a + PAPER.nle(q, v) + PAPER.friction_torque(v) - JT
     assert np.allclose(tau, rhs, rtol=1e-9, atol=1e-8 * (1 + np.abs(tau).max()))
+
+
+# ---------------------------------------------------------------------- the model without a URDF round trip
+def _flange_with_mass(text: str) -> str:
+    """The spatial arm with a mass on its flange: a link merged into its parent
+    joint's body through a fixed joint, with a rotated inertial frame."""
+    inertial = (
+        '<inertial><origin xyz="0.01 0.02 0.03" rpy="0.3 -0.2 0.5"/><mass value="0.4"/>'
+        '<inertia ixx="0.002" ixy="0.0001" ixz="0" iyy="0.003" iyz="0.0002" izz="0.004"/></inertial>'
+    )
+    return text.replace('<link name="flange"/>', f'<link name="flange">{inertial}</link>')
+
+
+def _robots_to_perturb() -> list[str]:
+    texts = [PAPER_TEXT, PLANAR_2LINK_URDF, SPATIAL_3DOF_URDF, _flange_with_mass(SPATIAL_3DOF_URDF)]
+    assert texts[-1] != SPATIAL_3DOF_URDF
+    try:
+        from dsc_framework.model.robots import resolve_robot
+
+        texts.append(resolve_robot("example-robot-data:panda").text())  # fixed joints, hand links merged
+    except Exception:  # noqa: BLE001 - the optional package is not installed
+        pass
+    return texts
+
+
+@pytest.mark.parametrize("index", range(5))
+def test_the_model_is_the_perturbed_urdfs_to_round_off(index: int) -> None:
+    """perturbed_model changes the nominal model's inertias and damping directly;
+    its dynamics are the model of the perturbed URDF text's (M, the bias forces
+    and gravity at random states, the damping)."""
+    texts = _robots_to_perturb()
+    if index >= len(texts):
+        pytest.skip("example-robot-data is not installed")
+    text = texts[index]
+    rng = np.random.default_rng(index)
+    for seed in range(3):
+        pert = RandomPerturbation(mass=0.3, com=0.3, inertia=0.3, damping=0.5).sample(text, seed=seed)
+        direct = perturbed_model(text, pert, gravity=[0.0, -1.0, -9.0])
+        parsed = RobotModel.from_urdf(perturb_urdf(text, pert), gravity=[0.0, -1.0, -9.0])
+        assert np.array_equal(direct.damping, parsed.damping)
+        for _ in range(5):
+            q = parsed.random_configuration(rng)
+            v = rng.normal(size=parsed.nv)
+            M_d, M_p = direct.mass_matrix(q), parsed.mass_matrix(q)
+            assert np.allclose(M_d, M_p, rtol=0, atol=1e-12 * np.abs(M_p).max())
+            b_d, b_p = (
+                direct.inverse_dynamics(q, v, np.zeros(parsed.nv)),
+                parsed.inverse_dynamics(q, v, np.zeros(parsed.nv)),
+            )
+            assert np.allclose(b_d, b_p, rtol=0, atol=1e-11 * max(1.0, np.abs(b_p).max()))
+    nominal = RobotModel.from_urdf(text)
+    assert not np.allclose(direct.mass_matrix(q), nominal.mass_matrix(q))  # it did perturb
+
+
+def test_the_model_without_a_round_trip_does_not_change_the_nominal() -> None:
+    text = _flange_with_mass(SPATIAL_3DOF_URDF)
+    first = perturbed_model(text, Perturbation(link_mass_factor={"flange": 2.0}))
+    again = perturbed_model(text, Perturbation())
+    assert _same_dynamics(RobotModel.from_urdf(text), again)
+    assert first.link_masses() != again.link_masses()

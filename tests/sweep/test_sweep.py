@@ -509,3 +509,26 @@ def test_a_binary_sweep_file_is_one_line_naming_it(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="not a UTF-8 text file") as err:
         load_sweep(path)
     assert err.value.path == str(path) and "\n" not in str(err.value)
+
+
+def test_batches_of_runs_per_worker_call_record_every_run_as_its_own(tmp_path: Path) -> None:
+    from dsc_framework.sweep.core import batch_size
+
+    assert [batch_size(n, 2) for n in (1, 15, 16, 40, 64, 1000)] == [1, 1, 1, 2, 4, 4]
+    assert batch_size(10, 0) == 1
+    sweep = load_sweep(
+        write(
+            tmp_path,
+            '[sweep]\nworkers = 1\n[base]\nduration = 0.02\n[grid]\ncontroller = ["dsc", "ctc"]\n'
+            "disturbance_scale = [0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5]\n",
+        )
+    )
+    assert batch_size(len(sweep.runs), 1) == 2
+    report = run_sweep(sweep, tmp_path / "out", executor="inline")
+    assert (report.done, report.ok) == (16, 16)
+    rows = {r["run_id"]: r for r in read_results(report.results)}
+    assert set(rows) == {s.run_id for s in sweep.runs}
+    for spec in sweep.runs:  # each row is its own run's: the settings, and metrics of that run
+        assert {k: rows[spec.run_id][k] for k in spec.settings_row()} == spec.settings_row()
+    tv = {(r["controller"], float(r["disturbance_scale"])): float(r["torque_tv_Nm"]) for r in rows.values()}
+    assert len(set(tv.values())) == 16  # no two rows share one run's figures

@@ -20,6 +20,7 @@ size is a fraction of each joint's URDF effort limit.
 
 from __future__ import annotations
 
+import hashlib
 import inspect
 import math
 from abc import ABC, abstractmethod
@@ -157,9 +158,7 @@ class MultiSine(Disturbance):
 
     def sample(self, t: np.ndarray) -> np.ndarray:
         t = np.asarray(t, dtype=float).reshape(-1)
-        s, c = np.sin, np.cos
-        w1 = 2 * c(5 * t) - s(8.1 * t) - s(2.5 * t) * c(3.5 * t) - s(10.5 * t + 3)
-        w2 = c(8 * t) ** 2 + s(4.5 * t - 2) + 3 * s(7 * t) * c(2 * t) * s(t) - c(6.5 * t)
+        w1, w2 = _multisine_components(t)
         out = np.empty((t.size, self.nv))
         out[:, self._even] = self.scale[self._even] * w1[:, None]
         out[:, self._odd] = self.scale[self._odd] * w2[:, None]
@@ -167,6 +166,27 @@ class MultiSine(Disturbance):
 
     def describe(self) -> dict[str, Any]:
         return {"kind": "multisine", "scale": _plain(self.scale)}
+
+
+#: The unscaled (w1, w2) of the last few time grids sampled (a sweep samples the
+#: same grid once per run, with another scale; our choice of a small cache).
+_COMPONENTS: dict[tuple[int, bytes], tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _multisine_components(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """MultiSine's (w1, w2) at the times ``t`` [s] (read-only arrays, kept for a next call on the same times)."""
+    key = (t.size, hashlib.blake2b(t.tobytes(), digest_size=16).digest())
+    found = _COMPONENTS.get(key)
+    if found is not None:
+        return found
+    s, c = np.sin, np.cos
+    w1 = 2 * c(5 * t) - s(8.1 * t) - s(2.5 * t) * c(3.5 * t) - s(10.5 * t + 3)
+    w2 = c(8 * t) ** 2 + s(4.5 * t - 2) + 3 * s(7 * t) * c(2 * t) * s(t) - c(6.5 * t)
+    w1.flags.writeable = w2.flags.writeable = False
+    if len(_COMPONENTS) >= 4:
+        _COMPONENTS.pop(next(iter(_COMPONENTS)))
+    _COMPONENTS[key] = (w1, w2)
+    return w1, w2
 
 
 class Step(Disturbance):

@@ -25,7 +25,11 @@ This module makes those copies.
   ``[1 - x, 1 + x]`` for each link (joint) independently, e.g. ``mass=0.2`` is
   "each link mass +-20 %" (our choice of distribution: uniform).
 * :func:`perturb_urdf`, :func:`perturbed_model` — the perturbed URDF text, and
-  a :class:`RobotModel` built from it.
+  the :class:`RobotModel` of it. :func:`perturbed_model` does not write and
+  parse the text again (a sweep makes one per run): it changes a copy of the
+  nominal model's Pinocchio inertias and damping by each perturbed link's
+  difference (our choice; the same dynamics as the model of
+  :func:`perturb_urdf`'s text to round-off, ``tests/physics/test_perturb.py``).
 * :func:`perturb_load` — a :class:`FrictionGrasp` with its mass and friction
   coefficient scaled.
 
@@ -49,6 +53,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 import yourdfpy
 from lxml import etree
 
@@ -105,6 +110,7 @@ class _Description:
     mass: dict[str, float]
     com: dict[str, np.ndarray]  # [m], in the link frame
     inertia: dict[str, np.ndarray]  # [kg m^2], about the centre of mass, inertial frame
+    rotation: dict[str, np.ndarray]  # the inertial frame's orientation in the link frame
     damping: dict[str, float]  # [N m s/rad]
 
 
@@ -114,7 +120,7 @@ def _describe(text: str) -> _Description:
         urdf = yourdfpy.URDF.load(io.BytesIO(text.encode("utf-8")), build_scene_graph=False, load_meshes=False)
     except Exception as err:  # yourdfpy raises ValueError, lxml errors, ...
         raise ModelError(f"yourdfpy cannot read the URDF: {err}") from err
-    links, mass, com, inertia = [], {}, {}, {}
+    links, mass, com, inertia, rotation = [], {}, {}, {}, {}
     for link in urdf.robot.links:
         inertial = link.inertial
         if inertial is None or inertial.mass is None:
@@ -123,6 +129,7 @@ def _describe(text: str) -> _Description:
         mass[link.name] = float(inertial.mass)
         origin = np.eye(4) if inertial.origin is None else np.asarray(inertial.origin, dtype=float)
         com[link.name] = origin[:3, 3].copy()
+        rotation[link.name] = origin[:3, :3].copy()
         inertia[link.name] = np.zeros((3, 3)) if inertial.inertia is None else np.asarray(inertial.inertia, float)
     joints, damping = [], {}
     for joint in urdf.robot.joints:
@@ -132,7 +139,7 @@ def _describe(text: str) -> _Description:
         dyn = joint.dynamics
         # yourdfpy keeps the attribute as text.
         damping[joint.name] = float(dyn.damping) if dyn is not None and dyn.damping is not None else 0.0
-    return _Description(tuple(links), tuple(joints), mass, com, inertia, damping)
+    return _Description(tuple(links), tuple(joints), mass, com, inertia, rotation, damping)
 
 
 def inertial_links(urdf: str | os.PathLike[str]) -> list[str]:
@@ -394,11 +401,57 @@ def perturb_urdf(urdf: str | os.PathLike[str], perturbation: Perturbation) -> st
 def perturbed_model(
     urdf: str | os.PathLike[str], perturbation: Perturbation, *, gravity: Sequence[float] | None = None
 ) -> RobotModel:
-    """A :class:`RobotModel` of the perturbed URDF (see :func:`perturb_urdf`).
-
+    """The :class:`RobotModel` of the perturbed URDF (see :func:`perturb_urdf`),
     ``gravity`` [m/s^2] as in :meth:`RobotModel.from_urdf`.
+
+    Made without writing the URDF: the nominal model of ``urdf`` (built once
+    and kept) is copied and, for each perturbed link, its joint's body inertia
+    gets the difference between the link's perturbed and nominal inertias
+    (Pinocchio sums a joint's links as 10 dynamic parameters, which are linear
+    in the mass, its first moment and the rotational inertia; a link merged
+    through fixed joints is found by its body frame); each perturbed joint's
+    damping is the nominal times its factor. Same checks and errors as
+    :func:`perturb_urdf`.
     """
-    return RobotModel.from_urdf(perturb_urdf(urdf, perturbation), gravity=gravity)
+    text = _urdf_text(urdf)
+    d = _describe(text)
+    p = perturbation.resolve(text)
+    nominal = _nominal_model(text, None if gravity is None else tuple(float(g) for g in gravity))
+    pm = pin.Model(nominal.model)
+    for name in d.links:
+        f_m, f_c, f_i = (p.factors(q).get(name, 1.0) for q in LINK_QUANTITIES)
+        if p.inertia_follows_mass:
+            f_i *= f_m
+        if f_m == 1.0 and f_c == 1.0 and f_i == 1.0:
+            continue
+        if f_i != 1.0:
+            _check_inertia(name, d.inertia[name] * f_i)
+        fid = pm.getFrameId(name, pin.FrameType.BODY)
+        if fid >= pm.nframes:  # pragma: no cover - every link with a mass has a body frame
+            raise ModelError(f"link {name!r} has no body frame in the model")
+        frame = pm.frames[fid]
+        if frame.parentJoint == 0:  # on the fixed base: it moves nothing
+            continue
+        R = d.rotation[name]
+        old = pin.Inertia(d.mass[name], d.com[name], R @ d.inertia[name] @ R.T)
+        new = pin.Inertia(d.mass[name] * f_m, d.com[name] * f_c, R @ (d.inertia[name] * f_i) @ R.T)
+        j = frame.parentJoint
+        params = (
+            pm.inertias[j].toDynamicParameters()
+            + frame.placement.act(new).toDynamicParameters()
+            - frame.placement.act(old).toDynamicParameters()
+        )
+        pm.inertias[j] = pin.Inertia.FromDynamicParameters(params)
+    for name, f_b in p.factors("damping").items():
+        joint = pm.joints[pm.getJointId(name)]
+        pm.damping[joint.idx_v : joint.idx_v + joint.nv] = d.damping[name] * f_b
+    return RobotModel(pm, name=nominal.name, source=nominal.source)
+
+
+@lru_cache(maxsize=8)
+def _nominal_model(text: str, gravity: tuple[float, ...] | None) -> RobotModel:
+    """The model of a URDF text, built once (never handed out: callers copy it)."""
+    return RobotModel.from_urdf(text, gravity=gravity)
 
 
 def perturb_load(grasp: FrictionGrasp, mass_factor: float = 1.0, mu_factor: float = 1.0) -> FrictionGrasp:

@@ -164,8 +164,9 @@ class _Run:
     substeps: int
     engine: str
     module: Any  # the compiled module, or None (the Python engine)
-    hat: list[Any]  # per tick: the controller's expected load wrenches ((frame id, force), ...)
-    hat_fids: tuple[int, int] | None
+    hat_fids: tuple[int, int] | None  # the expected load wrenches' frames in the controller's model
+    hat_ticks: np.ndarray  # the ticks at which they act
+    hat_wrenches: np.ndarray  # and their wrenches there, (ticks, 2, 6) [N, N m]
     tables: RunTables
     stepper: PlantStepper
     records: Any  # the stepper's Records
@@ -214,19 +215,16 @@ def _set_up(
 
     # Expected load wrenches for the controller, from the reference load
     # acceleration (docs/paper.md, C4: the controller knows it without measuring q'').
-    hat: list[Any] = [()] * N
-    hat_table = np.zeros((N, 2, 3))  # the same forces as one array (the compiled inverse dynamics')
+    hat_table = np.zeros((N, 2, 3))  # their forces per tick (the compiled inverse dynamics')
     hat_fids: tuple[int, int] | None = None
+    hat_ticks, hat_wrenches = np.zeros(0, dtype=int), np.zeros((0, 2, 6))
     nominal = expected_grasp if expected_grasp is not None else grasp
     if nominal is not None:
-        c0, c1 = (controller.model.frame_id(f) for f in nominal.frames)
-        hat_fids = (c0, c1)
-        held_ticks = np.flatnonzero(reference.grasp)
-        table = nominal.forces_table(reference.load_acc[held_ticks]).on_tips6
-        hat_table[held_ticks] = table[:, :, :3]
-        for i, kk in enumerate(held_ticks.tolist()):
-            hat[kk] = ((c0, table[i, 0]), (c1, table[i, 1]))
-    tables = _tables(plant, reference, int(substeps), fids, hat_table, hat)
+        hat_fids = (controller.model.frame_id(nominal.frames[0]), controller.model.frame_id(nominal.frames[1]))
+        hat_ticks = np.flatnonzero(reference.grasp)
+        hat_wrenches = nominal.forces_table(reference.load_acc[hat_ticks]).on_tips6
+        hat_table[hat_ticks] = hat_wrenches[:, :, :3]
+    tables = _tables(plant, reference, int(substeps), fids, hat_table, hat_ticks)
     stepper: PlantStepper
     if plant.load == "contact" and grasp is not None:
         held_ticks = np.flatnonzero(reference.grasp)
@@ -246,8 +244,9 @@ def _set_up(
         substeps=int(substeps),
         engine=engine_name,
         module=module,
-        hat=hat,
         hat_fids=hat_fids,
+        hat_ticks=hat_ticks,
+        hat_wrenches=hat_wrenches,
         tables=tables,
         stepper=stepper,
         records=records,
@@ -313,7 +312,7 @@ def _controller_law(run: _Run, controller: Controller) -> tuple[Callable[..., np
             return rec_tau[k]
 
         return compiled, idyn.close
-    hat = run.hat
+    hat = _wrench_items(run)
     if composes:  # the same outer law through the same inverse dynamics, in Python
         outer, inverse_dynamics = controller.outer_law, controller.model.inverse_dynamics_unchecked
 
@@ -332,6 +331,17 @@ def _controller_law(run: _Run, controller: Controller) -> tuple[Callable[..., np
         return tau
 
     return python, lambda: None
+
+
+def _wrench_items(run: _Run) -> list[Any]:
+    """The expected load wrenches per tick as the Python inverse dynamics takes
+    them: ``((frame id, 6-vector), (frame id, 6-vector))`` while held, else ``()``."""
+    items: list[Any] = [()] * run.t.size
+    if run.hat_fids is not None:
+        c0, c1 = run.hat_fids
+        for kk, w in zip(run.hat_ticks.tolist(), run.hat_wrenches, strict=True):
+            items[kk] = ((c0, w[0]), (c1, w[1]))
+    return items
 
 
 def _read_only(x: np.ndarray) -> np.ndarray:
@@ -544,7 +554,7 @@ def _record_signals(
 
 
 def _tables(
-    plant: Plant, reference: RunReference, substeps: int, fids: list[int], hat_table: np.ndarray, hat: list[Any]
+    plant: Plant, reference: RunReference, substeps: int, fids: list[int], hat_table: np.ndarray, hat_ticks: np.ndarray
 ) -> RunTables:
     """Everything the stepper reads, tabulated before the run: the disturbance
     at every integrator stage's time (stages fall on half steps), and in the
@@ -572,7 +582,7 @@ def _tables(
         tool_frames=list(fids),
         substeps=int(substeps),
         hat_forces=hat_table,
-        hat_held=np.array([1.0 if h else 0.0 for h in hat]),
+        hat_held=np.isin(np.arange(N), hat_ticks).astype(float),
     )
 
 

@@ -19,7 +19,7 @@ from .errors import SweepError
 from .executors import make_executor
 from .report import SweepReport
 from .results import COLUMNS, ResultsWriter, check_rows, clean_field, csv_line, fsync_dir, recover
-from .runner import execute_run
+from .runner import execute_runs
 from .runs import RunSpec, Sweep
 from .summary import check_results_name
 
@@ -154,6 +154,13 @@ def _session(
     return report
 
 
+def batch_size(runs: int, workers: int) -> int:
+    """Runs per worker call: enough to make the round trip to a worker cheap
+    beside the runs, few enough that every worker stays busy to the end and a
+    Ctrl-C waits for little (our choice: at most 4, and at least 8 calls per worker)."""
+    return max(1, min(4, runs // (8 * max(workers, 1))))
+
+
 def _drive(
     sweep: Sweep,
     todo: list[RunSpec],
@@ -164,47 +171,50 @@ def _drive(
     start: float,
     progress: Callable[[SweepReport], None] | None,
 ) -> tuple[str | None, Any]:
-    """Submit (a window of ``2 workers + 2`` at a time) and record the runs
-    until done, Ctrl-C or an executor failure. Returns the failure's text (or
-    None) and the executor (None once aborted by a second Ctrl-C)."""
-    pending: dict[Any, RunSpec] = {}
+    """Submit batches of runs (:func:`batch_size`; a window of ``2 workers + 2``
+    batches at a time) and record each run until done, Ctrl-C or an executor
+    failure. Returns the failure's text (or None) and the executor (None once
+    aborted by a second Ctrl-C)."""
+    pending: dict[Any, list[RunSpec]] = {}
     infra_error: str | None = None
     window = 2 * ex.workers + 2
-    queue = iter(todo)
+    size = batch_size(len(todo), ex.workers)
+    batches = iter([todo[i : i + size] for i in range(0, len(todo), size)])
     exhausted = False
     try:
         while True:
             while not (flag.stop.is_set() or infra_error or exhausted) and len(pending) < window:
-                spec = next(queue, None)
-                if spec is None:
+                batch = next(batches, None)
+                if batch is None:
                     exhausted = True
                     break
-                pending[ex.submit(execute_run, sweep.base, spec)] = spec
+                pending[ex.submit(execute_runs, sweep.base, batch)] = batch
             if (flag.stop.is_set() or infra_error) and pending:
                 for fut in ex.cancel(list(pending)):
                     pending.pop(fut, None)
             if not pending:
                 break
             for fut in ex.wait(list(pending), 0.25):
-                spec = pending.pop(fut)
+                batch = pending.pop(fut)
                 try:
-                    result = fut.result()
+                    results = fut.result()
                 except Exception as e:  # the executor's failure, not the run's: not recorded
                     infra_error = infra_error or f"{type(e).__name__}: {e}"
                     continue
-                row = {**spec.settings_row(), **result}
-                writer.append(row)
-                report.done += 1
-                if row["status"] == "ok":
-                    report.ok += 1
-                else:
-                    report.failed += 1
+                for spec, result in zip(batch, results, strict=True):
+                    row = {**spec.settings_row(), **result}
+                    writer.append(row)
+                    report.done += 1
+                    if row["status"] == "ok":
+                        report.ok += 1
+                    else:
+                        report.failed += 1
                 report.elapsed = time.perf_counter() - start
                 if progress is not None:
                     progress(report)
     except KeyboardInterrupt:
         flag.closing = True
-        report.abandoned = len(pending)
+        report.abandoned = sum(len(b) for b in pending.values())
         ex.abort()
         ex = None
     report.interrupted = flag.stop.is_set()

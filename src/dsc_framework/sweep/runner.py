@@ -15,7 +15,7 @@ from ..results.result import SimulationResult
 from .results import clean_field
 from .runs import RunSpec, canonical_json
 
-__all__ = ["execute_run", "simulate_run"]
+__all__ = ["execute_run", "execute_runs", "simulate_run"]
 
 _PREPARED: dict[str, Prepared] = {}
 
@@ -84,3 +84,9 @@ def execute_run(base: Scenario, spec: RunSpec) -> dict[str, str]:
         row.update(status="error", message=clean_field(f"{type(e).__name__}: {e}"))
     row["wall_time_s"] = repr(time.perf_counter() - t0)
     return row
+
+
+def execute_runs(base: Scenario, specs: list[RunSpec]) -> list[dict[str, str]]:
+    """:func:`execute_run` for several runs in one call (a worker's batch: one
+    round trip to the worker for them all), their rows in the same order."""
+    return [execute_run(base, spec) for spec in specs]

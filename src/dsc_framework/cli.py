@@ -12,25 +12,28 @@ Subcommands:
   sweep FILE.toml          many runs in parallel (local processes or dask), results
                            appended as they finish (--resume), summary tables and plots
 
-Errors print one line (``dsc-sim: error: ...``) and exit with status 2.
+Errors print one line (``dsc-sim: error: ...``) and exit with status 2
+(:func:`main` lists every exit status).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
+import signal
 import sys
 import time
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
 from typing import Any
 
 from . import __version__
+from .cli_checks import check_count, check_folder, check_page, check_seed, check_zmq_url
 from .errors import DSCError
-from .fileio import OutputFiles, atomic_write_text, check_folder, check_page
-from .results.report import run_table, saturation_note
+from .fileio import OutputFiles, atomic_write_text
+from .results.report import metrics_json, run_table, saturation_note
 from .simulation.native import ENGINES
 
 ENGINE_HELP = (
@@ -106,13 +109,16 @@ def _cmd_build_native(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from .config import Scenario, load_scenario, prepare, run
-    from .results import metrics as mt
+    from .config import Scenario, load_scenario, prepare
+    from .names import check_name
 
+    names = tuple(c for arg in args.controller or () for c in arg.split(",") if c)
+    for name in names:  # each becomes NAME.npz and NAME.csv in --out
+        check_name(name, "controller name", "--controller")
     scn = load_scenario(args.scenario) if args.scenario else Scenario()
     changes: dict[str, dict[str, Any]] = {}
-    if args.controller:
-        changes["controllers"] = {"run": tuple(c for arg in args.controller for c in arg.split(",") if c)}
+    if names:
+        changes["controllers"] = {"run": names}
     for opt, section in (
         ("path", "reference"),
         ("initial", "reference"),
@@ -131,19 +137,70 @@ def _cmd_run(args: argparse.Namespace) -> int:
     out = check_folder(args.out)
     html = None if args.no_html else check_page(args.html or out / "playback.html", "--html")
     files = OutputFiles(force=args.force, warn=_warn)
-    files.claim(
-        *(out / f"{name}.{ext}" for name in scn.controllers.run for ext in ("npz", "csv")), out / "metrics.json"
-    )
-    if not args.no_figures:
-        files.claim(*(out / f"{name}.png" for name in FIGURES))
-    if html is not None:
-        files.claim(html, option="--html")
+    outputs = _run_outputs(scn.controllers.run, out, html, not args.no_figures)
+    _claim(files, outputs, html)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         prepared = prepare(scn)
     for w in caught:
         _warn(str(w.message))
+    if html is not None:  # a mesh the page cannot draw fails now, not after the runs
+        from .visualization.geometry import check_visuals
+
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            check_visuals(prepared.urdf_text, f"the robot of {scn.source or 'the paper scenario'}")
+        for w in caught:
+            _warn(str(w.message))
     engine = _engine(args.engine, args.quiet)
+    with _run_set(out, outputs, html, args.force):
+        return _run_controllers(args, scn, prepared, engine, out, html, files)
+
+
+def _run_outputs(names: Sequence[str], out: Path, html: Path | None, figures: bool) -> list[Path]:
+    """Every file ``dsc-sim run`` may write for controllers ``names``."""
+    paths = [out / f"{name}.{ext}" for name in names for ext in ("npz", "csv")] + [out / "metrics.json"]
+    if figures:
+        paths += [out / f"{name}.png" for name in FIGURES]
+    return paths + ([html] if html is not None else [])
+
+
+def _claim(files: OutputFiles, outputs: list[Path], html: Path | None) -> None:
+    files.claim(*(p for p in outputs if p != html))
+    if html is not None:
+        files.claim(html, option="--html")
+
+
+def _is_run_file(name: str) -> bool:
+    """Whether a file a ``dsc-sim run`` wrote before run records existed belongs to its run set."""
+    stem, _, ext = name.rpartition(".")
+    return name in ("metrics.json", "playback.html") or (ext == "png" and stem in FIGURES) or ext in ("npz", "csv")
+
+
+@contextmanager
+def _run_set(out: Path, outputs: list[Path], html: Path | None, force: bool) -> Iterator[None]:
+    """Hold ``out``'s lock (a second run or sweep into it is refused, naming
+    this process) and write the run as one set (:class:`~dsc_framework.fileio.RunSet`):
+    marked "in progress" first, the previous run's files removed, "complete"
+    once every file is written; the page's folder, if elsewhere, is locked too."""
+    from .fileio import RunSet, folder_lock
+
+    with folder_lock(out, "dsc-sim run"), ExitStack() as stack:
+        if html is not None and html.parent.resolve() != out.resolve():
+            stack.enter_context(folder_lock(html.parent, "dsc-sim run"))
+        _claim(OutputFiles(force=force), outputs, html)  # again, under the lock
+        runs = RunSet(out, "dsc-sim run", _is_run_file)
+        runs.begin([p.name for p in outputs if p.parent == out])
+        yield
+        runs.finish()
+
+
+def _run_controllers(
+    args: argparse.Namespace, scn: Any, prepared: Any, engine: str, out: Path, html: Path | None, files: OutputFiles
+) -> int:
+    from .config import run
+    from .results import metrics as mt
+
     results = []
     report: dict[str, Any] = {}
     for name in scn.controllers.run:
@@ -163,7 +220,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
         files.record(*write_figures(results, out))
     doc = {"scenario": scn.to_dict(), "controllers": report}
-    files.record(atomic_write_text(out / "metrics.json", json.dumps(doc, indent=2) + "\n"))
+    files.record(atomic_write_text(out / "metrics.json", metrics_json(doc)))
     html_note = ""
     if html is not None:
         from .visualization import export_html
@@ -208,8 +265,15 @@ def _load_robot(spec: str, free_flyer: bool) -> Any:
     return RobotModel(robot.model, name=robot.name, source=str(source.path))
 
 
+#: Most random states ``check-model --states`` checks (our choice: 20 take about a second on a large robot).
+MAX_STATES = 10_000
+
+
 def _cmd_check_model(args: argparse.Namespace) -> int:
     from .verify.checks import conditioning_line, format_report, model_summary, run_identity_checks
+
+    check_count(args.states, "--states", low=1, high=MAX_STATES)
+    check_seed(args.seed)
 
     if args.against == "mujoco":
         from .verify import mujoco as mj
@@ -256,7 +320,7 @@ def _cmd_frames(args: argparse.Namespace) -> int:
             raise InputError("frames: give a robot or --scenario, not both", key="robot", value=args.robot)
         from .config import build_robot, load_scenario
 
-        scn = load_scenario(args.scenario)
+        scn = load_scenario(args.scenario, controllers=False)  # inspecting: no controller module is imported
         robot = build_robot(scn).model
         seed = scn.reference.q_seed
         where = "q_seed of the scenario" if seed else "neutral configuration"
@@ -275,6 +339,7 @@ def _cmd_frames(args: argparse.Namespace) -> int:
 
 
 def _cmd_export_html(args: argparse.Namespace) -> int:
+    from .fileio import folder_lock
     from .results.result import SimulationResult
     from .visualization import export_html
 
@@ -282,12 +347,25 @@ def _cmd_export_html(args: argparse.Namespace) -> int:
     files = OutputFiles(force=args.force, warn=_warn)
     files.claim(page, option="FILE")
     results = [SimulationResult.load(p) for p in args.run]
+    _warn_incomplete(args.run)
     t0 = time.perf_counter()
-    path = export_html(results if len(results) > 1 else results[0], page, fps=args.fps, urdf=args.urdf)
-    files.record(path)
+    with folder_lock(page.parent, "dsc-sim export-html"):
+        files.claim(page, option="FILE")  # again, under the lock
+        path = export_html(results if len(results) > 1 else results[0], page, fps=args.fps, urdf=args.urdf)
+        files.record(path)
     size = Path(path).stat().st_size
     print(f"wrote {path} ({size / 1e6:.2f} MB in {time.perf_counter() - t0:.1f} s)")
     return 0
+
+
+def _warn_incomplete(runs: Sequence[str]) -> None:
+    """One warning per folder whose last run set is marked "in progress" (interrupted or failed)."""
+    from .fileio import IN_PROGRESS, run_state
+
+    for folder in dict.fromkeys(Path(r).parent for r in runs):
+        state = run_state(folder)
+        if state is not None and state.get("state") == IN_PROGRESS:
+            _warn(f"{str(folder)!r} holds an incomplete run (its {state.get('command', 'run')} did not finish)")
 
 
 def _cmd_play(args: argparse.Namespace) -> int:
@@ -295,7 +373,10 @@ def _cmd_play(args: argparse.Namespace) -> int:
     from .visualization import LivePlayer
     from .visualization.server import LOOPBACK
 
+    if args.zmq_url:
+        check_zmq_url(args.zmq_url)
     results = [SimulationResult.load(p) for p in args.run]
+    _warn_incomplete(args.run)
     if args.zmq_url and args.host:
         _warn("--host applies to a server dsc-sim starts; ignored with --zmq-url")
     with LivePlayer(zmq_url=args.zmq_url, host=args.host or LOOPBACK) as player:
@@ -469,22 +550,80 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+#: Longest error message printed [characters] (our choice: two lines of a terminal);
+#: a longer one keeps its start and its end (the advice).
+MESSAGE_MAX = 300
+
+
+def _one_line(message: str) -> str:
+    """A message on one line, at most :data:`MESSAGE_MAX` characters."""
+    text = " ".join(str(message).split())
+    if len(text) <= MESSAGE_MAX:
+        return text
+    return text[: MESSAGE_MAX - 110] + " [...] " + text[-100:]
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread so that the block being run unwinds
+    as for Ctrl-C: the atomic writers remove their temporary files, the
+    folder lock is released, the run set stays marked "in progress"."""
+
+
+def _on_sigterm(signum: int, frame: Any) -> None:
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a second SIGTERM ends the process at once
+    raise Terminated
+
+
+def _show_warning(message: Any, category: Any, filename: str, lineno: int, file: Any = None, line: Any = None) -> None:
+    """Warnings not caught by a command, as ``dsc-sim: warning: ...`` lines."""
+    _warn(_one_line(str(message)))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``dsc-sim``; returns the exit status."""
+    """Entry point of ``dsc-sim``; returns the exit status: 0, 1 (check-model:
+    an identity fails), 2 (an error, printed in one line), 3 (an unexpected
+    failure inside dsc-sim: its type and message in one line; set
+    ``DSC_SIM_TRACEBACK=1`` to see the traceback), 130 (Ctrl-C), 143 (SIGTERM)."""
     parser = _parser()
     args = parser.parse_args(argv)
+    old_term = None
+    try:
+        old_term = signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:  # not the main thread (main() called from a thread): no handler
+        pass
+    old_show = warnings.showwarning
+    warnings.showwarning = _show_warning
     try:
         return int(args.func(args))
     except DSCError as err:
-        print(f"dsc-sim: error: {err}", file=sys.stderr)
+        print(f"dsc-sim: error: {_one_line(str(err))}", file=sys.stderr)
         return 2
     except OSError as err:  # a file system refusal the checks could not foresee (disk full, a race ...)
         where = f" {err.filename!r}" if err.filename else ""
-        print(f"dsc-sim: error: cannot write or read{where}: {err.strerror or err}", file=sys.stderr)
+        print(f"dsc-sim: error: cannot write or read{where}: {_one_line(err.strerror or str(err))}", file=sys.stderr)
         return 2
+    except MemoryError:
+        print("dsc-sim: error: out of memory: the inputs ask for more memory than this machine has", file=sys.stderr)
+        return 2
+    except Terminated:
+        print("dsc-sim: terminated (SIGTERM)", file=sys.stderr)
+        return 143
     except KeyboardInterrupt:
         print("dsc-sim: interrupted", file=sys.stderr)
         return 130
+    except Exception as err:
+        if os.environ.get("DSC_SIM_TRACEBACK"):
+            raise
+        print(
+            f"dsc-sim: internal error: {type(err).__name__}: {_one_line(str(err))} "
+            "(set DSC_SIM_TRACEBACK=1 for the traceback)",
+            file=sys.stderr,
+        )
+        return 3
+    finally:
+        warnings.showwarning = old_show
+        if old_term is not None:
+            signal.signal(signal.SIGTERM, old_term)
 
 
 if __name__ == "__main__":  # pragma: no cover

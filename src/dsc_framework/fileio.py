@@ -2,10 +2,12 @@
 
 Atomic writes: write to a temporary file in the target's folder, then rename
 over the target, so a crash never leaves a half-written file and a reader
-sees either the old or the new content. Output folders: checks that name the
-bad ``--out`` / page path, a manifest of the files dsc-sim wrote in a folder
-(:class:`OutputFiles`: nothing else is replaced without force), and an
-exclusive lock for the processes that write one folder (:func:`folder_lock`)."""
+sees either the old or the new content. Output folders: a manifest of the
+files dsc-sim wrote in a folder (:class:`OutputFiles`: nothing else is
+replaced without force), the set of files one run writes (:class:`RunSet`:
+replaced as a whole, marked "in progress" until it is complete), and an
+exclusive lock for the processes that write one folder (:func:`folder_lock`).
+The command-line checks of output paths are in :mod:`dsc_framework.cli_checks`."""
 
 from __future__ import annotations
 
@@ -15,18 +17,21 @@ import tempfile
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 from .errors import InputError
 
 __all__ = [
+    "COMPLETE",
+    "IN_PROGRESS",
     "LOCK_OWNER",
     "MANIFEST",
     "OutputFiles",
+    "RunSet",
     "atomic_path",
     "atomic_write_text",
-    "check_folder",
-    "check_page",
     "folder_lock",
+    "run_state",
 ]
 
 
@@ -67,71 +72,33 @@ def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
 MANIFEST = ".dsc-sim-files.json"
 
 
-def check_folder(path: str | os.PathLike[str], option: str = "--out", given: str | None = None) -> Path:
-    """``path`` as an output folder: it may not exist yet, but must not be (or
-    lie under) a file and must be writable. :class:`InputError` otherwise,
-    naming ``option`` and ``given`` (what the user gave; default ``path``)."""
-    path = Path(path)
-    shown = repr(given if given is not None else str(path))
-    if path.exists() and not path.is_dir():
-        raise InputError(
-            f"{option} {str(path)!r} is a file, not a folder", key=option, value=given or str(path), valid="a folder"
-        )
-    probe = path
-    while not probe.exists():
-        probe = probe.parent
-    if not probe.is_dir():
-        raise InputError(
-            f"{option} {shown} lies under {str(probe)!r}, which is a file, not a folder",
-            key=option,
-            value=given or str(path),
-            valid="a folder",
-        )
-    if not os.access(probe, os.W_OK | os.X_OK):
-        raise InputError(
-            f"{option} {shown} cannot be written: {str(probe)!r} is not writable",
-            key=option,
-            value=given or str(path),
-            valid="a writable folder",
-        )
-    return path
-
-
-def check_page(path: str | os.PathLike[str], option: str) -> Path:
-    """``path`` as an HTML page to write: its name ends in ``.html`` and its
-    folder can be written. :class:`InputError` otherwise."""
-    path = Path(path)
-    if path.is_dir():
-        raise InputError(
-            f"{option} {str(path)!r} is a folder; give a file name ending in .html",
-            key=option,
-            value=str(path),
-            valid="a file name ending in .html",
-        )
-    if path.suffix.lower() != ".html":
-        raise InputError(
-            f"{option} {str(path)!r} does not end in .html (a page name must, so that no run or data file "
-            "is replaced by a page)",
-            key=option,
-            value=str(path),
-            valid="a file name ending in .html",
-        )
-    check_folder(path.parent, option, given=str(path))
-    return path
-
-
 def _stamp(path: Path) -> list[int]:
     st = path.stat()
     return [st.st_size, st.st_mtime_ns]
 
 
-def _manifest(folder: Path) -> dict[str, list[int]]:
+def _read_manifest(folder: Path) -> dict[str, Any]:
+    """The folder's manifest: ``{"files": {name: [size, mtime_ns]}, "run": {...}}`` (``run`` only when
+    a :class:`RunSet` wrote it); an empty one when missing or unreadable."""
     try:
         doc = json.loads((folder / MANIFEST).read_text(encoding="utf-8"))
     except (OSError, ValueError):
-        return {}
-    files = doc.get("files") if isinstance(doc, dict) else None
-    return {k: v for k, v in files.items() if isinstance(v, list)} if isinstance(files, dict) else {}
+        doc = {}
+    doc = doc if isinstance(doc, dict) else {}
+    files = doc.get("files")
+    doc["files"] = {k: v for k, v in files.items() if isinstance(v, list)} if isinstance(files, dict) else {}
+    if not isinstance(doc.get("run"), dict):
+        doc.pop("run", None)
+    return doc
+
+
+def _write_manifest(folder: Path, doc: dict[str, Any]) -> None:
+    atomic_write_text(folder / MANIFEST, json.dumps(doc, indent=1, sort_keys=True) + "\n")
+
+
+def _manifest(folder: Path) -> dict[str, list[int]]:
+    files: dict[str, list[int]] = _read_manifest(folder)["files"]
+    return files
 
 
 class OutputFiles:
@@ -179,9 +146,90 @@ class OutputFiles:
         for p in map(Path, paths):
             by_folder.setdefault(p.parent, []).append(p)
         for folder, files in by_folder.items():
-            entries = _manifest(folder)
-            entries.update({p.name: _stamp(p) for p in files if p.is_file()})
-            atomic_write_text(folder / MANIFEST, json.dumps({"files": entries}, indent=1, sort_keys=True) + "\n")
+            doc = _read_manifest(folder)
+            doc["files"].update({p.name: _stamp(p) for p in files if p.is_file()})
+            run = doc.get("run")
+            if run is not None and run.get("state") == IN_PROGRESS and run.get("pid") == os.getpid():
+                run["files"] = sorted({*run.get("files", []), *(p.name for p in files)})
+            _write_manifest(folder, doc)
+
+
+# ---------------------------------------------------------------- run sets
+#: A run set's states in the manifest: written first, and once every file is written.
+IN_PROGRESS, COMPLETE = "in progress", "complete"
+
+
+def run_state(folder: str | os.PathLike[str]) -> dict[str, Any] | None:
+    """The manifest's record of the last run set written in ``folder``
+    (``{"state", "command", "pid", "files"}``), or None."""
+    run: dict[str, Any] | None = _read_manifest(Path(folder)).get("run")
+    return run
+
+
+def _temp_files(folder: Path, names: set[str]) -> list[Path]:
+    """Temporary files :func:`atomic_path` left beside ``names`` (a process
+    killed mid-write): ``.NAME.`` then mkstemp's 8 random characters and a suffix."""
+    out = []
+    for entry in folder.iterdir() if folder.is_dir() else ():
+        if entry.name.startswith(".") and entry.is_file():
+            for name in names:
+                prefix = f".{name}."
+                if entry.name.startswith(prefix) and len(entry.name) >= len(prefix) + 8:
+                    out.append(entry)
+                    break
+    return out
+
+
+class RunSet:
+    """The files one run writes into ``folder``, replaced as a whole (our
+    choice: a folder holds one run's files, never a mix of two runs').
+
+    :meth:`begin` (with the folder's lock held) marks the manifest's run
+    record "in progress", removes the files of the previous run set that
+    dsc-sim wrote and nobody changed since, and the temporary files a killed
+    process left beside the new names; :class:`OutputFiles.record` then lists
+    each file in the run set as it is written, and :meth:`finish` marks it
+    "complete". A run that stops early (an error, Ctrl-C, SIGTERM, a crash)
+    leaves its record "in progress": its files are never taken for a whole run.
+
+    ``legacy`` names the files of a run written before run records existed
+    (a manifest without one): the previous set is those of them it lists.
+    """
+
+    def __init__(self, folder: str | os.PathLike[str], command: str, legacy: Callable[[str], bool]) -> None:
+        self.folder = Path(folder)
+        self.command = command
+        self.legacy = legacy
+
+    def begin(self, names: list[str]) -> list[str]:
+        """Start the run set that will write ``names``; returns the names of
+        the previous set's files it removed."""
+        doc = _read_manifest(self.folder)
+        files: dict[str, list[int]] = doc["files"]
+        previous = doc.get("run", {}).get("files") if "run" in doc else [n for n in files if self.legacy(n)]
+        doc["run"] = {"state": IN_PROGRESS, "command": self.command, "pid": os.getpid(), "files": []}
+        _write_manifest(self.folder, doc)  # first: from here on, the folder's run is incomplete
+        removed = []
+        for name in previous or []:
+            path = self.folder / name
+            if not isinstance(name, str) or name == MANIFEST or path.parent != self.folder:
+                continue
+            if name in files and path.is_file() and _stamp(path) == files[name]:
+                path.unlink()
+                removed.append(name)
+            files.pop(name, None)
+        for tmp in _temp_files(self.folder, set(names)):
+            tmp.unlink(missing_ok=True)
+        _write_manifest(self.folder, doc)
+        return removed
+
+    def finish(self) -> None:
+        """Mark the run set complete."""
+        doc = _read_manifest(self.folder)
+        run = doc.get("run")
+        if run is not None and run.get("pid") == os.getpid():
+            run["state"] = COMPLETE
+            _write_manifest(self.folder, doc)
 
 
 # ---------------------------------------------------------------- folder locks
@@ -194,8 +242,9 @@ _HELD: dict[Path, list[int]] = {}  # folder -> [descriptor, depth]: re-entrant w
 def folder_lock(folder: str | os.PathLike[str], what: str = "dsc-sim") -> Iterator[None]:
     """Hold an exclusive lock on ``folder`` for the block (``fcntl.flock`` on
     the folder itself, so no lock file is left behind; re-entrant within a
-    process); :data:`LOCK_OWNER` names the holder's process id meanwhile. If
-    another process holds it, :class:`InputError` names that process's id.
+    process); :data:`LOCK_OWNER` names the holder's process id and ``what``
+    it is (e.g. "dsc-sim run") meanwhile. If another process holds it,
+    :class:`InputError` names that process's id and command.
     Without ``fcntl`` (not a POSIX system) no lock is taken."""
     try:
         import fcntl
@@ -203,7 +252,15 @@ def folder_lock(folder: str | os.PathLike[str], what: str = "dsc-sim") -> Iterat
         yield
         return
     folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise InputError(
+            f"cannot create the output folder {str(folder)!r}: {err.strerror or err}",
+            key="--out",
+            value=str(folder),
+            valid="a folder that can be created and written",
+        ) from None
     key = folder.resolve()
     if key in _HELD:
         _HELD[key][1] += 1
@@ -218,18 +275,19 @@ def folder_lock(folder: str | os.PathLike[str], what: str = "dsc-sim") -> Iterat
     except OSError:
         os.close(fd)
         try:
-            pid = (key / LOCK_OWNER).read_text(encoding="utf-8").strip()
+            pid, _, holder = (key / LOCK_OWNER).read_text(encoding="utf-8").strip().partition(" ")
         except OSError:  # it is just ending
-            pid = "?"
+            pid, holder = "?", ""
         raise InputError(
-            f"another {what} (pid {pid}) is writing {str(folder)!r}; wait for it to end, or choose another --out",
+            f"another {holder or what} (pid {pid}) is writing {str(folder)!r}; wait for it to end, "
+            "or choose another --out",
             key="--out",
             value=str(folder),
             valid="a folder no other dsc-sim process is writing",
         ) from None
     owner = key / LOCK_OWNER
     try:
-        owner.write_text(f"{os.getpid()}\n", encoding="utf-8")
+        owner.write_text(f"{os.getpid()} {what}\n", encoding="utf-8")
         _HELD[key] = [fd, 1]
         yield
     finally:

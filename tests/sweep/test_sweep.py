@@ -23,6 +23,7 @@ from dsc_framework import ConfigError
 from dsc_framework import sweep as sw
 from dsc_framework.cli import main
 from dsc_framework.sweep import COLUMNS, SweepProgress, SweepReport, load_sweep, read_results, run_sweep
+from dsc_framework.sweep.runs import identity_file
 
 ROOT = Path(__file__).resolve().parents[2]
 HAVE_DASK = importlib.util.find_spec("distributed") is not None
@@ -317,7 +318,8 @@ disturbance_scale = [1.0, 1e7]
     ]
     md = (tmp_path / "out" / "summary.md").read_text()
     assert "| group | disturbance_scale | runs |" in md and "4 of 4 runs recorded (2 ok, 2 failed)" in md
-    assert not [p for p in (tmp_path / "out").iterdir() if p.name.startswith(".")]  # no temporary files
+    hidden = [p.name for p in (tmp_path / "out").iterdir() if p.name.startswith(".")]
+    assert hidden == [identity_file("results.csv")]  # the sweep's identity; no temporary files
 
 
 def test_summary_labels_carry_the_varied_gains() -> None:
@@ -377,7 +379,8 @@ def test_progress_bar_only_on_a_terminal() -> None:
 # ---------------------------------------------------------------------- malformed sweep files
 BAD = [
     ('[sweep]\nsamples = "ten"\n', r"sweep.samples: must be an integer >= 0, got 'ten'", 2),
-    ("[sweep]\nworkers = 1.5\n", r"sweep.workers: must be an integer >= 0, got 1.5", 2),
+    ("[sweep]\nworkers = 1.5\n", r"workers must be an integer >= 0 and <= 256 \(0 = every core\), got 1.5", 2),
+    ("[sweep]\nworkers = 100000\n", r"workers must be an integer >= 0 and <= 256 \(0 = every core\), got 100000", 2),
     ("[sweep]\nseed = -1\n", r"sweep.seed: must be an integer >= 0, got -1", 2),
     ("[grid]\nseed = [0, -1]\n", r"grid.seed: must be an integer >= 0, got -1", 2),
     ('[grids]\ncontroller = ["dsc"]\n', r"unknown section 'grids'; valid sections", 1),

@@ -229,7 +229,7 @@ def test_bad_output_folders_are_one_line(tmp_path: Path, capsys) -> None:
     else:  # pragma: no cover
         pytest.skip("no read-only folder for this user")
     one_line_error(capsys, main(["sweep", str(toml), "--out", str(ro / "o")]), "is not writable")
-    with pytest.raises(InputError, match="is not writable"):
+    with pytest.raises(InputError, match="cannot create the output folder"):  # the library: folder_lock's check
         run_sweep(load_sweep(toml), ro / "o")
 
 

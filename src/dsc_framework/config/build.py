@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from ..control import Controller, make_controller
+from ..control import BUILTIN, Controller, make_controller
 from ..errors import ConfigError, DSCError, InputError, JointNotFound, ModelError, NameNotFound, SettingError
 from ..model.compose import ArmPlacement, compose_arms
 from ..model.description import shipped_urdfs
@@ -28,6 +28,7 @@ __all__ = [
     "RobotBuild",
     "build_robot",
     "build_controller",
+    "build_controller_class",
     "build_disturbance",
     "check_components",
     "check_plant",
@@ -150,6 +151,24 @@ def build_controller(scn: Scenario, name: str, model: RobotModel) -> Controller:
         ) from None
 
 
+def build_controller_class(scn: Scenario, cls: type[Controller], model: RobotModel) -> Controller:
+    """An instance of the controller class ``cls`` for ``model`` at the
+    scenario's control period, with the gains of the scenario's
+    ``[controllers.NAME]`` table whose class is ``cls`` (its registry name or
+    its "module:Class" spec; no module is imported to tell), else its defaults."""
+    spec = f"{cls.__module__}:{cls.__qualname__}"
+    gains: dict[str, Any] = {}
+    for name in scn.controllers.settings:
+        given, table_gains = scn.controllers.spec(name)
+        if given == spec or BUILTIN.get(given) is cls:
+            gains = table_gains
+            break
+    try:
+        return make_controller(cls, model, 1.0 / scn.simulation.control_rate, **gains)
+    except DSCError as e:
+        raise scenario_error(scn, ("controllers",), f"controller {cls.__qualname__!r}: {e}") from None
+
+
 def build_disturbance(scn: Scenario, model: RobotModel) -> Disturbance:
     """The scenario's disturbance for the controlled ``model`` (its nv, and its
     effort limits for ``relative_to = "effort_limit"``)."""
@@ -175,12 +194,13 @@ def check_plant(plant: PlantSection, urdf_text: str, section: str = "plant") -> 
             raise SettingError((section, key), str(e), value=e.name, valid=e.valid) from None
 
 
-def check_components(scn: Scenario) -> RobotBuild:
-    """Build the robot, every controller and the disturbance once, and check
+def check_components(scn: Scenario, *, controllers: bool = True) -> RobotBuild:
+    """Build the robot, every controller (unless ``controllers`` is False: no
+    controller module is imported then) and the disturbance once, and check
     the plant's names, so that bad names, gains or options fail before any
     run; returns the robot."""
     built = build_robot(scn)
-    for name in scn.controllers.run:
+    for name in scn.controllers.run if controllers else ():
         build_controller(scn, name, built.model)
     build_disturbance(scn, built.model)
     try:

@@ -11,7 +11,8 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
-from ..errors import SettingError
+from ..errors import InputError, SettingError
+from ..names import check_name, shown
 
 __all__ = [
     "KeyPath",
@@ -20,6 +21,7 @@ __all__ = [
     "integer",
     "string",
     "choice",
+    "name",
     "numbers",
     "strings",
     "table",
@@ -50,12 +52,12 @@ def number(
     bound = _bound_text(low, high, strict)
     valid = "a number" + (f" {bound}" if bound else "")
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise SettingError(keypath, f"must be {valid}, got {value!r}", value=value, valid=valid)
+        raise SettingError(keypath, f"must be {valid}, got {shown(value)}", value=value, valid=valid)
     if not math.isfinite(value):
-        raise SettingError(keypath, f"must be a finite number, got {value!r}", value=value, valid=valid)
+        raise SettingError(keypath, f"must be a finite number, got {shown(value)}", value=value, valid=valid)
     x = float(value)
     if (low is not None and (x <= low if strict else x < low)) or (high is not None and x > high):
-        raise SettingError(keypath, f"must be {bound}, got {value!r}", value=value, valid=valid)
+        raise SettingError(keypath, f"must be {bound}, got {shown(value)}", value=value, valid=valid)
     return x
 
 
@@ -63,7 +65,7 @@ def integer(value: Any, keypath: KeyPath, *, low: int = 0) -> int:
     """An integer ``>= low`` (not a bool, not a float)."""
     valid = f"an integer >= {low}"
     if isinstance(value, bool) or not isinstance(value, int) or value < low:
-        raise SettingError(keypath, f"must be {valid}, got {value!r}", value=value, valid=valid)
+        raise SettingError(keypath, f"must be {valid}, got {shown(value)}", value=value, valid=valid)
     return value
 
 
@@ -71,14 +73,16 @@ def string(value: Any, keypath: KeyPath, *, nonempty: bool = False) -> str:
     """A string (non-empty if asked)."""
     if not isinstance(value, str) or (nonempty and not value):
         valid = "a non-empty string" if nonempty else "a string"
-        raise SettingError(keypath, f"must be {valid}, got {value!r}", value=value, valid=valid)
+        raise SettingError(keypath, f"must be {valid}, got {shown(value)}", value=value, valid=valid)
     return value
 
 
 def choice(value: Any, keypath: KeyPath, valid: Sequence[str], what: str = "value") -> str:
     """One of ``valid``."""
     if not isinstance(value, str) or value not in valid:
-        raise SettingError(keypath, f"unknown {what} {value!r}; valid: {list(valid)}", value=value, valid=list(valid))
+        raise SettingError(
+            keypath, f"unknown {what} {shown(value)}; valid: {list(valid)}", value=value, valid=list(valid)
+        )
     return value
 
 
@@ -89,27 +93,38 @@ def numbers(
     count = f"{size} " if size is not None else ""
     valid = f"a list of {count}numbers" + (f" {_bound_text(low, None, strict)}" if low is not None else "")
     if not isinstance(value, (list, tuple)) or (size is not None and len(value) != size):
-        raise SettingError(keypath, f"must be {valid}, got {value!r}", value=value, valid=valid)
+        raise SettingError(keypath, f"must be {valid}, got {shown(value)}", value=value, valid=valid)
     for i, x in enumerate(value):
         if not is_number(x) or (low is not None and (x <= low if strict else x < low)):
-            raise SettingError((*keypath, i), f"must be {valid}, got {list(value)!r}", value=x, valid=valid)
+            raise SettingError((*keypath, i), f"must be {valid}, got {shown(list(value))}", value=x, valid=valid)
     return tuple(float(x) for x in value)
 
 
 def strings(value: Any, keypath: KeyPath, what: str = "names") -> tuple[str, ...]:
     """A list of distinct strings."""
     if not isinstance(value, (list, tuple)) or not all(isinstance(x, str) for x in value):
-        raise SettingError(keypath, f"must be a list of {what}, got {value!r}", value=value, valid=f"a list of {what}")
+        raise SettingError(
+            keypath, f"must be a list of {what}, got {shown(value)}", value=value, valid=f"a list of {what}"
+        )
     if len(set(value)) != len(value):
         twice = next(x for x in value if list(value).count(x) > 1)
-        raise SettingError(keypath, f"lists {twice!r} twice", value=twice, valid=f"distinct {what}")
+        raise SettingError(keypath, f"lists {shown(twice)} twice", value=twice, valid=f"distinct {what}")
     return tuple(value)
+
+
+def name(value: Any, keypath: KeyPath, what: str = "controller name") -> str:
+    """A name that becomes a file name (:func:`dsc_framework.names.check_name`)."""
+    where = ".".join(str(k) for k in keypath) or "the scenario"
+    try:
+        return check_name(value, what, where)
+    except InputError as e:
+        raise SettingError(keypath, e.message, value=value, valid=e.valid) from None
 
 
 def table(value: Any, keypath: KeyPath) -> dict[str, Any]:
     """A table (dict keyed by strings)."""
     if not isinstance(value, dict) or not all(isinstance(k, str) for k in value):
-        raise SettingError(keypath, f"must be a table, got {value!r}", value=value, valid="a table")
+        raise SettingError(keypath, f"must be a table, got {shown(value)}", value=value, valid="a table")
     return value
 
 

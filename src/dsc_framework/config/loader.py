@@ -108,21 +108,30 @@ def scenario_from_dict(
     return Scenario(**sections, source=source)
 
 
-def load_scenario(path: str | os.PathLike[str]) -> Scenario:
+def load_scenario(path: str | os.PathLike[str], *, controllers: bool = True) -> Scenario:
     """Read a scenario TOML file; :class:`ConfigError` names the file, line and problem.
 
     Relative URDF paths and package folders are resolved against the file's
     folder. The robot, the controllers and the disturbance are built once, so
     that bad names, gains and options fail here, before anything runs.
+
+    A scenario file is code: a controller ``class = "module:Class"`` imports
+    that module, from the file's folder first (docs/scenarios.md). With
+    ``controllers=False`` (the commands that only inspect a scenario, such as
+    ``dsc-sim frames --scenario``) no controller is built, so no module is
+    imported; the controllers' names are still checked.
     """
     path = Path(path)
     src = str(path)
-    if not path.is_file():
+    if not path.exists():
         raise ConfigError("scenario file not found", src)
+    if not path.is_file():
+        kind = "a folder" if path.is_dir() else "not a regular file (a FIFO, socket or device)"
+        raise ConfigError(f"the scenario file is {kind}; give a .toml file", src)
     raw = parse(src)
     try:
         scn = scenario_from_dict(raw, src, path.parent)
     except SettingError as e:
         raise config_error(src, e) from None
-    check_components(scn)
+    check_components(scn, controllers=controllers)
     return scn

@@ -13,7 +13,7 @@ from ..physics.grasp import FrictionGrasp
 from ..physics.perturb import perturb_load, perturbed_model
 from ..results.result import SimulationResult
 from ..simulation.loop import Plant, simulate
-from .build import build_controller, build_disturbance, check_plant, scenario_error
+from .build import build_controller, build_controller_class, build_disturbance, check_plant, scenario_error
 from .prepare import Prepared, resolve_substeps
 from .sections import PlantSection, plain
 from .tomlpos import config_error
@@ -46,7 +46,7 @@ def plant_of(prepared: Prepared, plant: PlantSection) -> tuple[RobotModel | None
 
 def run(
     prepared: Prepared,
-    controller: str | Controller,
+    controller: str | Controller | type[Controller],
     *,
     plant: PlantSection | None = None,
     on_divergence: str = "raise",
@@ -56,7 +56,9 @@ def run(
     """Simulate one controller on a prepared scenario.
 
     ``controller``: a name of the scenario's ``[controllers]`` (or a registry
-    name), or a :class:`Controller` built for ``prepared.model``. ``plant``:
+    name), a :class:`Controller` built for ``prepared.model``, or a Controller
+    subclass (built for ``prepared.model`` with the gains of the scenario's
+    table of that class, else its defaults). ``plant``:
     the plant's model mismatch (default: the scenario's ``[plant]``); the
     controller always uses the nominal model and load. ``engine``: as
     :func:`dsc_framework.simulation.simulate` ("auto", "native", "python").
@@ -67,9 +69,13 @@ def run(
         ctrl = build_controller(scn, controller, model)
     elif isinstance(controller, Controller):
         ctrl = controller
+    elif isinstance(controller, type) and issubclass(controller, Controller):
+        ctrl = build_controller_class(scn, controller, model)
     else:
         raise SettingError(
-            ("controllers",), f"must be a controller name or a Controller, got {controller!r}", value=controller
+            ("controllers",),
+            f"must be a controller name, a Controller subclass or instance, got {controller!r}",
+            value=controller,
         )
     disturbance = build_disturbance(scn, model)
     plant_model, plant_grasp = plant_of(prepared, scn.plant if plant is None else plant)

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from ..control import CONTROLLERS
+from ..control import BUILTIN, CONTROLLERS
 from ..errors import SettingError
 from ..model.description import PAPER_ROBOT
 from ..physics.disturbance import DISTURBANCES
@@ -337,8 +337,11 @@ class ControllersSection:
         run = checks.strings(self.run, (*k, "run"), "controller names")
         if not run:
             raise SettingError((*k, "run"), "needs at least one controller", value=[], valid="controller names")
+        for i, name in enumerate(run):  # each becomes NAME.npz and NAME.csv in the output folder
+            checks.name(name, (*k, "run", i))
         object.__setattr__(self, "run", run)
         for name, tbl in checks.table(self.settings, k).items():
+            checks.name(name, (*k, name), "controller table name")
             checks.table(tbl, (*k, name))
             spec = tbl.get("class", name)
             checks.string(spec, (*k, name, "class"), nonempty=True)
@@ -347,7 +350,8 @@ class ControllersSection:
                 valid = [*CONTROLLERS, "module:Class"]
                 msg = f"unknown controller {spec!r}; valid controllers: {valid}"
                 raise SettingError(key, msg, value=spec, valid=valid)
-            defaults = CONTROLLERS[spec].defaults if spec in CONTROLLERS else {}
+            # Built-ins only: an entry point's module is imported when the controller is built, not here.
+            defaults = BUILTIN[spec].defaults if spec in BUILTIN else {}
             for gain, value in tbl.items():  # a gain whose default is a number takes numbers only
                 if checks.is_number(defaults.get(gain)) and not checks.is_number(value):
                     if isinstance(value, (list, tuple)):

@@ -20,7 +20,7 @@ import tomllib
 
 from ..errors import ConfigError, SettingError
 
-__all__ = ["locate", "read_text", "parse", "line_of", "config_error"]
+__all__ = ["MAX_DEPTH", "MAX_FILE_BYTES", "locate", "read_text", "parse", "line_of", "config_error"]
 
 KeyPath = Sequence[str | int]
 
@@ -180,10 +180,41 @@ def locate(text: str, keypath: KeyPath) -> int | None:
     return header_line
 
 
+#: Largest scenario or sweep file read [bytes] (our choice: such files are a few kB;
+#: this keeps a runaway file from filling the memory).
+MAX_FILE_BYTES = 8 * 1024 * 1024
+#: Deepest nesting of tables and arrays in a scenario or sweep file (our choice:
+#: the deepest documented key path has 6 levels; the checks walk the values recursively).
+MAX_DEPTH = 32
+
+
+def _depth(value: Any) -> int:
+    """Nesting depth of parsed TOML (tables and arrays), walked without recursion."""
+    deepest = 0
+    stack: list[tuple[Any, int]] = [(value, 0)]
+    while stack:
+        item, depth = stack.pop()
+        deepest = max(deepest, depth)
+        if depth > MAX_DEPTH:
+            break
+        if isinstance(item, dict):
+            stack.extend((v, depth + 1) for v in item.values())
+        elif isinstance(item, list):
+            stack.extend((v, depth + 1) for v in item)
+    return deepest
+
+
 def read_text(path: str) -> str:
     """A TOML file's text; :class:`ConfigError` naming the file when it is
-    missing, unreadable or not UTF-8 text (a binary file)."""
+    missing, unreadable, larger than :data:`MAX_FILE_BYTES` or not UTF-8 text (a binary file)."""
     try:
+        size = Path(path).stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise ConfigError(
+                f"the file holds {size / 1e6:.3g} MB; a scenario or sweep file may hold at most "
+                f"{MAX_FILE_BYTES / 1e6:.3g} MB",
+                path,
+            )
         return Path(path).read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ConfigError("file not found", path) from None
@@ -196,14 +227,20 @@ def read_text(path: str) -> str:
 def parse(path: str) -> dict[str, Any]:
     """Read and parse a TOML file; errors name the file (and the line of a syntax error)."""
     text = read_text(path)
+    deep = f"tables or arrays nested deeper than {MAX_DEPTH} levels"
     try:
-        return tomllib.loads(text)
+        raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         line = getattr(e, "lineno", None)  # Python >= 3.14 carries it; older: in the message
         if line is None:
             m = re.search(r"line (\d+)", str(e))
             line = int(m.group(1)) if m else None
         raise ConfigError(f"malformed TOML: {e}", path, line) from None
+    except RecursionError:
+        raise ConfigError(deep, path) from None
+    if _depth(raw) > MAX_DEPTH:
+        raise ConfigError(deep, path)
+    return raw
 
 
 def line_of(source: str | None, keypath: KeyPath | None) -> int | None:

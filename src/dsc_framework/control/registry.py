@@ -24,6 +24,7 @@ import importlib.metadata
 import os
 import sys
 import traceback
+import warnings
 from collections.abc import Iterator, Mapping
 from numbers import Real
 from typing import Any
@@ -32,6 +33,7 @@ import numpy as np
 
 from ..errors import InputError, NameNotFound
 from ..model.robot import RobotModel
+from ..names import NAME_PATTERN, is_valid_name, shown
 from .adaptive import SlotineLi
 from .base import Controller, gain_names
 from .computed_torque import ComputedTorque
@@ -66,7 +68,19 @@ class _Registry(Mapping[str, type[Controller]]):
     def _entries(self) -> dict[str, Any]:
         if self._entry_points is None:
             found = importlib.metadata.entry_points(group=ENTRY_POINT_GROUP)
-            self._entry_points = {ep.name: ep for ep in found if ep.name not in BUILTIN}
+            entries = {}
+            for ep in found:
+                if ep.name in BUILTIN:
+                    continue
+                if not is_valid_name(ep.name):  # it would become a file name in the output folder
+                    warnings.warn(
+                        f"entry point {shown(ep.name)} ({shown(ep.value)}) of group {ENTRY_POINT_GROUP!r} is left "
+                        f"out of the controller registry: a controller's name must match {NAME_PATTERN}",
+                        stacklevel=2,
+                    )
+                    continue
+                entries[ep.name] = ep
+            self._entry_points = entries
         return self._entry_points
 
     def __getitem__(self, name: str) -> type[Controller]:
@@ -113,6 +127,7 @@ def _import(module: str, search_dir: str | os.PathLike[str] | None, spec: str) -
     local = folder is not None and importlib.machinery.PathFinder.find_spec(top, [folder]) is not None
     if local:
         assert folder is not None
+        _warn_if_also_elsewhere(top, folder, spec)
         loaded = sys.modules.get(top)
         origin = getattr(loaded, "__file__", None) if loaded is not None else None
         if loaded is not None and not (origin and os.path.abspath(origin).startswith(folder + os.sep)):
@@ -143,6 +158,28 @@ def _import(module: str, search_dir: str | os.PathLike[str] | None, spec: str) -
     finally:
         if local and folder is not None:
             sys.path.remove(folder)
+
+
+_WARNED: set[tuple[str, str]] = set()  # (module, folder) pairs already reported in this process
+
+
+def _warn_if_also_elsewhere(top: str, folder: str, spec: str) -> None:
+    """One warning when the module found in the scenario's ``folder`` also
+    exists elsewhere on ``sys.path`` (an installed module of that name is
+    shadowed by the file beside the scenario, which is the one imported)."""
+    if (top, folder) in _WARNED or top in sys.modules:
+        return
+    others = [p for p in sys.path if os.path.abspath(p or os.curdir) != folder]
+    elsewhere = importlib.machinery.PathFinder.find_spec(top, others)
+    if elsewhere is None and top not in sys.builtin_module_names:
+        return
+    _WARNED.add((top, folder))
+    origin = elsewhere.origin if elsewhere is not None and elsewhere.origin else "a built-in module"
+    warnings.warn(
+        f"controller {spec!r}: module {top!r} is imported from the scenario's folder {folder}, "
+        f"not from {origin}, which has the same name",
+        stacklevel=3,
+    )
 
 
 def _import_failed(spec: str, exc: BaseException) -> InputError:

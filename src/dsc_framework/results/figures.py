@@ -69,10 +69,20 @@ def _run_kwargs(name: str, i: int, n: int) -> dict[str, Any]:
     }
 
 
+def _literal(text: str) -> str:
+    """``text`` drawn as written: a ``$`` in a joint, frame or run name is
+    escaped, so that matplotlib does not parse it as mathtext (which may fail)."""
+    return str(text).replace("$", r"\$")
+
+
+def _run_label(result: SimulationResult) -> str:
+    return _literal(result.controller.upper())
+
+
 def _joint_labels(result: SimulationResult) -> list[str]:
     names = result.meta.get("robot", {}).get("joint_names") or []
     if len(names) == result.q.shape[1]:
-        return list(names)
+        return [_literal(n) for n in names]
     return [f"q{i + 1}" for i in range(result.q.shape[1])]
 
 
@@ -121,7 +131,7 @@ def plot_joints(results: Sequence[SimulationResult]) -> Figure:
     for j, ax in enumerate(axes.flat[: first.q.shape[1]]):
         ax.plot(first.t, first.q_ref[:, j], color="k", lw=2.2, alpha=0.35, label="reference")
         for i, r in enumerate(results):
-            ax.plot(r.t, r.q[:, j], lw=1.1, label=r.controller.upper(), **_run_kwargs(r.controller, i, r.t.size))
+            ax.plot(r.t, r.q[:, j], lw=1.1, label=_run_label(r), **_run_kwargs(r.controller, i, r.t.size))
         ax.set_title(f"({chr(97 + j)}) {labels[j]}", fontsize=10)
         ax.set_ylabel("angle [rad]")
         ax.grid(True, alpha=0.3)
@@ -157,7 +167,7 @@ def plot_tip_paths(results: Sequence[SimulationResult]) -> Figure:
             kw = _run_kwargs(r.controller, i, r.t.size)
             for k in range(len(frames)):
                 p = r.tip_positions[:, k]
-                ax.plot(p[:, a], p[:, b], lw=1.1, label=r.controller.upper() if k == 0 else None, **kw)
+                ax.plot(p[:, a], p[:, b], lw=1.1, label=_run_label(r) if k == 0 else None, **kw)
         if np.any(np.isfinite(first.load_reference)):
             lr = first.load_reference[first.grasp_active]
             if lr.size:
@@ -167,7 +177,7 @@ def plot_tip_paths(results: Sequence[SimulationResult]) -> Figure:
         ax.set_aspect("equal", adjustable="datalim")
         ax.grid(True, alpha=0.3)
     axes.flat[0].legend(fontsize=8)
-    title = "Trajectories of the end effectors: " + ", ".join(frames)
+    title = "Trajectories of the end effectors: " + ", ".join(_literal(f) for f in frames)
     if len(views) == 1:
         axes.flat[0].set_title(title)
     else:
@@ -188,7 +198,7 @@ def plot_torques(results: Sequence[SimulationResult]) -> Figure:
             kw = _run_kwargs(r.controller, i, r.t.size)
             if behind:  # a chattering band: no markers, they would vanish in it
                 kw = {"color": kw["color"], "ls": "-"}
-            ax.plot(r.t, r.tau[:, j], lw=0.8, alpha=0.8, label=r.controller.upper(), zorder=1 if behind else 3, **kw)
+            ax.plot(r.t, r.tau[:, j], lw=0.8, alpha=0.8, label=_run_label(r), zorder=1 if behind else 3, **kw)
         ax.set_title(labels[j], fontsize=10)
         ax.set_ylabel("u [N m]")
         ax.grid(True, alpha=0.3)
@@ -200,12 +210,12 @@ def plot_errors(results: Sequence[SimulationResult]) -> Figure:
     first = results[0]
     n = first.joint_error.shape[1]
     names = first.meta.get("robot", {}).get("joint_names") or []
-    labels = list(names) if len(names) == n else [f"v{i + 1}" for i in range(n)]
+    labels = [_literal(x) for x in names] if len(names) == n else [f"v{i + 1}" for i in range(n)]
     fig, axes = _grid(n + 1)
     for j, ax in enumerate(axes.flat[:n]):
         series = [np.abs(r.joint_error[:, j]) for r in results]
         for i, (r, err) in enumerate(zip(results, series, strict=True)):
-            ax.semilogy(r.t, err, lw=0.9, label=r.controller.upper(), **_run_kwargs(r.controller, i, r.t.size))
+            ax.semilogy(r.t, err, lw=0.9, label=_run_label(r), **_run_kwargs(r.controller, i, r.t.size))
         _log_floor(ax, series)
         ax.set_title(f"|error| {labels[j]}", fontsize=10)
         ax.set_ylabel("[rad]")
@@ -214,7 +224,7 @@ def plot_errors(results: Sequence[SimulationResult]) -> Figure:
     ax = tip_ax
     tips = [np.nanmax(r.tip_error, axis=1) if r.tip_error.size else np.full(r.t.size, np.nan) for r in results]
     for i, (r, err) in enumerate(zip(results, tips, strict=True)):
-        ax.semilogy(r.t, err, lw=0.9, label=r.controller.upper(), **_run_kwargs(r.controller, i, r.t.size))
+        ax.semilogy(r.t, err, lw=0.9, label=_run_label(r), **_run_kwargs(r.controller, i, r.t.size))
     _log_floor(ax, tips)
     ax.set_title("max tip error", fontsize=10)
     ax.set_ylabel("[m]")
@@ -253,7 +263,7 @@ def plot_friction_use(results: Sequence[SimulationResult]) -> Figure:
         held = r.grasp_active
         for k, ls in ((0, "-"), (1, "--")):
             use = np.where(held, r.friction_use[:, k], np.nan)
-            ax.plot(r.t, use, lw=1, label=f"{r.controller.upper()} contact {k + 1}", **{**kw, "ls": ls})
+            ax.plot(r.t, use, lw=1, label=f"{_run_label(r)} contact {k + 1}", **{**kw, "ls": ls})
     ax.axhline(1.0, color="k", lw=0.8)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("friction use")
@@ -270,7 +280,7 @@ def plot_lyapunov(results: Sequence[SimulationResult]) -> Figure:
     for i, r in enumerate(results):
         if np.all(np.isnan(r.lyapunov)):
             continue
-        ax.semilogy(r.t, r.lyapunov + 1e-16, label=r.controller.upper(), **_run_kwargs(r.controller, i, r.t.size))
+        ax.semilogy(r.t, r.lyapunov + 1e-16, label=_run_label(r), **_run_kwargs(r.controller, i, r.t.size))
     ax.set_xlabel("t [s]")
     ax.set_ylabel("V")
     starts = {str(r.meta.get("scenario", {}).get("reference", {}).get("initial", "")) for r in results}
@@ -294,8 +304,8 @@ def plot_contact_forces(results: Sequence[SimulationResult]) -> Figure:
             held = r.grasp_active
             ft = np.where(held, r.signals["contact_tangential"][:, k], np.nan)
             limit = np.where(held, mu * r.signals["contact_normal"][:, k], np.nan)
-            ax.plot(r.t, ft, lw=1.0, label=f"{r.controller.upper()} |f_t|", **kw)
-            ax.plot(r.t, limit, lw=0.9, alpha=0.7, color=kw["color"], ls="--", label=f"{r.controller.upper()} mu f_n")
+            ax.plot(r.t, ft, lw=1.0, label=f"{_run_label(r)} |f_t|", **kw)
+            ax.plot(r.t, limit, lw=0.9, alpha=0.7, color=kw["color"], ls="--", label=f"{_run_label(r)} mu f_n")
         ax.set_title(f"contact {k + 1}", fontsize=10)
         ax.set_xlabel("t [s]")
         ax.grid(True, alpha=0.3)

@@ -1,11 +1,38 @@
-"""The run table ``dsc-sim run`` prints, and its one-line saturation notes:
-text from the metrics of :func:`dsc_framework.results.metrics.summary`."""
+"""The run table ``dsc-sim run`` prints, its one-line saturation notes, and
+``metrics.json``'s text: text from the metrics of
+:func:`dsc_framework.results.metrics.summary`."""
 
 from __future__ import annotations
 
+import json
+import math
 from typing import Any
 
-__all__ = ["run_table", "saturation_note"]
+import numpy as np
+
+__all__ = ["metrics_json", "run_table", "saturation_note", "strict_json"]
+
+
+def strict_json(value: Any) -> Any:
+    """``value`` as plain JSON data: a NaN or infinite float (an undefined
+    figure, e.g. an orientation error without an orientation reference) is
+    ``None``, numpy numbers and arrays are Python's, tuples are lists."""
+    if isinstance(value, dict):
+        return {str(k): strict_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [strict_json(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return strict_json(value.tolist())
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def metrics_json(doc: dict[str, Any]) -> str:
+    """``metrics.json``'s text: strict JSON (``null`` for an undefined value, never a bare ``NaN``)."""
+    return json.dumps(strict_json(doc), indent=2, allow_nan=False) + "\n"
 
 
 def run_table(metrics: dict[str, dict[str, Any]], load: bool = True) -> str:

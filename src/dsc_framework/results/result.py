@@ -8,6 +8,8 @@ exports CSV.
 
 from __future__ import annotations
 
+import csv
+import io
 import json
 import os
 import zipfile
@@ -19,6 +21,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..fileio import atomic_path, atomic_write_text
+from ..names import shown
 
 __all__ = ["SimulationResult", "FORMAT_VERSION"]
 
@@ -26,6 +29,35 @@ __all__ = ["SimulationResult", "FORMAT_VERSION"]
 FORMAT_VERSION = 1
 #: Prefix of a signal's array name in a saved run (``signal:NAME``).
 SIGNAL_PREFIX = "signal:"
+
+#: Largest share of the machine's RAM a loaded run's arrays may take (our
+#: choice, as a run's own budget: ``config.budget.MEMORY_FRACTION``).
+LOAD_MEMORY_FRACTION = 0.25
+
+
+def _machine_memory() -> int:
+    return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+
+
+def _inflated_bytes(path: Path) -> tuple[int, str]:
+    """Bytes the arrays of an ``.npz`` take once loaded, from each member's
+    ``.npy`` header (shape and dtype; nothing is inflated but the headers),
+    and the largest member's description."""
+    total, largest, what = 0, -1, ""
+    with zipfile.ZipFile(path) as zf:
+        for info in zf.infolist():
+            with zf.open(info) as fh:
+                version = np.lib.format.read_magic(fh)
+                if version == (1, 0):
+                    shape, _, dtype = np.lib.format.read_array_header_1_0(fh)
+                else:
+                    shape, _, dtype = np.lib.format.read_array_header_2_0(fh)
+            size = int(np.prod(shape, dtype=object)) * dtype.itemsize
+            total += size
+            if size > largest:
+                largest, what = size, f"{info.filename.removesuffix('.npy')} {tuple(shape)} {dtype}"
+    return total, what
+
 
 _ARRAYS = (
     "t",
@@ -183,6 +215,20 @@ class SimulationResult:
                     value=str(path),
                     valid="a saved run (.npz)",
                 )
+            try:
+                need, largest = _inflated_bytes(path)
+            except (ValueError, KeyError, OSError, zipfile.BadZipFile, EOFError) as err:
+                raise not_a_run(f"a member is not a numpy array ({shown(str(err))})") from None
+            limit = LOAD_MEMORY_FRACTION * _machine_memory()
+            if need > limit:
+                raise InputError(
+                    f"run file {str(path)!r} would take {need / 2**30:.3g} GiB once loaded (largest array: "
+                    f"{largest}); the limit is {100 * LOAD_MEMORY_FRACTION:g} % of this machine's RAM "
+                    f"({limit / 2**30:.3g} GiB): not a run dsc-sim wrote here",
+                    key="run",
+                    value=str(path),
+                    valid=f"a saved run of at most {limit / 2**30:.3g} GiB",
+                )
             with np.load(path, allow_pickle=False) as z:
                 missing = [n for n in (*_ARRAYS, "meta") if n not in z.files]
                 if missing:
@@ -245,7 +291,9 @@ class SimulationResult:
             flat = np.asarray(series).reshape(len(self.t), -1)
             if flat.dtype.kind in "biuf":
                 cols += [(f"{name}[{i}]" if flat.shape[1] > 1 else name, flat[:, i]) for i in range(flat.shape[1])]
-        header = ",".join(c[0] for c in cols)
         data = np.column_stack([c[1] for c in cols])
-        lines = [header] + [",".join(f"{x:.10g}" for x in row) for row in data]
-        return atomic_write_text(path, "\n".join(lines) + "\n")
+        buf = io.StringIO()
+        writer = csv.writer(buf, lineterminator="\n")  # a name with a comma, quote or newline is quoted
+        writer.writerow([c[0] for c in cols])
+        buf.writelines(",".join(f"{x:.10g}" for x in row) + "\n" for row in data)  # numbers need no quoting
+        return atomic_write_text(path, buf.getvalue())

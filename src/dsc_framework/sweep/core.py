@@ -4,6 +4,7 @@ handles Ctrl-C (stop submitting, then abandon)."""
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import threading
@@ -13,14 +14,13 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from ..errors import ConfigError
-from ..fileio import atomic_path, check_folder, folder_lock
+from ..fileio import atomic_path, folder_lock
 from .errors import SweepError
-from .executors import make_executor
+from .executors import check_scheduler, check_workers, make_executor
 from .report import SweepReport
 from .results import COLUMNS, ResultsWriter, check_rows, clean_field, csv_line, fsync_dir, recover
 from .runner import execute_run
-from .runs import RunSpec, Sweep
+from .runs import RunSpec, Sweep, canonical_json, first_difference, identity_file
 from .summary import check_results_name
 
 __all__ = ["run_sweep"]
@@ -89,13 +89,11 @@ def run_sweep(
             an edited row, a corrupt line) or the executor failed.
         InputError: ``out`` cannot be written, or another sweep writes it.
     """
-    out = check_folder(out)
+    out = Path(out)
     check_results_name(sweep.results)
     name = executor or sweep.executor
-    n_workers = sweep.workers if workers is None else workers
-    if isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 0:
-        raise ConfigError(f"workers must be an integer >= 0 (0 = every core), got {n_workers!r}")
-    address = sweep.scheduler if scheduler is None else scheduler
+    n_workers = check_workers(sweep.workers if workers is None else workers)
+    address = check_scheduler(sweep.scheduler if scheduler is None else scheduler)
     with folder_lock(out, "dsc-sim sweep"):
         return _session(sweep, out, resume, name, n_workers, address, progress)
 
@@ -116,7 +114,10 @@ def _session(
         if not resume and path.read_bytes().count(b"\n") > 1:  # more than a header: refused before any change
             raise SweepError(f"{path} exists: continue that sweep with --resume, or choose another --out")
         rows, report.dropped = recover(path)
+        if rows:
+            _check_identity(sweep, out, path)
         check_rows(rows, {r.run_id: r.settings_row() for r in sweep.runs}, path)
+        _write_identity(sweep, out)
     recorded = {r["run_id"] for r in rows}
     report.recorded_before = len(recorded)
     todo = [r for r in sweep.runs if r.run_id not in recorded]
@@ -128,6 +129,7 @@ def _session(
         ex = make_executor(name, n_workers, address if name == "dask" else "")
         try:
             if not path.exists():  # only now: an executor that fails to start leaves no file behind
+                _write_identity(sweep, out)
                 with atomic_path(path) as tmp:
                     tmp.write_text(csv_line(COLUMNS), encoding="utf-8")
                 fsync_dir(path.parent)
@@ -152,6 +154,26 @@ def _session(
             f"of this session are recorded in {path}; continue with --resume"
         )
     return report
+
+
+def _check_identity(sweep: Sweep, out: Path, path: Path) -> None:
+    """:class:`SweepError` naming the first setting (a controller's class, a
+    base scenario's setting) that changed since the recorded runs were run."""
+    try:
+        recorded = json.loads((out / identity_file(sweep.results)).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return  # recorded before identities were kept: the run ids alone decide
+    diff = first_difference(recorded, sweep.identity)
+    if diff is not None:
+        raise SweepError(
+            f"{path}: the sweep changed since its runs were recorded ({diff}); its recorded runs are not runs "
+            "of this sweep: run it with another --out, or restore the sweep file"
+        )
+
+
+def _write_identity(sweep: Sweep, out: Path) -> None:
+    with atomic_path(out / identity_file(sweep.results)) as tmp:
+        tmp.write_text(canonical_json(sweep.identity) + "\n", encoding="utf-8")
 
 
 def _drive(

@@ -15,12 +15,24 @@ from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor
 from concurrent.futures import wait as _futures_wait
 from typing import Any
+from urllib.parse import urlsplit
 
 from ..errors import ConfigError
+from ..names import shown
 from .errors import SweepError
 from .reader import Reader
 
-__all__ = ["EXECUTORS", "DaskExecutor", "InlineExecutor", "LocalExecutor", "check_executor", "make_executor"]
+__all__ = [
+    "EXECUTORS",
+    "MAX_WORKERS",
+    "DaskExecutor",
+    "InlineExecutor",
+    "LocalExecutor",
+    "check_executor",
+    "check_scheduler",
+    "check_workers",
+    "make_executor",
+]
 
 
 def _install_hint(name: str) -> str:
@@ -48,6 +60,37 @@ def check_executor(name: Any, reader: Reader | None) -> str:
     if missing:
         raise fail(missing)
     return name
+
+
+#: Most worker processes a sweep starts (our choice: each holds a Python
+#: interpreter, Pinocchio and a prepared scenario, about 150-300 MB).
+MAX_WORKERS = 256
+#: The address schemes of a dask scheduler.
+SCHEDULER_SCHEMES = ("tcp", "tls", "ucx", "inproc", "ws", "wss")
+
+
+def check_workers(workers: Any, fail: Any = ConfigError) -> int:
+    """``workers`` as an integer in 0 .. :data:`MAX_WORKERS` (0 = every core)."""
+    valid = f"an integer >= 0 and <= {MAX_WORKERS} (0 = every core)"
+    if isinstance(workers, bool) or not isinstance(workers, int) or not 0 <= workers <= MAX_WORKERS:
+        raise fail(f"workers must be {valid}, got {shown(workers)}")
+    return workers
+
+
+def check_scheduler(address: Any, fail: Any = ConfigError) -> str:
+    """A dask scheduler's address (``tcp://HOST:PORT``, or another of dask's
+    :data:`SCHEDULER_SCHEMES`), or "" (none: a LocalCluster)."""
+    if address == "":
+        return ""
+    valid = "tcp://HOST:PORT (or tls://, ucx://, inproc://, ws://, wss://)"
+    try:
+        parts = urlsplit(address) if isinstance(address, str) else None
+        port_ok = parts is not None and (parts.scheme == "inproc" or parts.port is not None)
+    except ValueError:
+        parts, port_ok = None, False
+    if parts is None or parts.scheme not in SCHEDULER_SCHEMES or not parts.netloc or not port_ok:
+        raise fail(f"scheduler {shown(address)} is not a dask scheduler address: give {valid}")
+    return str(address)
 
 
 def _cores() -> int:
@@ -186,8 +229,8 @@ class DaskExecutor:
         if scheduler:
             try:
                 self._client = Client(scheduler, timeout=30)
-            except (OSError, TimeoutError) as e:
-                raise SweepError(f"cannot reach the dask scheduler {scheduler!r}: {e}") from None
+            except (OSError, TimeoutError, ValueError, TypeError) as e:
+                raise SweepError(f"cannot reach the dask scheduler {shown(scheduler)}: {shown(str(e), 200)}") from None
             self.workers = max(len(self._client.scheduler_info().get("workers", {})), 1)
             self._where = scheduler
         else:

@@ -5,15 +5,16 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from ..config import PlantSection, Scenario
+from ..names import shown
 from ..physics.perturb import Perturbation
 
-__all__ = ["RunSpec", "Sweep", "canonical_json", "run_id_of"]
+__all__ = ["RunSpec", "Sweep", "canonical_json", "first_difference", "identity_file", "run_id_of"]
 
 
 @dataclass(frozen=True)
@@ -109,6 +110,11 @@ class Sweep:
         workers: processes or workers (0 = every core).
         scheduler: dask scheduler address ("" = a LocalCluster).
         results: results file name inside the output folder.
+        identity: what every run id depends on besides the run's own
+            settings: ``{"base": the base scenario's settings and URDF hash,
+            "controllers": {name: {"class": spec, "source_sha256": ...}}}``;
+            kept beside the results (:func:`identity_file`) so that a resume
+            names what changed.
     """
 
     name: str
@@ -119,6 +125,31 @@ class Sweep:
     workers: int = 0
     scheduler: str = ""
     results: str = "results.csv"
+    identity: dict[str, Any] = field(default_factory=dict)
 
     def run_ids(self) -> list[str]:
         return [r.run_id for r in self.runs]
+
+
+def identity_file(results: str) -> str:
+    """The file beside ``results`` that keeps its sweep's :attr:`Sweep.identity`."""
+    return f".{results}.identity.json"
+
+
+def first_difference(old: Any, new: Any, path: str = "") -> str | None:
+    """The first setting where two identities differ, as
+    ``"KEY: OLD -> NEW"`` (values cut to a few dozen characters), or None."""
+    if isinstance(old, dict) and isinstance(new, dict):
+        for key in sorted(set(old) | set(new), key=str):
+            where = f"{path}.{key}" if path else str(key)
+            if key not in old:
+                return f"{where}: (none) -> {shown(new[key], 60)}"
+            if key not in new:
+                return f"{where}: {shown(old[key], 60)} -> (none)"
+            found = first_difference(old[key], new[key], where)
+            if found:
+                return found
+        return None
+    if canonical_json(old) != canonical_json(new):
+        return f"{path or 'settings'}: {shown(old, 60)} -> {shown(new, 60)}"
+    return None

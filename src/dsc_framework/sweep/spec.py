@@ -8,6 +8,7 @@ import hashlib
 import itertools
 import math
 import os
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -16,14 +17,16 @@ import numpy as np
 from ..config import Scenario
 from ..config.sections import PLANT_FACTORS
 from ..config.tomlpos import parse
-from ..control import CONTROLLERS
+from ..control import BUILTIN, CONTROLLERS, resolve_controller
 from ..errors import ConfigError, InputError
+from ..names import check_name
 from ..physics.disturbance import DISTURBANCES
 from ..physics.perturb import Perturbation, combine
-from .executors import check_executor
+from .executors import check_executor, check_scheduler, check_workers
 from .reader import Reader
 from .runs import RunSpec, Sweep, run_id_of
 from .sections import check_controllers, check_disturbances, read_base, read_gains, read_perturb, scale_disturbance
+from .summary import check_results_name
 
 __all__ = ["NUMERIC_AXES", "load_sweep"]
 
@@ -55,8 +58,11 @@ def load_sweep(path: str | os.PathLike[str]) -> Sweep:
     """
     path = Path(path)
     src = str(path)
-    if not path.is_file():
+    if not path.exists():
         raise ConfigError("sweep file not found", src)
+    if not path.is_file():
+        kind = "a folder" if path.is_dir() else "not a regular file (a FIFO, socket or device)"
+        raise ConfigError(f"the sweep file is {kind}; give a .toml file", src)
     raw = parse(src)
     rd = Reader(src)
     rd.keys(raw, SWEEP_SECTIONS, "")
@@ -67,16 +73,25 @@ def load_sweep(path: str | os.PathLike[str]) -> Sweep:
     sw = raw.get("sweep", {})
     rd.keys(sw, SWEEP_KEYS, "sweep")
     name = rd.string(sw.get("name", path.stem), "name", "sweep")
+    try:  # the default output folder is results/NAME
+        check_name(name, "sweep name", "[sweep] name" if "name" in sw else "the sweep file's name ([sweep] name)")
+    except InputError as e:
+        raise rd.fail(e.message, "name" if "name" in sw else None, "sweep", value=name, valid=e.valid) from None
     executor = check_executor(sw.get("executor", "local"), rd)
-    workers = rd.integer(sw.get("workers", 0), "workers", "sweep")
-    scheduler = rd.string(sw.get("scheduler", ""), "scheduler", "sweep")
+    workers = check_workers(sw.get("workers", 0), lambda m: rd.fail(m, "workers", "sweep"))
+    scheduler = check_scheduler(
+        rd.string(sw.get("scheduler", ""), "scheduler", "sweep"), lambda m: rd.fail(m, "scheduler", "sweep")
+    )
     if scheduler and executor != "dask":
         raise rd.fail(f"scheduler applies to the 'dask' executor only, not to {executor!r}", "scheduler", "sweep")
     samples = rd.integer(sw.get("samples", 0), "samples", "sweep")
     master_seed = rd.integer(sw.get("seed", 0), "seed", "sweep")
     results = rd.string(sw.get("results", "results.csv"), "results", "sweep")
-    if not results or Path(results).is_absolute() or ".." in Path(results).parts:
-        raise rd.fail(f"results must be a file name inside the output folder, got {results!r}", "results", "sweep")
+    try:
+        check_name(results, "results file name", "[sweep] results")
+        check_results_name(results)
+    except (InputError, ConfigError) as e:
+        raise rd.fail(getattr(e, "message", str(e)), "results", "sweep", value=results) from None
 
     base, prepared = read_base(rd, path, raw.get("base", {}))
     urdf_text = prepared.urdf_text
@@ -170,6 +185,7 @@ def load_sweep(path: str | os.PathLike[str]) -> Sweep:
             "sweep" if samples else "grid",
         )
     base_key = _base_settings(base, urdf_text)
+    classes = {c: _class_identity(base, c) for c in controllers}
     runs: list[RunSpec] = []
     ids: dict[str, int] = {}
     draws: list[int | None] = list(range(samples)) if samples > 0 else [None]
@@ -212,6 +228,7 @@ def load_sweep(path: str | os.PathLike[str]) -> Sweep:
                     settings = {
                         "base": base_key,
                         "controller": ctrl,
+                        "class": classes[ctrl],
                         "gains": gains,
                         "disturbance": dist,
                         **{a: values[a] for a in NUMERIC_AXES},
@@ -251,7 +268,25 @@ def load_sweep(path: str | os.PathLike[str]) -> Sweep:
         workers=workers,
         scheduler=scheduler,
         results=results,
+        identity={"base": base_key, "controllers": classes},
     )
+
+
+def _class_identity(base: Scenario, name: str) -> dict[str, str]:
+    """What of controller ``name``'s class a run's id depends on: its spec
+    (``class``), and for a class outside the package (a "module:Class" or an
+    entry point) the SHA-256 of its module's file, so that an edited
+    controller is a new run. The class was built (imported) by the checks."""
+    spec, _ = base.controllers.spec(name)
+    out = {"class": spec}
+    if spec in BUILTIN:
+        return out
+    folder = str(Path(base.source).resolve().parent) if base.source and ":" in spec else None
+    cls = resolve_controller(spec, search_dir=folder)
+    source = getattr(sys.modules.get(cls.__module__), "__file__", None)
+    if source and Path(source).is_file():
+        out["source_sha256"] = hashlib.sha256(Path(source).read_bytes()).hexdigest()
+    return out
 
 
 def _base_settings(base: Scenario, urdf_text: str) -> dict[str, Any]:

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ConfigError
-from ..fileio import atomic_write_text
+from ..fileio import LOCK_OWNER, MANIFEST, atomic_write_text
 from .groups import group_labels, natural_key, to_float
 from .plots import PLOT_FILES, write_plots
 from .results import csv_line, read_results
@@ -44,14 +44,18 @@ _LEGEND = (
 
 
 def check_results_name(name: str) -> None:
-    """:class:`ConfigError` if the results file ``name`` is one the summary writes."""
-    if name in SUMMARY_FILES:
+    """:class:`ConfigError` if the results file ``name`` is one the summary
+    writes, or dsc-sim's own manifest or lock file."""
+    taken = (*SUMMARY_FILES, MANIFEST, LOCK_OWNER)
+    if name in taken:
+        whose = "dsc-sim's own manifest" if name == MANIFEST else "dsc-sim's lock file" if name == LOCK_OWNER else ""
+        why = whose or "would be overwritten by the summary"
         raise ConfigError(
-            f"the results file {name!r} would be overwritten by the summary; "
-            f"choose a [sweep] results name other than {', '.join(SUMMARY_FILES)}",
+            f"the results file {name!r} {'is ' + why if whose else why}; "
+            f"choose a [sweep] results name other than {', '.join(taken)}",
             key="sweep.results",
             value=name,
-            valid=f"a file name other than {', '.join(SUMMARY_FILES)}",
+            valid=f"a file name other than {', '.join(taken)}",
         )
 
 

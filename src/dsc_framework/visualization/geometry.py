@@ -160,6 +160,15 @@ def robot_scene(
     return scene
 
 
+def check_visuals(text: str, where: str) -> None:
+    """Load a URDF's visual geometry as a playback page does (its mesh files
+    read, COLLADA scenes bounded), so that a mesh that cannot be drawn fails
+    before a run rather than after its files are written. Warnings as
+    :func:`robot_scene`'s; :class:`ModelError` or :class:`InputError` otherwise."""
+    model, name = build_model(text, where)
+    _visual_shapes(model, text, [], name)
+
+
 def _visual_shapes(model: pin.Model, text: str, dirs: list[str], name: str) -> dict[int, list[_Shape]]:
     try:
         gmodel = pin.buildGeomFromUrdfString(model, text, pin.GeometryType.VISUAL, package_dirs=dirs)

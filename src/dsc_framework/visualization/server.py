@@ -116,7 +116,10 @@ def start_server(timeout: float, host: str = LOOPBACK) -> tuple[subprocess.Popen
     except BaseException:
         stop_process(proc)
         raise
-    return proc, urls["zmq_url"], urls["web_url"]
+    web = urls["web_url"]
+    if ":" in host and not host.startswith("["):  # an IPv6 address is bracketed in a URL (meshcat does not)
+        web = web.replace(f"//{host}:", f"//[{host}]:", 1)
+    return proc, urls["zmq_url"], web
 
 
 class ZmqWindow:

@@ -250,6 +250,8 @@ def _load_robot(spec: str, free_flyer: bool) -> Any:
 
     source = resolve_robot(spec)
     text = source.text()
+    if "<robot" not in text:  # else it would be taken for a path, and echoed
+        raise ModelError(f"{str(source.path)!r} is not a URDF: it has no <robot> element")
     try:
         robot = RobotModel.from_urdf(
             text, root_joint=pin.JointModelFreeFlyer() if free_flyer else None, where=str(source.path)

@@ -22,7 +22,7 @@ from dsc_framework.config import (
     prepare,
     run,
 )
-from dsc_framework.config.budget import check_budget, estimate_bytes
+from dsc_framework.config.budget import check_budget, contact_steps_per_period, estimate_bytes
 from dsc_framework.control import make_controller
 from dsc_framework.errors import SettingError
 from dsc_framework.results import metrics as mt
@@ -235,7 +235,7 @@ def test_a_run_too_large_for_the_memory_is_refused_before_it_starts(tmp_path: Pa
     # With room for exactly the paper's 4001 ticks: 1 kHz fits, 1.01 kHz does not, and the
     # message names the largest rate and duration that fit.
     model = prepare(Scenario(simulation=SimulationSection(duration=0.01))).model
-    memory = 4 * estimate_bytes(4001, model.nq, model.nv, 2, 1)
+    memory = 4 * estimate_bytes(4001, model.nq, model.nv, 2, 1, contact_steps_per_period(Scenario()))
     check_budget(Scenario(), model, 2, memory=memory)
     faster = Scenario(simulation=SimulationSection(control_rate=1010.0, duration=4.0))
     with pytest.raises(ConfigError, match="the highest control rate is 1000 Hz") as info:

@@ -423,3 +423,51 @@ def test_unchecked_fast_paths_match_checked(any_robot: RobotModel, rng: np.rando
         np.testing.assert_allclose(
             any_robot.forward_dynamics_unchecked(q, v, tau), any_robot.forward_dynamics(q, v, tau), atol=1e-12
         )
+
+
+ONE_LINK = """<robot name="r"><link name="base"/>
+  <link name="l1"><inertial><origin xyz="{xyz}"/><mass value="1"/>
+    <inertia ixx="{ixx}" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/>
+    <limit lower="-1" upper="{upper}" effort="10" velocity="1"/></joint></robot>"""
+
+
+@pytest.mark.parametrize(
+    "values, match",
+    [
+        ({"ixx": "nan"}, r"link 'l1' in <string>: <inertia ixx='nan'> is not a finite number"),
+        ({"ixx": "inf"}, r"<inertia ixx='inf'> is not a finite number; the URDF parser would take it as 0"),
+        ({"ixx": "abc"}, r"<inertia ixx='abc'> is not a finite number"),
+        ({"xyz": "0 0"}, r"link 'l1' in <string>: <origin xyz='0 0'> is not 3 finite numbers"),
+        ({"xyz": "0 nan 0"}, r"<origin xyz='0 nan 0'> is not 3 finite numbers"),
+        ({"upper": "one"}, r"joint 'j1' in <string>: <limit upper='one'> is not a finite number"),
+    ],
+)
+def test_numbers_the_urdf_parser_cannot_read_are_refused(values: dict[str, str], match: str) -> None:
+    text = ONE_LINK.format(**{"xyz": "0 0 0.1", "ixx": "0.01", "upper": "1", **values})
+    with pytest.raises(ModelError, match=match):
+        RobotModel.from_urdf(text)
+
+
+def test_a_sound_one_link_urdf_loads() -> None:
+    robot = RobotModel.from_urdf(ONE_LINK.format(xyz="0 0 0.1", ixx="0.02", upper="1"))
+    assert robot.model.inertias[1].inertia[0, 0] == pytest.approx(0.02)
+
+
+def test_too_many_joints_are_refused() -> None:
+    from dsc_framework.model.robot import MAX_JOINTS
+
+    links = "".join(f'<link name="l{i}"/>' for i in range(MAX_JOINTS + 2))
+    joints = "".join(
+        f'<joint name="j{i}" type="revolute"><parent link="l{i}"/><child link="l{i + 1}"/><axis xyz="0 0 1"/>'
+        '<limit lower="-1" upper="1" effort="1" velocity="1"/></joint>'
+        for i in range(MAX_JOINTS + 1)
+    )
+    with pytest.raises(ModelError, match=rf"has {MAX_JOINTS + 1} moving joints .* at most {MAX_JOINTS} moving joints"):
+        RobotModel.from_urdf(f'<robot name="big">{links}{joints}</robot>')
+
+
+def test_text_that_is_not_a_urdf_is_not_taken_for_a_path() -> None:
+    with pytest.raises(ModelError, match=r"the text given as a URDF \(24 characters\) is not a URDF") as info:
+        RobotModel.from_urdf("line one\nsecret line two")
+    assert "secret" not in str(info.value)

@@ -151,3 +151,16 @@ def test_relative_size_needs_effort_limits() -> None:
 def test_vectorised_sample_equals_pointwise(dist) -> None:
     t = np.linspace(0, 3, 301)
     assert dist.sample(t) == pytest.approx(np.array([dist(x) for x in t]), abs=1e-12)
+
+
+def test_noise_components_are_bounded_and_sampled_in_blocks(monkeypatch: pytest.MonkeyPatch) -> None:
+    from dsc_framework.physics import disturbance as dist
+
+    with pytest.raises(InputError, match=r"n_components must be an integer >= 1 and <= 4096, got 1000000000: each"):
+        BandLimitedNoise(4, n_components=1_000_000_000)
+    noise = BandLimitedNoise(3, n_components=50, seed=2)
+    t = np.linspace(0.0, 2.0, 3001)
+    whole = noise.sample(t)
+    monkeypatch.setattr(dist, "_SAMPLE_CHUNK", 500)  # blocks of 10 times: the same numbers
+    np.testing.assert_array_equal(noise.sample(t), whole)
+    np.testing.assert_allclose(whole[1234], noise(t[1234]), rtol=1e-12)

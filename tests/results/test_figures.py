@@ -70,3 +70,19 @@ def test_contact_forces_against_the_cone() -> None:
     held = r.grasp_active
     assert np.allclose(lines[1].get_ydata()[held], 3.5)  # mu f_n
     assert np.allclose(lines[0].get_ydata()[held], 3.0)
+
+
+def test_names_with_dollars_are_drawn_literally(tmp_path) -> None:
+    """A joint, frame or run name holding ``$`` (mathtext's delimiter) is drawn as written."""
+    r = dataclasses.replace(synthetic())
+    r.meta = {
+        "controller": "$x$ run",
+        "tool_frames": ["$tip", "b$"],
+        "robot": {"joint_names": ["$\\nope$", "j$2$"]},
+    }
+    written = fg.write_figures([r], tmp_path)
+    assert all(p.stat().st_size > 1000 for p in written)
+    fig = fg.plot_joints([r])
+    titles = [ax.get_title() for ax in fig.axes if ax.get_visible()]
+    assert titles == ["(a) \\$\\nope\\$", "(b) j\\$2\\$"]
+    fig.canvas.draw()  # mathtext would fail on "$\nope$" (an unknown command)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pytest
+
 from dsc_framework.results import metrics as mt
 from dsc_framework.results.report import run_table, saturation_note
 from tests.results.test_metrics import synthetic
@@ -23,3 +25,20 @@ def test_saturation_note_names_the_joint() -> None:
     r.signals["tau_applied"] = r.tau.clip(-0.5, 0.5)
     note = saturation_note("dsc", mt.summary(r), ["j1", "j2"])
     assert note is not None and "'j1' saturated 100.0 %" in note and "0.5 N m beyond" in note
+
+
+def test_metrics_json_is_strict_json() -> None:
+    import json
+
+    import numpy as np
+
+    from dsc_framework.results.report import metrics_json
+
+    doc = {"a": float("nan"), "b": [1.0, float("inf"), np.float64(2.0)], "c": {"d": np.array([np.nan, 3.0])}}
+    text = metrics_json(doc)
+    assert "NaN" not in text and "Infinity" not in text
+    assert json.loads(text, parse_constant=lambda c: pytest.fail(f"bare {c}")) == {
+        "a": None,
+        "b": [1.0, None, 2.0],
+        "c": {"d": [None, 3.0]},
+    }

@@ -68,3 +68,45 @@ def test_bad_files(tmp_path: Path) -> None:
     np.savez(other, x=np.zeros(3))
     with pytest.raises(InputError, match="is not a saved run: missing"):
         SimulationResult.load(other)
+
+
+def test_csv_header_quotes_names_with_commas_quotes_and_newlines(tmp_path: Path) -> None:
+    import csv
+
+    from tests.results.test_metrics import synthetic
+
+    r = synthetic()
+    r.meta = {**r.meta, "tool_frames": ["a,b", 'q"uote'], "robot": {"joint_names": ["j,1", "j\n2"]}}
+    path = r.to_csv(tmp_path / "r.csv")
+    rows = list(csv.reader(path.open(newline="")))
+    assert rows[0][:3] == ["t", "q[j,1]", "q[j\n2]"] and 'q"uote.x' in rows[0]
+    assert len(rows) == r.t.size + 1 and all(len(row) == len(rows[0]) for row in rows)
+
+
+def test_a_run_file_that_would_inflate_beyond_the_memory_is_refused(tmp_path: Path) -> None:
+    """The size comes from the .npy headers; the arrays are never inflated."""
+    import zipfile
+
+    from dsc_framework.results import result as result_module
+
+    shape = (1_000_000_000, 4)  # 32 GB of float64, in a file of a few hundred bytes
+    header = io_header(shape)
+    path = tmp_path / "bomb.npz"
+    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        for name in ("t", "q", "meta"):
+            zf.writestr(f"{name}.npy", header)
+    assert path.stat().st_size < 2000
+    with pytest.raises(
+        InputError, match=r"would take 89.4 GiB once loaded \(largest array: t \(1000000000, 4\) float64\)"
+    ):
+        SimulationResult.load(path)
+    big = result_module._inflated_bytes(path)[0]
+    assert big == 3 * 8 * 4 * 1_000_000_000
+
+
+def io_header(shape: tuple[int, ...]) -> bytes:
+    import io
+
+    buf = io.BytesIO()
+    np.lib.format.write_array_header_1_0(buf, {"descr": "<f8", "fortran_order": False, "shape": shape})
+    return buf.getvalue()

@@ -322,3 +322,22 @@ def test_cli_floating_body_needs_free_flyer(capsys) -> None:  # type: ignore[no-
     assert err.count("\n") == 1 and "no moving joint on a fixed base (nv = 0): add --free-flyer" in err
     assert main(["check-model", spec, "--free-flyer", "--states", "3"]) == 0
     assert "root_joint: FreeFlyer" in capsys.readouterr().out
+
+
+def test_limits_lower_than_upper_and_negative_damping_fail(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    text = """<robot name="r"><link name="base"/>
+      <link name="l1"><inertial><mass value="1"/><origin xyz="0.1 0 0"/>
+        <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>
+      <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/>
+        <limit lower="{lower}" upper="-1" effort="10" velocity="1"/><dynamics damping="{damping}"/></joint></robot>"""
+    bad = RobotModel.from_urdf(text.format(lower="1", damping="-0.5"))
+    r = _by_name(run_identity_checks(bad, n_states=2))["joint_parameters"]
+    assert not r.passed and r.worst_error == 2.0
+    assert r.detail == "joint 'j1': lower 1 > upper -1; joint 'j1': damping -0.5 < 0"
+    good = RobotModel.from_urdf(text.format(lower="-2", damping="0.5"))
+    assert _by_name(run_identity_checks(good, n_states=2))["joint_parameters"].passed
+    path = tmp_path / "bad.urdf"
+    path.write_text(text.format(lower="1", damping="-0.5"))
+    assert main(["check-model", str(path), "--states", "2"]) == 1
+    out = capsys.readouterr().out
+    assert "FAIL  joint_parameters" in out and "SOME MODEL IDENTITIES FAIL" in out

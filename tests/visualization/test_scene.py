@@ -409,3 +409,54 @@ def test_a_body_load_turns_and_its_fall_does_not_frame_the_scene() -> None:
     clip = next(a["clip"] for a in pb.animation().lower() if a["path"].endswith("/load"))
     names = {tr["name"] for tr in clip["tracks"]}
     assert {".position", ".quaternion"} <= names
+
+
+def test_frames_and_fps_are_bounded() -> None:
+    from dsc_framework.visualization.frames import MAX_FPS, MAX_FRAMES
+
+    with pytest.raises(InputError, match=f"fps must be a number > 0 and <= {MAX_FPS:g}, got 1000000000.0"):
+        frame_times(2.0, 1e9)
+    with pytest.raises(InputError, match=rf"a 1000 s motion at 1000 fps has 1000001 frames; the limit is {MAX_FRAMES}"):
+        frame_times(1000.0, 1000.0)
+    assert frame_times(99.0, 1000.0).size == 99001
+
+
+def _nested_collada(levels: int) -> str:
+    """A few kB of COLLADA whose scene instances 2**levels copies of one triangle."""
+    nodes = "".join(
+        f'<node id="n{i}"><instance_node url="#n{i + 1}"/><instance_node url="#n{i + 1}"/></node>'
+        for i in range(levels)
+    )
+    head, tail = _COLLADA.split("<library_visual_scenes>")
+    tail = tail.split("</library_visual_scenes>")[1]
+    return (
+        f'{head}<library_nodes>{nodes}<node id="n{levels}"><instance_geometry url="#g"/></node></library_nodes>'
+        '<library_visual_scenes><visual_scene id="s"><node id="root"><instance_node url="#n0"/></node>'
+        f"</visual_scene></library_visual_scenes>{tail}"
+    )
+
+
+def test_collada_instancing_is_bounded(tmp_path: Path) -> None:
+    from dsc_framework.visualization.collada import MAX_INSTANCES, check_collada
+    from dsc_framework.visualization.geometry import check_visuals
+
+    small = tmp_path / "small.dae"
+    small.write_text(_nested_collada(3))  # 8 copies
+    check_collada(str(small))
+    read = read_collada(str(small))
+    assert read is not None and read[1].shape == (8 * 4, 3)
+    bomb = tmp_path / "bomb.dae"
+    bomb.write_text(_nested_collada(40))
+    assert bomb.stat().st_size < 6000
+    match = rf"its scene has 2.2e\+12 node instances, above the {MAX_INSTANCES} a playback draws"
+    with pytest.raises(InputError, match=match):
+        check_collada(str(bomb))
+    with pytest.raises(InputError, match=match):
+        read_collada(str(bomb))
+    # Checked before Pinocchio's mesh loader (which would build every instance) sees it.
+    urdf = f"""<robot name="dae_arm"><link name="base"/>
+      <link name="l1"><visual><geometry><mesh filename="{bomb}"/></geometry></visual></link>
+      <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/>
+      <limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>"""
+    with pytest.raises(InputError, match=match):
+        check_visuals(urdf, "test")

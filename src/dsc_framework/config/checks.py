@@ -61,9 +61,12 @@ def number(
     return x
 
 
-def integer(value: Any, keypath: KeyPath, *, low: int = 0) -> int:
-    """An integer ``>= low`` (not a bool, not a float)."""
-    valid = f"an integer >= {low}"
+def integer(value: Any, keypath: KeyPath, *, low: int = 0, high: int | None = None, why: str = "") -> int:
+    """An integer ``>= low`` and ``<= high`` (not a bool, not a float); ``why``
+    is added to the message of a value above ``high`` (e.g. what it would cost)."""
+    valid = f"an integer >= {low}" + (f" and <= {high}" if high is not None else "")
+    if high is not None and isinstance(value, int) and not isinstance(value, bool) and value > high:
+        raise SettingError(keypath, f"must be {valid}, got {shown(value)}{why}", value=value, valid=valid)
     if isinstance(value, bool) or not isinstance(value, int) or value < low:
         raise SettingError(keypath, f"must be {valid}, got {shown(value)}", value=value, valid=valid)
     return value

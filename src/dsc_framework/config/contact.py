@@ -34,6 +34,15 @@ _PARAMETERS = inspect.signature(ContactPlant.__init__).parameters
 CONTACT_DEFAULTS: dict[str, Any] = {key: _PARAMETERS[key].default for key in CONTACT_KEYS}
 
 
+#: Upper bounds of the solver's settings (our choice: far above what a step
+#: needs - the defaults are 1000 and 20 - and within the C++ solvers' int).
+MAX_ITERATIONS = 100_000
+MAX_UNCONVERGED = 1_000_000
+#: Most points on a soft-finger patch (our choice): each contact step solves
+#: a dense Delassus system of 3 rows per point of both patches, (6 P)^2 floats.
+MAX_PATCH_POINTS = 64
+
+
 class UnusedContactWarning(UserWarning):
     """A ``[contact]`` table in a scenario whose plant load is not "contact" (its settings are not used)."""
 
@@ -70,10 +79,15 @@ class ContactSection:
         checks.number(self.release_window, (*k, "release_window"), low=0.0)
         checks.choice(self.solver, (*k, "solver"), SOLVERS, "contact solver")
         checks.number(self.tolerance, (*k, "tolerance"), low=0.0, strict=True)
-        checks.integer(self.max_iterations, (*k, "max_iterations"), low=1)
-        checks.integer(self.max_unconverged, (*k, "max_unconverged"), low=1)
+        checks.integer(self.max_iterations, (*k, "max_iterations"), low=1, high=MAX_ITERATIONS)
+        checks.integer(self.max_unconverged, (*k, "max_unconverged"), low=1, high=MAX_UNCONVERGED)
         checks.number(self.patch_radius, (*k, "patch_radius"), low=0.0)
-        checks.integer(self.patch_points, (*k, "patch_points"), low=3)
+        if isinstance(self.patch_points, int) and not isinstance(self.patch_points, bool):
+            rows = 6 * self.patch_points
+            why = f" (each contact step would solve a {rows} x {rows} Delassus system, {8 * rows**2 / 1e9:.3g} GB)"
+        else:
+            why = ""
+        checks.integer(self.patch_points, (*k, "patch_points"), low=3, high=MAX_PATCH_POINTS, why=why)
         checks.number(self.baumgarte, (*k, "baumgarte"), low=0.0, strict=True, high=1.0)
         checks.number(self.correction_speed, (*k, "correction_speed"), low=0.0, strict=True)
 

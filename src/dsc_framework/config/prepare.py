@@ -180,6 +180,31 @@ def _check_contact_used(scn: Scenario) -> None:
     )
 
 
+def _check_finite(scn: Scenario, model: RobotModel, t: np.ndarray, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> None:
+    """:class:`ConfigError` naming the first tick and joint where the tabulated
+    reference's q, v or a is not finite (e.g. an exponential profile whose
+    rate overflows): a run on it would be all NaN."""
+    for what, arr, by_q in (("q", q, True), ("v", v, False), ("a", a, False)):
+        bad = ~np.isfinite(np.asarray(arr, dtype=float))
+        if not bad.any():
+            continue
+        k, i = (int(x) for x in np.argwhere(bad)[0])
+        joint = str(i)
+        for name in model.joint_names:
+            j = model.model.joints[model.joint_id(name)]
+            first, size = (j.idx_q, j.nq) if by_q else (j.idx_v, j.nv)
+            if first <= i < first + size:
+                joint = name
+        raise scenario_error(
+            scn,
+            ("reference",),
+            f"the reference's {what} is not finite ({float(arr[k, i])!r}) at tick {k} (t = {t[k]:.6g} s), "
+            f"joint {joint!r}: check the reference's settings (a rate or size that overflows)",
+            value=float(arr[k, i]),
+            valid="a reference with finite q, v and a",
+        )
+
+
 def _reference_error(scn: Scenario, e: DSCError, keypath: KeyPath) -> DSCError:
     if isinstance(e, SettingError):
         return config_error(scn.source, e)
@@ -252,6 +277,7 @@ def prepare(scn: Scenario) -> Prepared:
         if ref.kind == "task" and frame in ref.settings.get("frames", {}):
             where = ("reference", "frames", str(frame))
         raise _reference_error(scn, e, where) from None
+    _check_finite(scn, model, t, joint.q, joint.v, joint.a)
     found = limit_violations(model, joint)
     for msg in found:
         warnings.warn(f"reference leaves the joint limits: {msg}", ReferenceLimitWarning, stacklevel=2)

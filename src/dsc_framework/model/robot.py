@@ -37,7 +37,7 @@ import pinocchio as pin
 
 from ..errors import FrameNotFound, InputError, JointNotFound, ModelError, URDFNotFound
 
-__all__ = ["RobotModel", "Wrenches"]
+__all__ = ["MAX_JOINTS", "MAX_LINKS", "RobotModel", "Wrenches"]
 
 #: Wrenches keyed by frame name: world-aligned force (3) or force and torque (6).
 Wrenches = Mapping[str, Sequence[float] | np.ndarray]
@@ -51,6 +51,8 @@ def _read_urdf_text(urdf: str | os.PathLike[str]) -> tuple[str, str | None]:
         return urdf, None
     if isinstance(urdf, str) and not urdf.strip():
         raise ModelError(f"no URDF given (got {urdf!r}): give a URDF file path or the URDF's XML text")
+    if isinstance(urdf, str) and ("\n" in urdf or "<" in urdf or len(urdf) > 4096):  # text, not a path
+        raise ModelError(f"the text given as a URDF ({len(urdf)} characters) is not a URDF: it has no <robot> element")
     path = Path(urdf)
     if path.is_dir():
         raise ModelError(f"{str(path)!r} is a folder, not a URDF file")
@@ -90,12 +92,68 @@ class _StderrCapture:
         self._tmp.close()
 
 
+#: Most moving joints and links of a URDF dsc-sim loads (our choice: the
+#: largest robots it is meant for have a few dozen; check-model's identity
+#: checks and a run's figures grow with the square of the joints, and the
+#: URDF parser with the links).
+MAX_JOINTS = 128
+MAX_LINKS = 2000
+#: Joint types with no degree of freedom.
+_FIXED = ("fixed",)
+
+#: The numeric attributes a URDF's elements hold, by element path under a
+#: link or joint, with how many numbers each takes (our list: those the
+#: dynamics use; urdfdom reads an unparsable one as 0 and says so on stderr only).
+#: A link's mass has its own check (finite and >= 0) in :func:`_check_structure`.
+_LINK_NUMBERS = {
+    "inertial/origin": {"xyz": 3, "rpy": 3},
+    "inertial/inertia": {k: 1 for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")},
+}
+_JOINT_NUMBERS = {
+    "origin": {"xyz": 3, "rpy": 3},
+    "axis": {"xyz": 3},
+    "limit": {"lower": 1, "upper": 1, "effort": 1, "velocity": 1},
+    "dynamics": {"damping": 1, "friction": 1},
+}
+
+
+def _check_numbers(kind: str, element: ET.Element, where: str, spec: dict[str, dict[str, int]]) -> None:
+    """Each numeric attribute of ``element``'s children in ``spec`` holds that
+    many finite numbers; :class:`ModelError` naming the link or joint, the
+    attribute and its value otherwise (the URDF parser would read it as 0)."""
+    for path, attributes in spec.items():
+        for child in element.findall(path):
+            for attribute, count in attributes.items():
+                text = child.get(attribute)
+                if text is None:
+                    continue
+                try:
+                    values = [float(x) for x in text.split()]
+                except ValueError:
+                    values = []
+                if len(values) != count or not all(math.isfinite(x) for x in values):
+                    what = "a finite number" if count == 1 else f"{count} finite numbers"
+                    tag = path.rsplit("/", 1)[-1]
+                    shown = repr(text) if len(text) <= 40 else repr(text[:35]) + "..."
+                    raise ModelError(
+                        f"{kind} {element.get('name')!r} in {where}: <{tag} {attribute}={shown}> is not {what}; "
+                        "the URDF parser would take it as 0"
+                    )
+
+
 def _check_structure(root: ET.Element, where: str) -> None:
     """The structural errors Pinocchio's URDF parser reports only on stderr:
     joints naming links that do not exist, duplicate names, missing elements."""
     links = [link.get("name") for link in root.findall("link")]
     if not links:
         raise ModelError(f"URDF {where} has no <link>")
+    moving = sum(j.get("type") not in _FIXED for j in root.findall("joint"))
+    if moving > MAX_JOINTS or len(links) > MAX_LINKS:
+        raise ModelError(
+            f"URDF {where} has {moving} moving joints and {len(links)} links; dsc-sim loads at most "
+            f"{MAX_JOINTS} moving joints and {MAX_LINKS} links (its checks and figures grow with the square "
+            "of the joints)"
+        )
     seen: set[str | None] = set()
     for name in links:
         if name is None:
@@ -103,6 +161,10 @@ def _check_structure(root: ET.Element, where: str) -> None:
         if name in seen:
             raise ModelError(f"URDF {where} has two links named {name!r}")
         seen.add(name)
+    for link in root.findall("link"):
+        _check_numbers("link", link, where, _LINK_NUMBERS)
+    for joint in root.findall("joint"):
+        _check_numbers("joint", joint, where, _JOINT_NUMBERS)
     for link in root.findall("link"):
         mass = link.find("inertial/mass")
         if mass is None:

@@ -215,6 +215,12 @@ class Pulse(Disturbance):
         return {"kind": "pulse", "amplitude": self.amplitude.tolist(), "t0": self.t0, "width": self.width}
 
 
+#: Most sinusoids per joint of the band-limited noise (our choice: its
+#: spectrum is smooth from a few dozen on; the default is 32).
+MAX_NOISE_COMPONENTS = 4096
+_SAMPLE_CHUNK = 1 << 20  # floats of one block of :meth:`BandLimitedNoise.sample` (8 MB)
+
+
 class BandLimitedNoise(Disturbance):
     r"""Seeded band-limited noise: per joint, a sum of ``n_components`` sinusoids
     with frequencies uniform in (0, bandwidth] [Hz] and random phases, scaled so
@@ -236,6 +242,15 @@ class BandLimitedNoise(Disturbance):
         self.bandwidth = _per_joint("bandwidth", bandwidth, self.nv, "Hz", positive=True)
         self.seed = _integer("seed", seed, 0)
         n = _integer("n_components", n_components, 1)
+        if n > MAX_NOISE_COMPONENTS:
+            raise InputError(
+                f"disturbance n_components must be an integer >= 1 and <= {MAX_NOISE_COMPONENTS}, got {n}: each "
+                f"evaluation sums nv x n_components = {self.nv * n:.3g} sines (about {self.nv * n * 1e-8:.3g} s at "
+                "10 ns a sine), at every RK4 stage of every tick",
+                key="n_components",
+                value=n,
+                valid=f"an integer >= 1 and <= {MAX_NOISE_COMPONENTS}",
+            )
         rng = np.random.default_rng(self.seed)
         self._omega = 2 * math.pi * rng.uniform(0.0, self.bandwidth[:, None], (self.nv, n))
         self._phase = rng.uniform(0.0, 2 * math.pi, (self.nv, n))
@@ -248,8 +263,13 @@ class BandLimitedNoise(Disturbance):
     def sample(self, t: np.ndarray) -> np.ndarray:
         t = np.asarray(t, dtype=float).reshape(-1)
         out = np.empty((t.size, self.nv))
-        for i in range(self.nv):  # one joint at a time keeps memory at (n_components x len(t))
-            out[:, i] = self._gain[i] * np.sin(np.outer(t, self._omega[i]) + self._phase[i]).sum(axis=1)
+        chunk = max(1, _SAMPLE_CHUNK // self._omega.shape[1])  # memory of (chunk x n_components) at a time
+        for i in range(self.nv):
+            for k in range(0, t.size, chunk):
+                tk = t[k : k + chunk]
+                out[k : k + chunk, i] = self._gain[i] * np.sin(np.outer(tk, self._omega[i]) + self._phase[i]).sum(
+                    axis=1
+                )
         return out
 
     def describe(self) -> dict[str, Any]:

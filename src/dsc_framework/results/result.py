@@ -224,7 +224,7 @@ class SimulationResult:
                 raise InputError(
                     f"run file {str(path)!r} would take {need / 2**30:.3g} GiB once loaded (largest array: "
                     f"{largest}); the limit is {100 * LOAD_MEMORY_FRACTION:g} % of this machine's RAM "
-                    f"({limit / 2**30:.3g} GiB): not a run dsc-sim wrote here",
+                    f"({limit / 2**30:.3g} GiB): too large to load here",
                     key="run",
                     value=str(path),
                     valid=f"a saved run of at most {limit / 2**30:.3g} GiB",

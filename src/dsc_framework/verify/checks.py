@@ -4,6 +4,9 @@ r"""Model identity checks for any :class:`~dsc_framework.model.RobotModel`.
 :func:`run_identity_checks`. Each check evaluates one identity of rigid-body
 dynamics at random states (seeded, so a run is reproducible):
 
+* ``joint_parameters``: every joint's position limits have lower <= upper
+  (lower = upper = 0 is the URDF's "no limits") and its damping, friction,
+  effort and velocity limits are >= 0 (the value is how many are not);
 * ``inertias_physical``: every body's inertia is physically possible
   (:mod:`.inertia`): mass > 0 (or a massless frame: mass 0 and no rotational
   inertia), the rotational inertia about the centre of mass positive
@@ -421,8 +424,40 @@ def conditioning_line(robot: RobotModel, n_states: int = 20, seed: int = 0) -> s
     )
 
 
+def _check_joint_parameters(robot: RobotModel, states: list[_State]) -> CheckResult:
+    """Position limits with lower > upper, and a negative damping, friction,
+    effort or velocity limit: values the URDF parser takes as given."""
+    del states
+    m = robot.model
+    lo, hi = np.array(m.lowerPositionLimit), np.array(m.upperPositionLimit)
+    found: list[str] = []
+    for name, j in zip(list(m.names)[1:], list(m.joints)[1:], strict=True):
+        if j.nq == j.nv:
+            sq = slice(j.idx_q, j.idx_q + j.nq)
+            bad = np.isfinite(lo[sq]) & np.isfinite(hi[sq]) & (lo[sq] > hi[sq])
+            if bad.any():
+                k = int(np.argmax(bad))
+                found.append(f"joint {name!r}: lower {lo[sq][k]:g} > upper {hi[sq][k]:g}")
+        sv = slice(j.idx_v, j.idx_v + j.nv)
+        for what, values in (
+            ("damping", m.damping),
+            ("friction", m.friction),
+            ("effort limit", m.effortLimit),
+            ("velocity limit", m.velocityLimit),
+        ):
+            x = np.array(values)[sv]
+            if np.any(x < 0):
+                found.append(f"joint {name!r}: {what} {float(x[np.argmax(x < 0)]):g} < 0")
+    detail = "position limits lower <= upper; damping, friction, effort and velocity limits >= 0"
+    if found:
+        more = f" (and {len(found) - 3} more)" if len(found) > 3 else ""
+        detail = "; ".join(found[:3]) + more
+    return CheckResult("joint_parameters", not found, float(len(found)), 0.0, detail)
+
+
 _CHECKS: tuple[tuple[str, Callable[[RobotModel, list[_State]], CheckResult], bool], ...] = (
     # (name, function, needs an invertible M)
+    ("joint_parameters", _check_joint_parameters, False),
     ("inertias_physical", _check_inertias, False),
     ("mass_matrix_symmetric", _check_symmetric, False),
     ("crba_equals_rnea_columns", _check_crba, False),

@@ -8,6 +8,17 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pinocchio as pin
 
+from ..errors import InputError
+
+#: Most node instances of one COLLADA scene (our choice: a robot link's mesh
+#: has a handful; nested ``<instance_node>`` elements multiply, 2^depth).
+MAX_INSTANCES = 10_000
+#: Most vertices of one COLLADA scene, all instances counted (our choice:
+#: the shipped robots' largest mesh has about 30000).
+MAX_VERTICES = 5_000_000
+#: Deepest node nesting followed (a cycle of references stops here).
+MAX_DEPTH = 64
+
 
 def read_collada(path: str) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """The triangles of a COLLADA (.dae) file: ``(vertices, faces, face_rgb)``,
@@ -20,12 +31,65 @@ def read_collada(path: str) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     node transforms (matrix, translate, rotate, scale) are applied.
     """
     try:
-        return _collada_triangles(ET.parse(path).getroot())
-    except (OSError, ET.ParseError, ValueError):  # unreadable, not XML, or numbers that are not
+        return _collada_triangles(ET.parse(path).getroot(), path)
+    except InputError:  # too large to draw: refused, not read another way
+        raise
+    except (OSError, ET.ParseError, ValueError, RecursionError):  # unreadable, not XML, or numbers that are not
         return None
 
 
-def _collada_triangles(root: ET.Element) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+def check_collada(path: str) -> None:
+    """:class:`InputError` if the COLLADA file's scene instances more than
+    :data:`MAX_INSTANCES` nodes, counted from its XML without building them
+    (Pinocchio's mesh loader, like a naive reader, would build each one: a
+    few kB of nested ``<instance_node>`` elements can hold 2^40). A file that
+    cannot be read is left to the loaders."""
+    try:
+        root = ET.parse(path).getroot()
+    except (OSError, ET.ParseError, RecursionError):
+        return
+    ns = root.tag[: root.tag.index("}") + 1] if root.tag.startswith("{") else ""
+    by_id = {e.get("id"): e for e in root.iter() if e.get("id")}
+    for scene in root.iter(f"{ns}visual_scene"):
+        instances = _instances(scene, ns, by_id)
+        if instances > MAX_INSTANCES:
+            raise _too_large(path, "node instances", instances, MAX_INSTANCES)
+
+
+def _too_large(path: str, what: str, count: int, limit: int) -> InputError:
+    return InputError(
+        f"mesh {path!r}: its scene has {count:.3g} {what}, above the {limit} a playback draws "
+        "(nested <instance_node> elements multiply); simplify the mesh",
+        key="mesh",
+        value=path,
+        valid=f"at most {limit} {what}",
+    )
+
+
+def _instances(scene: ET.Element, ns: str, by_id: dict[str | None, ET.Element]) -> int:
+    """How many nodes visiting ``scene`` instances (each ``<node>`` and each
+    ``<instance_node>`` target, recursively), counted without visiting them."""
+    memo: dict[int, int] = {}
+
+    def count(node: ET.Element, depth: int) -> int:
+        if depth > MAX_DEPTH:
+            return 0
+        key = id(node)
+        if key in memo:
+            return memo[key]
+        memo[key] = 0  # a cycle counts nothing more (the visit stops at MAX_DEPTH)
+        total = 1 + sum(count(child, depth + 1) for child in node.findall(f"{ns}node"))
+        for inst in node.findall(f"{ns}instance_node"):
+            target = by_id.get((inst.get("url") or "").lstrip("#"))
+            if target is not None:
+                total += count(target, depth + 1)
+        memo[key] = total
+        return total
+
+    return sum(count(node, 0) for node in scene.findall(f"{ns}node"))
+
+
+def _collada_triangles(root: ET.Element, path: str = "<mesh>") -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     ns = root.tag[: root.tag.index("}") + 1] if root.tag.startswith("{") else ""
     by_id = {e.get("id"): e for e in root.iter() if e.get("id")}
 
@@ -70,6 +134,8 @@ def _collada_triangles(root: ET.Element) -> tuple[np.ndarray, np.ndarray, np.nda
         positions = numbers(None if source is None else source.find(f"{ns}float_array"))
         if mesh is None or positions.size < 3:
             return
+        if count + positions.size // 3 > MAX_VERTICES:
+            raise _too_large(path, "vertices", count + positions.size // 3, MAX_VERTICES)
         positions = positions[: positions.size // 3 * 3].reshape(-1, 3) @ pose[:3, :3].T + pose[:3, 3]
         for prim in mesh:
             kind = prim.tag[len(ns) :]
@@ -103,7 +169,7 @@ def _collada_triangles(root: ET.Element) -> tuple[np.ndarray, np.ndarray, np.nda
         count += len(positions)
 
     def visit(node: ET.Element, pose: np.ndarray, depth: int = 0) -> None:
-        if depth > 64:  # a cycle of instance_node references
+        if depth > MAX_DEPTH:  # a cycle of instance_node references
             return
         pose = pose @ transform(node)
         for inst in node.findall(f"{ns}instance_geometry"):
@@ -120,6 +186,9 @@ def _collada_triangles(root: ET.Element) -> tuple[np.ndarray, np.ndarray, np.nda
     if scene is None:
         scene = root.find(f"{ns}library_visual_scenes/{ns}visual_scene")
     if scene is not None:
+        instances = _instances(scene, ns, by_id)
+        if instances > MAX_INSTANCES:
+            raise _too_large(path, "node instances", instances, MAX_INSTANCES)
         for node in scene.findall(f"{ns}node"):
             visit(node, np.eye(4))
     if not faces:

@@ -11,6 +11,12 @@ from ..errors import InputError
 
 #: Default animation rate [frames per second of motion time].
 DEFAULT_FPS = 30.0
+#: Highest animation rate [frames per second] (our choice: a screen shows at
+#: most a few hundred, and frames are samples of the run, 1 kHz for the paper's).
+MAX_FPS = 1000.0
+#: Most animation frames of one playback (our choice: each stores every run's
+#: q, a few hundred bytes in the page; 100000 frames are 55 min at 30 fps).
+MAX_FRAMES = 100_000
 
 
 def frame_times(duration: float, fps: float = DEFAULT_FPS) -> np.ndarray:
@@ -25,7 +31,15 @@ def frame_times(duration: float, fps: float = DEFAULT_FPS) -> np.ndarray:
     duration = float(duration)
     if not math.isfinite(duration) or duration < 0.0:
         raise InputError(f"duration must be a finite number >= 0 [s], got {duration!r}")
-    count = int(math.floor(duration * fps + 1e-6)) + 1
+    count = math.floor(duration * fps + 1e-6) + 1
+    if count > MAX_FRAMES:
+        raise InputError(
+            f"the animation of a {duration:g} s motion at {fps:g} fps has {count} frames; the limit is {MAX_FRAMES} "
+            f"(fps <= {MAX_FRAMES / max(duration, 1e-300):.4g} for this motion)",
+            key="fps",
+            value=fps,
+            valid=f"at most {MAX_FRAMES} frames",
+        )
     return np.arange(count, dtype=float) / fps
 
 
@@ -65,7 +79,11 @@ def _positive(name: str, x: float) -> float:
 
 
 def check_fps(fps: float) -> float:
-    return _positive("fps", fps)
+    """``fps`` as a number > 0 and <= :data:`MAX_FPS`."""
+    value = _positive("fps", fps)
+    if value > MAX_FPS:
+        raise InputError(f"fps must be a number > 0 and <= {MAX_FPS:g}, got {fps!r}", key="fps", value=fps)
+    return value
 
 
 def check_speed(speed: float) -> float:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import re
 import warnings
+import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,7 +17,7 @@ import pinocchio as pin
 from ..errors import InputError, ModelError
 from ..results.result import SimulationResult
 from .backend import load_meshcat
-from .collada import read_collada
+from .collada import check_collada, read_collada
 from .inputs import PathsLike, build_model, compare_robot, resolve_package_dirs, robot_meta, urdf_text
 from .meshes import Part, pack_mesh
 
@@ -169,7 +170,32 @@ def check_visuals(text: str, where: str) -> None:
     _visual_shapes(model, text, [], name)
 
 
+def _check_meshes(text: str, dirs: list[str]) -> None:
+    """Check each COLLADA mesh file the URDF's visuals name (a path, or a
+    ``package://`` name under one of ``dirs``) before Pinocchio's loader
+    builds it (:func:`~.collada.check_collada`)."""
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError:
+        return  # the model's loader reports it
+    for mesh in root.iter("mesh"):
+        filename = mesh.get("filename") or ""
+        if not filename.lower().endswith(".dae"):
+            continue
+        if filename.startswith("file://"):
+            candidates = [filename[len("file://") :]]
+        elif filename.startswith("package://"):
+            rest = filename[len("package://") :]
+            candidates = [os.path.join(d, r) for d in dirs for r in (rest, rest.partition("/")[2]) if r]
+        else:
+            candidates = [filename]
+        found = next((c for c in candidates if os.path.isabs(c) and os.path.isfile(c)), None)
+        if found is not None:
+            check_collada(found)
+
+
 def _visual_shapes(model: pin.Model, text: str, dirs: list[str], name: str) -> dict[int, list[_Shape]]:
+    _check_meshes(text, dirs)
     try:
         gmodel = pin.buildGeomFromUrdfString(model, text, pin.GeometryType.VISUAL, package_dirs=dirs)
     except Exception as err:

@@ -59,9 +59,14 @@ def urdf_text(urdf: str | os.PathLike[str]) -> tuple[str, Path | None]:
     if not path.is_file():
         raise InputError(f"URDF file not found: {str(path)!r}")
     try:
-        return path.read_text(encoding="utf-8"), path
-    except (OSError, UnicodeDecodeError) as err:
-        raise InputError(f"cannot read URDF {str(path)!r}: {err}") from err
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise InputError(f"{str(path)!r} is not a URDF: it is not UTF-8 text") from None
+    except OSError as err:
+        raise InputError(f"cannot read URDF {str(path)!r}: {err.strerror or err}") from None
+    if "<robot" not in text:  # else it would be taken for a path, and echoed
+        raise InputError(f"{str(path)!r} is not a URDF: it has no <robot> element")
+    return text, path
 
 
 def build_model(text: str, where: str) -> tuple[pin.Model, str]:

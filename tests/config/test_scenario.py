@@ -260,3 +260,51 @@ def test_a_long_run_warns() -> None:
     with pytest.warns(LongRunWarning, match="the run will take about"):
         seconds = check_budget(scn, model, 2, memory=10**15)
     assert seconds > 180
+
+
+# ---------------------------------------------------------------------- hostile settings
+def test_a_reference_that_is_not_finite_is_refused_at_its_first_tick_and_joint(tmp_path: Path) -> None:
+    text = (Path(__file__).resolve().parents[2] / "examples" / "paper_as_task.toml").read_text()
+    path = write(
+        tmp_path, text.replace("rate = 10.0 }]", "rate = 1e300 }]").replace("duration = 4.0", "duration = 0.1")
+    )
+    with pytest.raises(
+        ConfigError, match=r"the reference's a is not finite \(nan\) at tick 0 \(t = 0 s\), joint 'arm1_joint1'"
+    ):
+        prepare(load_scenario(path))
+    joint = write(tmp_path, '[reference]\nkind = "joint"\namplitude = 1e300\nfrequency = 1e300\n', "joint.toml")
+    with pytest.raises(ConfigError, match=r"the reference's v is not finite \(inf\) at tick 0"):
+        prepare(load_scenario(joint))
+
+
+def test_a_contact_step_too_small_for_the_memory_is_refused_with_the_estimate() -> None:
+    scn = Scenario(simulation=SimulationSection(duration=2.0, plant_load="contact", contact_step=1e-9))
+    model = prepare(Scenario(simulation=SimulationSection(duration=0.01))).model
+    assert contact_steps_per_period(scn) == 1_000_000
+    with pytest.raises(
+        ConfigError, match=r"the run needs about 64 GB of arrays \(2001 ticks x .* bytes \(1000000 contact steps"
+    ):
+        check_budget(scn, model, 2, memory=16 * 10**9)
+    with pytest.raises(ConfigError, match=r"or a contact_step of at least 1.6e-08 s"):
+        check_budget(scn, model, 2, memory=16 * 10**9)
+
+
+def test_a_run_that_fits_no_period_gives_no_negative_advice() -> None:
+    model = prepare(Scenario(simulation=SimulationSection(duration=0.01))).model
+    scn = Scenario(simulation=SimulationSection(duration=1.0, plant_load="actual"))
+    with pytest.raises(ConfigError, match="even one control period does not fit") as info:
+        check_budget(scn, model, 2, memory=1000)
+    assert "-0." not in info.value.message and info.value.valid == "at most 0 control periods"
+
+
+def test_run_accepts_a_controller_class() -> None:
+    from dsc_framework.control import ComputedTorque, DynamicSurface
+
+    scn = Scenario(simulation=SimulationSection(duration=0.05, plant_load="actual"))
+    scn = scn.with_options(controllers={"settings": {"dsc": {"c1": 7.0}}})
+    prepared = prepare(scn)
+    res = run(prepared, DynamicSurface)  # the scenario's gains for its class
+    assert res.meta["gains"]["c1"] == 7.0 and res.t.size == 51
+    assert run(prepared, ComputedTorque).meta["gains"] == make_controller("ctc", prepared.model, 1e-3).describe()
+    with pytest.raises(SettingError, match="must be a controller name, a Controller subclass or instance, got 3"):
+        run(prepared, 3)  # type: ignore[arg-type]

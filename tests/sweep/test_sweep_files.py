@@ -344,3 +344,72 @@ def test_the_summary_table_fits_100_columns() -> None:
     assert "smc" in blocks[-1] and "-" in blocks[-1]
     md = format_table(table, markdown=True)
     assert "| max tip err median [mm] |" in md  # the markdown table keeps the full titles
+
+
+# ---------------------------------------------------------------------- what a run id covers
+CLASSED = """\
+[sweep]
+executor = "inline"
+
+[base]
+scenario = "base.toml"
+
+[grid]
+controller = ["fast"]
+disturbance_scale = [0.0]
+"""
+
+
+def test_resume_after_a_class_change_is_refused_naming_it(tmp_path: Path, capsys) -> None:
+    base = tmp_path / "base.toml"
+    base.write_text('[simulation]\nduration = 0.05\n[controllers]\nrun = ["fast"]\n[controllers.fast]\nclass = "dsc"\n')
+    toml = write(tmp_path, CLASSED)
+    out = tmp_path / "out"
+    assert main(["sweep", str(toml), "--out", str(out), "--quiet", "--no-summary"]) == 0
+    capsys.readouterr()
+    first = ids_of(out / "results.csv")
+    base.write_text('[simulation]\nduration = 0.05\n[controllers]\nrun = ["fast"]\n[controllers.fast]\nclass = "ctc"\n')
+    assert load_sweep(toml).run_ids() != first  # the class is part of the run's id
+    rc = main(["sweep", str(toml), "--out", str(out), "--quiet", "--no-summary", "--resume"])
+    err = one_line_error(
+        capsys, rc, "the sweep changed since its runs were recorded (controllers.fast.class: 'dsc' -> 'ctc')"
+    )
+    assert "run it with another --out" in err
+    assert ids_of(out / "results.csv") == first  # nothing mixed in
+    # A base scenario setting, too.
+    base.write_text('[simulation]\nduration = 0.1\n[controllers]\nrun = ["fast"]\n[controllers.fast]\nclass = "dsc"\n')
+    rc = main(["sweep", str(toml), "--out", str(out), "--quiet", "--no-summary", "--resume"])
+    one_line_error(capsys, rc, "(base.simulation.duration: 0.05 -> 0.1)")
+
+
+@pytest.mark.parametrize("name", [".dsc-sim-files.json", ".dsc-sim.lock"])
+def test_the_manifest_and_lock_are_never_results(tmp_path: Path, name: str) -> None:
+    from dsc_framework.sweep.summary import check_results_name
+
+    with pytest.raises(ConfigError, match="is dsc-sim's own manifest|is dsc-sim's lock file"):
+        check_results_name(name)
+    toml = write(tmp_path, SMALL.replace("[sweep]\n", f'[sweep]\nresults = "{name}"\n'))
+    with pytest.raises(ConfigError, match=r"from \[sweep\] results is not a valid file name \(a leading dot\)"):
+        load_sweep(toml)
+
+
+@pytest.mark.parametrize(
+    "args, match",
+    [
+        (["--workers", "100000"], "workers must be an integer >= 0 and <= 256"),
+        (["--executor", "dask", "--scheduler", "not a url"], "scheduler 'not a url' is not a dask scheduler address"),
+    ],
+)
+def test_bad_executor_options_are_one_line(tmp_path: Path, capsys, args: list[str], match: str) -> None:
+    toml = write(tmp_path, SMALL)
+    rc = main(["sweep", str(toml), "--out", str(tmp_path / "out"), "--quiet", *args])
+    one_line_error(capsys, rc, match)
+    assert not (tmp_path / "out" / "results.csv").exists()
+
+
+def test_a_scheduler_that_is_not_an_address_is_refused_in_the_file(tmp_path: Path) -> None:
+    toml = write(tmp_path, SMALL.replace('executor = "inline"', 'executor = "dask"\nscheduler = "not a url"'))
+    with pytest.raises(
+        ConfigError, match=r"scheduler 'not a url' is not a dask scheduler address: give tcp://HOST:PORT"
+    ):
+        load_sweep(toml)

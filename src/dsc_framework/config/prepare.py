@@ -241,42 +241,44 @@ def prepare(scn: Scenario) -> Prepared:
     grasp_normal = np.array([1.0, 0.0, 0.0])
     width = load.width
     task_ref: TaskReference | None = None
-    try:
-        if ref.kind == "paper":
-            width = load.width if load.width is not None else PAPER_WIDTH
-            task = PaperReference(path=ref.path, width=width).sample(t)
-            chains = _two_link_chains(model, scn.robot.tool_frames, seed)
-            joint = tabulate_joint_reference(model, frames, t, task, seed, chains)
-            tips, load_p, load_acc, held = task.p, task.load, task.load_dd, task.grasp
-        elif ref.kind == "task":
-            task_ref = task_reference(
-                ref.spec(), scn.robot.tool_frames, load_width=load.width, load_normal=load.normal or None
-            )
-            initial = [model.frame_placement(seed, f) for f in frames]
-            if task_ref.load is not None:
-                try:
-                    _, width, grasp_normal = task_ref.grasp_geometry(initial)
-                except InputError as e:
-                    at: KeyPath = ("load", "width") if load.width else ("reference", "load")
-                    raise _reference_error(scn, e, at) from None
-            task = task_ref.sample(t, initial)
-            chains = _two_link_chains(model, scn.robot.tool_frames, seed) if not any(task.oriented) else None
-            joint = tabulate_joint_reference(model, frames, t, task, seed, chains)
-            tips, load_p, load_acc, held = task.p, task.load, task.load_dd, task.grasp
-        else:
-            jref = joint_space_reference(ref.spec(), model.nv)
-            joint = joint_space_tabulate(model, jref, t, seed)
-            tips = _forward_tips(model, frames, joint)
-            load_p, load_acc = np.full((t.size, 3), np.nan), np.zeros((t.size, 3))
-            held = np.zeros(t.size, dtype=bool)
-    except SettingError as e:
-        raise _reference_error(scn, e, ("reference",)) from None
-    except (IKError, InputError) as e:
-        where: KeyPath = ("reference", "path") if ref.kind == "paper" else ("reference", "kind")
-        frame = getattr(e, "frame", None) or getattr(e, "key", None)
-        if ref.kind == "task" and frame in ref.settings.get("frames", {}):
-            where = ("reference", "frames", str(frame))
-        raise _reference_error(scn, e, where) from None
+    # An overflow in the tabulation is reported by _check_finite (its tick and joint), not as numpy's warning.
+    with np.errstate(over="ignore", invalid="ignore"):
+        try:
+            if ref.kind == "paper":
+                width = load.width if load.width is not None else PAPER_WIDTH
+                task = PaperReference(path=ref.path, width=width).sample(t)
+                chains = _two_link_chains(model, scn.robot.tool_frames, seed)
+                joint = tabulate_joint_reference(model, frames, t, task, seed, chains)
+                tips, load_p, load_acc, held = task.p, task.load, task.load_dd, task.grasp
+            elif ref.kind == "task":
+                task_ref = task_reference(
+                    ref.spec(), scn.robot.tool_frames, load_width=load.width, load_normal=load.normal or None
+                )
+                initial = [model.frame_placement(seed, f) for f in frames]
+                if task_ref.load is not None:
+                    try:
+                        _, width, grasp_normal = task_ref.grasp_geometry(initial)
+                    except InputError as e:
+                        at: KeyPath = ("load", "width") if load.width else ("reference", "load")
+                        raise _reference_error(scn, e, at) from None
+                task = task_ref.sample(t, initial)
+                chains = _two_link_chains(model, scn.robot.tool_frames, seed) if not any(task.oriented) else None
+                joint = tabulate_joint_reference(model, frames, t, task, seed, chains)
+                tips, load_p, load_acc, held = task.p, task.load, task.load_dd, task.grasp
+            else:
+                jref = joint_space_reference(ref.spec(), model.nv)
+                joint = joint_space_tabulate(model, jref, t, seed)
+                tips = _forward_tips(model, frames, joint)
+                load_p, load_acc = np.full((t.size, 3), np.nan), np.zeros((t.size, 3))
+                held = np.zeros(t.size, dtype=bool)
+        except SettingError as e:
+            raise _reference_error(scn, e, ("reference",)) from None
+        except (IKError, InputError) as e:
+            where: KeyPath = ("reference", "path") if ref.kind == "paper" else ("reference", "kind")
+            frame = getattr(e, "frame", None) or getattr(e, "key", None)
+            if ref.kind == "task" and frame in ref.settings.get("frames", {}):
+                where = ("reference", "frames", str(frame))
+            raise _reference_error(scn, e, where) from None
     _check_finite(scn, model, t, joint.q, joint.v, joint.a)
     found = limit_violations(model, joint)
     for msg in found:

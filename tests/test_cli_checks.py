@@ -12,7 +12,7 @@ import pytest
 from dsc_framework import cli as cli_module
 from dsc_framework import urdf_path
 from dsc_framework.cli import MESSAGE_MAX, main
-from dsc_framework.cli_checks import check_zmq_url, url_host
+from dsc_framework.cli_checks import check_zmq_url
 from dsc_framework.errors import InputError
 
 
@@ -52,7 +52,16 @@ def test_zmq_urls_and_hosts() -> None:
     assert check_zmq_url("tcp://127.0.0.1:6000") == "tcp://127.0.0.1:6000"
     with pytest.raises(InputError, match="tcp://HOST:PORT"):
         check_zmq_url("http://127.0.0.1:6000")
-    assert url_host("::1") == "[::1]" and url_host("127.0.0.1") == "127.0.0.1" and url_host("[::1]") == "[::1]"
+    from dsc_framework.visualization.server import bracketed
+
+    assert bracketed("http://::1:7000/static/", "::1") == "http://[::1]:7000/static/"
+    assert bracketed("http://127.0.0.1:7000/static/", "127.0.0.1") == "http://127.0.0.1:7000/static/"
+
+
+def test_a_nul_in_a_path_is_one_line(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    one_line(capsys, main(["run", "--out", str(tmp_path / "a\0b")]), "holds a NUL character")
+    rc = main(["run", "--duration", "0.1", "--out", str(tmp_path), "--html", str(tmp_path / "p\0.html")])
+    one_line(capsys, rc, "holds a NUL character")
 
 
 @pytest.mark.parametrize(

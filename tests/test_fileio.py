@@ -168,3 +168,23 @@ def test_export_html_warns_about_an_incomplete_run(older_run: Path, capsys: pyte
     assert main(["export-html", str(older_run / "dsc.npz"), str(older_run.parent / "p.html")]) == 0
     err = capsys.readouterr().err
     assert f"warning: {str(older_run)!r} holds an incomplete run (its dsc-sim run did not finish)" in err
+
+
+def test_a_write_that_fails_names_the_file_and_leaves_no_temporary(tmp_path: Path) -> None:
+    import errno
+
+    from dsc_framework.fileio import atomic_path
+
+    target = tmp_path / "r.npz"
+    with pytest.raises(OSError) as info:
+        with atomic_path(target):
+            raise OSError(errno.ENOSPC, "No space left on device")  # a write's error names no file
+    assert info.value.filename == str(target) and info.value.errno == errno.ENOSPC
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_export_html_removes_a_killed_writers_temporary_page(older_run: Path, tmp_path: Path) -> None:
+    stale = tmp_path / ".p.html.k2j4h5g6.html"
+    stale.write_text("")
+    assert main(["export-html", str(older_run / "dsc.npz"), str(tmp_path / "p.html")]) == 0
+    assert not stale.exists() and (tmp_path / "p.html").stat().st_size > 0

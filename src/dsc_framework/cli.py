@@ -341,7 +341,7 @@ def _cmd_frames(args: argparse.Namespace) -> int:
 
 
 def _cmd_export_html(args: argparse.Namespace) -> int:
-    from .fileio import folder_lock
+    from .fileio import folder_lock, remove_temp_files
     from .results.result import SimulationResult
     from .visualization import export_html
 
@@ -353,6 +353,7 @@ def _cmd_export_html(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     with folder_lock(page.parent, "dsc-sim export-html"):
         files.claim(page, option="FILE")  # again, under the lock
+        remove_temp_files(page.parent, [page.name])
         path = export_html(results if len(results) > 1 else results[0], page, fps=args.fps, urdf=args.urdf)
         files.record(path)
     size = Path(path).stat().st_size

@@ -11,15 +11,22 @@ from urllib.parse import urlsplit
 from .errors import InputError
 from .names import shown
 
-__all__ = ["check_count", "check_folder", "check_page", "check_seed", "check_zmq_url", "url_host"]
+__all__ = ["check_count", "check_folder", "check_page", "check_seed", "check_zmq_url"]
 
 
 def check_folder(path: str | os.PathLike[str], option: str = "--out", given: str | None = None) -> Path:
     """``path`` as an output folder: it may not exist yet, but must not be (or
     lie under) a file and must be writable. :class:`InputError` otherwise,
     naming ``option`` and ``given`` (what the user gave; default ``path``)."""
+    if "\0" in os.fspath(path):
+        raise InputError(
+            f"{option} {shown(os.fspath(path))} holds a NUL character, which no file name can",
+            key=option,
+            value=os.fspath(path),
+            valid="a path without NUL characters",
+        )
     path = Path(path)
-    shown = repr(given if given is not None else str(path))
+    where = repr(given if given is not None else str(path))
     if path.exists() and not path.is_dir():
         raise InputError(
             f"{option} {str(path)!r} is a file, not a folder", key=option, value=given or str(path), valid="a folder"
@@ -29,14 +36,14 @@ def check_folder(path: str | os.PathLike[str], option: str = "--out", given: str
         probe = probe.parent
     if not probe.is_dir():
         raise InputError(
-            f"{option} {shown} lies under {str(probe)!r}, which is a file, not a folder",
+            f"{option} {where} lies under {str(probe)!r}, which is a file, not a folder",
             key=option,
             value=given or str(path),
             valid="a folder",
         )
     if not os.access(probe, os.W_OK | os.X_OK):
         raise InputError(
-            f"{option} {shown} cannot be written: {str(probe)!r} is not writable",
+            f"{option} {where} cannot be written: {str(probe)!r} is not writable",
             key=option,
             value=given or str(path),
             valid="a writable folder",
@@ -47,6 +54,8 @@ def check_folder(path: str | os.PathLike[str], option: str = "--out", given: str
 def check_page(path: str | os.PathLike[str], option: str) -> Path:
     """``path`` as an HTML page to write: its name ends in ``.html`` and its
     folder can be written. :class:`InputError` otherwise."""
+    if "\0" in os.fspath(path):
+        check_folder(path, option)  # refuses it
     path = Path(path)
     if path.is_dir():
         raise InputError(
@@ -94,8 +103,3 @@ def check_zmq_url(url: str, option: str = "--zmq-url") -> str:
             f"{option} {shown(url)} is not a ZeroMQ address: give {valid}", key=option, value=url, valid=valid
         )
     return url
-
-
-def url_host(host: str) -> str:
-    """``host`` as it is written in a URL: an IPv6 address in brackets."""
-    return f"[{host}]" if ":" in host and not host.startswith("[") else host

@@ -31,6 +31,7 @@ __all__ = [
     "atomic_path",
     "atomic_write_text",
     "folder_lock",
+    "remove_temp_files",
     "run_state",
 ]
 
@@ -53,6 +54,10 @@ def atomic_path(path: str | os.PathLike[str], suffix: str = "") -> Iterator[Path
         yield Path(tmp)
         os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
+    except OSError as err:
+        if err.filename is None:  # a write's failure (disk full ...) names no file: name the one being written
+            raise OSError(err.errno, err.strerror or str(err), str(path)) from err
+        raise
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
@@ -164,6 +169,13 @@ def run_state(folder: str | os.PathLike[str]) -> dict[str, Any] | None:
     (``{"state", "command", "pid", "files"}``), or None."""
     run: dict[str, Any] | None = _read_manifest(Path(folder)).get("run")
     return run
+
+
+def remove_temp_files(folder: str | os.PathLike[str], names: list[str]) -> None:
+    """Remove the temporary files a killed process left beside ``names`` in
+    ``folder`` (call it with the folder's lock held: no other writer then)."""
+    for tmp in _temp_files(Path(folder), set(names)):
+        tmp.unlink(missing_ok=True)
 
 
 def _temp_files(folder: Path, names: set[str]) -> list[Path]:

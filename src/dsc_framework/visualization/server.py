@@ -116,10 +116,14 @@ def start_server(timeout: float, host: str = LOOPBACK) -> tuple[subprocess.Popen
     except BaseException:
         stop_process(proc)
         raise
-    web = urls["web_url"]
-    if ":" in host and not host.startswith("["):  # an IPv6 address is bracketed in a URL (meshcat does not)
-        web = web.replace(f"//{host}:", f"//[{host}]:", 1)
-    return proc, urls["zmq_url"], web
+    return proc, urls["zmq_url"], bracketed(urls["web_url"], host)
+
+
+def bracketed(url: str, host: str) -> str:
+    """``url`` with an IPv6 ``host`` in brackets, as URLs write it (meshcat's server does not)."""
+    if ":" in host and not host.startswith("["):
+        return url.replace(f"//{host}:", f"//[{host}]:", 1)
+    return url
 
 
 class ZmqWindow:

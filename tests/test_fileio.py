@@ -39,7 +39,7 @@ def _hidden(folder: Path) -> list[str]:
 # ---------------------------------------------------------------------- RunSet
 def test_a_run_set_replaces_the_previous_one_as_a_whole(tmp_path: Path) -> None:
     files = OutputFiles()
-    first = RunSet(tmp_path, "test", lambda name: False)
+    first = RunSet(tmp_path, "test", lambda name, listed: False)
     first.begin(["a.npz", "b.npz", "metrics.json"])
     for name in ("a.npz", "b.npz", "metrics.json"):
         (tmp_path / name).write_text(name)
@@ -54,7 +54,7 @@ def test_a_run_set_replaces_the_previous_one_as_a_whole(tmp_path: Path) -> None:
     (tmp_path / "notes.txt").write_text("mine")
     (tmp_path / "b.npz").write_text("edited by the user")  # changed since: the user's now
     (tmp_path / ".a.npz.abcd1234.npz").write_text("")  # a temporary file a killed process left
-    second = RunSet(tmp_path, "test", lambda name: False)
+    second = RunSet(tmp_path, "test", lambda name, listed: False)
     removed = second.begin(["a.npz"])
     assert removed == ["a.npz", "metrics.json"]
     assert run_state(tmp_path)["state"] == IN_PROGRESS and run_state(tmp_path)["files"] == []
@@ -63,13 +63,16 @@ def test_a_run_set_replaces_the_previous_one_as_a_whole(tmp_path: Path) -> None:
 
 
 def test_a_manifest_without_a_run_record_names_its_run_files(tmp_path: Path) -> None:
-    for name in ("dsc.npz", "summary.csv"):
+    from dsc_framework.cli import _is_run_file
+
+    for name in ("dsc.npz", "dsc.csv", "summary.csv", "summary.md", "fig4_joints.png", "metrics.json"):
         (tmp_path / name).write_text(name)
         OutputFiles().record(tmp_path / name)
     doc = _manifest(tmp_path)
     assert "run" not in doc
-    removed = RunSet(tmp_path, "test", lambda name: name.endswith(".npz")).begin(["smc.npz"])
-    assert removed == ["dsc.npz"] and (tmp_path / "summary.csv").exists()
+    removed = RunSet(tmp_path, "test", _is_run_file).begin(["smc.npz"])
+    assert sorted(removed) == ["dsc.csv", "dsc.npz", "fig4_joints.png", "metrics.json"]
+    assert (tmp_path / "summary.csv").exists() and (tmp_path / "summary.md").exists()  # a sweep's
 
 
 # ---------------------------------------------------------------------- dsc-sim run

@@ -64,6 +64,7 @@ def test_a_traversal_name_in_a_controller_table_is_refused(
     err = capsys.readouterr().err
     assert rc == 2 and err.count("\n") == 1, err
     assert f"{toml}, line 4: controllers.run[0]: controller name" in err and NAME_PATTERN in err
+    assert "from [controllers] run[0] is not a valid file name" in err
     _no_files_outside(tmp_path, out)
 
 

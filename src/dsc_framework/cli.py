@@ -171,10 +171,13 @@ def _claim(files: OutputFiles, outputs: list[Path], html: Path | None) -> None:
         files.claim(html, option="--html")
 
 
-def _is_run_file(name: str) -> bool:
-    """Whether a file a ``dsc-sim run`` wrote before run records existed belongs to its run set."""
+def _is_run_file(name: str, listed: set[str]) -> bool:
+    """Whether a file a ``dsc-sim run`` wrote before run records existed belongs to its run set
+    (a run's ``NAME.csv`` only beside its ``NAME.npz``: a sweep's summary.csv is not one)."""
     stem, _, ext = name.rpartition(".")
-    return name in ("metrics.json", "playback.html") or (ext == "png" and stem in FIGURES) or ext in ("npz", "csv")
+    if ext == "csv":
+        return f"{stem}.npz" in listed
+    return name in ("metrics.json", "playback.html") or (ext == "png" and stem in FIGURES) or ext == "npz"
 
 
 @contextmanager
@@ -553,9 +556,9 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-#: Longest error message printed [characters] (our choice: two lines of a terminal);
+#: Longest error message printed [characters] (our choice: two or three lines of a terminal);
 #: a longer one keeps its start and its end (the advice).
-MESSAGE_MAX = 300
+MESSAGE_MAX = 400
 
 
 def _one_line(message: str) -> str:
@@ -563,7 +566,7 @@ def _one_line(message: str) -> str:
     text = " ".join(str(message).split())
     if len(text) <= MESSAGE_MAX:
         return text
-    return text[: MESSAGE_MAX - 110] + " [...] " + text[-100:]
+    return text[: MESSAGE_MAX - 150] + " [...] " + text[-140:]
 
 
 class Terminated(KeyboardInterrupt):

@@ -204,11 +204,12 @@ class RunSet:
     "complete". A run that stops early (an error, Ctrl-C, SIGTERM, a crash)
     leaves its record "in progress": its files are never taken for a whole run.
 
-    ``legacy`` names the files of a run written before run records existed
-    (a manifest without one): the previous set is those of them it lists.
+    ``legacy(name, listed)`` tells the files of a run written before run
+    records existed (a manifest without one, listing ``listed``): the
+    previous set is those of them it lists.
     """
 
-    def __init__(self, folder: str | os.PathLike[str], command: str, legacy: Callable[[str], bool]) -> None:
+    def __init__(self, folder: str | os.PathLike[str], command: str, legacy: Callable[[str, set[str]], bool]) -> None:
         self.folder = Path(folder)
         self.command = command
         self.legacy = legacy
@@ -218,7 +219,8 @@ class RunSet:
         the previous set's files it removed."""
         doc = _read_manifest(self.folder)
         files: dict[str, list[int]] = doc["files"]
-        previous = doc.get("run", {}).get("files") if "run" in doc else [n for n in files if self.legacy(n)]
+        listed = set(files)
+        previous = doc["run"].get("files") if "run" in doc else [n for n in files if self.legacy(n, listed)]
         doc["run"] = {"state": IN_PROGRESS, "command": self.command, "pid": os.getpid(), "files": []}
         _write_manifest(self.folder, doc)  # first: from here on, the folder's run is incomplete
         removed = []

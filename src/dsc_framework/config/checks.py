@@ -11,7 +11,7 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
-from ..errors import InputError, SettingError
+from ..errors import InputError, SettingError, dotted_key
 from ..names import check_name, shown
 
 __all__ = [
@@ -117,7 +117,7 @@ def strings(value: Any, keypath: KeyPath, what: str = "names") -> tuple[str, ...
 
 def name(value: Any, keypath: KeyPath, what: str = "controller name") -> str:
     """A name that becomes a file name (:func:`dsc_framework.names.check_name`)."""
-    where = ".".join(str(k) for k in keypath) or "the scenario"
+    where = f"[{keypath[0]}] {dotted_key(keypath[1:])}" if len(keypath) > 1 else dotted_key(keypath) or "the scenario"
     try:
         return check_name(value, what, where)
     except InputError as e:

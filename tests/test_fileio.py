@@ -133,6 +133,7 @@ def test_sigterm_mid_run_leaves_a_folder_marked_incomplete_and_no_temporary_file
     state = run_state(older_run)
     if state["pid"] == proc.pid:  # the new run began: its set is marked incomplete, the old one is gone
         assert state["state"] == IN_PROGRESS
+        assert f"warning: {str(older_run)!r} holds an incomplete run" in err.decode()
         assert not names & ({"metrics.json", "smc.npz", "fig4_joints.png"} - set(state["files"]))
         assert names - {MANIFEST} == set(state["files"])  # only the files the new run finished
     else:  # pragma: no cover - it ended before it began: the old set, whole

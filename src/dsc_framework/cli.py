@@ -186,7 +186,7 @@ def _run_set(out: Path, outputs: list[Path], html: Path | None, force: bool) -> 
     this process) and write the run as one set (:class:`~dsc_framework.fileio.RunSet`):
     marked "in progress" first, the previous run's files removed, "complete"
     once every file is written; the page's folder, if elsewhere, is locked too."""
-    from .fileio import RunSet, folder_lock
+    from .fileio import MANIFEST, RunSet, folder_lock
 
     with folder_lock(out, "dsc-sim run"), ExitStack() as stack:
         if html is not None and html.parent.resolve() != out.resolve():
@@ -194,7 +194,11 @@ def _run_set(out: Path, outputs: list[Path], html: Path | None, force: bool) -> 
         _claim(OutputFiles(force=force), outputs, html)  # again, under the lock
         runs = RunSet(out, "dsc-sim run", _is_run_file)
         runs.begin([p.name for p in outputs if p.parent == out])
-        yield
+        try:
+            yield
+        except KeyboardInterrupt:  # Ctrl-C or SIGTERM: say what is left (an error says so itself)
+            _warn(f"{str(out)!r} holds an incomplete run (marked 'in progress' in its {MANIFEST}; no metrics.json)")
+            raise
         runs.finish()
 
 

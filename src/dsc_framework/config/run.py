@@ -81,7 +81,7 @@ def run(
     elif isinstance(controller, Controller):
         ctrl = controller
     elif isinstance(controller, type) and issubclass(controller, Controller):
-        ctrl = build_controller_class(scn, controller, model)
+        ctrl = build_controller_class(scn, controller, model.copy())
     else:
         raise SettingError(
             ("controllers",),

@@ -130,3 +130,63 @@ MASSLESS_LINK_URDF = """<?xml version="1.0"?>
   </joint>
 </robot>
 """
+
+
+#: A 3-DOF arm whose joints and links share names, as real URDFs do (the
+#: SO-100's link and jaw joint "gripper", the Z1's fixed joint and link
+#: "gripperStator"): the link "gripper" hangs from the joint "wrist" while the
+#: joint "gripper" moves the link "jaw"; the fixed joint "stator" carries the
+#: link "stator" 5 cm ahead of the gripper.
+SHARED_NAMES_URDF = """<?xml version="1.0"?>
+<robot name="shared_names">
+  <link name="base"/>
+  <link name="upper">
+    <inertial>
+      <origin xyz="0.15 0 0"/>
+      <mass value="1.0"/>
+      <inertia ixx="0.001" ixy="0" ixz="0" iyy="0.008" iyz="0" izz="0.008"/>
+    </inertial>
+  </link>
+  <link name="gripper">
+    <inertial>
+      <origin xyz="0.04 0 0"/>
+      <mass value="0.4"/>
+      <inertia ixx="0.0004" ixy="0" ixz="0" iyy="0.0006" iyz="0" izz="0.0006"/>
+    </inertial>
+  </link>
+  <link name="jaw">
+    <inertial>
+      <origin xyz="0.03 0.01 0"/>
+      <mass value="0.1"/>
+      <inertia ixx="0.0001" ixy="0" ixz="0" iyy="0.0001" iyz="0" izz="0.0001"/>
+    </inertial>
+  </link>
+  <link name="stator"/>
+  <joint name="shoulder" type="revolute">
+    <parent link="base"/>
+    <child link="upper"/>
+    <origin xyz="0 0 0.3"/>
+    <axis xyz="0 1 0"/>
+    <limit lower="-2.5" upper="2.5" effort="40" velocity="5"/>
+  </joint>
+  <joint name="wrist" type="revolute">
+    <parent link="upper"/>
+    <child link="gripper"/>
+    <origin xyz="0.3 0 0"/>
+    <axis xyz="0 1 0"/>
+    <limit lower="-2.5" upper="2.5" effort="20" velocity="5"/>
+  </joint>
+  <joint name="gripper" type="revolute">
+    <parent link="gripper"/>
+    <child link="jaw"/>
+    <origin xyz="0.08 0 0"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="-1" upper="1" effort="5" velocity="5"/>
+  </joint>
+  <joint name="stator" type="fixed">
+    <parent link="gripper"/>
+    <child link="stator"/>
+    <origin xyz="0.05 0 0"/>
+  </joint>
+</robot>
+"""

@@ -5,7 +5,8 @@
 * :mod:`.description` — the paper's robot generated from its parameters;
 * :mod:`.robots` — robot specs (shipped names, ``example-robot-data:NAME``, paths);
 * :mod:`.compose` — two arm URDFs into one dual arm;
-* :mod:`.reduce` — locked joints.
+* :mod:`.reduce` — locked joints;
+* :mod:`.frame_names` — frames that share a name (a joint and a link alike).
 """
 
 from .description import PAPER_ROBOT, urdf_path

@@ -26,6 +26,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import InputError, JointNotFound, ModelError
+from .frame_names import build_reduced_model
 from .robot import RobotModel
 
 __all__ = ["controlled_model", "default_locked_value", "joint_configuration", "lock_joints", "lock_joints_in_urdf"]
@@ -94,8 +95,7 @@ def lock_joints(robot: RobotModel, values: Mapping[str, object], q_ref: np.ndarr
         ids.append(jid)
     if len(set(ids)) == robot.model.njoints - 1:
         raise InputError(f"every joint of robot {robot.name!r} is locked: nothing left to control")
-    reduced = pin.buildReducedModel(robot.model, sorted(set(ids)), q)
-    reduced.gravity = robot.model.gravity
+    reduced = build_reduced_model(robot.model, sorted(set(ids)), q, what=f"locking joints of robot {robot.name!r}")
     return RobotModel(reduced, name=robot.name, source=robot.source)
 
 

@@ -36,6 +36,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import FrameNotFound, InputError, JointNotFound, ModelError, URDFNotFound
+from .frame_names import preferred_frames
 
 __all__ = ["RobotModel", "Wrenches"]
 
@@ -154,9 +155,8 @@ class RobotModel:
         self.source = source
         self.damping = np.array(self.model.damping, dtype=float).copy()
         self._frame_names = [f.name for f in self.model.frames]
-        self._frame_ids: dict[str, int] = {}
-        for i, n in enumerate(self._frame_names):
-            self._frame_ids.setdefault(n, i)  # first frame of a name wins (a link)
+        # A name several frames hold (a joint and a link alike) means its link's frame.
+        self._frame_ids: dict[str, int] = preferred_frames(self.model)
         self._fext = pin.StdVec_Force()
         for _ in range(self.model.njoints):
             self._fext.append(pin.Force.Zero())
@@ -250,11 +250,14 @@ class RobotModel:
         return list(self.model.names)[1:]
 
     def frame_id(self, name: str) -> int:
-        """Index of a frame by name; :class:`FrameNotFound` lists the valid names."""
+        """Index of a frame by name; :class:`FrameNotFound` lists the valid names.
+
+        A name that several frames hold (a joint and a link alike) means the
+        link's frame (:func:`~.frame_names.preferred_frames`)."""
         try:
             return self._frame_ids[name]
         except (KeyError, TypeError):
-            raise FrameNotFound(name, self._frame_names) from None
+            raise FrameNotFound(name, list(dict.fromkeys(self._frame_names))) from None
 
     def joint_id(self, name: str) -> int:
         """Pinocchio joint index by name; :class:`JointNotFound` lists the valid names."""

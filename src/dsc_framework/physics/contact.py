@@ -59,6 +59,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import InputError
+from ..model.frame_names import append_model
 from ..model.robot import RobotModel
 from .contact_state import CONE_EDGE, STATES, STICK_SPEED, ContactParameters, ContactRecord, load_axes
 from .grasp import FrictionGrasp
@@ -173,19 +174,33 @@ class ContactPlant:
     # ------------------------------------------------------------ building
     def _build_model(self) -> None:
         box = pin.Model()
-        joint = box.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "load_joint")
+        # The box's names: "load" and "load_joint", or with a suffix when the robot has a frame of that name.
+        taken = {f.name for f in self.robot.model.frames}
+        k, suffix = 1, ""
+        while f"load{suffix}" in taken or f"load{suffix}_joint" in taken:
+            k, suffix = k + 1, f"_{k + 1}"
+        joint = box.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), f"load{suffix}_joint")
         box.appendBodyToJoint(joint, pin.Inertia.FromBox(self.mass, *self.size), pin.SE3.Identity())
-        box.addBodyFrame("load", joint, pin.SE3.Identity(), 0)
-        self.model = pin.appendModel(self.robot.model, box, 0, pin.SE3.Identity())
-        self.model.gravity = self.robot.model.gravity  # appendModel does not keep the robot's gravity
+        box.addBodyFrame(f"load{suffix}", joint, pin.SE3.Identity(), 0)
+        # A robot whose frames share names (a joint and a link alike) appends as any other.
+        self.model = append_model(
+            self.robot.model, box, 0, pin.SE3.Identity(), what=f"the contact plant of robot {self.robot.name!r}"
+        )
         self.data = self.model.createData()
         self.nq_robot, self.nv_robot = self.robot.nq, self.robot.nv
-        self.box_joint = self.model.getJointId("load_joint")
-        self.tip_frames = [self.model.getFrameId(f) for f in self.frames]
+        self.box_joint = self.model.getJointId(f"load{suffix}_joint")
+        self.tip_frames = [self.frame_index(self.robot.frame_id(f)) for f in self.frames]
         self.tip_joints = [self.model.frames[f].parentJoint for f in self.tip_frames]
         self.damping = np.zeros(self.model.nv)
         self.damping[: self.nv_robot] = self.robot.damping
         self._lower = np.tril_indices(self.model.nv, -1)
+
+    def frame_index(self, robot_frame: int) -> int:
+        """The index in :attr:`model` (robot and box) of the robot's frame
+        ``robot_frame`` (its index in the robot's model): the frame of the same
+        name and type, so a joint and a link of one name stay apart."""
+        f = self.robot.model.frames[robot_frame]
+        return int(self.model.getFrameId(f.name, f.type))
 
     def _build_contacts(self, points: int) -> None:
         # Face frames in the box's body frame: z = the face's outward normal (the cone's axis).

@@ -193,7 +193,7 @@ class ContactStepper(PlantStepper):
                 tips=rec.tips,
                 contact_forces=rec.contact_forces,
                 friction_use=rec.friction_use,
-                tool_frames=[c.model.getFrameId(self._pm.frames[f].name) for f in tables.tool_frames],
+                tool_frames=[c.frame_index(int(f)) for f in tables.tool_frames],
                 signals=self.stage,
             )
             self.native.bind(run)

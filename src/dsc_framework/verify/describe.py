@@ -8,9 +8,10 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from ..model.frame_names import shared_frame_names
 from ..model.robot import RobotModel
 
-__all__ = ["FRAME_TYPES", "frame_table", "model_summary", "position_limits_text", "tool_frames"]
+__all__ = ["FRAME_TYPES", "frame_table", "model_summary", "position_limits_text", "shared_names_note", "tool_frames"]
 
 #: Limits at or beyond this size [rad or m] mean "unbounded" (URDFs write 1e16 and the like).
 UNBOUNDED = 1e6
@@ -110,7 +111,8 @@ def frame_table(robot: RobotModel, q: np.ndarray) -> str:
     Columns: frame index, name, type (body, joint, fixed, op, sensor), parent
     joint, position x y z [m] and orientation as roll pitch yaw [rad] (the URDF
     convention: R = Rz(yaw) Ry(pitch) Rx(roll), Pinocchio's ``rpy.matrixToRpy``),
-    all in the world frame. The first line names the columns.
+    all in the world frame. The first line names the columns; a line after
+    the table for each name that several frames hold (:func:`shared_names_note`).
     """
     q = robot.check_q(q)
     model, data = robot.model, robot.data
@@ -137,4 +139,20 @@ def frame_table(robot: RobotModel, q: np.ndarray) -> str:
         cells = (c.ljust(w) if k in left else c.rjust(w) for k, (c, w) in enumerate(zip(r, widths, strict=True)))
         return "  ".join(cells).rstrip()
 
-    return "\n".join(line(r) for r in [head, *rows])
+    notes = shared_names_note(robot)
+    return "\n".join([*(line(r) for r in [head, *rows]), *([notes] if notes else [])])
+
+
+def shared_names_note(robot: RobotModel) -> str:
+    """One line per name that several frames hold (a joint and a link alike):
+    which frames, and the one the name means in a scenario (the link's,
+    :func:`~dsc_framework.model.frame_names.preferred_frames`); "" when every
+    name is its frame's own."""
+    model = robot.model
+    lines = []
+    for name in shared_frame_names(model):
+        held = [f"{i} ({FRAME_TYPES.get(f.type, str(f.type))})" for i, f in enumerate(model.frames) if f.name == name]
+        lines.append(
+            f"{name!r} names frames {', '.join(held)}; as a tool or path frame it means {robot.frame_id(name)}"
+        )
+    return "\n".join(lines)

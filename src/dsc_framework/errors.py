@@ -48,16 +48,20 @@ def _listing(names: Iterable[str], limit: int = 40) -> str:
 
 
 class NameNotFound(DSCError, LookupError):
-    """A frame, joint or registry name that does not exist; lists the valid ones."""
+    """A frame, joint or registry name that does not exist; lists the valid ones
+    (the first ``limit``) and, when given, a ``hint`` of what else is valid."""
 
     kind = "name"
 
-    def __init__(self, name: str, valid: Iterable[str], kind: str | None = None) -> None:
+    def __init__(
+        self, name: str, valid: Iterable[str], kind: str | None = None, *, limit: int = 40, hint: str | None = None
+    ) -> None:
         if kind is not None:
             self.kind = kind
         self.name = name
         self.valid = list(valid)
-        super().__init__(f"unknown {self.kind} {name!r}; valid {self.kind}s: {_listing(self.valid)}")
+        more = f"; {hint}" if hint else ""
+        super().__init__(f"unknown {self.kind} {name!r}; valid {self.kind}s: {_listing(self.valid, limit)}{more}")
 
     def __str__(self) -> str:  # LookupError would add quotes around the message
         return str(self.args[0])

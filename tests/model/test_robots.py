@@ -26,6 +26,7 @@ from dsc_framework.model.robots import (
     ERD_ENV,
     ExampleRobotDataMissing,
     absolute_mesh_paths,
+    example_robot_data_robots,
     has_example_robot_data,
     resolve_robot,
     robot_specs,
@@ -134,8 +135,78 @@ def test_example_robot_data_robots(spec: str, nv: int) -> None:
 
 @needs_erd
 def test_unknown_example_robot_data_name_lists_the_known_ones() -> None:
-    with pytest.raises(NameNotFound, match="unknown example-robot-data robot 'pandas'; valid .*'panda'"):
+    with pytest.raises(NameNotFound, match="unknown example-robot-data robot 'pandas'; valid .*'panda'") as info:
         resolve_robot("example-robot-data:pandas")
+    text = str(info.value)
+    # every short name (not the first 40), then the path form
+    assert "'z1'" in text and "'tiago_no_hand'" in text and "more)" not in text
+    assert "example-robot-data:PACKAGE/.../FILE.urdf" in text
+    assert set(info.value.valid) == set(example_robot_data_robots())
+
+
+def _fake_erd(root: Path) -> None:
+    """An example-robot-data folder of a few files: every rule of the short names."""
+    link = '<robot name="{0}"><link name="base"/></robot>'
+    files = {
+        "arm_description/urdf/arm.urdf": link.format("arm"),
+        "arm_description/urdf/arm_robot.urdf": link.format("arm_robot"),
+        "ur_description/urdf/ur9_robot.urdf": link.format("ur9"),
+        "ur_description/urdf/ur9_joint_limited_robot.urdf": link.format("ur9_limited"),
+        "ur_description/urdf/empty.urdf": "<robot/>",
+        "dog_a_description/robots/dog.urdf": link.format("dog_a"),
+        "dog_b_description/urdf/dog.urdf": link.format("dog_b"),
+        "kit_data/robots/leg.urdf": link.format("leg_kit"),
+        "kit_data/robots/hand.urdf": link.format("hand"),
+        "other_description/robots/leg.urdf": link.format("leg_other"),
+        "notes/readme.txt": "not a robot",
+    }
+    for rel, text in files.items():
+        (root / "robots" / rel).parent.mkdir(parents=True, exist_ok=True)
+        (root / "robots" / rel).write_text(text, encoding="utf-8")
+
+
+def test_example_robot_data_short_names_come_from_the_files(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    _fake_erd(tmp_path)
+    monkeypatch.setenv(ERD_ENV, str(tmp_path))
+    assert example_robot_data_robots() == {
+        "arm": "arm_description/urdf/arm.urdf",
+        "arm_robot": "arm_description/urdf/arm_robot.urdf",  # "arm" is the other file's
+        "ur9": "ur_description/urdf/ur9_robot.urdf",
+        "ur9_robot": "ur_description/urdf/ur9_robot.urdf",
+        "ur9_joint_limited": "ur_description/urdf/ur9_joint_limited_robot.urdf",
+        "ur9_joint_limited_robot": "ur_description/urdf/ur9_joint_limited_robot.urdf",
+        "dog_a": "dog_a_description/robots/dog.urdf",  # two packages ship dog.urdf
+        "dog_b": "dog_b_description/urdf/dog.urdf",
+        "kit_leg": "kit_data/robots/leg.urdf",
+        "other_leg": "other_description/robots/leg.urdf",
+        "hand": "kit_data/robots/hand.urdf",
+    }
+    assert resolve_robot("example-robot-data:dog_b").path == (tmp_path / "robots/dog_b_description/urdf/dog.urdf")
+    assert resolve_robot("example-robot-data:ur9").path.name == "ur9_robot.urdf"
+    assert robot_specs()[-11:] == [f"example-robot-data:{n}" for n in sorted(example_robot_data_robots())]
+    # the path form, for any file inside robots/
+    assert resolve_robot("example-robot-data:kit_data/robots/hand.urdf").path.name == "hand.urdf"
+    with pytest.raises(NameNotFound, match=r"dog\.urdf is the file of several robots: dog_a, dog_b; or the path"):
+        resolve_robot("example-robot-data:dog")
+    for bad in ("empty", "ur_description/urdf/nothing.urdf", "notes/readme.txt", "../robots/arm_description/x.urdf"):
+        with pytest.raises(NameNotFound, match=f"unknown example-robot-data robot {re.escape(repr(bad))}.*'hand'"):
+            resolve_robot(f"example-robot-data:{bad}")
+    outside = tmp_path / "outside.urdf"
+    outside.write_text('<robot name="o"><link name="base"/></robot>', encoding="utf-8")
+    with pytest.raises(NameNotFound, match="PACKAGE/.../FILE.urdf"):
+        resolve_robot("example-robot-data:../outside.urdf")  # only files inside robots/
+
+
+@needs_erd
+@pytest.mark.parametrize("name", ["tiago_no_hand", "so100", "z1", "anymal_c_simple", "ur5"])
+def test_every_installed_robot_has_a_short_name(name: str) -> None:
+    robots = example_robot_data_robots()
+    assert name in robots
+    root = resolve_robot("example-robot-data:ur5").path.parents[2]  # the robots/ folder
+    with_links = {p.relative_to(root).as_posix() for p in root.rglob("*.urdf") if "<link" in p.read_text()}
+    assert set(robots.values()) == with_links
+    robot = RobotModel.from_urdf(resolve_robot(f"example-robot-data:{name}").text())
+    assert robot.nv >= 6
 
 
 # ---------------------------------------------------------------------- locked joints

@@ -5,9 +5,10 @@ A *robot spec* is one string:
 * a shipped name (``"paper_dual_arm"``, ``"planar_dual_arm_3link"``: every
   ``*.urdf`` of the package's ``urdf/`` folder, :func:`~.description.shipped_urdfs`);
 * ``"example-robot-data:NAME"``: a robot of the optional ``example-robot-data``
-  package (``pip install 'dsc_framework[robots]'``), by a short name of
-  :data:`EXAMPLE_ROBOT_DATA` (``panda``, ``ur5`` ...) or by its path inside the
-  package's ``robots/`` folder (``example-robot-data:ur_description/urdf/ur5_gripper.urdf``);
+  package (``pip install 'dsc_framework[robots]'``), by a short name
+  (:func:`example_robot_data_robots`: ``panda``, ``ur5``, ``tiago_no_hand`` ...,
+  one for every robot URDF the installed package ships) or by its path inside
+  the package's ``robots/`` folder (``example-robot-data:ur_description/urdf/ur5_gripper.urdf``);
 * a path to a URDF file (relative paths against ``base_dir``).
 
 :func:`resolve_robot` turns a spec into a :class:`RobotSource` (the file and
@@ -20,6 +21,7 @@ where pip installed it (or in the folder named by the environment variable
 
 from __future__ import annotations
 
+import functools
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -30,11 +32,11 @@ from ..errors import ExampleRobotDataMissing, ModelError, NameNotFound, URDFNotF
 from .description import shipped_urdfs
 
 __all__ = [
-    "EXAMPLE_ROBOT_DATA",
     "ERD_PREFIX",
     "ExampleRobotDataMissing",
     "RobotSource",
     "example_robot_data_dir",
+    "example_robot_data_robots",
     "has_example_robot_data",
     "absolute_mesh_paths",
     "resolve_mesh",
@@ -48,24 +50,6 @@ ERD_PREFIX = "example-robot-data:"
 ERD_REQUIREMENT = "example-robot-data"
 #: Environment variable naming an example-robot-data folder (the one holding ``robots/``).
 ERD_ENV = "DSC_EXAMPLE_ROBOT_DATA"
-
-#: Short names of example-robot-data robots: path inside its ``robots/`` folder.
-EXAMPLE_ROBOT_DATA: dict[str, str] = {
-    "panda": "panda_description/urdf/panda.urdf",
-    "ur3": "ur_description/urdf/ur3_robot.urdf",
-    "ur5": "ur_description/urdf/ur5_robot.urdf",
-    "ur5_gripper": "ur_description/urdf/ur5_gripper.urdf",
-    "ur10": "ur_description/urdf/ur10_robot.urdf",
-    "kinova": "kinova_description/robots/kinova.urdf",
-    "xarm7": "xarm_description/urdf/xarm7.urdf",
-    "z1": "z1_description/urdf/z1.urdf",
-    "so100": "so_arm_description/urdf/so100.urdf",
-    "so101": "so_arm_description/urdf/so101.urdf",
-    "baxter": "baxter_description/urdf/baxter.urdf",
-    "double_pendulum": "double_pendulum_description/urdf/double_pendulum.urdf",
-    "double_pendulum_continuous": "double_pendulum_description/urdf/double_pendulum_continuous.urdf",
-    "talos_left_arm": "talos_data/robots/talos_left_arm.urdf",
-}
 
 
 def example_robot_data_dir() -> Path | None:
@@ -85,6 +69,81 @@ def example_robot_data_dir() -> Path | None:
 def has_example_robot_data() -> bool:
     """Whether example-robot-data is installed (its robots can be resolved)."""
     return example_robot_data_dir() is not None
+
+
+#: Folder-name endings dropped when a package's folder names a robot (``anymal_c_simple_description``).
+_PACKAGE_SUFFIXES = ("_description", "_data")
+
+
+def example_robot_data_robots(root: str | os.PathLike[str] | None = None) -> dict[str, str]:
+    """Every robot of the installed example-robot-data by its short name: name
+    -> the URDF's path inside the ``robots/`` folder (sorted by name; empty
+    without the package).
+
+    Derived from the package's files, so a new version's robots are there
+    without a change here. The rules (our choice):
+
+    * a robot is a ``*.urdf`` file under ``robots/`` with at least one
+      ``<link``; its short name is the file's name without ``.urdf``
+      (``tiago_no_hand``, ``panda``, ``so100``);
+    * a name ending in ``_robot`` also answers without it, as the UR
+      arms are called (``ur5`` = ``ur5_robot.urdf``), unless another file
+      holds that name;
+    * a file name that two packages ship (``anymal.urdf`` of
+      ``anymal_b_simple_description`` and of ``anymal_c_simple_description``)
+      names neither; each is named after its package without
+      ``_description`` (``anymal_b_simple``), or as ``PACKAGE_FILE`` when
+      the package's name does not start with the file's.
+
+    Args:
+        root: the folder holding ``robots/`` (default: :func:`example_robot_data_dir`).
+    """
+    base = Path(root) if root is not None else example_robot_data_dir()
+    if base is None:
+        return {}
+    return dict(_erd_robots(str(Path(base).resolve())))
+
+
+@functools.lru_cache(maxsize=4)
+def _erd_robots(base: str) -> tuple[tuple[str, str], ...]:
+    robots = Path(base) / "robots"
+    by_stem: dict[str, list[str]] = {}
+    for path in sorted(robots.rglob("*.urdf")):
+        try:
+            text = path.read_text(encoding="utf-8", errors="replace")
+        except OSError:  # pragma: no cover - an unreadable file of a broken installation
+            continue
+        if "<link" not in text:  # an empty shell (ur3.urdf holds no robot)
+            continue
+        rel = path.relative_to(robots).as_posix()
+        by_stem.setdefault(path.name[: -len(".urdf")], []).append(rel)
+    names: dict[str, str] = {}
+    for stem, rels in by_stem.items():
+        if len(rels) == 1:
+            names[stem] = rels[0]
+            continue
+        for rel in rels:
+            package = rel.split("/", 1)[0]
+            for suffix in _PACKAGE_SUFFIXES:
+                package = package.removesuffix(suffix)
+            names[package if package.startswith(stem) else f"{package}_{stem}"] = rel
+    for stem, rel in list(names.items()):
+        short = stem.removesuffix("_robot")
+        if short != stem and short not in names and short not in by_stem:
+            names[short] = rel
+    return tuple(sorted(names.items()))
+
+
+def _erd_refusal(name: str, root: Path) -> NameNotFound:
+    """The refusal of an unknown example-robot-data name: every short name and the path form."""
+    robots = example_robot_data_robots(root)
+    several = [n for n, rel in robots.items() if Path(rel).name == f"{name}.urdf"]
+    hints = [f"{name}.urdf is the file of several robots: {', '.join(several)}"] if len(several) > 1 else []
+    hints.append(
+        f"or the path of a URDF inside {root / 'robots'}: {ERD_PREFIX}PACKAGE/.../FILE.urdf, "
+        f"e.g. {ERD_PREFIX}ur_description/urdf/ur5_joint_limited_robot.urdf"
+    )
+    return NameNotFound(name, robots, kind="example-robot-data robot", limit=len(robots), hint="; ".join(hints))
 
 
 @dataclass(frozen=True)
@@ -115,8 +174,8 @@ class RobotSource:
 
 def robot_specs() -> list[str]:
     """Every spec that names a robot without a path: shipped names, then the
-    example-robot-data short names (whether installed or not)."""
-    return [*shipped_urdfs(), *(ERD_PREFIX + n for n in EXAMPLE_ROBOT_DATA)]
+    example-robot-data short names (when the package is installed)."""
+    return [*shipped_urdfs(), *(ERD_PREFIX + n for n in example_robot_data_robots())]
 
 
 def resolve_robot(
@@ -132,7 +191,8 @@ def resolve_robot(
 
     Raises:
         ExampleRobotDataMissing: an example-robot-data spec without the package.
-        NameNotFound: an unknown example-robot-data name (lists the valid ones).
+        NameNotFound: an unknown example-robot-data name (lists the short names
+            and the path form).
         URDFNotFound: neither a shipped name nor an existing file (the message
             lists the shipped names).
     """
@@ -147,12 +207,11 @@ def resolve_robot(
         root = example_robot_data_dir()
         if root is None:
             raise ExampleRobotDataMissing(spec, ERD_REQUIREMENT, ERD_ENV)
-        rel = EXAMPLE_ROBOT_DATA.get(name, name)
+        rel = example_robot_data_robots(root).get(name, name)
         path = root / "robots" / rel
-        if name not in EXAMPLE_ROBOT_DATA and not (rel.endswith(".urdf") and path.is_file()):
-            raise NameNotFound(name, EXAMPLE_ROBOT_DATA, kind="example-robot-data robot")
-        if not path.is_file():  # pragma: no cover - a broken installation
-            raise URDFNotFound(str(path))
+        inside = (root / "robots").resolve()
+        if not (rel.endswith(".urdf") and path.is_file() and path.resolve().is_relative_to(inside)):
+            raise _erd_refusal(name, root)
         return RobotSource(spec, path, (root.parent, *extra), "example-robot-data")
     path = Path(spec)
     if not path.is_absolute() and base_dir is not None:

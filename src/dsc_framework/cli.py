@@ -154,7 +154,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             _warn(f"{name}: {w.message}")
         results.append(res)
         files.record(res.save(out / f"{name}.npz"), res.to_csv(out / f"{name}.csv"))
-        report[name] = mt.summary(res, scn.metrics.transient)
+        report[name] = mt.summary_record(res, scn.metrics.transient)
         note = saturation_note(name, report[name], res.meta.get("robot", {}).get("joint_names", []))
         if note:
             _warn(note)

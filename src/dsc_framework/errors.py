@@ -8,6 +8,7 @@ either the package's class or the builtin.
 from __future__ import annotations
 
 from collections.abc import Iterable
+from typing import Any
 
 
 class DSCError(Exception):
@@ -29,6 +30,28 @@ class ExampleRobotDataMissing(ModelError, ImportError):
             f"robot {spec!r} needs the optional package example-robot-data, which is not installed: "
             f"pip install 'dsc_framework[robots]' (or pip install {requirement}){where}"
         )
+
+
+class MissingDependency(DSCError, ImportError):
+    """An optional package that a feature needs is not installed (``package``;
+    the message names the feature and the pip command)."""
+
+    def __init__(self, package: str, feature: str, extra: str | None = None) -> None:
+        self.package = package
+        self.feature = feature
+        also = f" (or pip install 'dsc_framework[{extra}]')" if extra else ""
+        super().__init__(
+            f"{feature} needs the optional package {package}, which is not installed: pip install {package}{also}"
+        )
+
+
+def import_pandas(feature: str) -> Any:
+    """The pandas module, or :class:`MissingDependency` naming ``feature`` and ``pip install pandas``."""
+    try:
+        import pandas
+    except ImportError:
+        raise MissingDependency("pandas", feature, extra="pandas") from None
+    return pandas
 
 
 class URDFNotFound(ModelError, FileNotFoundError):

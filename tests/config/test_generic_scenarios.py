@@ -568,7 +568,7 @@ ROBOT_BOUNDS = {
 @needs_erd
 @pytest.mark.parametrize("name", list(ROBOT_EXAMPLES))
 def test_the_robot_examples_track_with_every_controller_at_default_numerics(name: str) -> None:
-    from dsc_framework.results.metrics import summary
+    from dsc_framework.results.metrics import summary_record as summary
 
     scn = load_scenario(EXAMPLES / f"{name}.toml")
     assert scn.simulation.substeps == "auto"

@@ -70,3 +70,17 @@ def test_contact_forces_against_the_cone() -> None:
     held = r.grasp_active
     assert np.allclose(lines[1].get_ydata()[held], 3.5)  # mu f_n
     assert np.allclose(lines[0].get_ydata()[held], 3.0)
+
+
+def test_legends_name_runs_by_their_run_names() -> None:
+    tuned = _run("smc")
+    tuned.meta["run"] = "smc_tuned"
+    failed = dataclasses.replace(
+        _run("dsc"), meta={**_run("dsc").meta, "failure": {"kind": "diverged", "time": 0.4125, "tick": 412}}
+    )
+    for fig in (fg.plot_joints([_run("smc"), tuned, failed]), fg.plot_torques([_run("smc"), tuned, failed])):
+        labels = [ln.get_label() for ln in fig.axes[0].get_lines() if ln.get_label() != "reference"]
+        assert labels == ["SMC", "smc_tuned", "DSC (diverged at 0.412 s)"]
+    # two runs of one controller class are drawn apart
+    lines = [ln for ln in fg.plot_joints([_run("smc"), tuned]).axes[0].get_lines() if ln.get_label() != "reference"]
+    assert len({(ln.get_color(), str(ln.get_linestyle())) for ln in lines}) == 2

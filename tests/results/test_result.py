@@ -68,3 +68,34 @@ def test_bad_files(tmp_path: Path) -> None:
     np.savez(other, x=np.zeros(3))
     with pytest.raises(InputError, match="is not a saved run: missing"):
         SimulationResult.load(other)
+
+
+def test_to_dataframe_has_a_row_per_tick_and_named_columns(short_run: SimulationResult) -> None:
+    pytest.importorskip("pandas")
+    frame = short_run.to_dataframe()
+    assert len(frame) == short_run.t.size
+    assert list(frame.columns) == [name for name, _ in short_run.columns()]
+    assert frame.attrs["run"] == "dsc"
+    np.testing.assert_array_equal(frame["t"].to_numpy(), short_run.t)
+    np.testing.assert_array_equal(frame["tau[arm1_joint2]"].to_numpy(), short_run.tau[:, 1])
+    np.testing.assert_array_equal(frame["q[arm2_joint1]"].to_numpy(), short_run.q[:, 2])
+    np.testing.assert_array_equal(frame["arm1_tip.ref_y"].to_numpy(), short_run.tip_references[:, 0, 1])
+
+
+def test_to_dataframe_without_pandas_says_how_to_install(
+    monkeypatch: pytest.MonkeyPatch, short_run: SimulationResult
+) -> None:
+    from dsc_framework.errors import MissingDependency
+
+    monkeypatch.setitem(__import__("sys").modules, "pandas", None)  # import pandas raises ImportError
+    with pytest.raises(MissingDependency, match=r"to_dataframe\(\) needs .* pandas.*: pip install pandas") as info:
+        short_run.to_dataframe()
+    assert isinstance(info.value, ImportError) and info.value.package == "pandas"
+
+
+def test_the_run_name_is_the_scenarios_entry(short_run: SimulationResult) -> None:
+    assert short_run.name == "dsc" and short_run.meta["run"] == "dsc"
+    tuned = dataclasses.replace(short_run, meta={**short_run.meta, "run": "dsc_fast"})
+    assert tuned.name == "dsc_fast" and tuned.controller == "dsc"
+    old = dataclasses.replace(short_run, meta={k: v for k, v in short_run.meta.items() if k != "run"})
+    assert old.name == "dsc"  # a run saved before run names: its controller's name

@@ -50,7 +50,7 @@ def test_a_well_squeezed_load_is_carried_by_the_contacts(held) -> None:
     assert (r.signals["contact_state"][k:] == 0).all()  # both stick throughout
     assert mt.load_dropped(r) is None
     assert mt.max_contact_violation(r) < 1e-4
-    s = mt.summary(r)
+    s = mt.summary_record(r)
     assert {"max_load_slip_m", "max_contact_violation_m", "load_dropped"} <= set(s)
     assert r.signals["contact_normal"][-1].min() > 0  # both contacts press
 

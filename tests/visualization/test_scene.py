@@ -161,6 +161,19 @@ def test_several_runs_are_named_and_faded() -> None:
     assert behind == {"dsc": {False}, "smc": {True}, "dsc_2": {True}}
 
 
+def test_runs_are_named_by_their_run_names_and_a_failure_is_noted() -> None:
+    from dsc_framework.visualization.page import _legend
+
+    smc, tuned = make_fake_result(1.0, controller="smc"), make_fake_result(1.0, controller="smc")
+    tuned.meta["run"] = "smc_tuned"
+    tuned.meta["failure"] = {"kind": "diverged", "time": 0.8125, "tick": 812, "message": "..."}
+    pb = Playback([smc, tuned])
+    assert pb.labels == ["smc", "smc_tuned"]  # not "smc", "smc_2"
+    legend = _legend(pb)
+    assert 'data-run="smc_tuned"' in legend and "ghost robot; diverged at 0.812 s" in legend
+    assert legend.count("diverged") == 1
+
+
 def test_urdf_material_colours_are_used(run2s: SimulationResult) -> None:
     import umsgpack
 

@@ -93,6 +93,8 @@ def run(
     if prepared.locked:
         robot_meta["locked"] = {k: v.tolist() for k, v in prepared.locked.items()}
     meta: dict[str, Any] = {"scenario": scn.to_dict(), "disturbance": disturbance.describe(), "robot": robot_meta}
+    # The run's name: the [controllers] run entry ("smc_tuned"), where meta["controller"] is its class's ("smc").
+    meta["run"] = controller if isinstance(controller, str) else ctrl.name
     if plant is not None:
         meta["plant"] = plain(asdict(plant))
     if prepared.torque_limit is not None:

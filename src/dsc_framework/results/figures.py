@@ -54,6 +54,21 @@ def _line_style(name: str, i: int) -> tuple[str, Any, str]:
     return f"C{(i + 3) % 10}", _OTHER_LINES[i % len(_OTHER_LINES)], _OTHER_MARKERS[i % len(_OTHER_MARKERS)]
 
 
+def _label(result: SimulationResult) -> str:
+    """A run's name in the legends: the scenario's run name ("smc_tuned"); a run
+    named after its controller in capitals as in the paper's figures ("DSC");
+    with how and when it failed, for a run that did ("SMC (diverged at 0.412 s)")."""
+    name = result.name.upper() if result.name == result.controller else result.name
+    failure = result.meta.get("failure")
+    if isinstance(failure, dict) and failure.get("kind"):
+        kind = {"physics": "physics failed", "controller": "controller failed"}.get(failure["kind"], failure["kind"])
+        at = failure.get("time")
+        return f"{name} ({kind}" + (f" at {at:.3g} s)" if isinstance(at, (int, float)) else ")")
+    if not result.success:
+        return f"{name} (stopped at {float(result.t[-1]):.3g} s)" if result.t.size else f"{name} (failed)"
+    return name
+
+
 def _run_kwargs(name: str, i: int, n: int) -> dict[str, Any]:
     """Line keywords of run ``i`` among ``n`` samples: colour, style, and sparse
     markers offset per run so that overlapping lines show each marker."""
@@ -121,7 +136,7 @@ def plot_joints(results: Sequence[SimulationResult]) -> Figure:
     for j, ax in enumerate(axes.flat[: first.q.shape[1]]):
         ax.plot(first.t, first.q_ref[:, j], color="k", lw=2.2, alpha=0.35, label="reference")
         for i, r in enumerate(results):
-            ax.plot(r.t, r.q[:, j], lw=1.1, label=r.controller.upper(), **_run_kwargs(r.controller, i, r.t.size))
+            ax.plot(r.t, r.q[:, j], lw=1.1, label=_label(r), **_run_kwargs(r.name, i, r.t.size))
         ax.set_title(f"({chr(97 + j)}) {labels[j]}", fontsize=10)
         ax.set_ylabel("angle [rad]")
         ax.grid(True, alpha=0.3)
@@ -154,10 +169,10 @@ def plot_tip_paths(results: Sequence[SimulationResult]) -> Figure:
             ax.plot(ref[:, a], ref[:, b], color="k", lw=3, alpha=0.3, label="reference" if k == 0 else None)
             ax.plot(ref[0, a], ref[0, b], "ko", ms=4)
         for i, r in enumerate(results):
-            kw = _run_kwargs(r.controller, i, r.t.size)
+            kw = _run_kwargs(r.name, i, r.t.size)
             for k in range(len(frames)):
                 p = r.tip_positions[:, k]
-                ax.plot(p[:, a], p[:, b], lw=1.1, label=r.controller.upper() if k == 0 else None, **kw)
+                ax.plot(p[:, a], p[:, b], lw=1.1, label=_label(r) if k == 0 else None, **kw)
         if np.any(np.isfinite(first.load_reference)):
             lr = first.load_reference[first.grasp_active]
             if lr.size:
@@ -185,10 +200,10 @@ def plot_torques(results: Sequence[SimulationResult]) -> Figure:
         for i, r in enumerate(results):
             # A chattering controller's band is drawn behind the smooth ones.
             behind = np.sum(np.abs(np.diff(r.tau[:, j]))) > 20 * np.ptp(r.tau[:, j])
-            kw = _run_kwargs(r.controller, i, r.t.size)
+            kw = _run_kwargs(r.name, i, r.t.size)
             if behind:  # a chattering band: no markers, they would vanish in it
                 kw = {"color": kw["color"], "ls": "-"}
-            ax.plot(r.t, r.tau[:, j], lw=0.8, alpha=0.8, label=r.controller.upper(), zorder=1 if behind else 3, **kw)
+            ax.plot(r.t, r.tau[:, j], lw=0.8, alpha=0.8, label=_label(r), zorder=1 if behind else 3, **kw)
         ax.set_title(labels[j], fontsize=10)
         ax.set_ylabel("u [N m]")
         ax.grid(True, alpha=0.3)
@@ -205,7 +220,7 @@ def plot_errors(results: Sequence[SimulationResult]) -> Figure:
     for j, ax in enumerate(axes.flat[:n]):
         series = [np.abs(r.joint_error[:, j]) for r in results]
         for i, (r, err) in enumerate(zip(results, series, strict=True)):
-            ax.semilogy(r.t, err, lw=0.9, label=r.controller.upper(), **_run_kwargs(r.controller, i, r.t.size))
+            ax.semilogy(r.t, err, lw=0.9, label=_label(r), **_run_kwargs(r.name, i, r.t.size))
         _log_floor(ax, series)
         ax.set_title(f"|error| {labels[j]}", fontsize=10)
         ax.set_ylabel("[rad]")
@@ -214,7 +229,7 @@ def plot_errors(results: Sequence[SimulationResult]) -> Figure:
     ax = tip_ax
     tips = [np.nanmax(r.tip_error, axis=1) if r.tip_error.size else np.full(r.t.size, np.nan) for r in results]
     for i, (r, err) in enumerate(zip(results, tips, strict=True)):
-        ax.semilogy(r.t, err, lw=0.9, label=r.controller.upper(), **_run_kwargs(r.controller, i, r.t.size))
+        ax.semilogy(r.t, err, lw=0.9, label=_label(r), **_run_kwargs(r.name, i, r.t.size))
     _log_floor(ax, tips)
     ax.set_title("max tip error", fontsize=10)
     ax.set_ylabel("[m]")
@@ -249,11 +264,11 @@ def plot_friction_use(results: Sequence[SimulationResult]) -> Figure:
     """Friction use |F_s| / (mu F_i) of both contacts; above 1 the grasp slips."""
     fig, ax = plt.subplots(figsize=(7, 3.2))
     for i, r in enumerate(results):
-        kw = _run_kwargs(r.controller, i, r.t.size)
+        kw = _run_kwargs(r.name, i, r.t.size)
         held = r.grasp_active
         for k, ls in ((0, "-"), (1, "--")):
             use = np.where(held, r.friction_use[:, k], np.nan)
-            ax.plot(r.t, use, lw=1, label=f"{r.controller.upper()} contact {k + 1}", **{**kw, "ls": ls})
+            ax.plot(r.t, use, lw=1, label=f"{_label(r)} contact {k + 1}", **{**kw, "ls": ls})
     ax.axhline(1.0, color="k", lw=0.8)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("friction use")
@@ -270,7 +285,7 @@ def plot_lyapunov(results: Sequence[SimulationResult]) -> Figure:
     for i, r in enumerate(results):
         if np.all(np.isnan(r.lyapunov)):
             continue
-        ax.semilogy(r.t, r.lyapunov + 1e-16, label=r.controller.upper(), **_run_kwargs(r.controller, i, r.t.size))
+        ax.semilogy(r.t, r.lyapunov + 1e-16, label=_label(r), **_run_kwargs(r.name, i, r.t.size))
     ax.set_xlabel("t [s]")
     ax.set_ylabel("V")
     starts = {str(r.meta.get("scenario", {}).get("reference", {}).get("initial", "")) for r in results}
@@ -290,12 +305,12 @@ def plot_contact_forces(results: Sequence[SimulationResult]) -> Figure:
     for k, ax in enumerate(axes.flat):
         for i, r in enumerate(runs):
             mu = float(r.meta.get("load", {}).get("mu", float("nan")))
-            kw = _run_kwargs(r.controller, i, r.t.size)
+            kw = _run_kwargs(r.name, i, r.t.size)
             held = r.grasp_active
             ft = np.where(held, r.signals["contact_tangential"][:, k], np.nan)
             limit = np.where(held, mu * r.signals["contact_normal"][:, k], np.nan)
-            ax.plot(r.t, ft, lw=1.0, label=f"{r.controller.upper()} |f_t|", **kw)
-            ax.plot(r.t, limit, lw=0.9, alpha=0.7, color=kw["color"], ls="--", label=f"{r.controller.upper()} mu f_n")
+            ax.plot(r.t, ft, lw=1.0, label=f"{_label(r)} |f_t|", **kw)
+            ax.plot(r.t, limit, lw=0.9, alpha=0.7, color=kw["color"], ls="--", label=f"{_label(r)} mu f_n")
         ax.set_title(f"contact {k + 1}", fontsize=10)
         ax.set_xlabel("t [s]")
         ax.grid(True, alpha=0.3)

@@ -23,10 +23,12 @@ start the transient is the filter's and the controllers' first reaction).
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
+from ..errors import InputError
 from .result import SimulationResult
 
 __all__ = [
@@ -49,7 +51,10 @@ __all__ = [
     "max_orientation_error",
     "rms_orientation_error",
     "max_tip_error_per_frame",
+    "SUMMARY_COLUMNS",
     "summary",
+    "summary_record",
+    "summary_rows",
 ]
 
 #: The load's slip is measured from this long after the grasp start [s] (our
@@ -212,8 +217,12 @@ def load_dropped(result: SimulationResult, ticks: int = 10) -> float | None:
     return None
 
 
-def summary(result: SimulationResult, transient: float = 0.2) -> dict[str, Any]:
-    """The figures of metrics.json for one run, over the whole run and after ``transient`` [s]."""
+def summary_record(result: SimulationResult, transient: float = 0.2) -> dict[str, Any]:
+    """The figures of metrics.json for one run, over the whole run and after
+    ``transient`` [s]: a nested dictionary (per-joint figures as lists in the
+    robot's joint order, per-frame ones in the tool frames' order, the window's
+    figures under ``"after_transient"``), what ``dsc-sim run`` writes and its
+    table reads. :func:`summary` is the same figures as a flat table."""
 
     def figures(after: float) -> dict[str, Any]:
         out = {
@@ -246,3 +255,99 @@ def summary(result: SimulationResult, transient: float = 0.2) -> dict[str, Any]:
     window = transient if transient < float(result.t[-1]) else 0.5 * float(result.t[-1])
     out["after_transient"] = {"window_s": window, **figures(window)}
     return out
+
+
+#: The columns of :func:`summary`'s table.
+SUMMARY_COLUMNS = ("run", "window", "metric", "item", "value")
+#: Figures listed per tool frame (the others that are lists are per joint).
+_PER_FRAME = {"max_tip_error_per_frame_m", "max_orientation_error_rad", "rms_orientation_error_rad"}
+
+
+def _items(result: SimulationResult, metric: str, n: int) -> list[str]:
+    """The names of a list figure's entries: tool frames, joints, else their indices."""
+    frames = result.tool_frames
+    joints = [str(j) for j in (result.meta.get("robot", {}).get("joint_names") or [])]
+    if metric in _PER_FRAME and len(frames) == n:
+        return [str(f) for f in frames]
+    if len(joints) == n:
+        return joints
+    return [str(i) for i in range(n)]
+
+
+def _cell(value: Any) -> Any:
+    """A figure as a table cell: a number (None -> NaN, a bool -> 0 or 1) or its text."""
+    if value is None:
+        return float("nan")
+    if isinstance(value, (bool, int, float, np.integer, np.floating)):
+        return float(value)
+    return value if isinstance(value, str) else str(value)
+
+
+def summary_rows(result: SimulationResult, transient: float = 0.2, name: str | None = None) -> list[dict[str, Any]]:
+    """The figures of :func:`summary_record` as flat records, one per number:
+    ``run`` (``name``, default the run's :attr:`~.SimulationResult.name`),
+    ``window`` ("run": the whole run; "after_transient": from the window's
+    start), ``metric`` (the record's key, e.g. "max_joint_error_rad"),
+    ``item`` (the joint or tool frame of a per-joint or per-frame figure, the
+    key inside a figure that is a table, else "") and ``value`` (a number,
+    NaN for none; or the text of a text figure)."""
+    run = result.name if name is None else name
+    rows: list[dict[str, Any]] = []
+
+    def add(window: str, record: dict[str, Any]) -> None:
+        for metric, value in record.items():
+            if metric == "after_transient" and isinstance(value, dict):
+                continue
+            if isinstance(value, (list, tuple, np.ndarray)):
+                values = list(value)
+                for item, v in zip(_items(result, metric, len(values)), values, strict=True):
+                    rows.append({"run": run, "window": window, "metric": metric, "item": item, "value": _cell(v)})
+            elif isinstance(value, dict):
+                for item, v in value.items():
+                    rows.append({"run": run, "window": window, "metric": metric, "item": str(item), "value": _cell(v)})
+            else:
+                rows.append({"run": run, "window": window, "metric": metric, "item": "", "value": _cell(value)})
+
+    record = summary_record(result, transient)
+    add("run", record)
+    if isinstance(record.get("after_transient"), dict):
+        add("after_transient", record["after_transient"])
+    return rows
+
+
+def summary(
+    results: SimulationResult | Sequence[SimulationResult] | Mapping[str, SimulationResult], transient: float = 0.2
+) -> Any:
+    """The figures of one or several runs as one flat table, one row per
+    number (:func:`summary_rows`; columns :data:`SUMMARY_COLUMNS`): a pandas
+    ``DataFrame`` when pandas is installed, else the list of records.
+
+    ``results``: a run, a list of runs (named by their :attr:`~.SimulationResult.name`),
+    or a mapping name -> run. The nested form that metrics.json holds is
+    :func:`summary_record`.
+
+    .. code-block:: python
+
+        table = metrics.summary([dsc, smc])
+        table[table.metric == "max_joint_error_rad"].pivot(index="item", columns="run", values="value")
+    """
+    if isinstance(results, SimulationResult):
+        named: list[tuple[str | None, SimulationResult]] = [(None, results)]
+    elif isinstance(results, Mapping):
+        named = [(str(k), r) for k, r in results.items()]
+    else:
+        named = [(None, r) for r in results]
+    for _, r in named:
+        if not isinstance(r, SimulationResult):
+            raise InputError(
+                f"metrics.summary takes runs (SimulationResult), got {type(r).__name__}",
+                key="results",
+                value=r,
+                valid="a SimulationResult, a list of them, or a mapping name -> SimulationResult",
+            )
+    rows = [row for name, r in named for row in summary_rows(r, transient, name)]
+    try:
+        import pandas as pd
+    except ImportError:
+        return rows
+    return pd.DataFrame(rows, columns=list(SUMMARY_COLUMNS))

@@ -1,5 +1,5 @@
 """The run table ``dsc-sim run`` prints, and its one-line saturation notes:
-text from the metrics of :func:`dsc_framework.results.metrics.summary`."""
+text from the metrics of :func:`dsc_framework.results.metrics.summary_record`."""
 
 from __future__ import annotations
 

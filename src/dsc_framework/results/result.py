@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, import_pandas
 from ..fileio import atomic_path, atomic_write_text
 
 __all__ = ["SimulationResult", "FORMAT_VERSION"]
@@ -113,7 +113,15 @@ class SimulationResult:
     # ------------------------------------------------------------ derived series
     @property
     def controller(self) -> str:
+        """The controller's registry name (``meta["controller"]``: "dsc", "smc" ...)."""
         return str(self.meta.get("controller", "?"))
+
+    @property
+    def name(self) -> str:
+        """The run's name: the scenario's ``[controllers] run`` entry that made
+        it (``meta["run"]``, e.g. "smc_tuned"), else the controller's name."""
+        run = self.meta.get("run")
+        return str(run) if isinstance(run, str) and run else self.controller
 
     @property
     def tool_frames(self) -> list[str]:
@@ -217,8 +225,14 @@ class SimulationResult:
             )
         return cls(**arrays, meta=meta, **outcome, signals=signals)
 
-    def to_csv(self, path: str | os.PathLike[str]) -> Path:
-        """Export the time series as CSV (one row per tick, one column per scalar), atomically."""
+    def columns(self) -> list[tuple[str, np.ndarray]]:
+        """The run as named columns, one value per tick: ``t``; ``q[<joint>]``,
+        ``q_ref[<joint>]``, ``v[<joint>]``, ``v_ref[<joint>]``, ``tau[<joint>]``,
+        ``disturbance[<joint>]`` (``q`` by index when nq != nv); each tool
+        frame's ``<frame>.x`` ... and ``<frame>.ref_x`` ...; ``load.x`` ...;
+        ``friction_use[<k>]``; ``grasp_active``; ``lyapunov``; then every
+        numeric signal (``name`` or ``name[<i>]``). The columns of
+        :meth:`to_csv` and :meth:`to_dataframe`."""
         cols: list[tuple[str, np.ndarray]] = [("t", self.t)]
         joint_names = self.meta.get("robot", {}).get("joint_names") or [str(i) for i in range(self.v.shape[1])]
         nq_names = joint_names if self.q.shape[1] == len(joint_names) else [str(i) for i in range(self.q.shape[1])]
@@ -245,6 +259,25 @@ class SimulationResult:
             flat = np.asarray(series).reshape(len(self.t), -1)
             if flat.dtype.kind in "biuf":
                 cols += [(f"{name}[{i}]" if flat.shape[1] > 1 else name, flat[:, i]) for i in range(flat.shape[1])]
+        return cols
+
+    def to_dataframe(self) -> Any:
+        """The run as a pandas ``DataFrame``: one row per tick, the named
+        columns of :meth:`columns` (``t``, ``q[<joint>]``, ``tau[<joint>]`` ...),
+        with :attr:`name` as its ``attrs["run"]``.
+
+        Raises:
+            MissingDependency: pandas is not installed (``pip install pandas``,
+                or ``pip install 'dsc_framework[pandas]'``).
+        """
+        pd = import_pandas("SimulationResult.to_dataframe()")
+        frame = pd.DataFrame({name: np.asarray(values) for name, values in self.columns()})
+        frame.attrs["run"] = self.name
+        return frame
+
+    def to_csv(self, path: str | os.PathLike[str]) -> Path:
+        """Export the time series as CSV (one row per tick, the columns of :meth:`columns`), atomically."""
+        cols = self.columns()
         header = ",".join(c[0] for c in cols)
         data = np.column_stack([c[1] for c in cols])
         lines = [header] + [",".join(f"{x:.10g}" for x in row) for row in data]

@@ -10,7 +10,7 @@ from dataclasses import replace
 
 from ..config import DisturbanceSection, Prepared, Scenario, prepare, run
 from ..errors import DSCError
-from ..results.metrics import summary as metrics_summary
+from ..results.metrics import summary_record as metrics_summary
 from ..results.result import SimulationResult
 from .results import clean_field
 from .runs import RunSpec, canonical_json

@@ -42,7 +42,7 @@ Two outputs share the same scene (:class:`Playback`):
   ``time()`` and the page's ``facts``.
 * :class:`LivePlayer` / :func:`play` start (or connect to) a meshcat server
   on localhost and play one or several runs in the browser; extra runs are
-  drawn as ghosts, each under its controller's name. Its time and scrubber
+  drawn as ghosts, each under its run's name. Its time and scrubber
   are meshcat's own (the viewer's "Open Controls" panel, "Animations").
 
 Remote resources: the bundled ``main.min.js`` (meshcat 0.3.2) contains two

@@ -16,6 +16,7 @@ from .recording import share_payloads
 from .style import REFERENCE_COLOR, run_color
 
 if TYPE_CHECKING:
+    from ..results.result import SimulationResult
     from .scene import Playback
 
 
@@ -171,6 +172,18 @@ var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
 """
 
 
+def _failure_note(result: SimulationResult) -> str:
+    """How and when a run failed, for its legend row ("" for a run that did not)."""
+    failure = result.meta.get("failure")
+    if isinstance(failure, dict) and failure.get("kind"):
+        at = failure.get("time")
+        when = f" at {at:.3g} s" if isinstance(at, (int, float)) else ""
+        return html_lib.escape(f"{failure['kind']}{when}")
+    if not result.success:
+        return html_lib.escape(f"stopped at {float(result.t[-1]):.3g} s" if result.t.size else "failed")
+    return ""
+
+
 def _legend(playback: Playback) -> str:
     """The legend's HTML: a row per run (a checkbox that shows or hides it,
     its colour, its name), the reference's dashes, the robot and duration."""
@@ -178,6 +191,9 @@ def _legend(playback: Playback) -> str:
     for i, label in enumerate(playback.labels):
         name = html_lib.escape(label, quote=True)
         note = "robot in its own colours" if i == 0 else "ghost robot"
+        failed = _failure_note(playback.runs[i].result)
+        if failed:
+            note = f"{note}; {failed}"
         rows.append(
             f'<label><input type="checkbox" checked data-run="{name}">'
             f'<span class="dsc-swatch" style="background:#{run_color(i):06x}"></span>{name}'

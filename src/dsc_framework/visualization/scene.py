@@ -52,7 +52,7 @@ class _Run:
 def _unique_labels(results: Sequence[SimulationResult]) -> list[str]:
     labels: list[str] = []
     for i, r in enumerate(results):
-        base = sanitize(r.controller) if r.controller not in ("", "?") else f"run{i + 1}"
+        base = sanitize(r.name) if r.name not in ("", "?") else f"run{i + 1}"  # the scenario's run name
         label, k = base, 1
         while label in labels:
             k += 1
@@ -69,7 +69,7 @@ class Playback:
         results: a :class:`~dsc_framework.results.result.SimulationResult`, a run file
             path, or a sequence of them (several runs are drawn on top of each
             other, the second and later robots as ghosts in their run's
-            colour (see :mod:`.style`), each under its controller's name).
+            colour (see :mod:`.style`), each under its run's name, e.g. "smc_tuned").
         fps: animation frames per second of motion time.
         urdf: draw this URDF (path or XML text) instead of the one stored in
             the run; :class:`InputError` if its joints or nq differ from the run's.

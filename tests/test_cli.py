@@ -1,6 +1,7 @@
 """dsc-sim: the main job's outputs, check-model, and one-line errors."""
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -70,7 +71,7 @@ def test_run_from_a_scenario_file(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     "args, match",
     [
-        (["run", "--controller", "pid"], "unknown controller 'pid'; valid controllers"),
+        (["run", "--controller", "pid"], "--controller 'pid' is not a controller of this scenario: the scenario runs"),
         (["run", "--duration", "1.0005"], "does not divide the duration"),
         (["run", "missing.toml"], "scenario file not found"),
         (["check-model", "missing.urdf"], "URDF file not found: 'missing.urdf'"),
@@ -83,6 +84,130 @@ def test_errors_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str],
     assert err.count("\n") == 1 and err.startswith("dsc-sim: error: ")
     assert match in err
     assert not (tmp_path / "metrics.json").exists()
+
+
+DIVERGING = """
+[simulation]
+duration = 0.1
+plant_load = "actual"
+
+[controllers]
+run = ["dsc", "smc_hot"]
+
+[controllers.smc_hot]
+class = "smc"
+k = 1e9        # [rad/s^2]: far beyond what a 1 kHz loop can hold
+phi = 1e-6
+"""
+
+
+def test_a_diverged_controller_does_not_stop_the_comparison(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    scn = tmp_path / "hot.toml"
+    scn.write_text(DIVERGING)
+    out = tmp_path / "o"
+    rc = main(["run", str(scn), "--out", str(out), "--engine", "python"])
+    assert rc == 1
+    captured = capsys.readouterr()
+    warnings = [line for line in captured.err.splitlines() if "smc_hot" in line]
+    assert len(warnings) == 1 and re.match(
+        r"dsc-sim: warning: smc_hot: diverged at [0-9.]+ s: simulation diverged", warnings[0]
+    )
+    assert "try more substeps than 'auto' chooses" in warnings[0]
+    rows = {line.split()[0]: line for line in captured.out.splitlines() if line.startswith(("dsc ", "smc_hot "))}
+    assert rows["dsc"].endswith(" tracked") and re.search(r" diverged at [0-9.]+ s$", rows["smc_hot"])
+    assert captured.out.splitlines()[-1].startswith(
+        f"wrote {out}/ (runs .npz/.csv, figures .png, metrics.json, playback"
+    )
+    # every run's files, the figures, metrics.json and the page: for both controllers
+    for name in ("dsc", "smc_hot"):
+        assert (out / f"{name}.npz").is_file() and (out / f"{name}.csv").is_file()
+    for name in ("fig4_joints", "torques", "errors"):
+        assert (out / f"{name}.png").stat().st_size > 10_000
+    doc = json.loads((out / "metrics.json").read_text())
+    assert doc["controllers"]["dsc"]["outcome"] == "tracked"
+    assert doc["controllers"]["smc_hot"]["outcome"] == "diverged"
+    hot = SimulationResult.load(out / "smc_hot.npz")
+    assert not hot.success and hot.t.size < 101 and hot.name == "smc_hot" and hot.controller == "smc"
+    page = (out / "playback.html").read_text(encoding="utf-8")
+    assert 'data-run="smc_hot"' in page and 'data-run="dsc"' in page
+
+
+def test_a_physics_failure_is_a_failed_row(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import dsc_framework.config as config
+    from dsc_framework.errors import PhysicsError
+
+    real = config.run
+
+    def run(prepared, name, **kw):  # type: ignore[no-untyped-def]
+        if name == "smc":
+            raise PhysicsError("the grasp relation is singular (the arms cannot move the load)", 0.25)
+        return real(prepared, name, **kw)
+
+    monkeypatch.setattr(config, "run", run)
+    out = tmp_path / "o"
+    rc = main(
+        ["run", "--duration", "0.05", "--controller", "dsc,smc", "--out", str(out), "--no-html", "--engine", "python"]
+    )
+    captured = capsys.readouterr()
+    assert rc == 1
+    assert "dsc-sim: warning: smc: failed: the grasp relation is singular" in captured.err
+    row = next(line for line in captured.out.splitlines() if line.startswith("smc "))
+    assert row.endswith(" failed") and " - " in row
+    doc = json.loads((out / "metrics.json").read_text())
+    assert doc["controllers"]["smc"] == {
+        "outcome": "failed",
+        "message": "the grasp relation is singular (the arms cannot move the load)",
+    }
+    assert doc["controllers"]["dsc"]["outcome"] == "tracked" and (out / "dsc.npz").is_file()
+    assert not (out / "smc.npz").exists() and (out / "fig4_joints.png").is_file()
+
+
+def test_no_figures_claims_none_and_a_loadless_scenario_names_no_load(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    scn = tmp_path / "joint.toml"
+    scn.write_text(
+        '[robot]\nurdf = "paper_dual_arm"\n[reference]\nkind = "joint"\namplitude = 0.1\nfrequency = 1.0\n'
+        '[simulation]\nduration = 0.1\n[controllers]\nrun = ["ctc"]\n'
+    )
+    out = tmp_path / "o"
+    rc = main(["run", str(scn), "--out", str(out), "--engine", "python", "--no-figures", "--no-html"])
+    assert rc == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[-1] == f"wrote {out}/ (runs .npz/.csv, metrics.json)"
+    assert not list(out.glob("*.png"))
+    assert ", no load, " in lines[0] and "plant load" not in lines[0]
+
+
+def test_run_help_shows_defaults_examples_and_the_scenarios_controllers(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with pytest.raises(SystemExit) as info:
+        main(["run", "--help"])
+    assert info.value.code == 0
+    text = capsys.readouterr().out
+    assert "output folder (default: results)" in text and "examples:\n  dsc-sim run" in text
+    assert "exit status: 0 every controller tracked its reference; 1 a controller lost its track" in text
+    assert "--controller for the paper's scenario: the scenario runs dsc, smc, ctc;" in text
+    assert "registry name (dsc, smc, ctc, adaptive, rbf_dsc)" in text.replace("\n", " ").replace("  ", " ")
+    scn = tmp_path / "hot.toml"
+    scn.write_text(DIVERGING)
+    with pytest.raises(SystemExit):
+        main(["run", str(scn), "--help"])
+    assert f"--controller for {scn}: the scenario runs dsc, smc_hot; the registry's controllers: smc, ctc" in (
+        capsys.readouterr().out
+    )
+    rc = main(["run", str(scn), "--controller", "smc_cold", "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert (
+        rc == 2
+        and "--controller 'smc_cold' is not a controller of this scenario: the scenario runs dsc, smc_hot" in err
+    )
+    with pytest.raises(SystemExit):
+        main(["check-model", "--help"])
+    assert "random seed (default: 0)" in capsys.readouterr().out
 
 
 def test_check_model_passes_on_the_paper_robot(capsys: pytest.CaptureFixture[str]) -> None:

@@ -12,7 +12,11 @@ Subcommands:
   sweep FILE.toml          many runs in parallel (local processes or dask), results
                            appended as they finish (--resume), summary tables and plots
 
-Errors print one line (``dsc-sim: error: ...``) and exit with status 2.
+Exit status: 0 done; 1 ``run``: a controller lost its track, diverged or
+failed (its files, the table, metrics.json, the figures and the page are still
+written for every controller, with one warning line per failed controller),
+``check-model``: a model identity fails; 2 bad input: a scenario, an option or
+a file (one line, ``dsc-sim: error: ...``); 130 interrupted (Ctrl-C).
 """
 
 from __future__ import annotations
@@ -105,14 +109,108 @@ def _cmd_build_native(args: argparse.Namespace) -> int:
     return 0
 
 
+def _registry_names() -> list[str]:
+    from .control import CONTROLLERS
+
+    return list(CONTROLLERS)
+
+
+def _controller_choices(scn: Any) -> tuple[list[str], list[str], list[str]]:
+    """What ``--controller`` may name for a scenario: its ``[controllers] run``
+    entries, its other ``[controllers.NAME]`` tables, and the registry's names."""
+    from .control import CONTROLLERS
+
+    runs = list(scn.controllers.run)
+    tables = [n for n in scn.controllers.settings if n not in runs]
+    registry = [n for n in CONTROLLERS if n not in runs and n not in tables]
+    return runs, tables, registry
+
+
+def _choices_text(runs: Sequence[str], tables: Sequence[str], registry: Sequence[str]) -> str:
+    text = f"the scenario runs {', '.join(runs)}"
+    if tables:
+        text += f"; its other [controllers] tables: {', '.join(tables)}"
+    return text + (f"; the registry's controllers: {', '.join(registry)}" if registry else "")
+
+
+def _chosen_controllers(scn: Any, given: Sequence[str]) -> tuple[str, ...]:
+    """The ``--controller`` names (repeated or comma lists), each checked
+    against :func:`_controller_choices`: an :class:`InputError` names the
+    unknown one and lists the choices."""
+    from .errors import InputError
+
+    names = tuple(c for arg in given for c in arg.split(",") if c)
+    runs, tables, registry = _controller_choices(scn)
+    valid = [*runs, *tables, *registry]
+    for name in names:
+        if name not in valid and ":" not in name:
+            raise InputError(
+                f"--controller {name!r} is not a controller of this scenario: {_choices_text(runs, tables, registry)}",
+                key="controller",
+                value=name,
+                valid=valid,
+            )
+    if not names:
+        raise InputError("--controller needs a controller name", key="controller", value="", valid=valid)
+    return names
+
+
+def _run_one(prepared: Any, name: str, progress: Any, engine: str) -> tuple[Any, str]:
+    """One controller's run on the prepared scenario, and "" or why it could not
+    run: a failure in the middle of a run (a divergence, a physics failure) is
+    a result to report, never the end of the comparison. ``config.run`` returns
+    a diverged run as a result; a :class:`PhysicsError` that escapes it leaves
+    no run (None) and its message."""
+    from .config import run
+    from .errors import PhysicsError
+
+    try:
+        return run(prepared, name, progress=progress, engine=engine, on_divergence="return"), ""
+    except PhysicsError as err:
+        return None, str(err)
+
+
+def _outcome(res: Any, m: dict[str, Any], why: str) -> tuple[str, str, str]:
+    """A run's outcome ("tracked", "lost", "diverged", "failed"), its table
+    entry ("diverged at 0.412 s") and its one-line account ("" when tracked):
+    from its metrics' ``outcome`` and ``tracking_lost``, its
+    ``meta["failure"]``, or (a run without them) its ``success`` and ``message``."""
+    from .results.report import outcome_text
+
+    if res is None:
+        return "failed", "failed", f"failed: {why}"
+    failure = res.meta.get("failure") if isinstance(res.meta.get("failure"), dict) else None
+    outcome = m.get("outcome")
+    if outcome is None:
+        outcome = "tracked" if res.success else ("diverged" if "diverged" in res.message else "failed")
+    # The time of the failure: meta["failure"], else (a run without it) the tick after its last.
+    end = float(res.t[-1]) + (res.dt if res.t.size > 1 and not res.success else 0.0) if res.t.size else None
+    short = outcome_text({**m, "outcome": outcome}, failure, end)
+    if outcome == "tracked":
+        return outcome, short, ""
+    detail = (failure or {}).get("message") or res.message
+    lost = m.get("tracking_lost")
+    if outcome == "lost" and isinstance(lost, dict):
+        where = lost.get("joint") or lost.get("frame")
+        error, bound = lost.get("error"), lost.get("bound")
+        if where is not None and isinstance(error, (int, float)) and isinstance(bound, (int, float)):
+            detail = f"the error of {where!r} reached {error:.3g}, beyond its bound {bound:.3g}"
+    return outcome, short, f"{short}: {detail}" if detail else short
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
-    from .config import Scenario, load_scenario, prepare, run
+    """``dsc-sim run``: every controller of the scenario, one after the other;
+    each run's files, the table, metrics.json, the figures and the page for
+    every controller, whatever became of the others. Exit status 0 when every
+    controller tracked its reference, 1 when one lost it, diverged or failed
+    (the table and a warning line say which and when)."""
+    from .config import Scenario, load_scenario, prepare
     from .results import metrics as mt
 
     scn = load_scenario(args.scenario) if args.scenario else Scenario()
     changes: dict[str, dict[str, Any]] = {}
     if args.controller:
-        changes["controllers"] = {"run": tuple(c for arg in args.controller for c in arg.split(",") if c)}
+        changes["controllers"] = {"run": _chosen_controllers(scn, args.controller)}
     for opt, section in (
         ("path", "reference"),
         ("initial", "reference"),
@@ -146,41 +244,62 @@ def _cmd_run(args: argparse.Namespace) -> int:
     engine = _engine(args.engine, args.quiet)
     results = []
     report: dict[str, Any] = {}
+    outcomes: dict[str, str] = {}
     for name in scn.controllers.run:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            res = run(prepared, name, progress=_Progress(name, not args.quiet), engine=engine)
+            res, why = _run_one(prepared, name, _Progress(name, not args.quiet), engine)
         for w in caught:  # slip, drop ...: one line each, naming the controller
             _warn(f"{name}: {w.message}")
-        results.append(res)
-        files.record(res.save(out / f"{name}.npz"), res.to_csv(out / f"{name}.csv"))
-        report[name] = mt.summary_record(res, scn.metrics.transient)
-        note = saturation_note(name, report[name], res.meta.get("robot", {}).get("joint_names", []))
+        if res is None:
+            report[name] = {"outcome": "failed", "message": why}
+        else:
+            results.append(res)
+            files.record(res.save(out / f"{name}.npz"), res.to_csv(out / f"{name}.csv"))
+            report[name] = mt.summary_record(res, scn.metrics.transient)
+        outcome, outcomes[name], line = _outcome(res, report[name], why)
+        report[name].setdefault("outcome", outcome)
+        if outcome != "tracked":
+            _warn(f"{name}: {line}")
+        note = saturation_note(name, report[name], res.meta.get("robot", {}).get("joint_names", [])) if res else None
         if note:
             _warn(note)
-    if not args.no_figures:
+    written = ["runs .npz/.csv"] if results else []
+    if results and not args.no_figures:
         from .results.figures import write_figures
 
         files.record(*write_figures(results, out))
+        written.append("figures .png")
     doc = {"scenario": scn.to_dict(), "controllers": report}
     files.record(atomic_write_text(out / "metrics.json", json.dumps(doc, indent=2) + "\n"))
-    html_note = ""
-    if html is not None:
+    written.append("metrics.json")
+    if html is not None and results:
         from .visualization import export_html
 
         files.record(export_html(results, html))
-        html_note = f", playback {html}"
+        written.append(f"playback {html}")
     if not args.quiet:
-        ref, sim = scn.reference, scn.simulation
-        kind = f"path {ref.path}" if ref.kind == "paper" else f"{ref.kind} reference"
-        print(
-            f"scenario: {scn.source or 'the paper (built-in)'}; {kind}, initial {ref.initial}, "
-            f"{sim.duration:g} s at {sim.control_rate:g} Hz, plant load {sim.plant_load}, "
-            f"disturbance {scn.disturbance.as_dict()}"
-        )
-        print(run_table(report, load=prepared.grasp is not None))
-        print(f"wrote {out}/ (runs .npz/.csv, figures .png, metrics.json{html_note})")
-    return 0
+        print(_scenario_line(scn, prepared))
+        print(run_table(report, load=prepared.grasp is not None, outcomes=outcomes))
+        print(f"wrote {out}/ ({', '.join(written)})")
+    bad = [name for name, m in report.items() if m.get("outcome") != "tracked"]
+    return RUN_FAILED if bad else 0
+
+
+#: ``dsc-sim run``'s exit status when a controller lost its track, diverged or failed.
+RUN_FAILED = 1
+
+
+def _scenario_line(scn: Any, prepared: Any) -> str:
+    """The first line of ``dsc-sim run``'s report: the scenario and its settings
+    (the plant's load only for a scenario that has one)."""
+    ref, sim = scn.reference, scn.simulation
+    kind = f"path {ref.path}" if ref.kind == "paper" else f"{ref.kind} reference"
+    load = f", plant load {sim.plant_load}" if prepared.grasp is not None else ", no load"
+    return (
+        f"scenario: {scn.source or 'the paper (built-in)'}; {kind}, initial {ref.initial}, "
+        f"{sim.duration:g} s at {sim.control_rate:g} Hz{load}, disturbance {scn.disturbance.as_dict()}"
+    )
 
 
 def _load_robot(spec: str, free_flyer: bool) -> Any:
@@ -373,14 +492,88 @@ def _substeps(text: str) -> int | str:
     return n
 
 
+class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+    """Help with each option's default (argparse's, when the option has one
+    and its help does not already say it) and epilogs kept as written."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = action.help or ""
+        if any(action.default is v for v in (None, False, argparse.SUPPRESS)) or "default" in text:
+            return text
+        return super()._get_help_string(action)
+
+
+RUN_EXAMPLES = """examples:
+  dsc-sim run                                  the paper's scenario: DSC, SMC and CTC on the 4-DOF dual arm
+  dsc-sim run examples/z1_reach.toml --out results/z1
+  dsc-sim run --controller dsc,smc --duration 2 --path arc
+  dsc-sim run examples/paper.toml --plant-load actual --no-html --engine python
+
+exit status: 0 every controller tracked its reference; 1 a controller lost its track, diverged or
+failed (every controller's files, the table, metrics.json, the figures and the page are written
+all the same); 2 bad input (a scenario, an option, a file); 130 interrupted."""
+
+MAIN_EPILOG = """examples:
+  dsc-sim run                                  the paper's scenario (DSC vs SMC vs CTC)
+  dsc-sim run examples/dual_ur5_box.toml --out results/dual_ur5
+  dsc-sim check-model example-robot-data:panda
+  dsc-sim frames example-robot-data:so100
+  dsc-sim export-html results/dsc.npz results/smc.npz page.html
+  dsc-sim sweep examples/paper_gain_sweep.toml --workers 2
+
+dsc-sim COMMAND --help shows a command's options and their defaults."""
+
+
+class _RunHelp(argparse.Action):
+    """``run --help``: the help, with the controllers that ``--controller`` may
+    name for the scenario given before it (``run FILE --help``), else the paper's."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str = argparse.SUPPRESS, **kwargs: Any) -> None:
+        super().__init__(option_strings, dest=dest, nargs=0, default=argparse.SUPPRESS, **kwargs)
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace, *_: Any) -> None:
+        from .config import Scenario, load_scenario
+
+        source = getattr(namespace, "scenario", None)
+        try:
+            scn = load_scenario(source) if source else Scenario()
+            which = f"{source}" if source else "the paper's scenario"
+            choices = f"--controller for {which}: {_choices_text(*_controller_choices(scn))}"
+        except DSCError as err:
+            choices = f"--controller: the scenario {source!r} cannot be read ({err})"
+        parser.epilog = f"{RUN_EXAMPLES}\n\n{choices}"
+        parser.print_help()
+        parser.exit()
+
+
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="dsc-sim", description="Dynamic surface control of robots on Pinocchio.")
+    p = argparse.ArgumentParser(
+        prog="dsc-sim",
+        description="Dynamic surface control of robots on Pinocchio.",
+        epilog=MAIN_EPILOG,
+        formatter_class=_HelpFormatter,
+    )
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
 
-    r = sub.add_parser("run", help="run the paper's scenario or a scenario file")
+    r = sub.add_parser(
+        "run",
+        help="run the paper's scenario or a scenario file",
+        description="Run every controller of a scenario, print the comparison table, and write the runs,\n"
+        "the figures, metrics.json and the playback page.",
+        epilog=RUN_EXAMPLES,
+        formatter_class=_HelpFormatter,
+        add_help=False,
+    )
+    r.add_argument("-h", "--help", action=_RunHelp, help="show this help (with FILE first: its controllers) and exit")
     r.add_argument("scenario", nargs="?", help="scenario TOML file (default: the paper's scenario)")
-    r.add_argument("--controller", action="append", help="controller(s) to run: dsc, smc, ctc (repeat or comma list)")
+    r.add_argument(
+        "--controller",
+        action="append",
+        help="controller(s) to run, repeated or a comma list (default: the scenario's [controllers] run): "
+        "a [controllers] run entry or table of the scenario, or a registry name "
+        f"({', '.join(_registry_names())}); 'dsc-sim run FILE --help' lists FILE's",
+    )
     r.add_argument("--path", choices=["line", "arc"], help="transport path")
     r.add_argument(
         "--initial",
@@ -397,7 +590,7 @@ def _parser() -> argparse.ArgumentParser:
         help="the plant's load: a body held by frictional contacts (the scenario's default: contact), "
         "or the paper's model of it, from the tips' mean acceleration (actual) or the reference's (reference)",
     )
-    r.add_argument("--out", default="results", help="output folder (default: results)")
+    r.add_argument("--out", default="results", help="output folder")
     r.add_argument("--html", help="playback HTML file (default: OUT/playback.html)")
     r.add_argument("--no-html", action="store_true", help="do not write the playback HTML")
     r.add_argument("--no-figures", action="store_true", help="do not draw the figures")
@@ -406,7 +599,14 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--engine", choices=list(ENGINES), help=ENGINE_HELP)
     r.set_defaults(func=_cmd_run)
 
-    c = sub.add_parser("check-model", help="summarise a URDF and check the model identities")
+    c = sub.add_parser(
+        "check-model",
+        help="summarise a URDF and check the model identities",
+        formatter_class=_HelpFormatter,
+        epilog="examples:\n  dsc-sim check-model paper_dual_arm\n  dsc-sim check-model example-robot-data:tiago_no_hand"
+        "\n  dsc-sim check-model my_arm.urdf --against mujoco\n\nexit status: 0 every identity holds; 1 one fails; "
+        "2 bad input.",
+    )
     c.add_argument("urdf", help="URDF file, shipped robot name, or example-robot-data:NAME")
     c.add_argument("--states", type=int, default=20, help="random states to check (default 20)")
     c.add_argument("--seed", type=int, default=0, help="random seed")
@@ -418,7 +618,13 @@ def _parser() -> argparse.ArgumentParser:
     )
     c.set_defaults(func=_cmd_check_model)
 
-    fr = sub.add_parser("frames", help="every frame's world position and orientation at a configuration")
+    fr = sub.add_parser(
+        "frames",
+        help="every frame's world position and orientation at a configuration",
+        formatter_class=_HelpFormatter,
+        epilog="examples:\n  dsc-sim frames example-robot-data:so100\n"
+        "  dsc-sim frames paper_dual_arm --q 0.1 0.2 0.3 0.4\n  dsc-sim frames --scenario examples/z1_reach.toml",
+    )
     fr.add_argument("robot", nargs="?", help="URDF file, shipped robot name, or example-robot-data:NAME")
     fr.add_argument(
         "--q",
@@ -429,7 +635,13 @@ def _parser() -> argparse.ArgumentParser:
     fr.add_argument("--free-flyer", action="store_true", help="put the robot on a free-flyer root joint")
     fr.set_defaults(func=_cmd_frames)
 
-    e = sub.add_parser("export-html", help="write a saved run's self-contained HTML playback")
+    e = sub.add_parser(
+        "export-html",
+        help="write a saved run's self-contained HTML playback",
+        formatter_class=_HelpFormatter,
+        epilog="examples:\n  dsc-sim export-html results/dsc.npz dsc.html\n"
+        "  dsc-sim export-html results/dsc.npz results/smc.npz both.html --fps 60",
+    )
     e.add_argument("run", nargs="+", help="saved run file(s) (.npz); several are drawn together")
     e.add_argument("file", help="HTML file to write (its name ends in .html)")
     e.add_argument("--force", action="store_true", help="replace FILE even if dsc-sim did not write it")
@@ -437,7 +649,13 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--urdf", help="URDF to draw (default: the one stored in the run)")
     e.set_defaults(func=_cmd_export_html)
 
-    pl = sub.add_parser("play", help="live meshcat playback of saved runs")
+    pl = sub.add_parser(
+        "play",
+        help="live meshcat playback of saved runs",
+        formatter_class=_HelpFormatter,
+        epilog="examples:\n  dsc-sim play results/dsc.npz results/smc.npz --loop\n"
+        "  dsc-sim play results/dsc.npz --speed 0.5",
+    )
     pl.add_argument("run", nargs="+", help="saved run file(s) (.npz)")
     pl.add_argument("--loop", action="store_true", help="loop the animation")
     pl.add_argument("--speed", type=float, default=1.0, help="playback speed factor")
@@ -450,7 +668,14 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("--timeout", type=float, help="stop serving after this many seconds (default: until Ctrl-C)")
     pl.set_defaults(func=_cmd_play)
 
-    sw = sub.add_parser("sweep", help="many runs of a scenario (gains, disturbances, model mismatch) in parallel")
+    sw = sub.add_parser(
+        "sweep",
+        help="many runs of a scenario (gains, disturbances, model mismatch) in parallel",
+        formatter_class=_HelpFormatter,
+        epilog="examples:\n  dsc-sim sweep examples/paper_gain_sweep.toml --workers 2\n"
+        "  dsc-sim sweep examples/paper_montecarlo.toml --out results/mc --resume\n\n"
+        "exit status: 0 done; 2 bad input; 130 interrupted (continue with --resume).",
+    )
     sw.add_argument("file", help="sweep TOML file (format: docs/sweeps.md)")
     sw.add_argument("--out", help="output folder (default: results/<sweep name>)")
     sw.add_argument("--resume", action="store_true", help="continue a sweep: skip the runs already recorded")
@@ -463,7 +688,11 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("--engine", choices=list(ENGINES), help=ENGINE_HELP)
     sw.set_defaults(func=_cmd_sweep)
 
-    b = sub.add_parser("build-native", help="compile the native plant step now (it is otherwise built on first use)")
+    b = sub.add_parser(
+        "build-native",
+        help="compile the native plant step now (it is otherwise built on first use)",
+        formatter_class=_HelpFormatter,
+    )
     b.add_argument("--force", action="store_true", help="rebuild even if it is cached")
     b.set_defaults(func=_cmd_build_native)
     return p

@@ -254,8 +254,8 @@ class SimulationDiverged(PhysicsError):
             speed = f" ({joint_velocity:.3g} rad/s or m/s)" if joint_velocity is not None else ""
             where = f"; fastest joint {joint!r}{speed}"
         super().__init__(
-            f"simulation diverged at t = {time:.6g} s{who} ({reason}){where}; try substeps = 'auto' or more "
-            "substeps (a stiff plant), smaller gains or a higher control rate (gains too high for the control "
+            f"simulation diverged at t = {time:.6g} s{who} ({reason}){where}; try more substeps than 'auto' "
+            "chooses (a stiff plant), smaller gains or a higher control rate (gains too high for the control "
             "period), or a smaller disturbance",
             time,
         )

@@ -23,3 +23,23 @@ def test_saturation_note_names_the_joint() -> None:
     r.signals["tau_applied"] = r.tau.clip(-0.5, 0.5)
     note = saturation_note("dsc", mt.summary_record(r), ["j1", "j2"])
     assert note is not None and "'j1' saturated 100.0 %" in note and "0.5 N m beyond" in note
+
+
+def test_outcome_text_and_column() -> None:
+    from dsc_framework.results.report import outcome_text
+
+    assert outcome_text({}) == "tracked" and outcome_text({"outcome": "tracked"}, None, 1.0) == "tracked"
+    lost = {"outcome": "lost", "tracking_lost": {"time": 0.3125, "joint": "j1", "error": 0.5, "bound": 0.2}}
+    assert outcome_text(lost) == "lost at 0.312 s"
+    failure = {"kind": "diverged", "time": 0.4125, "tick": 412, "message": "..."}
+    assert outcome_text({"outcome": "diverged"}, failure, end_time=0.41) == "diverged at 0.412 s"
+    assert outcome_text({"outcome": "diverged"}, None, end_time=0.41) == "diverged at 0.41 s"
+    assert outcome_text({"outcome": "failed"}) == "failed"
+    m = mt.summary_record(synthetic())
+    table = run_table({"dsc": m, "smc": {**m, "outcome": "diverged"}, "ctc": {"outcome": "failed"}}, load=False)
+    rows = {line.split()[0]: line for line in table.splitlines()[2:5]}
+    assert table.splitlines()[0].endswith("outcome")
+    assert rows["dsc"].endswith(" tracked") and rows["smc"].endswith(" diverged")
+    assert rows["ctc"].split()[1:] == ["-"] * 7 + ["failed"]  # a run without figures
+    given = run_table({"smc": {**m, "outcome": "diverged"}}, load=False, outcomes={"smc": "diverged at 0.5 s"})
+    assert given.splitlines()[2].endswith(" diverged at 0.5 s")

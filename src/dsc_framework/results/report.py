@@ -1,17 +1,39 @@
-"""The run table ``dsc-sim run`` prints, and its one-line saturation notes:
+"""The run table ``dsc-sim run`` prints (with each run's outcome), and its one-line saturation notes:
 text from the metrics of :func:`dsc_framework.results.metrics.summary_record`."""
 
 from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["run_table", "saturation_note"]
+__all__ = ["outcome_text", "run_table", "saturation_note"]
 
 
-def run_table(metrics: dict[str, dict[str, Any]], load: bool = True) -> str:
+def outcome_text(m: dict[str, Any], failure: dict[str, Any] | None = None, end_time: float | None = None) -> str:
+    """A run's outcome in a few words: "tracked", "lost at 0.3 s", "diverged
+    at 0.412 s", "failed at 0.1 s" (``m["outcome"]``, default "tracked"; the
+    time from ``m["tracking_lost"]`` for a lost track, else from the run's
+    ``failure`` record, else ``end_time``, the last tick of a run that stopped)."""
+    outcome = str(m.get("outcome", "tracked"))
+    if outcome == "tracked":
+        return outcome
+    lost = m.get("tracking_lost")
+    time: Any = None
+    if outcome == "lost" and isinstance(lost, dict):
+        time = lost.get("time")
+    elif isinstance(failure, dict):
+        time = failure.get("time")
+    if time is None and outcome != "lost":
+        time = end_time
+    return f"{outcome} at {time:.3g} s" if isinstance(time, (int, float)) else outcome
+
+
+def run_table(metrics: dict[str, dict[str, Any]], load: bool = True, outcomes: dict[str, str] | None = None) -> str:
     """The run's table: one line per controller; the columns that apply only
     (friction use with a load, orientation with an orientation reference,
-    saturation with torque limits, slip and drop with the contact plant)."""
+    saturation with torque limits, slip and drop with the contact plant), and
+    last each run's outcome (``outcomes``: name -> its text, default
+    :func:`outcome_text` of its metrics). A run without a figure (one that
+    failed before its first tick) shows "-" there."""
 
     def finite_max(values: list[Any]) -> float:
         nums = [v for v in values if v is not None]
@@ -38,11 +60,21 @@ def run_table(metrics: dict[str, dict[str, Any]], load: bool = True) -> str:
         cols.append(("slip [mm]", 10, lambda m: f"{1e3 * m.get('max_load_slip_m', float('nan')):.3f}"))
         cols.append(("dropped", 9, lambda m: "no" if m.get("load_dropped") is None else f"{m['load_dropped']:.3f}s"))
     cols.append(("wall [s]", 9, lambda m: f"{m['wall_time_s']:.2f}"))
+    texts = {name: (outcomes or {}).get(name) or outcome_text(m) for name, m in metrics.items()}
     width = max([4, *(len(n) for n in metrics)])
-    head = f"{'ctrl':<{width}} " + " ".join(f"{c:>{w}}" for c, w, _ in cols)
-    lines = [head, "-" * len(head)]
+    last = max([7, *(len(t) for t in texts.values())])
+    head = f"{'ctrl':<{width}} " + " ".join(f"{c:>{w}}" for c, w, _ in cols) + f"  {'outcome':<{last}}"
+    lines = [head.rstrip(), "-" * len(head.rstrip())]
+
+    def cell(f: Any, m: dict[str, Any]) -> str:
+        try:
+            return str(f(m))
+        except (KeyError, ValueError, TypeError):  # a run without figures
+            return "-"
+
     for name, m in metrics.items():
-        lines.append(f"{name:<{width}} " + " ".join(f"{f(m):>{w}}" for _, w, f in cols))
+        row = f"{name:<{width}} " + " ".join(f"{cell(f, m):>{w}}" for _, w, f in cols) + f"  {texts[name]}"
+        lines.append(row.rstrip())
     note = "(max/rms over joints and the whole run; TV(u) = torque total variation summed over joints"
     if any("saturation_fraction" in m for m in ms):
         note += "; sat. = ticks at a torque limit, worst joint; peak u is the applied torque"

@@ -26,6 +26,7 @@ from dsc_framework.model.reduce import lock_joints
 from dsc_framework.model.robots import has_example_robot_data, resolve_robot
 from dsc_framework.physics.contact import ContactPlant
 from dsc_framework.physics.grasp import FrictionGrasp
+from dsc_framework.results.result import SimulationResult
 from dsc_framework.verify.describe import frame_table
 
 needs_erd = pytest.mark.skipif(
@@ -277,3 +278,61 @@ def test_a_dual_z1_scenario_runs_on_the_contact_plant(tmp_path: Path) -> None:
     assert res.success, res.message
     # the box waits centred between the two links "gripperStator" where the reference brings them, (0, +-0.1, 0.5)
     np.testing.assert_allclose(np.asarray(res.load_position)[0], [0.0, 0.0, 0.5], atol=2e-3)
+
+
+# ---------------------------------------------------------------------- the playback
+def _still_run(robot: RobotModel, text: str, tips: list[str]) -> SimulationResult:
+    """A run of ``robot`` standing still at neutral for 5 ticks (what the playback reads)."""
+    n, q = 5, np.tile(robot.neutral(), (5, 1))
+
+    def zeros(*shape: int) -> np.ndarray:
+        return np.zeros((n, *shape))
+
+    return SimulationResult(
+        t=np.arange(n) * 0.01,
+        q=q,
+        v=zeros(robot.nv),
+        q_ref=q.copy(),
+        v_ref=zeros(robot.nv),
+        a_ref=zeros(robot.nv),
+        tau=zeros(robot.nv),
+        disturbance=zeros(robot.nv),
+        tip_positions=np.stack([[robot.frame_position(q[0], f) for f in tips]] * n),
+        tip_references=np.stack([[robot.frame_position(q[0], f) for f in tips]] * n),
+        load_position=np.full((n, 3), np.nan),
+        load_reference=np.full((n, 3), np.nan),
+        contact_forces=zeros(2, 3),
+        friction_use=zeros(2),
+        grasp_active=np.zeros(n, bool),
+        lyapunov=np.full(n, np.nan),
+        meta={
+            "controller": "ctc",
+            "tool_frames": tips,
+            "robot": {"urdf": text, "joint_names": robot.joint_names, "nq": robot.nq},
+        },
+    )
+
+
+@needs_erd
+@pytest.mark.slow
+def test_the_playback_draws_two_stock_arms_with_shared_names(tmp_path: Path) -> None:
+    from dsc_framework.model.reduce import lock_joints_in_urdf
+    from dsc_framework.visualization import export_html
+    from dsc_framework.visualization.scene import Playback
+
+    text = compose_arms(
+        [
+            ArmPlacement("example-robot-data:so100", prefix="left_", xyz=(0.0, 0.2, 0.0)),
+            ArmPlacement("example-robot-data:so100", prefix="right_", xyz=(0.0, -0.2, 0.0)),
+        ]
+    )
+    text = lock_joints_in_urdf(text, {"left_gripper": np.array([0.0])})
+    robot = RobotModel.from_urdf(text)
+    assert "left_gripper" not in robot.joint_names and "right_gripper" in robot.joint_names
+    run = _still_run(robot, text, ["left_gripper", "right_gripper"])
+    scene = Playback(run).runs[0].robot
+    drawn = {robot.model.names[j] for j in scene.shapes_by_joint}
+    # the jaw of each arm is drawn: on the locked arm with the wrist, on the other with its own joint
+    assert {"left_wrist_roll", "right_wrist_roll", "right_gripper"} <= drawn
+    assert sum(len(s) for s in scene.shapes_by_joint.values()) >= 12  # six links per arm
+    assert export_html(run, tmp_path / "so100.html").stat().st_size > 100_000

@@ -112,7 +112,7 @@ def test_a_diverged_controller_does_not_stop_the_comparison(tmp_path: Path, caps
     assert len(warnings) == 1 and re.match(
         r"dsc-sim: warning: smc_hot: diverged at [0-9.]+ s: simulation diverged", warnings[0]
     )
-    assert "try more substeps than 'auto' chooses" in warnings[0]
+    assert "substeps = 'auto'" not in warnings[0]  # the default already
     rows = {line.split()[0]: line for line in captured.out.splitlines() if line.startswith(("dsc ", "smc_hot "))}
     assert rows["dsc"].endswith(" tracked") and re.search(r" diverged at [0-9.]+ s$", rows["smc_hot"])
     assert captured.out.splitlines()[-1].startswith(
@@ -130,6 +130,24 @@ def test_a_diverged_controller_does_not_stop_the_comparison(tmp_path: Path, caps
     assert not hot.success and hot.t.size < 101 and hot.name == "smc_hot" and hot.controller == "smc"
     page = (out / "playback.html").read_text(encoding="utf-8")
     assert 'data-run="smc_hot"' in page and 'data-run="dsc"' in page
+
+
+def test_a_lost_track_is_reported_and_exits_1(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    scn = tmp_path / "tight.toml"
+    scn.write_text('[simulation]\nduration = 0.05\n[controllers]\nrun = ["dsc"]\n[metrics]\nlost_joint_error = 1e-4\n')
+    out = tmp_path / "o"
+    rc = main(["run", str(scn), "--out", str(out), "--engine", "python", "--no-html", "--no-figures"])
+    captured = capsys.readouterr()
+    assert rc == 1
+    lines = [line for line in captured.err.splitlines() if "lost" in line]
+    assert len(lines) == 1
+    assert re.match(
+        r"dsc-sim: warning: dsc: lost at 0\.0\d+ s: joint '\w+' is [0-9.e-]+ rad off its reference", lines[0]
+    )
+    row = next(line for line in captured.out.splitlines() if line.startswith("dsc "))
+    assert re.search(r" lost at 0\.0\d+ s$", row)
+    doc = json.loads((out / "metrics.json").read_text())
+    assert doc["controllers"]["dsc"]["outcome"] == "lost" and doc["controllers"]["dsc"]["tracking_lost"]["joint"]
 
 
 def test_a_physics_failure_is_a_failed_row(

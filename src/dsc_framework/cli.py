@@ -157,44 +157,45 @@ def _chosen_controllers(scn: Any, given: Sequence[str]) -> tuple[str, ...]:
 
 def _run_one(prepared: Any, name: str, progress: Any, engine: str) -> tuple[Any, str]:
     """One controller's run on the prepared scenario, and "" or why it could not
-    run: a failure in the middle of a run (a divergence, a physics failure) is
-    a result to report, never the end of the comparison. ``config.run`` returns
-    a diverged run as a result; a :class:`PhysicsError` that escapes it leaves
-    no run (None) and its message."""
+    run. A failure in the middle of a run (a divergence, the controller's or the
+    plant's failure) comes back as a truncated result (``config.run``'s
+    ``on_failure = "return"``); a :class:`PhysicsError` that escapes it (before
+    the first tick) leaves no run (None) and its message: a result to report,
+    never the end of the comparison."""
     from .config import run
     from .errors import PhysicsError
 
     try:
-        return run(prepared, name, progress=progress, engine=engine, on_divergence="return"), ""
+        return run(prepared, name, progress=progress, engine=engine), ""
     except PhysicsError as err:
         return None, str(err)
 
 
 def _outcome(res: Any, m: dict[str, Any], why: str) -> tuple[str, str, str]:
     """A run's outcome ("tracked", "lost", "diverged", "failed"), its table
-    entry ("diverged at 0.412 s") and its one-line account ("" when tracked):
-    from its metrics' ``outcome`` and ``tracking_lost``, its
-    ``meta["failure"]``, or (a run without them) its ``success`` and ``message``."""
+    entry ("diverged at 0.412 s") and its one-line account ("" when tracked),
+    from its metrics' ``outcome``, ``tracking_lost`` and ``failure``."""
+    from .results.metrics import outcome as run_outcome
     from .results.report import outcome_text
 
     if res is None:
         return "failed", "failed", f"failed: {why}"
-    failure = res.meta.get("failure") if isinstance(res.meta.get("failure"), dict) else None
-    outcome = m.get("outcome")
-    if outcome is None:
-        outcome = "tracked" if res.success else ("diverged" if "diverged" in res.message else "failed")
-    # The time of the failure: meta["failure"], else (a run without it) the tick after its last.
-    end = float(res.t[-1]) + (res.dt if res.t.size > 1 and not res.success else 0.0) if res.t.size else None
-    short = outcome_text({**m, "outcome": outcome}, failure, end)
+    outcome = m.get("outcome") or run_outcome(res)
+    failure = m.get("failure") if isinstance(m.get("failure"), dict) else res.meta.get("failure")
+    end = float(res.t[-1]) if res.t.size else None
+    short = outcome_text({**m, "outcome": outcome}, failure if isinstance(failure, dict) else None, end)
     if outcome == "tracked":
         return outcome, short, ""
-    detail = (failure or {}).get("message") or res.message
+    detail = res.message
     lost = m.get("tracking_lost")
     if outcome == "lost" and isinstance(lost, dict):
-        where = lost.get("joint") or lost.get("frame")
-        error, bound = lost.get("error"), lost.get("bound")
-        if where is not None and isinstance(error, (int, float)) and isinstance(bound, (int, float)):
-            detail = f"the error of {where!r} reached {error:.3g}, beyond its bound {bound:.3g}"
+        joint = "joint" in lost
+        where = f"joint {lost['joint']!r}" if joint else f"tool frame {lost.get('frame')!r}"
+        unit, scale = ("rad", 1.0) if joint else ("mm", 1e3)
+        detail = (
+            f"{where} is {scale * lost['error']:.4g} {unit} off its reference (bound {scale * lost['bound']:.4g} "
+            f"{unit}; [metrics] lost_joint_error, lost_tip_error)"
+        )
     return outcome, short, f"{short}: {detail}" if detail else short
 
 
@@ -205,6 +206,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     controller tracked its reference, 1 when one lost it, diverged or failed
     (the table and a warning line say which and when)."""
     from .config import Scenario, load_scenario, prepare
+    from .errors import RunFailedWarning, TrackingLostWarning
     from .results import metrics as mt
 
     scn = load_scenario(args.scenario) if args.scenario else Scenario()
@@ -249,8 +251,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             res, why = _run_one(prepared, name, _Progress(name, not args.quiet), engine)
-        for w in caught:  # slip, drop ...: one line each, naming the controller
-            _warn(f"{name}: {w.message}")
+        for w in caught:  # slip, drop ...: one line each, naming the run (its failure or lost track: below)
+            if not issubclass(w.category, (RunFailedWarning, TrackingLostWarning)):
+                _warn(f"{name}: {w.message}")
         if res is None:
             report[name] = {"outcome": "failed", "message": why}
         else:

@@ -108,7 +108,7 @@ def test_a_controllers_failure_ends_its_run_as_a_result(paper, native_build, cls
         assert r.meta["failure"] == {"kind": "controller", "time": 0.007, "tick": BAD_TICK, "message": r.message}
         assert r.t.size == BAD_TICK  # the rows before the failing tick, complete
         assert np.all(np.isfinite(r.tau)) and np.abs(r.q[:, 0]).max() < 1.0  # nothing was teleported
-        assert mt.outcome(r) == "failed" and mt.summary(r)["outcome"] == "failed"
+        assert mt.outcome(r) == "failed" and mt.summary_record(r)["outcome"] == "failed"
         messages.append(r.message)
         with pytest.raises(ControllerFailed, match=MESSAGES[what]) as err:
             run(paper, cls(paper.model.copy(), 1e-3, what=what), engine=engine, on_failure="raise")
@@ -249,10 +249,10 @@ def test_a_lost_run_warns_and_says_so_in_its_summary() -> None:
     r = simulate(Plant(robot), Push(robot, 1e-3), ref, np.zeros(4), np.zeros(4), engine="python")
     lost = mt.tracking_lost(r)
     assert lost and lost["joint"] == robot.joint_names[0] and 0.044 < lost["time"] < 0.047
-    s = mt.summary(r)
+    s = mt.summary_record(r)
     assert s["outcome"] == "lost" and s["tracking_lost"] == lost and s["failure"] is None
     r.meta["tracking_bounds"] = {"joint_error_rad": 10.0, "tip_error_m": 1.0}  # the run's own bounds count
-    assert mt.summary(r)["outcome"] == "tracked"
+    assert mt.summary_record(r)["outcome"] == "tracked"
 
 
 def test_config_run_tells_a_lost_track_once(paper) -> None:
@@ -262,4 +262,4 @@ def test_config_run_tells_a_lost_track_once(paper) -> None:
         r = run(p, "dsc", engine="python")
     assert len([w for w in rec if issubclass(w.category, TrackingLostWarning)]) == 1
     assert r.meta["tracking_bounds"] == {"joint_error_rad": 1e-4, "tip_error_m": 0.1}
-    assert mt.summary(r)["outcome"] == "lost"
+    assert mt.summary_record(r)["outcome"] == "lost"

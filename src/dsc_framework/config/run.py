@@ -115,6 +115,8 @@ def run(
         "robot": robot_meta,
         "tracking_bounds": scn.metrics.tracking_bounds(),
     }
+    # The run's name: the [controllers] run entry ("smc_tuned"), where meta["controller"] is its class's ("smc").
+    meta["run"] = controller if isinstance(controller, str) else ctrl.name
     if plant is not None:
         meta["plant"] = plain(asdict(plant))
     if prepared.torque_limit is not None:

@@ -260,3 +260,20 @@ def test_a_long_run_warns() -> None:
     with pytest.warns(LongRunWarning, match="the run will take about"):
         seconds = check_budget(scn, model, 2, memory=10**15)
     assert seconds > 180
+
+
+def test_the_load_size_along_the_normal_is_the_width(tmp_path: Path) -> None:
+    """``[load] size[0]`` is the distance between the faces the tips touch: the
+    width is its one source. A size[0] that differs is refused, naming both
+    values and the setting's line; one that agrees (or an empty size) is used."""
+    path = write(tmp_path, "[load]\nwidth = 0.25\nsize = [0.26, 0.1, 0.1]\n")
+    with pytest.raises(
+        ConfigError, match=r"size\[0\] = 0.26 m must be the load's width 0.25 m \(\[load\] width\)"
+    ) as e:
+        prepare(load_scenario(path))
+    assert e.value.line == 3 and e.value.key == "load.size" and e.value.value == [0.26, 0.1, 0.1]
+    assert "\n" not in str(e.value)
+    with pytest.raises(ConfigError, match=r"width 0.25 m \(the paper's d1\)"):
+        prepare(Scenario().with_options(load={"width": None, "size": (0.2, 0.1, 0.1)}))
+    assert prepare(Scenario().with_options(load={"size": (0.25, 0.12, 0.08)})).grasp.size == (0.25, 0.12, 0.08)
+    assert prepare(Scenario()).grasp.size == (0.25, 0.1, 0.1)

@@ -82,11 +82,14 @@ def test_twice_the_squeeze_holds_the_box(paper, mu):
 
 @pytest.mark.parametrize(("mu", "s"), [(0.35, 0.5), (0.8, 0.5), (0.35, 0.8)])
 def test_too_little_squeeze_slides_with_coulombs_acceleration(paper, mu, s):
+    """The box let go at the start (``release_window = 0``: only the tips hold
+    it) slides down at g (1 - s). Measured: within 3e-8 (mu 0.35, s 0.5), 1.3e-6
+    (mu 0.8) and 1.2e-7 (s 0.8) of it; the bound, 1e-5, is 8 times the worst."""
     robot, grasp, q_hold = paper
     grasp = dataclasses.replace(grasp, mu=mu)
-    plant, records, tips = run_hold(robot, grasp, q_hold, s, 1.0)
+    plant, records, tips = run_hold(robot, grasp, q_hold, s, 1.0, release_window=0.0)
     assert len(records) < 1000  # the box slid off the tips
-    assert slide_acceleration(records) == pytest.approx(-9.81 * (1.0 - s), rel=0.05)
+    assert slide_acceleration(records) == pytest.approx(-9.81 * (1.0 - s), rel=1e-5)
     assert all(r.states == ("slip", "slip") for r in records[5:])
     assert sum(r.unconverged for r in records) == 0
     # Sliding friction sits on the cone's edge (Coulomb: |f_t| = mu f_n).
@@ -105,11 +108,15 @@ def slide_acceleration(records) -> float:
 
 def test_pgs_gives_the_same_slide(paper):
     """PGS first (ADMM only where PGS reaches its iteration limit, as on the
-    step where the contacts close) gives the same slide as ADMM first."""
+    step where the contacts close) gives Coulomb's slide too, less exactly:
+    PGS stops at its own residuals below the tolerance with the box sliding
+    0.10 % slower than g (1 - s) (measured over these 0.1 s; ADMM: 1.5e-8);
+    the bound is twice that."""
     robot, grasp, q_hold = paper
-    _, admm, _ = run_hold(robot, grasp, q_hold, 0.5, 0.1)
-    _, pgs, _ = run_hold(robot, grasp, q_hold, 0.5, 0.1, solver="pgs")
-    assert slide_acceleration(pgs) == pytest.approx(slide_acceleration(admm), rel=1e-3)
+    _, admm, _ = run_hold(robot, grasp, q_hold, 0.5, 0.1, release_window=0.0)
+    _, pgs, _ = run_hold(robot, grasp, q_hold, 0.5, 0.1, solver="pgs", release_window=0.0)
+    assert slide_acceleration(admm) == pytest.approx(-0.5 * 9.81, rel=1e-5)
+    assert slide_acceleration(pgs) == pytest.approx(-0.5 * 9.81, rel=2e-3)
     assert sum(r.unconverged for r in admm) == 0
     assert sum(r.unconverged for r in pgs) == 0
 
@@ -169,28 +176,118 @@ def test_a_contact_patch_stops_the_roll(paper):
     assert abs(rate) < 1e-3
 
 
-def test_the_support_holds_the_box_until_the_grasp_starts(paper):
+def test_the_support_carries_the_weight_until_the_grasp_starts(paper):
+    """The arms held at the faces without a squeeze: the box rests on its
+    support, which carries its weight (m g to the solver's tolerance; measured
+    9.8087-9.8104 N) and lets it sink or move by nothing that counts (measured:
+    76 nm in 0.1 s, the tips' PD settling against it); the squeeze after the
+    grasp start takes it (both contacts closed with twice the friction the
+    weight needs): the support lets go after the first period."""
     robot, grasp, q_hold = paper
     plant = ContactPlant(robot, grasp, step=PERIOD, grasp_start=0.1, grasp_q=q_hold)
     plant.reset(q_hold, np.zeros(robot.nv))
     start = plant.q[robot.nq :].copy()
-    for k in range(100):  # no squeeze before the grasp start: only the support holds the box
-        rec = plant.advance(k * PERIOD, PERIOD, np.zeros(robot.nv))
-        assert rec.supported
-    np.testing.assert_array_equal(plant.q[robot.nq :], start)
-    squeeze = 2.0 * grasp.mass * 9.81 / (2.0 * grasp.mu)
+    weight = grasp.mass * 9.81
+    assert plant.resting_force() == pytest.approx(weight, rel=1e-12)
+    for k in range(100):
+        rec = plant.advance(k * PERIOD, PERIOD, hold_torque(robot, grasp, q_hold, plant.q_robot, plant.v_robot, 0.0))
+        assert rec.supported and rec.normal.max() < 1e-3  # the tips touch it, but do not press
+        assert rec.support_force == pytest.approx(weight, rel=1e-3)
+    assert np.abs(plant.q[robot.nq :] - start).max() < 3e-7
+    squeeze = 2.0 * weight / (2.0 * grasp.mu)
     rec = plant.advance(0.1, PERIOD, hold_torque(robot, grasp, q_hold, plant.q_robot, plant.v_robot, squeeze))
-    assert not rec.supported and rec.states == ("stick", "stick")
+    assert not rec.supported and "open" not in rec.states
+
+
+def test_a_push_slides_the_box_on_its_support(paper):
+    """Before the grasp (the support never lets go here) one tip pushes the box
+    along the grasp normal with 5 N, the other arm free: the box is no weld:
+    it moves with the tips along -e1 (3.3 mm in 0.1 s, measured) on its
+    support, which still carries its weight and keeps its height, and the push
+    stays a push (the normal force below the 5 N commanded; measured <= 2.7 N)
+    instead of climbing against a box that cannot move. (How the weight is
+    shared between the support and the tips' friction while both hold it is
+    not fixed by rigid contact; the solver's split gives the support 8.8-9.9 N.)"""
+    robot, grasp, q_hold = paper
+    plant = ContactPlant(robot, grasp, step=PERIOD, grasp_start=np.inf, grasp_q=q_hold)
+    plant.reset(q_hold, np.zeros(robot.nv))
+    p0 = plant.q[robot.nq : robot.nq + 3].copy()
+    records = []
+    for k in range(100):
+        J1 = robot.frame_jacobian(plant.q_robot, grasp.frames[0])[:3]
+        u = J1.T @ (-5.0 * grasp.normal)
+        u[2:] = 0.0  # arm 2 unactuated
+        records.append(plant.advance(k * PERIOD, PERIOD, u))
+    moved = plant.q[robot.nq : robot.nq + 3] - p0
+    assert moved @ grasp.normal < -2e-3 and abs(moved[2]) < 1e-8
+    assert all(r.supported for r in records)
+    assert max(r.normal.max() for r in records) < 5.0
+    assert min(r.support_force for r in records) > 0.8 * grasp.mass * 9.81
 
 
 def test_an_empty_grasp_falls_after_the_release_window(paper):
+    """Nobody squeezes: the tips never carry the weight, so the support lets go
+    at the window's end and the box falls."""
     robot, grasp, q_hold = paper
     plant = ContactPlant(robot, grasp, step=PERIOD, grasp_start=0.0, grasp_q=q_hold, release_window=0.02)
     plant.reset(q_hold, np.zeros(robot.nv))
     u = np.zeros(robot.nv)
     records = [plant.advance(k * PERIOD, PERIOD, u) for k in range(60)]
-    assert records[18].supported and not records[20].supported
+    assert records[18].supported and not records[19].supported  # the period that ends at 20 ms
+    assert records[18].position[2] == pytest.approx(0.0, abs=1e-8) and records[18].support_force > 9.7
     assert records[-1].position[2] < -1e-3  # no squeeze: it falls
+    assert records[-1].support_force == 0.0
+
+
+def test_a_squeeze_too_weak_for_the_weight_is_let_go_at_the_window_end(paper):
+    """Half the squeeze the weight needs: the tips' cones cannot carry it, so
+    the support holds it until the window ends, and then it slides."""
+    robot, grasp, q_hold = paper
+    _, records, _ = run_hold(robot, grasp, q_hold, 0.5, 0.1, release_window=0.03)
+    supported = [r.supported for r in records]
+    assert supported.index(False) == 29  # released in the period that ends at 30 ms
+    assert abs(records[28].position[2]) < 1e-7 and records[-1].position[2] < -1e-3
+
+
+def test_the_support_lets_go_of_a_box_that_leaves_it(paper):
+    """Without gravity the support carries nothing: the box is off it, so it
+    lets go after the first step from the grasp start (a lifted box, the same rule)."""
+    _, grasp, q_hold = paper
+    model = pin.Model(paper[0].model)
+    model.gravity.linear = np.zeros(3)
+    robot = RobotModel(model)
+    plant = ContactPlant(robot, grasp, step=PERIOD, grasp_start=0.005, grasp_q=q_hold, release_window=1.0)
+    plant.reset(q_hold, np.zeros(robot.nv))
+    records = [plant.advance(k * PERIOD, PERIOD, np.zeros(robot.nv)) for k in range(8)]
+    assert [r.supported for r in records] == [True] * 5 + [False] * 3
+    assert all(r.support_force == 0.0 for r in records)
+
+
+def test_the_support_lets_go_of_a_box_carried_off_its_footprint(paper):
+    """The tips, with 0.3 of the squeeze that carries the weight, drag the box
+    8 cm along e2 in 0.4 s (a half-cosine) on its practically frictionless
+    support: once the box's centre is past the edge of its footprint (half its
+    0.1 m extent along e2), the support lets go, and not before."""
+    robot, grasp, q_hold = paper
+    plant = ContactPlant(robot, grasp, step=PERIOD, grasp_start=0.0, grasp_q=q_hold, release_window=10.0)
+    plant.reset(q_hold, np.zeros(robot.nv))
+    e2 = load_axes(grasp.normal, robot.gravity)[:, 1]
+    squeeze = 0.3 * grasp.mass * 9.81 / (2.0 * grasp.mu)
+    q_ref, T, D = q_hold.copy(), 0.4, 0.08
+    records = []
+    for k in range(round(T / PERIOD)):
+        speed = 0.5 * D * np.pi / T * np.sin(np.pi * (k + 1) * PERIOD / T)
+        J = np.vstack([robot.frame_jacobian(q_ref, f)[:3] for f in grasp.frames])
+        qd_ref = np.linalg.lstsq(J, np.concatenate([speed * e2, speed * e2]), rcond=None)[0]
+        q_ref = q_ref + PERIOD * qd_ref
+        u = hold_torque(robot, grasp, q_ref, plant.q_robot, plant.v_robot, squeeze) + KD * qd_ref
+        records.append(plant.advance(k * PERIOD, PERIOD, u))
+        if not records[-1].supported:
+            break
+    assert not records[-1].supported
+    offsets = [(r.position - records[0].position) @ e2 for r in records]
+    assert offsets[-1] > 0.05 and offsets[-2] < 0.05 + 1e-3  # let go at the footprint's edge
+    assert all(r.support_force > 0.0 for r in records[:-1])  # it carried the box until then
 
 
 def test_the_disturbance_enters_like_a_negative_torque(paper):

@@ -108,9 +108,10 @@ def test_held_box_twin(native_module, paper):
 
 
 def test_sliding_box_twin(native_module, paper):
-    """Half the squeeze: the box slides down the faces (both contacts on the cone's edge) until it leaves them."""
+    """Half the squeeze, the box let go at the start: it slides down the faces
+    (both contacts on the cone's edge) until it leaves them."""
     robot, grasp, q_hold, _ = paper
-    plant = ContactPlant(robot, grasp, step=PERIOD, grasp_start=0.0, grasp_q=q_hold)
+    plant = ContactPlant(robot, grasp, step=PERIOD, grasp_start=0.0, grasp_q=q_hold, release_window=0.0)
     plant.reset(q_hold, np.zeros(robot.nv))
     torque = lambda q, v: squeeze_torque(robot, grasp, q_hold, q, v, 0.5)  # noqa: E731
     recs = twin_periods(native_module, plant, robot, torque, 400, tol=1e-7)

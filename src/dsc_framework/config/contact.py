@@ -43,8 +43,12 @@ class ContactSection:
     """``[contact]``: the contact plant's settings (:class:`ContactPlant`'s arguments).
 
     Attributes:
-        release_window: the longest time [s] after the grasp start that the load's
-            support waits for both contacts to close (>= 0; 0: released at the grasp start).
+        release_window: the latest time [s] after the grasp start at which the load's
+            support lets the box go (>= 0; 0: at the grasp start). The support, a
+            surface that carries the box's weight and nothing else, lets go earlier
+            when the tips' friction can carry the weight or the box leaves it
+            (:class:`ContactPlant`); the window only ends a hand-over in which the
+            tips never take the box.
         solver: "admm" or "pgs", the constraint solver tried first.
         tolerance: the solver's absolute and relative tolerance (> 0).
         max_iterations: the solver's iteration limit per step (>= 1).

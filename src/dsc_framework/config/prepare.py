@@ -37,6 +37,9 @@ __all__ = ["Prepared", "ReferenceLimitWarning", "prepare"]
 
 #: The paper's load width d1 [m] (Table 1), when a paper scenario leaves it unset.
 PAPER_WIDTH = 0.25
+#: How far ``[load] size[0]`` may differ from the load's width [m] (our choice:
+#: the tolerance to which the task reference's tips must end on the faces).
+SIZE_TOLERANCE = 1e-6
 
 
 class ReferenceLimitWarning(UserWarning):
@@ -180,6 +183,33 @@ def _check_contact_used(scn: Scenario) -> None:
     )
 
 
+def _load_size(scn: Scenario, width: float) -> tuple[float, float, float]:
+    """The box's size along (normal, second, third axis) [m]: ``[load] size``, or
+    (width, 0.1, 0.1) when it is empty. The width is the one source of the
+    distance between the faces the tips touch (the contact plant puts them
+    ``size[0]`` apart): a ``size[0]`` more than :data:`SIZE_TOLERANCE` from it
+    is refused (a box wider than the tips' distance would start inside them)."""
+    load = scn.load
+    if not load.size:
+        return (width, 0.1, 0.1)
+    if abs(load.size[0] - width) > SIZE_TOLERANCE:
+        if load.width is not None:
+            source = "[load] width"
+        elif scn.reference.kind == "paper":
+            source = "the paper's d1"
+        else:
+            source = "the tips' distance at the grasp start"
+        raise scenario_error(
+            scn,
+            ("load", "size"),
+            f"[load] size[0] = {load.size[0]:g} m must be the load's width {width:g} m ({source}): the tips touch "
+            f"faces size[0] apart; set size[0] = {width:g} or leave size empty",
+            value=list(load.size),
+            valid=f"size[0] = {width:g} m",
+        )
+    return (width, float(load.size[1]), float(load.size[2]))
+
+
 def _reference_error(scn: Scenario, e: DSCError, keypath: KeyPath) -> DSCError:
     if isinstance(e, SettingError):
         return config_error(scn.source, e)
@@ -258,7 +288,7 @@ def prepare(scn: Scenario) -> Prepared:
     grasp = None
     if scn.has_load:
         assert width is not None
-        size = tuple(load.size) if load.size else (width, 0.1, 0.1)
+        size = _load_size(scn, width)
         grasp = FrictionGrasp(
             frames=(frames[0], frames[1]),
             mass=load.mass,

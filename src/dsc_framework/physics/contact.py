@@ -22,10 +22,20 @@ Model (our choices, not the paper's; docs/contact.md has the measurements):
   face (the normal points from contact 2 to contact 1, as in ``FrictionGrasp``).
 * Its pose at rest: centred between the two tool frames in the grasp
   configuration (the robot's configuration at the grasp start).
-* A support holds the box fixed there (its velocity zero; the tips may still
-  touch it) until the grasp start; from then on it is released as soon as both
-  contacts carry a normal force, or at the latest ``release_window`` seconds
-  after the grasp start.
+* The support: until the tips take the box, it rests on a support that carries
+  its weight and nothing else: a fixed plane under its bottom face at the rest
+  pose (normal: the rest pose's ``e3``, up) touching the box at the bottom
+  face's four corners through unilateral point contacts with practically no
+  friction (:data:`~.contact_state.SUPPORT_MU`), in the same constraint
+  problem as the tips' contacts. It only pushes up: it holds the box neither
+  against a tip's push along its surface nor against a turn (a corner may
+  lift). From the grasp start on it lets go, for good, at the end of the first
+  step at which the tips hold the box (both contacts closed, with
+  ``mu (N_1 + N_2)`` at least the weight across the normal: their cones can
+  carry it), or the box is off the support (the support carried no force in
+  the step: the box was lifted; or the box's centre has left the footprint of
+  its bottom face at rest: the path took it sideways off), or at the latest
+  ``release_window`` seconds after the grasp start (0: at the grasp start).
 * A contact is a soft finger: a point contact at the tip, anchored on the
   face, plus a patch of ``patch_points`` points on a circle of radius
   ``patch_radius`` around it in the face plane (one point when the radius is
@@ -60,7 +70,16 @@ import pinocchio as pin
 
 from ..errors import InputError
 from ..model.robot import RobotModel
-from .contact_state import CONE_EDGE, STATES, STICK_SPEED, ContactParameters, ContactRecord, load_axes
+from .contact_state import (
+    CONE_EDGE,
+    STATES,
+    STICK_SPEED,
+    SUPPORT_MU,
+    ContactParameters,
+    ContactRecord,
+    load_axes,
+    support_points,
+)
 from .grasp import FrictionGrasp
 from .impulses import SOLVERS, ImpulseSolver, SolveStats, positive_setting
 
@@ -74,8 +93,8 @@ class ContactPlant:
         robot: the robot (copied).
         grasp: the load's mass, size and friction, and the two tool frames.
         step: the plant's time step h [s] (it must divide every control period).
-        grasp_start: the time [s] from which the support may release the box
-            (``inf``: never; the robot then moves alone beside a fixed box).
+        grasp_start: the time [s] from which the support may let the box go
+            (``inf``: never; the robot then moves alone beside a box at rest on its support).
         grasp_q: the robot configuration at the grasp start (puts the box);
             None: the configuration given to :meth:`reset`.
         mass, size, mu: override the grasp's load mass [kg], size [m] and friction coefficient.
@@ -92,8 +111,9 @@ class ContactPlant:
             corrected [m/s] (> 0; our choice 0.01: a tip that arrives 0.3 mm
             inside its face is pushed out over 30 ms, not kicked out at 0.6 m/s in
             one 0.1 ms step, which throws the arms off the box).
-        release_window: the longest time [s] after the grasp start that the
-            support waits for both contacts to close.
+        release_window: the latest time [s] after the grasp start at which the
+            support lets the box go when the tips have not taken it before
+            (>= 0; 0: at the grasp start).
     """
 
     def __init__(
@@ -168,6 +188,7 @@ class ContactPlant:
         self._grasp_q = None if grasp_q is None else self.robot.check_q(grasp_q)
         self._build_model()
         self._build_contacts(points)
+        self._build_support()
         self.reset(self.robot.neutral() if self._grasp_q is None else self._grasp_q, np.zeros(self.nv_robot))
 
     # ------------------------------------------------------------ building
@@ -211,6 +232,24 @@ class ContactPlant:
         #: Each contact's patch points for the solver: one friction cone each (its centre's).
         self._cones = [([cm] * points, [cd] * points) for cm, cd, _ in self._centres]
 
+    def _build_support(self) -> None:
+        """The support's point contacts: body 1 the world at the plane (z up),
+        body 2 the box at a corner of its bottom face (placed at each step)."""
+        #: The support's points on the box, body frame (4, 3).
+        self.support_corners = support_points(self.size)
+        self._support = []
+        for corner in self.support_corners:
+            pc = pin.PointContactConstraintModel(
+                self.model, 0, pin.SE3.Identity(), self.box_joint, pin.SE3(np.eye(3), corner)
+            )
+            pc.setFriction(SUPPORT_MU)
+            cm = pin.ConstraintModel(pc)
+            self._support.append((cm, cm.createData(), cm.extract()))
+        g = np.asarray(self.robot.gravity, dtype=float)
+        n = self.axes[:, 0]
+        #: The weight [N] the tips' friction must carry: its part across the grasp normal.
+        self.carried_weight = float(self.mass * np.linalg.norm(g - (g @ n) * n))
+
     # ------------------------------------------------------------ state
     def reset(self, q0: np.ndarray, v0: np.ndarray, load_twist: np.ndarray | None = None) -> None:
         """Put the robot at (q0, v0) and the box at rest at its support pose.
@@ -239,8 +278,19 @@ class ContactPlant:
                 )
             self.initial_twist = tw
         self.supported = True
+        self._place_support()
         self._anchors: list[np.ndarray | None] = [None, None]
         self.impulses.reset()
+
+    def _place_support(self) -> None:
+        """Put the support under the box's pose in ``q``: the plane through its
+        bottom face, the footprint its bottom face's rectangle."""
+        nq = self.nq_robot
+        self._rest_p = self.q[nq : nq + 3].copy()
+        self._rest_R = self._box_rotation()
+        self._plane = self._rest_p - 0.5 * self.size[2] * self._rest_R[:, 2]
+        for _, _, pc in self._support:
+            pc.joint1_placement.rotation[:] = self._rest_R
 
     @property
     def q_robot(self) -> np.ndarray:
@@ -299,6 +349,9 @@ class ContactPlant:
             tip_frames=tuple(int(f) for f in self.tip_frames),
             face_rotations=np.ascontiguousarray(np.stack(self.face_rotations), dtype=float),
             offsets=np.ascontiguousarray(self.offsets, dtype=float),
+            support_points=np.ascontiguousarray(self.support_corners, dtype=float),
+            support_mu=SUPPORT_MU,
+            carried_weight=self.carried_weight,
             size=np.array(self.size, dtype=float),
             mu=self.mu,
             baumgarte=self.baumgarte,
@@ -408,6 +461,43 @@ class ContactPlant:
             rows.append(block.reshape(-1, m.nv))
         return np.vstack(rows)
 
+    def _support_errors(self, R_box: np.ndarray, p_box: np.ndarray) -> np.ndarray:
+        """Place the support's point contacts under the box's corners and compute
+        them (the box at ``p_box``, rotated by ``R_box``); each corner's position
+        against its point on the plane, plane axes (z: the gap) [m], shape (4, 3)."""
+        m, d = self.model, self.data
+        up = self._rest_R[:, 2]
+        errors = np.zeros((len(self._support), 3))
+        for j, (cm, cd, pc) in enumerate(self._support):
+            p = p_box + R_box @ self.support_corners[j]
+            gap = float(up @ (p - self._plane))
+            pc.joint1_placement.translation[:] = p - gap * up  # the corner's foot on the plane
+            pc.joint2_placement.rotation[:] = R_box.T @ self._rest_R
+            cm.calc(m, d, cd)
+            errors[j, 2] = gap
+        return errors
+
+    def resting_force(self) -> float:
+        """The support's force on the box at rest [N]: the weight along the support's normal."""
+        return float(max(0.0, -self.mass * (np.asarray(self.robot.gravity, dtype=float) @ self._rest_R[:, 2])))
+
+    def _off_support(self, p_box: np.ndarray) -> bool:
+        """Whether the box's centre has left the support's footprint (its bottom face at rest)."""
+        d = p_box - self._rest_p
+        return bool(
+            abs(d @ self._rest_R[:, 0]) > 0.5 * self.size[0] or abs(d @ self._rest_R[:, 1]) > 0.5 * self.size[1]
+        )
+
+    def _drift(self, err: np.ndarray, h: float) -> np.ndarray:
+        """The drift terms of the free constraint velocity, rows (x, y, normal):
+        a gap phi > 0 closes within the step at the latest; a penetration and
+        the tangential error from the anchor lose the fraction baumgarte per
+        step, at most correction_speed."""
+        vmax = self.correction_speed
+        corr = np.clip(self.baumgarte * err / h, -vmax, vmax)
+        corr[:, 2] = np.where(err[:, 2] > 0, err[:, 2] / h, corr[:, 2])
+        return corr
+
     def _substep(self, t: float, tau_robot: np.ndarray, stats: SolveStats) -> tuple:
         m, d, h, nvr = self.model, self.data, self.step, self.nv_robot
         q, v = self.q, self.v
@@ -415,37 +505,39 @@ class ContactPlant:
         pin.updateFramePlacements(m, d)
         Minv = np.array(pin.computeMinverse(m, d, q))
         Minv[self._lower] = Minv.T[self._lower]  # Pinocchio fills the upper triangle
-        if self.supported:
-            Minv[nvr:, :] = 0.0
-            Minv[:, nvr:] = 0.0
         tau = np.zeros(m.nv)
         tau[:nvr] = tau_robot
         tau -= self.damping * v  # B v, applied here (eq. 8)
         v_free = v + h * (Minv @ (tau - pin.nle(m, d, q, v)))
-        if self.supported:
-            v_free[nvr:] = 0.0
         oMb = d.oMi[self.box_joint]
-        R_box, p_box = oMb.rotation, oMb.translation
+        R_box, p_box = oMb.rotation.copy(), oMb.translation.copy()
         errors = [self._contact_error(i, R_box, p_box) for i in range(2)]
         lost = [e is None for e in errors]
         gaps = [0.0 if e is None else float(e[2]) for e in errors]
         active = [i for i in range(2) if not lost[i]]
         normal, tangential, slip, sliding = np.zeros(2), np.zeros((2, 3)), np.zeros(2), [False, False]
+        support_force = 0.0
         v_next = v_free
-        if active:
-            J = self._patch_jacobian(active, R_box)
-            models = [cm for i in active for cm in self._cones[i][0]]
-            datas = [cd for i in active for cd in self._cones[i][1]]
-            MJt = Minv @ J.T
+        if active or self.supported:
             npts = len(self.offsets)
-            err = np.repeat(np.array([errors[i] for i in active]), npts, axis=0)
-            # Drift: a gap phi > 0 closes within the step at the latest; a penetration and the
-            # tangential error from the anchor lose the fraction baumgarte per step.
-            vmax = self.correction_speed
-            corr = np.clip(self.baumgarte * err / h, -vmax, vmax)
-            corr[:, 2] = np.where(err[:, 2] > 0, err[:, 2] / h, corr[:, 2])
-            g = J @ v_free + corr.reshape(-1)
-            lam = self.impulses.solve(t, J @ MJt, g, models, datas, tuple(active), stats)
+            # Rows: the active contacts' patch points, then (while it holds the box) the support's points.
+            blocks, models, datas, drift = [], [], [], []
+            if active:
+                blocks.append(self._patch_jacobian(active, R_box))
+                models += [cm for i in active for cm in self._cones[i][0]]
+                datas += [cd for i in active for cd in self._cones[i][1]]
+                drift.append(self._drift(np.repeat(np.array([errors[i] for i in active]), npts, axis=0), h))
+            if self.supported:
+                drift.append(self._drift(self._support_errors(R_box, p_box), h))
+                blocks.append(
+                    pin.getConstraintsJacobian(m, d, [c[0] for c in self._support], [c[1] for c in self._support])
+                )
+                models += [c[0] for c in self._support]
+                datas += [c[1] for c in self._support]
+            J = np.vstack(blocks)
+            MJt = Minv @ J.T
+            g = J @ v_free + np.concatenate(drift).reshape(-1)
+            lam = self.impulses.solve(t, J @ MJt, g, models, datas, (*active, self.supported), stats)
             v_next = v_free + MJt @ lam
             sigma = (J @ v_next).reshape(-1, 3)
             lam3 = lam.reshape(-1, 3)
@@ -460,17 +552,21 @@ class ContactPlant:
                 # Sliding: a point that moves and whose friction is on its cone's edge.
                 edge = np.linalg.norm(lam3[block, :2], axis=1) >= CONE_EDGE * self.mu * lam3[block, 2]
                 sliding[i] = bool(np.any((speed > STICK_SPEED) & edge & (lam3[block, 2] > 0)))
+            if self.supported:  # the support's impulses act on the box (body 2)
+                support_force = float(lam3[len(active) * npts :, 2].sum() / h)
         for i in range(2):  # a contact that does not stick lets go of its anchor (re-placed next step)
             if sliding[i] or normal[i] <= 1e-6:
                 self._anchors[i] = None
         self.v = v_next
         self.q = pin.integrate(m, q, h * v_next)
         if self.supported and t >= self.grasp_start - 1e-12:
-            if (normal > 1e-6).all() or t + h >= self.grasp_start + self.release_window - 1e-12:
+            held = bool((normal > 1e-6).all()) and self.mu * float(normal.sum()) >= self.carried_weight
+            off = support_force <= 1e-6 or self._off_support(p_box)
+            if held or off or t + h >= self.grasp_start + self.release_window - 1e-12:
                 self._release()
-        return normal, tangential, slip, sliding, gaps, lost
+        return normal, tangential, slip, sliding, gaps, lost, support_force
 
-    def _outputs(self, normal, tangential, slip, sliding, gaps, lost) -> dict:
+    def _outputs(self, normal, tangential, slip, sliding, gaps, lost, support_force) -> dict:
         tn = np.linalg.norm(tangential, axis=1)
         use = np.where(normal > 0, tn / (self.mu * np.maximum(normal, 1e-300)), 0.0)
         states = []
@@ -494,4 +590,5 @@ class ContactPlant:
             slip_speed=slip,
             states=tuple(states),
             violation=float(depth),
+            support_force=float(support_force),
         )

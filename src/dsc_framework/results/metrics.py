@@ -17,8 +17,11 @@ start the transient is the filter's and the controllers' first reaction).
 * with orientation references: the largest and RMS orientation error per tool
   frame [rad] (the angle of R_ref^T R)
 * with the contact plant (the load a body): the load's largest slip against the
-  contact points [m], the deepest contact violation [m], and when the load was
-  dropped (None: never)
+  contact points [m], the deepest contact violation [m], when the load was
+  dropped (None: never), and its slips (the rule of
+  :data:`~dsc_framework.physics.contact_state.SLIP_DISTANCE`, the one the run's
+  warning uses: a run of ticks in the solver's slip state that moves a tip on
+  the load by more than 1 um)
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from ..physics.contact_state import DROP_TICKS, SLIP_DISTANCE, Slip, drop_tick, slips, tips_on_load
 from .result import SimulationResult
 
 __all__ = [
@@ -42,6 +46,7 @@ __all__ = [
     "max_load_slip",
     "max_contact_violation",
     "load_dropped",
+    "load_slips",
     "SETTLE_TIME",
     "applied_torque",
     "saturation_fraction",
@@ -149,21 +154,34 @@ def max_friction_use(result: SimulationResult, after: float = 0.0) -> float:
 
 
 def slip_ticks(result: SimulationResult, tol: float = 1e-9) -> np.ndarray:
-    """Tick times [s] where a contact's friction use exceeds 1 + tol (the grasp would slip)."""
+    """Tick times [s] at which the grasp slips. With the contact plant (the load
+    a body): the ticks of the load's slips (:func:`load_slips`). Otherwise: where a
+    contact's friction use exceeds 1 + tol (the planned grasp would slip)."""
+    found = load_slips(result)
+    if found is not None:
+        ticks = [np.arange(s.first, s.last + 1) for s in found]
+        return result.t[np.concatenate(ticks)] if ticks else result.t[:0]
     m = result.grasp_active & np.any(result.friction_use > 1.0 + tol, axis=1)
     return result.t[m]
 
 
-def _quat_matrices(quat: np.ndarray) -> np.ndarray:
-    """Rotation matrices (N, 3, 3) of quaternions (N, 4) stored (x, y, z, w)."""
-    x, y, z, w = (quat[:, i] for i in range(4))
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], axis=-1),
-            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], axis=-1),
-            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], axis=-1),
-        ],
-        axis=1,
+def load_slips(result: SimulationResult, distance: float = SLIP_DISTANCE) -> list[Slip] | None:
+    """The load's slips with the contact plant: runs of ticks with a contact in
+    state "slip" after the support's release and before the drop that moved a
+    tip on the load by more than ``distance`` [m]
+    (:func:`~dsc_framework.physics.contact_state.slips`; each a ``Slip(first,
+    last, distance)`` of tick rows). None unless the load is a body held by two
+    recorded tool frames."""
+    sig = result.signals
+    if not {"contact_state", "load_supported", "load_quaternion"} <= set(sig) or result.tip_positions.shape[1] != 2:
+        return None
+    return slips(
+        sig["contact_state"],
+        sig["load_supported"],
+        result.tip_positions,
+        result.load_position,
+        sig["load_quaternion"],
+        distance,
     )
 
 
@@ -183,9 +201,7 @@ def max_load_slip(result: SimulationResult, settle: float = SETTLE_TIME) -> floa
         m &= result.t < dropped
     if not m.any():
         return float("nan")
-    R = _quat_matrices(np.asarray(quat, float)[m])
-    rel = result.tip_positions[m] - result.load_position[m][:, None, :]
-    in_load = np.einsum("nji,nkj->nki", R, rel)  # R^T (tip - centre), per tick and contact
+    in_load = tips_on_load(result.tip_positions[m], result.load_position[m], np.asarray(quat)[m])
     return float(np.max(np.linalg.norm(in_load - in_load[0], axis=-1)))
 
 
@@ -195,21 +211,17 @@ def max_contact_violation(result: SimulationResult) -> float:
     return float(np.max(v)) if v is not None and v.size else float("nan")
 
 
-def load_dropped(result: SimulationResult, ticks: int = 10) -> float | None:
+def load_dropped(result: SimulationResult, ticks: int = DROP_TICKS) -> float | None:
     """The time [s] from which both contacts stayed open or lost for ``ticks``
-    ticks after the support let the load go (None: never dropped, or not a
-    contact-plant run)."""
+    ticks after the support let the load go
+    (:func:`~dsc_framework.physics.contact_state.drop_tick`; None: never
+    dropped, or not a contact-plant run)."""
     states = result.signals.get("contact_state")
     supported = result.signals.get("load_supported")
     if states is None or supported is None:
         return None
-    free = np.all(np.asarray(states) >= 2, axis=1) & ~np.asarray(supported, bool)  # STATES: open = 2, lost = 3
-    run = 0
-    for k, f in enumerate(free.tolist()):
-        run = run + 1 if f else 0
-        if run >= ticks:
-            return float(result.t[k - ticks + 1])
-    return None
+    k = drop_tick(states, supported, ticks)
+    return None if k is None else float(result.t[k])
 
 
 def summary(result: SimulationResult, transient: float = 0.2) -> dict[str, Any]:

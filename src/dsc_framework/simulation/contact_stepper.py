@@ -20,10 +20,13 @@ Recorded per tick (``SimulationResult.signals``): ``load_quaternion`` (x, y, z,
 w), ``load_twist`` (linear, angular; world axes), ``contact_normal`` [N],
 ``contact_tangential`` [N], ``contact_slip_speed`` [m/s], ``contact_state``
 (an index into :data:`~dsc_framework.physics.contact.STATES`),
-``contact_violation`` [m], ``solver_iterations``, ``solver_residual`` and
-``load_supported``; ``load_position`` is the box's centre. Slip and drop are
+``contact_violation`` [m], ``solver_iterations``, ``solver_residual``,
+``load_supported`` (the support still under the box) and ``support_force``
+(its force on the box [N]); ``load_position`` is the box's centre. Slip and drop are
 results, not errors: each is told once, as a :class:`LoadEventWarning` naming
-the time, when the run ends.
+the time, when the run ends, by the rules the metrics use
+(:func:`~dsc_framework.physics.contact_state.slips`,
+:func:`~dsc_framework.physics.contact_state.drop_tick`).
 """
 
 from __future__ import annotations
@@ -39,6 +42,7 @@ import pinocchio as pin
 
 from ..errors import LoadEventWarning
 from ..physics.contact import STATES, ContactPlant, ContactRecord
+from ..physics.contact_state import DROP_TICKS, drop_tick, slips
 from ..physics.impulses import unconverged_error
 from .native import NativeStepper
 from .numerics import fastest_rate
@@ -64,9 +68,6 @@ DEFAULT_CONTACT_STEP = 2e-4
 #: fastest damping rate (:func:`~.numerics.fastest_rate`): the velocity-level step
 #: is explicit in the joint damping (our choice: 2 % off the exact decay per step).
 EULER_BUDGET = 0.2
-#: The load counts as dropped after this many consecutive ticks with both
-#: contacts open or lost once released (our choice: 10 ms at 1 kHz).
-DROP_TICKS = 10
 #: The plant's signals: their widths per tick and their types in the result.
 SIGNALS: dict[str, tuple[int, Any]] = {
     "load_position": (3, float),
@@ -80,6 +81,7 @@ SIGNALS: dict[str, tuple[int, Any]] = {
     "solver_iterations": (1, np.int32),
     "solver_residual": (1, float),
     "load_supported": (1, bool),
+    "support_force": (1, float),
 }
 
 _STATE_INDEX = {s: i for i, s in enumerate(STATES)}
@@ -179,6 +181,7 @@ class ContactStepper(PlantStepper):
         self.stage["load_quaternion"][:] = c.q[c.nq_robot + 3 : c.nq_robot + 7]
         self.stage["contact_state"][:] = _STATE_INDEX["open"]
         self.stage["load_supported"][:] = 1.0
+        self.stage["support_force"][:] = c.resting_force()  # the box at rest on its support until the grasp
         self.W = self._disturbance_table()
         self._told = False
         if self.native is not None and self.grasp_tick is not None:
@@ -262,6 +265,7 @@ class ContactStepper(PlantStepper):
         s["solver_iterations"][row] = out.iterations
         s["solver_residual"][row] = out.residual
         s["load_supported"][row] = out.supported
+        s["support_force"][row] = out.support_force
         # The forces the load applies to the tips (the loop's convention): the
         # opposite of the contacts' forces on the box. Contact 1 pushes the box
         # along -e1 (into its +e1 face), contact 2 along +e1.
@@ -272,18 +276,36 @@ class ContactStepper(PlantStepper):
         rec.friction_use[row] = out.friction_use
 
     def _tell_events(self) -> None:
-        """Warn once of the first slip and of the drop (the recorded rows)."""
+        """Warn once of the load's first slip and of its drop (the recorded rows;
+        the rules of :mod:`~dsc_framework.physics.contact_state`, as the metrics)."""
         s = self.stage
-        released = s["load_supported"][:, 0] == 0.0
-        states = s["contact_state"]
-        slipping = np.flatnonzero(released & (states == _STATE_INDEX["slip"]).any(axis=1))
-        if slipping.size:
-            t = float(self.times[slipping[0]])
-            warnings.warn(LoadEventWarning(f"the load slips at t = {t:.3f} s", t, "slip"), stacklevel=3)
-        free = released & (states >= _STATE_INDEX["open"]).all(axis=1)
-        # the first row that ends DROP_TICKS free ticks in a row
-        run = np.convolve(free.astype(int), np.ones(DROP_TICKS, dtype=int), mode="valid")
-        full = np.flatnonzero(run == DROP_TICKS)
-        if full.size:
-            t_drop = float(self.times[full[0]])
+        states, supported = s["contact_state"], s["load_supported"][:, 0] != 0.0
+        tips = self._grasp_tips()
+        found = [] if tips is None else slips(states, supported, tips, s["load_position"], s["load_quaternion"])
+        if found:
+            first = found[0]
+            t = float(self.times[first.first])
+            ticks = sum(x.last - x.first + 1 for x in found)
+            warnings.warn(
+                LoadEventWarning(
+                    f"the load slips at t = {t:.3f} s ({len(found)} slip(s), {ticks} ticks)",
+                    t,
+                    "slip",
+                ),
+                stacklevel=3,
+            )
+        k = drop_tick(states, supported)
+        if k is not None:
+            t_drop = float(self.times[k])
             warnings.warn(LoadEventWarning(f"the load is dropped at t = {t_drop:.3f} s", t_drop, "drop"), stacklevel=3)
+
+    def _grasp_tips(self) -> np.ndarray | None:
+        """The grasp's two tool frames' recorded positions (N, 2, 3), or None when
+        the run does not record both."""
+        recorded = [int(f) for f in self.tables.tool_frames]
+        names = self.contact.frames
+        try:
+            cols = [recorded.index(self._pm.getFrameId(name)) for name in names]
+        except ValueError:
+            return None
+        return self.records.tips[:, cols]

@@ -10,7 +10,12 @@
 //     problem) on a DelassusOperatorDense, warm-started, with PGS as the fallback
 //     (dsc_framework.physics.impulses.ImpulseSolver);
 //   * drift: a gap phi > 0 enters as phi / h, a penetration and a sticking tip's
-//     tangential offset as baumgarte * error / h, at most correction_speed.
+//     tangential offset as baumgarte * error / h, at most correction_speed;
+//   * the support: until it lets go, four practically frictionless unilateral
+//     point contacts from a fixed plane (the box's bottom face at rest) to the
+//     corners of the bottom face, in the same problem as the tips' contacts; it
+//     lets go when the tips' cones can carry the weight, when the box is off it,
+//     or at the latest release_window after the grasp start.
 // The model choices are the project's (docs/contact.md). Plain C++ on Pinocchio's
 // constraint API; plant_step.cpp binds it to Python.
 #pragma once
@@ -50,6 +55,9 @@ struct ContactConstants {
   std::array<pinocchio::FrameIndex, 2> tip_frames{};
   std::array<Mat3, 2> face_R;       // face frames in the box's frame (z: the outward normal)
   std::vector<Vec2> offsets;        // the patch's points in the face plane [m]
+  std::vector<Vec3> support_points; // the support's points on the box (its bottom face's corners) [m]
+  double support_mu = 1e-3;         // SUPPORT_MU
+  double carried_weight = 0.0;      // the weight across the normal the tips must carry [N]
   Vec3 size = Vec3::Ones();         // the box's extent along its axes [m]
   double mu = 0.5, baumgarte = 0.2, correction_speed = 0.01, step = 1e-4;
   Vec damping;                      // B for the whole system (zeros on the box)
@@ -65,6 +73,7 @@ struct ContactConstants {
 // What one step leaves for the period's record (ContactPlant._substep's return).
 struct StepOutputs {
   Eigen::Vector2d normal = Eigen::Vector2d::Zero(), slip = Eigen::Vector2d::Zero(), gaps = Eigen::Vector2d::Zero();
+  double support_force = 0.0;
   Eigen::Matrix<double, 2, 3> tangential = Eigen::Matrix<double, 2, 3>::Zero();
   std::array<bool, 2> sliding{{false, false}}, lost{{false, false}};
 };
@@ -98,6 +107,12 @@ class ContactStep {
       centres_.back().setFriction(k_.mu);
     }
     for (int i = 0; i < 2; ++i) centre_datas_.emplace_back(centres_[i]);
+    for (const Vec3 &corner : k_.support_points) {
+      support_.emplace_back(model_, 0, pinocchio::SE3::Identity(), k_.box_joint, pinocchio::SE3(Mat3::Identity(), corner));
+      support_.back().setFriction(k_.support_mu);
+    }
+    for (std::size_t j = 0; j < support_.size(); ++j) support_datas_.emplace_back(support_[j]);
+    Js_.setZero(3 * static_cast<int>(support_.size()), nv);
     q_.setZero(model_.nq);
     v_.setZero(nv);
     Minv_.setZero(nv, nv);
@@ -117,13 +132,18 @@ class ContactStep {
   pinocchio::Data &data() { return data_; }
   const ContactConstants &constants() const { return k_; }
 
-  // ContactPlant.reset (the box's pose already in q): at rest on its support,
-  // no anchors, no warm start, fresh solvers.
+  // ContactPlant.reset (the box's pose already in q): at rest on its support
+  // (ContactPlant._place_support: the plane through its bottom face), no
+  // anchors, no warm start, fresh solvers.
   template <typename Q, typename V>
   void reset(const Q &q, const V &v) {
     q_ = q;
     v_ = v;
     supported_ = true;
+    rest_p_ = q_.template segment<3>(k_.nq_robot);
+    rest_R_ = box_rotation();
+    plane_ = rest_p_ - 0.5 * k_.size[2] * rest_R_.col(2);
+    for (auto &sc : support_) sc.joint1_placement.rotation() = rest_R_;
     has_anchor_ = {false, false};
     guess_key_ = -1;
     guess_.resize(0);
@@ -185,20 +205,20 @@ class ContactStep {
     return true;
   }
 
-  // ContactPlant._patch_jacobian: 3 rows (face x, y, normal) per patch point of the active contacts.
+  // ContactPlant._patch_jacobian: 3 rows (face x, y, normal) per patch point of
+  // the active contacts, into J_'s first rows (sized by the caller).
   void patch_jacobian(const std::vector<int> &active, const Mat3 &R_box) {
-    const int nv = model_.nv, P = static_cast<int>(k_.offsets.size());
+    const int P = static_cast<int>(k_.offsets.size());
     active_models_.clear();
     active_datas_.clear();
     for (int i : active) {
       active_models_.push_back(centres_[i]);
       active_datas_.push_back(centre_datas_[i]);
     }
-    Jc_.setZero(3 * static_cast<int>(active.size()), nv);
+    Jc_.setZero(3 * static_cast<int>(active.size()), model_.nv);
     pinocchio::getConstraintsJacobian(model_, data_, active_models_, active_datas_, Jc_);
     Jb_.setZero();
     pinocchio::getJointJacobian(model_, data_, k_.box_joint, pinocchio::WORLD, Jb_);
-    J_.setZero(3 * P * static_cast<int>(active.size()), nv);
     for (std::size_t j = 0; j < active.size(); ++j) {
       const int i = active[j];
       const Vec3 n = R_box * k_.face_R[i].col(2);
@@ -212,6 +232,27 @@ class ContactStep {
         block.row(1) += k_.offsets[p][0] * spin;
       }
     }
+  }
+
+  // ContactPlant._support_errors: place the support's points under the box's
+  // corners and compute them; each corner's gap above the plane into support_gaps_.
+  void support_errors(const Mat3 &R_box, const Vec3 &p_box) {
+    const Vec3 up = rest_R_.col(2);
+    support_gaps_.resize(support_.size());
+    for (std::size_t j = 0; j < support_.size(); ++j) {
+      const Vec3 p = p_box + R_box * k_.support_points[j];
+      const double gap = up.dot(p - plane_);
+      support_[j].joint1_placement.translation() = p - gap * up;  // the corner's foot on the plane
+      support_[j].joint2_placement.rotation() = R_box.transpose() * rest_R_;
+      support_[j].calc(model_, data_, support_datas_[j]);
+      support_gaps_[j] = gap;
+    }
+  }
+
+  // ContactPlant._off_support: the box's centre has left its bottom face's footprint at rest.
+  bool off_support(const Vec3 &p_box) const {
+    const Vec3 d = p_box - rest_p_;
+    return std::abs(d.dot(rest_R_.col(0))) > 0.5 * k_.size[0] || std::abs(d.dot(rest_R_.col(1))) > 0.5 * k_.size[1];
   }
 
   // ImpulseSolver.solve: the first solver warm-started from the last impulses of
@@ -305,20 +346,14 @@ class ContactStep {
   // ContactPlant._substep: one velocity-level step of size h at time t, with tau_ the robot's net torque.
   void substep(double t, SolveStats &stats, StepOutputs &out) {
     const double h = k_.step;
-    const int nvr = k_.nv_robot, nv = model_.nv;
     pinocchio::computeJointJacobians(model_, data_, q_);
     pinocchio::updateFramePlacements(model_, data_);
     pinocchio::computeMinverse(model_, data_, q_);
     Minv_ = data_.Minv;
     Minv_.triangularView<Eigen::StrictlyLower>() = Minv_.transpose().triangularView<Eigen::StrictlyLower>();
-    if (supported_) {
-      Minv_.bottomRows(nv - nvr).setZero();
-      Minv_.rightCols(nv - nvr).setZero();
-    }
     tau_ -= k_.damping.cwiseProduct(v_);  // B v, applied here (eq. 8)
     tau_ -= pinocchio::nonLinearEffects(model_, data_, q_, v_);
     v_free_ = v_ + h * (Minv_ * tau_);
-    if (supported_) v_free_.tail(nv - nvr).setZero();
     const Mat3 R_box = data_.oMi[k_.box_joint].rotation();
     const Vec3 p_box = data_.oMi[k_.box_joint].translation();
     std::array<Vec3, 2> errors;
@@ -332,35 +367,56 @@ class ContactStep {
     out.tangential.setZero();
     out.slip.setZero();
     out.sliding = {false, false};
+    out.support_force = 0.0;
     Vec &v_next = v_free_;
-    if (!active.empty()) {
-      patch_jacobian(active, R_box);
+    if (!active.empty() || supported_) {
+      // Rows: the active contacts' patch points, then (while it holds the box) the support's points.
       const int P = static_cast<int>(k_.offsets.size());
-      const int rows = static_cast<int>(J_.rows());
+      const int S = static_cast<int>(support_.size());
+      const int tip_rows = 3 * P * static_cast<int>(active.size());
+      const int rows = tip_rows + (supported_ ? 3 * S : 0);
+      J_.setZero(rows, model_.nv);
+      g_.resize(rows);
       cone_models_.clear();
       cone_datas_.clear();
-      for (int i : active)
-        for (int p = 0; p < P; ++p) {
-          cone_models_.push_back(centres_[i]);
-          cone_datas_.push_back(centre_datas_[i]);
+      // Drift: a gap closes within the step at the latest; a penetration and the
+      // tangential error from the anchor lose the fraction baumgarte per step,
+      // at most correction_speed (ContactPlant._drift).
+      const double vmax = k_.correction_speed;
+      auto clipped = [vmax](double x) { return std::min(std::max(x, -vmax), vmax); };
+      auto drift = [&](const Vec3 &e) {
+        return Vec3(clipped(k_.baumgarte * e[0] / h), clipped(k_.baumgarte * e[1] / h),
+                    e[2] > 0 ? e[2] / h : clipped(k_.baumgarte * e[2] / h));
+      };
+      if (!active.empty()) {
+        patch_jacobian(active, R_box);
+        for (int i : active)
+          for (int p = 0; p < P; ++p) {
+            cone_models_.push_back(centres_[i]);
+            cone_datas_.push_back(centre_datas_[i]);
+          }
+        for (std::size_t j = 0; j < active.size(); ++j) {
+          const Vec3 corr = drift(errors[active[j]]);
+          for (int p = 0; p < P; ++p) g_.segment<3>(3 * (static_cast<int>(j) * P + p)) = corr;
         }
-      MJt_.noalias() = Minv_ * J_.transpose();
-      g_.resize(rows);
-      for (std::size_t j = 0; j < active.size(); ++j) {
-        const Vec3 &e = errors[active[j]];
-        // Drift: a gap closes within the step at the latest; a penetration and the
-        // tangential error from the anchor lose the fraction baumgarte per step,
-        // at most correction_speed.
-        const double vmax = k_.correction_speed;
-        auto clipped = [vmax](double x) { return std::min(std::max(x, -vmax), vmax); };
-        const Vec3 corr(clipped(k_.baumgarte * e[0] / h), clipped(k_.baumgarte * e[1] / h),
-                        e[2] > 0 ? e[2] / h : clipped(k_.baumgarte * e[2] / h));
-        for (int p = 0; p < P; ++p) g_.segment<3>(3 * (static_cast<int>(j) * P + p)) = corr;
       }
+      if (supported_) {
+        support_errors(R_box, p_box);
+        Js_.setZero();
+        pinocchio::getConstraintsJacobian(model_, data_, support_, support_datas_, Js_);
+        J_.bottomRows(3 * S) = Js_;
+        for (int j = 0; j < S; ++j) {
+          cone_models_.push_back(support_[j]);
+          cone_datas_.push_back(support_datas_[j]);
+          g_.segment<3>(tip_rows + 3 * j) = drift(Vec3(0.0, 0.0, support_gaps_[j]));
+        }
+      }
+      MJt_.noalias() = Minv_ * J_.transpose();
       g_.noalias() += J_ * v_free_;
       G_.noalias() = J_ * MJt_;
-      const int key = active.size() == 2 ? 2 : active[0];
-      solve(t, G_, g_, cone_models_, cone_datas_, key, stats);
+      // The active set's key (ImpulseSolver's (*active, supported)).
+      const int base = active.size() == 2 ? 2 : (active.empty() ? 3 : active[0]);
+      solve(t, G_, g_, cone_models_, cone_datas_, base + (supported_ ? 4 : 0), stats);
       const Vec &lam = guess_;
       v_next.noalias() += MJt_ * lam;
       sigma_.noalias() = J_ * v_next;
@@ -385,6 +441,11 @@ class ContactStep {
         out.slip[i] = speed_max;
         out.sliding[i] = sliding;
       }
+      if (supported_) {  // the support's impulses act on the box (body 2)
+        double nz = 0.0;
+        for (int j = 0; j < S; ++j) nz += lam[tip_rows + 3 * j + 2];
+        out.support_force = nz / h;
+      }
     }
     for (int i = 0; i < 2; ++i)  // a contact that does not stick lets go of its anchor
       if (out.sliding[i] || out.normal[i] <= 1e-6) has_anchor_[i] = false;
@@ -393,8 +454,10 @@ class ContactStep {
     pinocchio::integrate(model_, q_, dq_, qn_);
     q_ = qn_;
     if (supported_ && t >= k_.grasp_start - 1e-12) {
-      if ((out.normal[0] > 1e-6 && out.normal[1] > 1e-6) || t + h >= k_.grasp_start + k_.release_window - 1e-12)
-        release();
+      const bool held = out.normal[0] > 1e-6 && out.normal[1] > 1e-6 &&
+                        k_.mu * (out.normal[0] + out.normal[1]) >= k_.carried_weight;
+      const bool off = out.support_force <= 1e-6 || off_support(p_box);
+      if (held || off || t + h >= k_.grasp_start + k_.release_window - 1e-12) release();
     }
   }
 
@@ -410,10 +473,12 @@ class ContactStep {
   pinocchio::Model model_;
   pinocchio::Data data_;
   ContactConstants k_;
-  Models centres_, active_models_, cone_models_;
-  Datas centre_datas_, active_datas_, cone_datas_;
-  Vec q_, v_, tau_, v_free_, dq_, qn_, g_, sigma_, guess_;
-  Mat Minv_, Jc_, J_, MJt_, G_;
+  Models centres_, active_models_, cone_models_, support_;
+  Datas centre_datas_, active_datas_, cone_datas_, support_datas_;
+  Vec q_, v_, tau_, v_free_, dq_, qn_, g_, sigma_, guess_, support_gaps_;
+  Mat Minv_, Jc_, J_, MJt_, G_, Js_;
+  Vec3 rest_p_ = Vec3::Zero(), plane_ = Vec3::Zero();
+  Mat3 rest_R_ = Mat3::Identity();
   Matrix6x Jw_, Jb_;
   bool supported_ = true;
   std::array<bool, 2> has_anchor_{{false, false}};

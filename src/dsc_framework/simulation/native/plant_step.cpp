@@ -437,6 +437,47 @@ class NativeContactPlant {
   bp::list q() const { return to_list(step_.q().data(), static_cast<int>(step_.q().size())); }
   bp::list v() const { return to_list(step_.v().data(), static_cast<int>(step_.v().size())); }
   bool supported() const { return step_.supported(); }
+
+  // The constants read from the ContactParameters (what the plant steps with), by their names there.
+  bp::dict settings() const {
+    const ContactConstants &c = step_.constants();
+    bp::dict d;
+    d["nq_robot"] = c.nq_robot;
+    d["nv_robot"] = c.nv_robot;
+    d["box_joint"] = static_cast<int>(c.box_joint);
+    d["tip_joints"] = bp::make_tuple(static_cast<int>(c.tip_joints[0]), static_cast<int>(c.tip_joints[1]));
+    d["tip_frames"] = bp::make_tuple(static_cast<int>(c.tip_frames[0]), static_cast<int>(c.tip_frames[1]));
+    bp::list faces, offsets, corners, solvers;
+    for (int i = 0; i < 2; ++i) {
+      const Eigen::Matrix<double, 3, 3, Eigen::RowMajor> R = c.face_R[i];
+      faces.append(to_list(R.data(), 9));
+    }
+    for (const Vec2 &o : c.offsets) offsets.append(to_list(o.data(), 2));
+    for (const Vec3 &x : c.support_points) corners.append(to_list(x.data(), 3));
+    for (int k : c.solvers) solvers.append(k);
+    d["face_rotations"] = faces;
+    d["offsets"] = offsets;
+    d["support_points"] = corners;
+    d["size"] = to_list(c.size.data(), 3);
+    d["damping"] = to_list(c.damping.data(), static_cast<int>(c.damping.size()));
+    d["solvers"] = bp::tuple(solvers);
+    d["mu"] = c.mu;
+    d["support_mu"] = c.support_mu;
+    d["carried_weight"] = c.carried_weight;
+    d["baumgarte"] = c.baumgarte;
+    d["correction_speed"] = c.correction_speed;
+    d["step"] = c.step;
+    d["tolerance"] = c.tolerance;
+    d["max_iterations"] = c.max_iterations;
+    d["max_unconverged"] = c.max_unconverged;
+    d["grasp_start"] = c.grasp_start;
+    d["release_window"] = c.release_window;
+    d["initial_twist"] = c.has_twist ? bp::object(to_list(c.initial_twist.data(), 6)) : bp::object();
+    d["stick_speed"] = c.stick_speed;
+    d["cone_edge"] = c.cone_edge;
+    return d;
+  }
+
   double fail_time() const { return fail_.time; }
   double fail_residual() const { return fail_.residual; }
   int fail_streak() const { return fail_.streak; }
@@ -467,6 +508,7 @@ class NativeContactPlant {
     d["slip_speed"] = to_list(out.slip.data(), 2);
     d["states"] = bp::make_tuple(row.states[0], row.states[1]);
     d["violation"] = row.violation;
+    d["support_force"] = out.support_force;
     d["iterations"] = stats.iterations;
     d["residual"] = stats.residual;
     d["unconverged"] = stats.unconverged;
@@ -500,11 +542,12 @@ class NativeContactPlant {
     rec_fc_.bind(run.attr("contact_forces"), N_ * 6, "contact_forces", true);
     rec_use_.bind(run.attr("friction_use"), N_ * 2, "friction_use", true);
     const bp::object s = run.attr("signals");
-    const char *names[] = {"load_position", "load_quaternion", "load_twist", "contact_normal",
+    const char *names[] = {"load_position",     "load_quaternion", "load_twist",      "contact_normal",
                            "contact_tangential", "contact_slip_speed", "contact_state", "contact_violation",
-                           "solver_iterations", "solver_residual", "load_supported"};
-    const int widths[] = {3, 4, 6, 2, 2, 2, 2, 1, 1, 1, 1};
-    for (int i = 0; i < 11; ++i) sig_[i].bind(s[names[i]], N_ * static_cast<Py_ssize_t>(widths[i]), names[i], true);
+                           "solver_iterations", "solver_residual", "load_supported",  "support_force"};
+    const int widths[] = {3, 4, 6, 2, 2, 2, 2, 1, 1, 1, 1, 1};
+    for (int i = 0; i < kSignals; ++i)
+      sig_[i].bind(s[names[i]], N_ * static_cast<Py_ssize_t>(widths[i]), names[i], true);
   }
 
   void unbind() {
@@ -597,6 +640,7 @@ class NativeContactPlant {
     sig_[8].data[r] = stats.iterations;
     sig_[9].data[r] = stats.residual;
     sig_[10].data[r] = step_.supported() ? 1.0 : 0.0;
+    sig_[11].data[r] = out.support_force;
     const Vec3 e1 = Eigen::Quaterniond(row.quaternion[3], row.quaternion[0], row.quaternion[1], row.quaternion[2])
                         .toRotationMatrix()
                         .col(0);
@@ -627,6 +671,10 @@ class NativeContactPlant {
       c.tip_frames[i] = static_cast<pinocchio::FrameIndex>(f);
     }
     const Vec R = copy_array(p.attr("face_rotations"), 18, "face_rotations");
+    const Vec S = copy_array(p.attr("support_points"), 12, "support_points");
+    for (int j = 0; j < 4; ++j) c.support_points.emplace_back(S.segment<3>(3 * j));
+    c.support_mu = bp::extract<double>(p.attr("support_mu"));
+    c.carried_weight = bp::extract<double>(p.attr("carried_weight"));
     for (int i = 0; i < 2; ++i)
       c.face_R[i] = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(R.data() + 9 * i);
     Buffer off;
@@ -660,7 +708,8 @@ class NativeContactPlant {
   ContactUnconverged fail_{0.0, 0.0, 0};
   int N_ = 0, first_ = 0, steps_ = 1;
   Buffer times_, W_, rec_q_, rec_v_, rec_tips_, rec_fc_, rec_use_, u_;
-  Buffer sig_[11];
+  static constexpr int kSignals = 12;  // ContactStepper's SIGNALS
+  Buffer sig_[kSignals];
   std::vector<pinocchio::FrameIndex> tips_;
   Vec un_;
 };
@@ -721,6 +770,7 @@ BOOST_PYTHON_MODULE(_dsc_native) {
       .add_property("fail_time", &NativeContactPlant::fail_time)
       .add_property("fail_residual", &NativeContactPlant::fail_residual)
       .add_property("fail_streak", &NativeContactPlant::fail_streak)
+      .def("settings", &NativeContactPlant::settings)
       .def("reset", &NativeContactPlant::reset)
       .def("period", &NativeContactPlant::period)
       .def("bind", &NativeContactPlant::bind)

@@ -136,6 +136,52 @@ def test_every_setting_reaches_the_contact_plant(tmp_path: Path, monkeypatch: py
         assert {k: kwargs[k] for k in settings} == settings and kwargs["step"] == 5e-4
 
 
+def test_every_setting_reaches_both_engines(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, native_module: object
+) -> None:
+    """A [contact] table of non-default values, run on the native engine: the
+    compiled plant steps with exactly the Python plant's constants (each read
+    back from it), and those are the table's."""
+    table = (
+        'release_window = 0.02\nsolver = "pgs"\ntolerance = 1e-6\nmax_iterations = 300\nmax_unconverged = 7\n'
+        "patch_radius = 0.002\npatch_points = 4\nbaumgarte = 0.5\ncorrection_speed = 0.02\n"
+    )
+    steppers: list[contact_stepper.ContactStepper] = []
+    made = contact_stepper.ContactStepper.__init__
+
+    def recording(self: contact_stepper.ContactStepper, *args: object, **kwargs: object) -> None:
+        made(self, *args, **kwargs)  # type: ignore[arg-type]
+        steppers.append(self)
+
+    monkeypatch.setattr(contact_stepper.ContactStepper, "__init__", recording)
+    scn = load_scenario(write(tmp_path, CONTACT_RUN.format(duration=0.05, step=5e-4) + "[contact]\n" + table))
+    run(prepare(scn), "dsc", engine="native")
+    (stepper,) = steppers
+    assert stepper.native is not None
+    native, params = stepper.native.settings(), stepper.contact.parameters()
+    expected = {
+        "release_window": 0.02,
+        "solvers": (1, 0),  # PGS first, ADMM the fallback
+        "tolerance": 1e-6,
+        "max_iterations": 300,
+        "max_unconverged": 7,
+        "baumgarte": 0.5,
+        "correction_speed": 0.02,
+        "step": 5e-4,
+    }
+    assert {k: native[k] for k in expected} == expected
+    offsets = np.array(native["offsets"])
+    assert offsets.shape == (4, 2) and np.allclose(np.linalg.norm(offsets, axis=1), 0.002)
+    for name, value in vars(params).items():  # every constant, as the Python plant has it
+        got = native[name]
+        if value is None:
+            assert got is None, name
+        elif isinstance(value, np.ndarray):
+            np.testing.assert_array_equal(np.reshape(got, value.shape), value, err_msg=name)
+        else:
+            assert got == (tuple(value) if isinstance(value, tuple) else value), name
+
+
 @pytest.mark.filterwarnings("ignore::dsc_framework.errors.LoadEventWarning")  # a box released early settles
 def test_release_window_zero_releases_the_load_at_the_grasp_start(tmp_path: Path) -> None:
     # The paper's scenario grasps at 2 s; with the DSC both contacts close

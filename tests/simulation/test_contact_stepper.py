@@ -38,18 +38,21 @@ def held():
 
 @pytest.mark.slow
 def test_a_well_squeezed_load_is_carried_by_the_contacts(held) -> None:
+    """Bounds about 3 times the measured figures (Python engine): the tips'
+    distance within 0.17 um of the box's width, the box's centre within
+    0.35 um of the tips' mid-point, 0.32 um of slip over the 2 s, the deepest
+    violation 92 nm."""
     r, events = held
-    assert r.success and not [e for e in events if e.event == "drop"]
+    assert r.success and events == []  # neither a slip nor a drop
     k = np.flatnonzero(r.grasp_active)[0] + 50
     width = np.linalg.norm(r.tip_positions[k:, 0] - r.tip_positions[k:, 1], axis=1)
-    assert np.all(np.abs(width - 0.25) < 2e-4)  # the box's width, within 0.2 mm
+    assert np.all(np.abs(width - 0.25) < 5e-7)
     centre = r.tip_positions[k:].mean(axis=1)
-    assert np.max(np.linalg.norm(r.load_position[k:] - centre, axis=1)) < 1e-3  # the box moves with the tips
-    # The tips stay put on the box (measured: 0.08 um over the 2 s).
-    assert mt.max_load_slip(r) < 1e-6
+    assert np.max(np.linalg.norm(r.load_position[k:] - centre, axis=1)) < 1e-6  # the box moves with the tips
+    assert mt.max_load_slip(r) < 1e-6  # the tips stay put on the box
     assert (r.signals["contact_state"][k:] == 0).all()  # both stick throughout
-    assert mt.load_dropped(r) is None
-    assert mt.max_contact_violation(r) < 1e-4
+    assert mt.load_dropped(r) is None and mt.load_slips(r) == [] and mt.slip_ticks(r).size == 0
+    assert mt.max_contact_violation(r) < 3e-7
     s = mt.summary(r)
     assert {"max_load_slip_m", "max_contact_violation_m", "load_dropped"} <= set(s)
     assert r.signals["contact_normal"][-1].min() > 0  # both contacts press
@@ -61,13 +64,21 @@ def test_the_load_rests_on_its_support_before_the_grasp(held) -> None:
     before = ~r.grasp_active
     assert np.ptp(r.load_position[before], axis=0).max() == 0.0
     assert r.signals["load_supported"][before].all()
+    np.testing.assert_allclose(r.signals["support_force"][before], 9.81, rtol=1e-12)  # it carries the weight
+    k0 = np.flatnonzero(r.grasp_active)[0]
+    released = k0 + int(np.flatnonzero(~r.signals["load_supported"][k0:])[0])
+    assert (r.signals["support_force"][released + 1 :] == 0.0).all()
 
 
 def test_too_weak_a_squeeze_drops_the_load() -> None:
+    """0.3 of the squeeze: the box slides off (the warnings name the times the
+    metrics give: the first slip, and the drop)."""
     r, events = contact_run(0.3, duration=2.4)
     t_drop = mt.load_dropped(r)
     assert t_drop is not None and 2.0 <= t_drop < 2.4
-    assert any(e.event == "drop" for e in events)
+    (slip,) = [e for e in events if e.event == "slip"]
+    (drop,) = [e for e in events if e.event == "drop"]
+    assert drop.time == t_drop and slip.time == mt.slip_ticks(r)[0]
     k0 = np.flatnonzero(r.grasp_active)[0]
     fall = r.load_position[-1] - r.load_position[k0]
     assert fall[2] < -0.05  # it fell (gravity is -z)
@@ -79,10 +90,12 @@ def test_too_weak_a_squeeze_drops_the_load() -> None:
 def test_the_papers_scenario_holds_the_load_without_creeping(path) -> None:
     """The paper's scenario (DSC, multisine disturbance, 4 s) with 1.5 times the
     squeeze the friction cone needs: the box is carried, the tips neither slip on
-    it nor change their distance (measured: slip 0.09 um on the line, 0.24 um on
-    the arc; the tip distance within 7.4 um of 0.25 m)."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", LoadEventWarning)
+    it nor change their distance (measured on the Python engine: slip 0.35 um on
+    the line, 0.98 um on the arc; the tips' distance within 6.7 and 8.1 um of
+    0.25 m; bounds 3 times those), and no slip is told (the solver's slip
+    state may flick for a tick: 55 nm)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", LoadEventWarning)
         scn = Scenario().with_options(
             reference={"path": path}, load={"safety": 1.5}, simulation={"plant_load": "contact"}
         )
@@ -90,6 +103,8 @@ def test_the_papers_scenario_holds_the_load_without_creeping(path) -> None:
     assert r.success
     k = np.flatnonzero(r.grasp_active)[0] + 50  # from 50 ms after the grasp start
     width = np.linalg.norm(r.tip_positions[k:, 0] - r.tip_positions[k:, 1], axis=1)
-    assert np.all(np.abs(width - 0.25) < 2e-4)
-    assert mt.max_load_slip(r) < 1e-3
-    assert mt.load_dropped(r) is None
+    slip, spread = {"line": (3.5e-7, 6.7e-6), "arc": (9.8e-7, 8.1e-6)}[path]
+    assert np.all(np.abs(width - 0.25) < 3 * spread)
+    assert mt.max_load_slip(r) < 3 * slip
+    assert mt.load_dropped(r) is None and mt.load_slips(r) == []
+    assert not [w for w in caught if isinstance(w.message, LoadEventWarning)]

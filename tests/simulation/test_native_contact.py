@@ -5,9 +5,21 @@
 periods from the same states, in the situations the plant meets: the box on
 its support, held, sliding off, dropped, set spinning, on a robot with
 nq != nv, and a solve that fails; then whole runs through the loop on both
-engines. The solver stops at a tolerance (1e-7), so the twins agree to about
-that, not to round-off: a step whose iteration count differs by one moves the
-impulses by up to the tolerance.
+engines. Every output is compared: the box's pose and twist, each contact's
+normal and friction force, friction use, slip speed and state, the
+violation, the support's force and hold, and the solver's statistics.
+
+The tolerances are tied to the solver's, TOL = 1e-7 (absolute and relative,
+on the contact problem's feasibility and complementarity): velocities to TOL
+[m/s], positions to TOL over a period (1e-10 m), forces to 10 TOL of the
+largest force of the period, friction use to 10 TOL, the residual to TOL.
+Where the problem has one solution the twins run the same iterations on the
+same numbers and agree far better (measured: forces within 1e-7 of the
+largest, velocities within 5e-9 m/s, equal iteration counts on every period);
+the bounds leave room for a step whose iteration count differs by one, which
+moves the impulses by up to the tolerance. While the support and the tips'
+friction both hold the box the problem has many solutions (how they share the
+weight is not fixed by rigid contact); there only what is fixed is compared.
 """
 
 from __future__ import annotations
@@ -31,6 +43,7 @@ from dsc_framework.simulation.python_plant import Plant
 
 PERIOD = 1e-3
 KP, KD = 2000.0, 100.0  # a holding joint PD (our choice, as in tests/physics/test_contact.py)
+TOL = 1e-7  # the solver's tolerance (ContactPlant's default)
 
 
 @pytest.fixture(scope="module")
@@ -60,42 +73,53 @@ def squeeze_torque(robot, grasp, q_hold, q, v, s: float) -> np.ndarray:
     return KP * dq - KD * v + J1.T @ (-N * n) + J2.T @ (N * n)
 
 
-def assert_records_agree(py, nat: dict, tol: float) -> None:
-    """A Python ContactRecord and the native period's numbers agree: positions
-    to ``tol`` [m], velocities to 100 tol, forces to 1e-4 of the largest normal
-    force (the solver's tolerance, relative to the impulses)."""
-    force = 1e-4 * max(1.0, float(np.abs(py.normal).max()))
-    np.testing.assert_allclose(nat["position"], py.position, atol=tol)
-    np.testing.assert_allclose(nat["quaternion"], py.quaternion, atol=tol)
-    np.testing.assert_allclose(nat["twist"], py.twist, atol=100 * tol)
-    np.testing.assert_allclose(nat["normal"], py.normal, atol=force)
-    np.testing.assert_allclose(np.reshape(nat["tangential"], (2, 3)), py.tangential, atol=force)
-    np.testing.assert_allclose(nat["friction_use"], py.friction_use, atol=1e-4)
+def assert_records_agree(py, nat: dict) -> None:
+    """A Python ContactRecord and the native period's numbers agree, every field
+    (the tolerances of the module's docstring)."""
+    force = 10 * TOL * max(1.0, float(np.abs(py.normal).max()), abs(py.support_force))
+    position = TOL * PERIOD
+    np.testing.assert_allclose(nat["position"], py.position, rtol=0, atol=position)
+    np.testing.assert_allclose(nat["quaternion"], py.quaternion, rtol=0, atol=position)
+    np.testing.assert_allclose(nat["twist"], py.twist, rtol=0, atol=TOL)
+    np.testing.assert_allclose(nat["normal"], py.normal, rtol=0, atol=force)
+    tangential = np.reshape(nat["tangential"], (2, 3))
+    np.testing.assert_allclose(tangential, py.tangential, rtol=0, atol=force)
+    np.testing.assert_allclose(np.linalg.norm(tangential, axis=1), py.tangential_norm, rtol=0, atol=force)
+    np.testing.assert_allclose(nat["friction_use"], py.friction_use, rtol=0, atol=10 * TOL)
+    np.testing.assert_allclose(nat["slip_speed"], py.slip_speed, rtol=0, atol=TOL)
     assert tuple(STATES[i] for i in nat["states"]) == py.states
     assert nat["supported"] == py.supported
-    assert nat["violation"] == pytest.approx(py.violation, abs=tol)
+    assert nat["violation"] == pytest.approx(py.violation, abs=position)
+    assert nat["support_force"] == pytest.approx(py.support_force, abs=force)
+    assert nat["residual"] == pytest.approx(py.residual, abs=TOL)
     assert nat["unconverged"] == py.unconverged
 
 
-def twin_periods(native_module, plant: ContactPlant, robot, torque, periods: int, W=None, tol=1e-9, t0=0.0):
+def twin_periods(native_module, plant: ContactPlant, robot, torque, periods: int, W=None, t0=0.0):
     """Step ``plant`` and its native twin ``periods`` periods with ``torque(q, v)``
-    (the Python plant's state); compare after each. Returns the Python records."""
+    (the Python plant's state); compare every output after each, the whole
+    state (q to TOL over a period, v to TOL), and the solvers' iteration counts
+    (equal on at least 95 % of the periods, as one step's count may differ by
+    one). Returns the Python records."""
     native = native_module.NativeContactPlant(plant.model, plant.parameters())
     native.reset(plant.q, plant.v)
     n = plant.steps_per_period(PERIOD)
-    records = []
+    records, iterations = [], []
     for k in range(periods):
         t = t0 + k * PERIOD
         u = torque(plant.q_robot, plant.v_robot)
         table = np.zeros((n, robot.nv)) if W is None else np.array([W(t + j * plant.step) for j in range(n)])
         py = plant.advance(t, PERIOD, u, table)
         nat = native.period(t, n, u, table)
-        assert_records_agree(py, nat, tol)
-        np.testing.assert_allclose(native.q, plant.q, atol=tol)
-        np.testing.assert_allclose(native.v, plant.v, atol=100 * tol)
+        assert_records_agree(py, nat)
+        np.testing.assert_allclose(native.q, plant.q, rtol=0, atol=TOL * PERIOD)
+        np.testing.assert_allclose(native.v, plant.v, rtol=0, atol=TOL)
+        iterations.append((py.iterations, nat["iterations"]))
         records.append(py)
         if py.states == ("lost", "lost") and not py.supported:
             break
+    same = np.mean([a == b for a, b in iterations])
+    assert same >= 0.95, f"the iteration counts differ on {100 * (1 - same):.1f} % of the periods"
     return records
 
 
@@ -107,6 +131,46 @@ def test_held_box_twin(native_module, paper):
     assert recs[-1].states == ("stick", "stick") and not recs[-1].supported
 
 
+@pytest.mark.parametrize(("s", "step", "window"), [(2.0, 1e-4, 0.05), (0.5, PERIOD, 0.0)])
+def test_pgs_first_twin(native_module, paper, s, step, window):
+    """``solver = "pgs"``: PGS tried first, ADMM where it reaches its limit:
+    held with twice the squeeze, and sliding off with half of it."""
+    robot, grasp, q_hold, _ = paper
+    plant = ContactPlant(robot, grasp, step=step, grasp_start=0.0, grasp_q=q_hold, solver="pgs", release_window=window)
+    assert plant.parameters().solvers == (1, 0)
+    plant.reset(q_hold, np.zeros(robot.nv))
+    torque = lambda q, v: squeeze_torque(robot, grasp, q_hold, q, v, s)  # noqa: E731
+    recs = twin_periods(native_module, plant, robot, torque, 150 if s > 1 else 400)
+    if s > 1:  # held, though PGS's own stopping test leaves its patch points sliding (mm/s): "slip"
+        assert not recs[-1].supported and set(recs[-1].states) <= {"stick", "slip"}
+    else:
+        assert recs[-1].states == ("lost", "lost")
+
+
+def test_a_shared_weight_twin(native_module, paper):
+    """Half the squeeze the weight needs, on the support for 40 ms: the support
+    and the tips' friction both hold the box, and rigid contact does not fix
+    how they share its weight (measured: the engines' support forces differ by
+    up to 10 N, each between 5 and 15 N). What is fixed agrees: the box's pose
+    (measured within 7e-8 m; the bound 1e-6 m holds through the slide after),
+    the contacts' hold and the period the support lets go."""
+    robot, grasp, q_hold, _ = paper
+    plant = ContactPlant(robot, grasp, step=2e-4, grasp_start=0.0, grasp_q=q_hold, release_window=0.04)
+    plant.reset(q_hold, np.zeros(robot.nv))
+    native = native_module.NativeContactPlant(plant.model, plant.parameters())
+    native.reset(plant.q, plant.v)
+    n = plant.steps_per_period(PERIOD)
+    for k in range(70):
+        u = squeeze_torque(robot, grasp, q_hold, plant.q_robot, plant.v_robot, 0.5)
+        py, nat = (
+            plant.advance(k * PERIOD, PERIOD, u, np.zeros((n, 4))),
+            native.period(k * PERIOD, n, u, np.zeros((n, 4))),
+        )
+        assert nat["supported"] == py.supported == (k < 39)  # let go in the period that ends at 40 ms
+        np.testing.assert_allclose(nat["position"], py.position, rtol=0, atol=1e-6)
+        assert "open" not in py.states and all(STATES[i] != "open" for i in nat["states"])
+
+
 def test_sliding_box_twin(native_module, paper):
     """Half the squeeze, the box let go at the start: it slides down the faces
     (both contacts on the cone's edge) until it leaves them."""
@@ -114,7 +178,7 @@ def test_sliding_box_twin(native_module, paper):
     plant = ContactPlant(robot, grasp, step=PERIOD, grasp_start=0.0, grasp_q=q_hold, release_window=0.0)
     plant.reset(q_hold, np.zeros(robot.nv))
     torque = lambda q, v: squeeze_torque(robot, grasp, q_hold, q, v, 0.5)  # noqa: E731
-    recs = twin_periods(native_module, plant, robot, torque, 400, tol=1e-7)
+    recs = twin_periods(native_module, plant, robot, torque, 400)
     assert ("slip", "slip") in [r.states for r in recs]
     assert recs[-1].states == ("lost", "lost")  # it fell out within the 0.4 s
 
@@ -125,7 +189,7 @@ def test_support_and_disturbance_twin(native_module, paper):
     plant = ContactPlant(robot, grasp, step=2e-4, grasp_start=0.05, grasp_q=q_hold, release_window=0.02)
     plant.reset(q_hold + 0.01, np.array([0.2, -0.1, 0.3, 0.1]))
     W = lambda t: np.array([np.sin(30 * t), 2.0, -np.cos(20 * t), 0.5])  # noqa: E731
-    recs = twin_periods(native_module, plant, robot, lambda q, v: np.zeros(robot.nv), 100, W=W, tol=1e-8)
+    recs = twin_periods(native_module, plant, robot, lambda q, v: np.zeros(robot.nv), 100, W=W)
     assert recs[0].supported and not recs[-1].supported  # released at the end of the window
     assert recs[-1].position[2] < recs[0].position[2] - 1e-4  # nobody squeezes it: it falls
 
@@ -206,27 +270,72 @@ def loop_run(engine: str, safety: float, duration: float):
     return r, [w.message for w in caught if isinstance(w.message, LoadEventWarning)]
 
 
-@pytest.mark.parametrize(("safety", "duration"), [(1.5, 2.3), (0.8, 2.3)])
-def test_whole_runs_agree_between_engines(native_module, safety, duration):
-    """The paper's scenario with its disturbance on both engines: held (1.5) and slipping (0.8)."""
-    (a, ev_a), (b, ev_b) = loop_run("python", safety, duration), loop_run("native", safety, duration)
+#: Every array a contact-plant run records, beyond the signals.
+RECORDS = ("q", "v", "tip_positions", "load_position", "contact_forces", "friction_use")
+
+
+def largest_force(r) -> float:
+    return max(1.0, float(np.abs(r.signals["contact_normal"]).max()))
+
+
+def test_a_held_run_agrees_between_engines(native_module):
+    """The paper's scenario with its disturbance, 1.5 times the squeeze, to
+    2.3 s: the box is held, the contact problem has one solution at every step
+    after the support lets go, and every recorded array agrees within the
+    tolerances tied to the solver's (measured: q within 2.4e-12 rad, the
+    contact forces within 3.3e-6 N of 37 N, the same iteration counts on every
+    tick, the slip 0.351 um on both)."""
+    (a, ev_a), (b, ev_b) = loop_run("python", 1.5, 2.3), loop_run("native", 1.5, 2.3)
     assert a.meta["engine"] == "python" and b.meta["engine"] == "native"
-    assert np.abs(a.q - b.q).max() < 1e-5
-    assert np.abs(a.load_position - b.load_position).max() < 1e-4  # measured: 1e-5 m while it slides at 0.8
-    np.testing.assert_allclose(b.tip_positions, a.tip_positions, atol=1e-5)
-    assert (
-        np.abs(a.signals["contact_normal"] - b.signals["contact_normal"]).max()
-        < 0.05 * np.abs(a.signals["contact_normal"]).max()
-    )
+    force = 10 * TOL * largest_force(a)
+    bounds = {
+        "q": TOL * PERIOD,
+        "v": TOL,
+        "tip_positions": TOL * PERIOD,
+        "load_position": TOL * PERIOD,
+        "contact_forces": force,  # the recorded forces on the tips, normal and tangential parts
+        "friction_use": 10 * TOL,
+        "load_quaternion": TOL * PERIOD,
+        "load_twist": TOL,
+        "contact_normal": force,
+        "contact_tangential": force,
+        "contact_slip_speed": TOL,
+        "contact_violation": TOL * PERIOD,
+        "solver_residual": TOL,
+        "support_force": force,
+    }
+    for name, bound in bounds.items():
+        x = getattr(a, name) if name in RECORDS else a.signals[name]
+        y = getattr(b, name) if name in RECORDS else b.signals[name]
+        np.testing.assert_allclose(y, x, rtol=0, atol=bound, err_msg=name)
+    for name in ("contact_state", "load_supported", "solver_iterations"):
+        np.testing.assert_array_equal(a.signals[name], b.signals[name], err_msg=name)
+        assert a.signals[name].dtype == b.signals[name].dtype
+    assert set(a.signals) == set(b.signals)
+    assert mt.max_load_slip(b) == pytest.approx(mt.max_load_slip(a), rel=1e-6)
+    assert mt.load_slips(a) == mt.load_slips(b) == [] and mt.load_dropped(a) is mt.load_dropped(b) is None
+    assert ev_a == ev_b == []
+
+
+def test_a_slipping_run_agrees_between_engines(native_module):
+    """0.8 of the squeeze: the box slides on the cones' edges from the grasp
+    on, where the engines' round-off (the solver's tolerance) grows. Measured
+    on this run: q within 3.4e-7 rad, the box within 3.6e-6 m, the contact
+    forces within 0.17 N, the states alike on 99.6 % of the ticks, the slip
+    37.620 and 37.625 mm, 295 slip ticks on both; bounds about 30 times those
+    (the slip 10 times, the count within 2 %)."""
+    (a, ev_a), (b, ev_b) = loop_run("python", 0.8, 2.3), loop_run("native", 0.8, 2.3)
+    for name, bound in (("q", 1e-5), ("tip_positions", 1e-5), ("load_position", 1e-4), ("contact_forces", 5.0)):
+        np.testing.assert_allclose(getattr(b, name), getattr(a, name), rtol=0, atol=bound, err_msg=name)
+    np.testing.assert_allclose(b.signals["load_quaternion"], a.signals["load_quaternion"], rtol=0, atol=5e-4)
+    np.testing.assert_allclose(b.signals["contact_normal"], a.signals["contact_normal"], rtol=0, atol=5.0)
+    np.testing.assert_allclose(b.signals["contact_tangential"], a.signals["contact_tangential"], rtol=0, atol=5.0)
+    np.testing.assert_allclose(b.friction_use, a.friction_use, rtol=0, atol=0.5)
     same_state = (a.signals["contact_state"] == b.signals["contact_state"]).all(axis=1).mean()
     assert same_state > 0.99
-    assert (a.signals["load_supported"] == b.signals["load_supported"]).all()
-    assert mt.max_load_slip(b) == pytest.approx(mt.max_load_slip(a), rel=0.05, abs=1e-6)
-    if mt.load_dropped(a) is None:
-        assert mt.load_dropped(b) is None
-    else:  # the tick the box leaves the tips (measured: 1 ms apart at 0.8)
-        assert mt.load_dropped(b) == pytest.approx(mt.load_dropped(a), abs=2e-3)
-    assert [e.event for e in ev_a] == [e.event for e in ev_b]
+    np.testing.assert_array_equal(a.signals["load_supported"], b.signals["load_supported"])
+    assert mt.max_load_slip(b) == pytest.approx(mt.max_load_slip(a), rel=1.5e-3)
+    assert mt.slip_ticks(b).size == pytest.approx(mt.slip_ticks(a).size, rel=0.02)
+    assert mt.load_dropped(a) is mt.load_dropped(b) is None
+    assert [e.event for e in ev_a] == [e.event for e in ev_b] == ["slip"]
     assert [e.time for e in ev_a] == pytest.approx([e.time for e in ev_b], abs=2e-3)
-    for key in ("contact_state", "solver_iterations", "load_supported"):
-        assert a.signals[key].dtype == b.signals[key].dtype

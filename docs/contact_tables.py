@@ -190,7 +190,7 @@ def _filler(body: str) -> Any:
     """A replacement for a block's match: its markers around ``body``."""
 
     def fill(m: re.Match[str]) -> str:
-        return m.group(1) + body + m.group(2)
+        return m.group(1) + body + "\n" + m.group(2)
 
     return fill
 
@@ -199,7 +199,9 @@ def write_page(record: dict[str, Any], page: Path = PAGE) -> None:
     """Rewrite the page's ``contact.<block>`` blocks from the record."""
     text = page.read_text(encoding="utf-8")
     for name, body in render(record).items():
-        pattern = re.compile(rf"(<!-- gen:contact\.{name}:begin -->\n).*?(\n<!-- gen:contact\.{name}:end -->)", re.S)
+        pattern = re.compile(
+            rf"(<!-- gen:contact\.{name}:begin -->\n)(?:.*?\n)?(<!-- gen:contact\.{name}:end -->)", re.S
+        )
         if not pattern.search(text):
             raise SystemExit(f"{page}: no block gen:contact.{name} (its begin and end markers)")
         text = pattern.sub(_filler(body), text)

@@ -35,8 +35,11 @@ def test_the_dsc_carries_the_box_on_the_contact_plant() -> None:
     assert res.t[k0] == pytest.approx(0.6)
     supported = res.signals["load_supported"]
     assert supported[k0] and not supported[k0 + 50 :].any()  # let go within 50 ms, into the two contacts
-    # Both contacts carry the planned squeeze at the end: m g safety / (2 mu) = 14.7 N, within 10 %.
-    assert res.signals["contact_normal"][-1] == pytest.approx([9.81 * 1.5 / (2 * 0.5)] * 2, rel=0.1)
+    # Both contacts carry the planned squeeze: m g safety / (2 mu) = 14.7 N. The noise moves each
+    # tick's normal force between 9.7 and 17.4 N; its median from 0.1 s after the grasp start is
+    # within 1 % of the plan (measured 14.82 and 14.84 N); the bound is 2 %.
+    median = np.median(res.signals["contact_normal"][k0 + 100 :], axis=0)
+    assert median == pytest.approx([9.81 * 1.5 / (2 * 0.5)] * 2, rel=0.02)
     # Lifted 0.2 m and carried on its reference. Measured: the box within 0.22 mm of it, the
     # tips 0.142 mm over the box (its slip, driven by the noise on the wrist-3 joints, whose axes
     # are the grasp normal), tips 8e-9 m into it. Bounds: about 3 times those.

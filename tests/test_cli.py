@@ -64,7 +64,9 @@ def test_run_from_a_scenario_file(tmp_path: Path) -> None:
     assert main(["run", str(scn), "--out", str(tmp_path / "o"), "--no-html", "--no-figures", "--quiet"]) == 0
     doc = json.loads((tmp_path / "o" / "metrics.json").read_text())
     assert list(doc["controllers"]) == ["smc"]
-    assert doc["scenario"]["controllers"] == {"run": ["smc"], "settings": {"smc": {"phi": 0.05}}}
+    # a paper file's table starts from the paper's gains (stated, never derived), the file's phi on top
+    assert doc["scenario"]["controllers"]["run"] == ["smc"]
+    assert doc["scenario"]["controllers"]["settings"]["smc"] == {"lam": 10.0, "k": 20.0, "phi": 0.05}
 
 
 @pytest.mark.parametrize(

@@ -143,6 +143,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         prepared = prepare(scn)
     for w in caught:
         _warn(str(w.message))
+    _print_derived(prepared, args.quiet)
     engine = _engine(args.engine, args.quiet)
     results = []
     report: dict[str, Any] = {}
@@ -162,7 +163,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         from .results.figures import write_figures
 
         files.record(*write_figures(results, out))
-    doc = {"scenario": scn.to_dict(), "controllers": report}
+    doc = {"scenario": prepared.scenario.to_dict(), "controllers": report}
     files.record(atomic_write_text(out / "metrics.json", json.dumps(doc, indent=2) + "\n"))
     html_note = ""
     if html is not None:
@@ -181,6 +182,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(run_table(report, load=prepared.grasp is not None))
         print(f"wrote {out}/ (runs .npz/.csv, figures .png, metrics.json{html_note})")
     return 0
+
+
+def _print_derived(prepared: Any, quiet: bool) -> None:
+    """The defaults derived from the model for this run (config.defaults), one short block."""
+    if quiet or prepared.derived.empty:
+        return
+    print("derived from the model (docs/defaults.md):")
+    for line in prepared.derived.lines(prepared.scenario.disturbance.kind):
+        print(f"  {line}")
 
 
 def _load_robot(spec: str, free_flyer: bool) -> Any:
@@ -208,6 +218,29 @@ def _load_robot(spec: str, free_flyer: bool) -> Any:
     return RobotModel(robot.model, name=robot.name, source=str(source.path))
 
 
+def _armature(items: Sequence[str] | None, robot: Any) -> Any:
+    """``--armature`` values (``JOINT=VALUE``, or ``VALUE`` for every joint [kg m^2]) applied to ``robot``."""
+    from .errors import InputError
+
+    if not items:
+        return robot
+    table: dict[str, float] = {}
+    for item in items:
+        name, _, text = item.rpartition("=")
+        try:
+            value = float(text)
+        except ValueError:
+            raise InputError(
+                f"--armature takes JOINT=VALUE or VALUE [kg m^2], got {item!r}",
+                key="armature",
+                value=item,
+                valid="JOINT=VALUE or VALUE",
+            ) from None
+        for joint in [name] if name else robot.joint_names:
+            table[joint] = value
+    return robot.with_armature(table)
+
+
 def _cmd_check_model(args: argparse.Namespace) -> int:
     from .verify.checks import conditioning_line, format_report, model_summary, run_identity_checks
 
@@ -220,7 +253,7 @@ def _cmd_check_model(args: argparse.Namespace) -> int:
         report = mj.compare(args.urdf, n_states=args.states, seed=args.seed, free_flyer=args.free_flyer)
         print(report.text())
         return 0 if report.passed else 1
-    robot = _load_robot(args.urdf, args.free_flyer)
+    robot = _armature(args.armature, _load_robot(args.urdf, args.free_flyer))
     print(model_summary(robot))
     print(conditioning_line(robot, n_states=args.states, seed=args.seed))
     results = run_identity_checks(robot, n_states=args.states, seed=args.seed)
@@ -411,6 +444,12 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--states", type=int, default=20, help="random states to check (default 20)")
     c.add_argument("--seed", type=int, default=0, help="random seed")
     c.add_argument("--free-flyer", action="store_true", help="put the robot on a free-flyer root joint")
+    c.add_argument(
+        "--armature",
+        action="append",
+        metavar="JOINT=VALUE",
+        help="a motor's reflected inertia [kg m^2] added to M's diagonal (repeat; VALUE alone: every joint)",
+    )
     c.add_argument(
         "--against",
         choices=["mujoco"],

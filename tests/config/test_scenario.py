@@ -171,7 +171,11 @@ def test_a_second_configuration_of_a_builtin_controller(tmp_path: Path) -> None:
         '[controllers.dsc_fast]\nclass = "dsc"\nc1 = 100.0\nc2 = 100.0\n'
     )
     scn = load_scenario(write(tmp_path, text))
-    assert scn.controllers.spec("dsc_fast") == ("dsc", {"c1": 100.0, "c2": 100.0})
+    # a paper file: the table's class starts from the paper's gains, the file's on top
+    assert scn.controllers.spec("dsc_fast") == (
+        "dsc",
+        {"c1": 100.0, "c2": 100.0, "tau_f": 0.005, "discretization": "euler"},
+    )
     prepared = prepare(scn)
     slow, fast = run(prepared, "dsc"), run(prepared, "dsc_fast")
     assert not np.array_equal(slow.tau, fast.tau)

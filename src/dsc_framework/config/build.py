@@ -49,8 +49,8 @@ class RobotBuild:
     """A scenario's robot.
 
     Attributes:
-        full: every joint of the URDF (or of the composed arms).
-        model: the controlled model (locked joints removed).
+        full: every joint of the URDF (or of the composed arms), with ``[robot] armature``.
+        model: the controlled model (locked joints removed; Pinocchio's reduction keeps the armature).
         urdf_text: URDF whose model is ``model`` (locked joints written as
             fixed) with absolute mesh paths: what a run stores for playback.
         locked: each locked joint's q slice.
@@ -117,6 +117,15 @@ def build_robot(scn: Scenario) -> RobotBuild:
     except ModelError as e:
         raise scenario_error(scn, where, f"robot: {e}") from None
     full = RobotModel(full.model, name=full.name, source=source)
+    if rob.armature:
+        try:
+            full = full.with_armature(rob.armature)
+        except JointNotFound as e:
+            raise scenario_error(scn, ("robot", "armature"), f"armature: {e}", value=e.name, valid=e.valid) from None
+        except InputError as e:
+            raise scenario_error(
+                scn, ("robot", "armature", str(e.key)), f"armature: {e}", value=e.value, valid=e.valid
+            ) from None
     try:
         model, locked = controlled_model(full, rob.joints, rob.locked)
     except JointNotFound as e:

@@ -14,6 +14,8 @@ from ..errors import ConfigError, SettingError
 from . import checks
 from .build import check_components, resolve_relative
 from .sections import (
+    PAPER_CONTROLLER_GAINS,
+    PAPER_DISTURBANCE,
     REFERENCE_SETTINGS,
     SECTIONS,
     ControllersSection,
@@ -67,12 +69,31 @@ def _reference(tbl: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def _controllers(tbl: dict[str, Any]) -> ControllersSection:
+def _controllers(tbl: dict[str, Any], paper: bool) -> ControllersSection:
+    """``[controllers]``; for the paper's reference every built-in controller's
+    table starts from the paper's gains (:data:`PAPER_CONTROLLER_GAINS`), the
+    file's keys on top; otherwise the gains a table leaves out are derived from
+    the model when the scenario is prepared."""
     run = tbl.get("run", ControllersSection.run)
     settings = {k: v for k, v in tbl.items() if k != "run"}
     for name, value in settings.items():
         checks.table(value, ("controllers", name))
+    if paper:
+        merged = {k: dict(v) for k, v in PAPER_CONTROLLER_GAINS.items()}
+        for name, value in settings.items():
+            spec = value.get("class", name)
+            paper_gains = PAPER_CONTROLLER_GAINS.get(spec, {}) if isinstance(spec, str) else {}
+            merged[name] = {**paper_gains, **value}
+        settings = merged
     return ControllersSection(run=run, settings=settings)
+
+
+def _disturbance(tbl: dict[str, Any], paper: bool) -> DisturbanceSection:
+    """``[disturbance]``; for the paper's reference the paper's multi-sine
+    (:data:`PAPER_DISTURBANCE`) unless the file names another kind."""
+    if paper and tbl.get("kind", PAPER_DISTURBANCE["kind"]) == PAPER_DISTURBANCE["kind"]:
+        tbl = {**PAPER_DISTURBANCE, **tbl}
+    return DisturbanceSection.from_dict(tbl)
 
 
 def scenario_from_dict(
@@ -83,7 +104,9 @@ def scenario_from_dict(
 
     A file whose reference is not the paper's (kind "task" or "joint") starts
     from generic defaults instead of the paper robot's: no tool frames, empty
-    ``q_seed`` and ``q_initial``, the load width from the tips."""
+    ``q_seed`` and ``q_initial``, the load width from the tips, and the
+    disturbance's size and the gains it leaves out derived from the model
+    (:mod:`.defaults`); a paper file starts from the paper's (explicit) ones."""
     checks.known_keys(raw, (), list(SECTIONS))
     tables = {name: checks.table(raw.get(name, {}), (name,)) for name in SECTIONS}
     generic = tables["reference"].get("kind", "paper") != "paper"
@@ -96,9 +119,9 @@ def scenario_from_dict(
     sections: dict[str, Any] = {}
     for name, cls in SECTIONS.items():
         if name == "disturbance":
-            sections[name] = DisturbanceSection.from_dict(tables[name])
+            sections[name] = _disturbance(tables[name], not generic)
         elif name == "controllers":
-            sections[name] = _controllers(tables[name])
+            sections[name] = _controllers(tables[name], not generic)
         else:
             given: dict[str, dict[str, Any]] = {"robot": robot, "reference": reference, "load": load}
             kwargs = given.get(name, tables[name])

@@ -25,11 +25,12 @@ from ..references import (
     task_reference,
 )
 from ..simulation.loop import RunReference, tick_times
-from ..simulation.numerics import SubstepsChosen, choose_substeps, velocity_joint_names
+from ..simulation.numerics import FastJointWarning, SubstepsChosen, choose_substeps, velocity_joint_names
 from .budget import check_budget
 from .build import build_robot, scenario_error
 from .checks import KeyPath
 from .contact import UnusedContactWarning
+from .defaults import DerivedDefaults, complete, derive
 from .sections import Scenario
 from .tomlpos import config_error, line_of
 
@@ -47,6 +48,8 @@ class ReferenceLimitWarning(UserWarning):
 class Prepared:
     """What every controller's run of a scenario shares: models, grasp, references, initial state.
 
+    ``scenario`` states every value the runs use: the scenario as given, with
+    what it leaves out derived from the model (``derived``, :mod:`.defaults`).
     ``grasp`` is None when the scenario carries no load; ``torque_limit`` the
     plant's saturation [N m] (None: off); ``warnings`` the reference's limit
     warnings (also issued with :func:`warnings.warn`)."""
@@ -62,6 +65,7 @@ class Prepared:
     locked: dict[str, np.ndarray] = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
     substeps: int = 1
+    derived: DerivedDefaults = field(default_factory=DerivedDefaults)
 
 
 def _two_link_chains(model: RobotModel, frames: tuple[str, ...], q_seed: np.ndarray) -> list[TwoLinkIK] | None:
@@ -282,6 +286,10 @@ def prepare(scn: Scenario) -> Prepared:
         grasp=held,
         tip_rotations=rotations,
     )
+    derived = derive(scn, model, _samples(reference), t)
+    for fast in derived.fast_joints:
+        warnings.warn(FastJointWarning(fast.describe()), stacklevel=2)
+    scn = complete(scn, derived)
     substeps = resolve_substeps(scn, model, reference)
     if substeps != 1:
         check_budget(scn, model, len(frames), substeps=substeps)
@@ -293,7 +301,9 @@ def prepare(scn: Scenario) -> Prepared:
     else:
         q0 = _sized(scn, ref.q_initial, "q_initial", model) if ref.q_initial else seed.copy()
         v0 = np.zeros(model.nv)
-    return Prepared(scn, model, grasp, reference, q0, v0, built.urdf_text, limit, built.locked, tuple(found), substeps)
+    return Prepared(
+        scn, model, grasp, reference, q0, v0, built.urdf_text, limit, built.locked, tuple(found), substeps, derived
+    )
 
 
 def _samples(reference: RunReference, count: int = 20) -> list[np.ndarray]:

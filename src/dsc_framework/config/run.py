@@ -6,6 +6,8 @@ from __future__ import annotations
 from dataclasses import asdict
 from typing import Any
 
+import numpy as np
+
 from ..control import Controller
 from ..errors import SettingError
 from ..model.robot import RobotModel
@@ -35,6 +37,11 @@ def plant_of(prepared: Prepared, plant: PlantSection) -> tuple[RobotModel | None
         except SettingError as e:
             raise config_error(scn.source, e) from None
         model = perturbed_model(prepared.urdf_text, pert, gravity=prepared.model.gravity.tolist())
+        if np.any(prepared.model.armature):  # the URDF text has no armature: the nominal one carries over
+            names = prepared.model.joint_names
+            model = model.with_armature(
+                {n: prepared.model.armature[prepared.model.joint_velocity_slice(n)].tolist() for n in names}
+            )
     grasp = None
     if plant.load_mass_factor != 1.0 or plant.load_mu_factor != 1.0:
         if prepared.grasp is None:
@@ -90,6 +97,8 @@ def run(
     if plant_model is not None and sim.substeps == "auto":  # a perturbed plant may be stiffer
         substeps = max(substeps, resolve_substeps(scn, plant_model, prepared.reference))
     robot_meta: dict[str, Any] = {"urdf": prepared.urdf_text}
+    if np.any(model.armature):
+        robot_meta["armature"] = model.armature.tolist()
     if prepared.locked:
         robot_meta["locked"] = {k: v.tolist() for k, v in prepared.locked.items()}
     meta: dict[str, Any] = {"scenario": scn.to_dict(), "disturbance": disturbance.describe(), "robot": robot_meta}

@@ -26,6 +26,8 @@ from . import checks
 from .contact import ContactSection
 
 __all__ = [
+    "PAPER_CONTROLLER_GAINS",
+    "PAPER_DISTURBANCE",
     "INITIAL_MODES",
     "PATHS",
     "TORQUE_LIMIT_MODES",
@@ -42,6 +44,7 @@ __all__ = [
     "MetricsSection",
     "SECTIONS",
     "Scenario",
+    "paper_controllers",
     "plain",
 ]
 
@@ -63,6 +66,32 @@ ARM_KEYS = ("urdf", "prefix", "xyz", "rpy", "package_dirs")
 REFERENCE_SETTINGS = ("frames", "load", "center", "amplitude", "frequency", "phase", "times", "positions")
 #: [plant] keys of the link and joint factors: the fields of :class:`Perturbation`.
 PLANT_FACTORS = tuple(FACTOR_FIELDS.values())
+
+#: The paper's scenario's gains, stated explicitly so that its numbers never
+#: depend on a default (every other scenario's missing gains are derived from
+#: the model, :mod:`dsc_framework.config.defaults`). dsc: Table 1's c1 = c2 = 50 and
+#: our tau_f; smc: Table 1's lambda and sigma (a sign function), k of docs/paper.md,
+#: C14; ctc: ours (the DSC's error dynamics without its filter); adaptive and
+#: rbf_dsc: ours, measured on the paper's scenario (docs/controllers.md).
+PAPER_CONTROLLER_GAINS: dict[str, dict[str, Any]] = {
+    "dsc": {"c1": 50.0, "c2": 50.0, "tau_f": 0.005, "discretization": "euler"},
+    "smc": {"lam": 10.0, "k": 20.0, "phi": 1e-10},
+    "ctc": {"kp": 2500.0, "kd": 100.0},
+    "adaptive": {"lam": 20.0, "kd": 100.0, "gamma": 5.0},
+    "rbf_dsc": {
+        "gamma": 500.0,
+        "sigma": 0.01,
+        "nodes": 9,
+        "span": 2.0,
+        "width": 4.0,
+        "c1": 50.0,
+        "c2": 50.0,
+        "tau_f": 0.005,
+        "discretization": "euler",
+    },
+}
+#: The paper's disturbance: the multi-sine of Fig. 3 at scale 1 [N m] (docs/paper.md, C16).
+PAPER_DISTURBANCE: dict[str, Any] = {"kind": "multisine", "scale": 1.0}
 
 
 def plain(x: Any) -> Any:
@@ -92,6 +121,8 @@ class RobotSection:
         gravity: gravity vector [m/s^2] (None: Pinocchio's (0, 0, -9.81)).
         arms: compose the robot from these arms, each a table of :data:`ARM_KEYS`.
         package_dirs: extra folders for ``package://`` mesh URIs.
+        armature: joint -> the motor's reflected inertia [kg m^2] (Pinocchio's
+            ``model.armature``, on the controller's model and the plant's alike).
     """
 
     urdf: str = PAPER_ROBOT
@@ -102,6 +133,7 @@ class RobotSection:
     gravity: tuple[float, ...] | None = None
     arms: tuple[dict[str, Any], ...] = ()
     package_dirs: tuple[str, ...] = ()
+    armature: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         k = ("robot",)
@@ -117,6 +149,11 @@ class RobotSection:
                     raise SettingError(
                         (*k, "locked", joint), "needs a number [rad or m]", value=value, valid="a number"
                     )
+        for joint, value in checks.table(self.armature, (*k, "armature")).items():
+            if checks.is_number(value):
+                checks.number(value, (*k, "armature", joint), low=0.0)
+            else:
+                checks.numbers(value, (*k, "armature", joint), low=0.0)
         if self.gravity is not None:
             object.__setattr__(self, "gravity", checks.numbers(self.gravity, (*k, "gravity"), size=3))
         if not isinstance(self.arms, (list, tuple)):
@@ -300,10 +337,14 @@ class SimulationSection:
 @dataclass(frozen=True)
 class DisturbanceSection:
     """``[disturbance]``: ``kind`` (a name of :data:`DISTURBANCES`) and its
-    options (checked against the robot when it is built)."""
+    options (checked against the robot when it is built). A kind's size option
+    left out (multisine ``scale``, step and pulse ``amplitude``, noise ``rms``)
+    is derived from the model per joint when the scenario is prepared
+    (:mod:`dsc_framework.config.defaults`); the paper's scenario states its own
+    (:data:`PAPER_DISTURBANCE`)."""
 
     kind: str = "multisine"
-    options: dict[str, Any] = field(default_factory=lambda: {"scale": 1.0})
+    options: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         checks.choice(self.kind, ("disturbance", "kind"), list(DISTURBANCES), "disturbance kind")
@@ -327,7 +368,10 @@ class ControllersSection:
     "module:Class"; default: NAME itself, a registry name) and the gains.
 
     A name in ``run`` is a registry name or a ``[controllers.NAME]`` table, so
-    ``[controllers.dsc_fast] class = "dsc"`` is a second configuration of the DSC."""
+    ``[controllers.dsc_fast] class = "dsc"`` is a second configuration of the DSC.
+    The gains a built-in controller's table leaves out are derived from the model
+    when the scenario is prepared (:mod:`dsc_framework.config.defaults`); the
+    paper's scenario states its own (:data:`PAPER_CONTROLLER_GAINS`)."""
 
     run: tuple[str, ...] = ("dsc", "smc", "ctc")
     settings: dict[str, dict[str, Any]] = field(default_factory=dict)
@@ -368,6 +412,12 @@ class ControllersSection:
         """(class spec, gains) of a controller name."""
         tbl = dict(self.settings.get(name, {}))
         return str(tbl.pop("class", name)), tbl
+
+
+def paper_controllers(run: tuple[str, ...] = ("dsc", "smc", "ctc")) -> ControllersSection:
+    """The paper scenario's ``[controllers]``: ``run`` with every built-in
+    controller's table of :data:`PAPER_CONTROLLER_GAINS`."""
+    return ControllersSection(run=run, settings={k: dict(v) for k, v in PAPER_CONTROLLER_GAINS.items()})
 
 
 def _factor_table(value: Any, keypath: checks.KeyPath) -> dict[str, float]:
@@ -463,7 +513,10 @@ SECTIONS: dict[str, type] = {
 @dataclass(frozen=True)
 class Scenario:
     """One run's settings, a section per TOML table. Defaults: the paper's
-    scenario (docs/paper.md). ``source`` is the TOML file it came from, if any.
+    scenario (docs/paper.md), its disturbance and gains stated explicitly
+    (:data:`PAPER_DISTURBANCE`, :data:`PAPER_CONTROLLER_GAINS`); pass
+    ``DisturbanceSection()`` and ``ControllersSection()`` to have them derived
+    from the model instead. ``source`` is the TOML file it came from, if any.
 
     Constructing it checks every setting that needs no robot model and no file
     (:class:`SettingError`); :func:`dsc_framework.config.build_robot` and
@@ -473,8 +526,8 @@ class Scenario:
     reference: ReferenceSection = field(default_factory=ReferenceSection)
     load: LoadSection = field(default_factory=LoadSection)
     simulation: SimulationSection = field(default_factory=SimulationSection)
-    disturbance: DisturbanceSection = field(default_factory=DisturbanceSection)
-    controllers: ControllersSection = field(default_factory=ControllersSection)
+    disturbance: DisturbanceSection = field(default_factory=lambda: DisturbanceSection.from_dict(PAPER_DISTURBANCE))
+    controllers: ControllersSection = field(default_factory=lambda: paper_controllers())
     plant: PlantSection = field(default_factory=PlantSection)
     metrics: MetricsSection = field(default_factory=MetricsSection)
     contact: ContactSection = field(default_factory=ContactSection)

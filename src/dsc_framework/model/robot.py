@@ -90,6 +90,14 @@ class _StderrCapture:
         self._tmp.close()
 
 
+def _is_numbers(value: object) -> bool:
+    """A real number, or a non-empty list of them (booleans and strings are not)."""
+    items = value if isinstance(value, (list, tuple, np.ndarray)) else [value]
+    return len(items) > 0 and all(
+        isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, (bool, np.bool_)) for x in items
+    )
+
+
 def _check_structure(root: ET.Element, where: str) -> None:
     """The structural errors Pinocchio's URDF parser reports only on stderr:
     joints naming links that do not exist, duplicate names, missing elements."""
@@ -223,6 +231,40 @@ class RobotModel:
     def copy(self) -> RobotModel:
         """An independent copy (its own ``pin.Data``)."""
         return RobotModel(self.model, name=self.name, source=self.source)
+
+    @property
+    def armature(self) -> np.ndarray:
+        """The motors' reflected inertia per velocity coordinate [kg m^2 or kg]
+        (Pinocchio's ``model.armature``; added to M's diagonal by CRBA, ABA and RNEA)."""
+        return np.array(self.model.armature, dtype=float)
+
+    def with_armature(self, armature: Mapping[str, float | Sequence[float]]) -> RobotModel:
+        """A copy with the given joints' reflected motor inertia (joint name ->
+        [kg m^2], or kg for a prismatic joint; one number per velocity
+        coordinate of a multi-DOF joint), the others' kept. Pinocchio's CRBA,
+        ABA and RNEA read it, so M, the forward and the inverse dynamics and
+        both engines' plant steps include it.
+
+        Raises:
+            JointNotFound: a name that is not a joint of the model.
+            InputError: a value that is not a finite number >= 0 (or the wrong count).
+        """
+        model = pin.Model(self.model)
+        values = np.array(model.armature, dtype=float)
+        for name, value in armature.items():
+            sl = self.joint_velocity_slice(name)
+            arr = np.atleast_1d(np.asarray(value, dtype=float)) if _is_numbers(value) else None
+            if arr is None or arr.size not in (1, sl.stop - sl.start) or not np.all(np.isfinite(arr) & (arr >= 0)):
+                raise InputError(
+                    f"armature of joint {name!r} must be a number >= 0 [kg m^2] "
+                    f"(or {sl.stop - sl.start} of them, one per velocity coordinate), got {value!r}",
+                    key=name,
+                    value=value,
+                    valid="a number >= 0",
+                )
+            values[sl] = arr
+        model.armature = values
+        return RobotModel(model, name=self.name, source=self.source)
 
     # ------------------------------------------------------------ sizes and names
     @property

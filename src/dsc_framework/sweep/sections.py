@@ -71,7 +71,8 @@ def scale_disturbance(base: dict[str, Any], kind: str, scale: float, seed: int) 
 
 
 def read_base(rd: Reader, path: Path, table: Any) -> tuple[Scenario, Prepared]:
-    """The base scenario ("paper" or a scenario file) with the [base] overrides, prepared once."""
+    """The base scenario ("paper" or a scenario file) with the [base] overrides, prepared once
+    (returned with its defaults derived from the model written in, :mod:`dsc_framework.config.defaults`)."""
     rd.table(table, "base", None)
     rd.keys(table, ["scenario", *BASE_KEYS], "base")
     ref = rd.string(table.get("scenario", "paper"), "scenario", "base")
@@ -111,7 +112,9 @@ def read_base(rd: Reader, path: Path, table: Any) -> tuple[Scenario, Prepared]:
     except DSCError as e:
         where = "urdf" if "urdf" in table else ("scenario" if "scenario" in table else None)
         raise rd.fail(f"the base scenario cannot be prepared: {e}", where, "base") from None
-    return base, prepared
+    # The prepared scenario states what the base derives from the model (its disturbance's
+    # size, its gains): every run starts from those values.
+    return prepared.scenario, prepared
 
 
 def read_gains(

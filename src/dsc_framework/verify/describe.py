@@ -68,7 +68,7 @@ def model_summary(robot: RobotModel) -> str:
     """A human-readable description of the model: sizes, joints (type, share
     of q and v, position range (see :func:`position_limits_text`) [rad or m],
     velocity limits [rad/s or m/s], effort limits [N m or N], damping
-    [N m s/rad]), frames, link masses [kg], total mass (moving bodies, and
+    [N m s/rad], armature [kg m^2] where set), frames, link masses [kg], total mass (moving bodies, and
     those welded to the world) and gravity [m/s^2]."""
     model = robot.model
     lines = [f"robot {robot.name!r} (source: {robot.source})"]
@@ -86,6 +86,7 @@ def model_summary(robot: RobotModel) -> str:
             f"velocity limit {_fmt(robot.velocity_limits[iv : iv + nv])}, "
             f"effort limit {_fmt(robot.effort_limits[iv : iv + nv])}, "
             f"damping {_fmt(robot.damping[iv : iv + nv])}"
+            + (f", armature {_fmt(robot.armature[iv : iv + nv])}" if np.any(robot.armature[iv : iv + nv]) else "")
         )
     names = robot.frame_names
     lines.append(f"  frames ({len(names)}): {', '.join(names)}")

@@ -177,6 +177,17 @@ class IKError(DSCError, RuntimeError):
         self.time = time
         super().__init__(message)
 
+    def with_detail(self, detail: str) -> IKError:
+        """The same failure with ``detail`` (e.g. how singular the path was) added to its message and reason."""
+        return IKError(
+            f"{self.message}; {detail}",
+            frame=self.frame,
+            target=self.target,
+            residual=self.residual,
+            reason=f"{self.reason}; {detail}",
+            time=self.time,
+        )
+
     def at_time(self, time: float) -> IKError:
         """The same failure met at reference time ``time`` [s] of a tabulation."""
         return IKError(

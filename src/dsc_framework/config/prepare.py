@@ -17,6 +17,7 @@ from ..references import (
     JointReference,
     PaperReference,
     TaskReference,
+    TaskSample,
     TwoLinkIK,
     joint_space_reference,
     joint_space_tabulate,
@@ -24,6 +25,7 @@ from ..references import (
     tabulate_joint_reference,
     task_reference,
 )
+from ..references.seeds import seed_candidates
 from ..simulation.loop import RunReference, tick_times
 from ..simulation.numerics import FastJointWarning, SubstepsChosen, choose_substeps, velocity_joint_names
 from .budget import check_budget
@@ -34,7 +36,7 @@ from .defaults import DerivedDefaults, complete, derive
 from .sections import Scenario
 from .tomlpos import config_error, line_of
 
-__all__ = ["Prepared", "ReferenceLimitWarning", "prepare"]
+__all__ = ["Prepared", "ReferenceLimitWarning", "SeedReplacedWarning", "prepare"]
 
 #: The paper's load width d1 [m] (Table 1), when a paper scenario leaves it unset.
 PAPER_WIDTH = 0.25
@@ -89,6 +91,83 @@ def _two_link_chains(model: RobotModel, frames: tuple[str, ...], q_seed: np.ndar
     if covered != set(range(1, pm.njoints)):
         return None
     return chains
+
+
+#: The rate [Hz] at which a candidate seed's path is screened before its full tabulation (our choice).
+SCREEN_RATE = 100.0
+
+
+class SeedReplacedWarning(UserWarning):
+    """``q_seed`` failed the inverse kinematics along the path, and another
+    configuration with the same tool placements was used (the message gives it)."""
+
+
+def _tabulate_with_seeds(
+    model: RobotModel,
+    frames: list[str],
+    t: np.ndarray,
+    task: TaskSample,
+    seed: np.ndarray,
+    task_ref: TaskReference,
+    seed_given: bool,
+) -> tuple[JointReference, np.ndarray, TaskSample]:
+    """The joint reference from ``seed``; if its IK fails, from the first of
+    :func:`~dsc_framework.references.seeds.seed_candidates` that succeeds
+    (warned): each is screened on a coarse grid (:data:`SCREEN_RATE`) first.
+    Returns the reference, the seed used and the task sample it follows.
+
+    Raises:
+        IKError: every seed failed: the first failure, with how many others were tried.
+    """
+    try:
+        return tabulate_joint_reference(model, frames, t, task, seed), seed, task
+    except IKError as first:
+        failure = first
+    oriented = tuple(task.oriented) if task.oriented else (False,) * len(frames)
+    # nearby seeds move the tools' start: not with a load, whose grasp is fixed by it
+    candidates = seed_candidates(
+        model, frames, oriented, seed, same_placement_only=task_ref.load is not None, seed_given=seed_given
+    )
+    step = max(1, round(1.0 / (SCREEN_RATE * float(t[1] - t[0])))) if t.size > 1 else 1
+    coarse = t[::step]
+    if coarse[-1] != t[-1]:
+        coarse = np.append(coarse, t[-1])
+    for alt, what in candidates:
+        sample = task
+        if not what.startswith("with the same"):  # the tools start elsewhere: the task's paths from there
+            try:
+                sample = task_ref.sample(t, [model.frame_placement(alt, f) for f in frames])
+                screen = task_ref.sample(coarse, [model.frame_placement(alt, f) for f in frames])
+            except InputError:
+                continue
+        else:
+            screen = task_ref.sample(coarse, [model.frame_placement(seed, f) for f in frames])
+        try:
+            tabulate_joint_reference(model, frames, coarse, screen, alt)
+            joint = tabulate_joint_reference(model, frames, t, sample, alt)
+        except IKError:
+            continue
+        moved = max(float(np.linalg.norm(model.frame_position(alt, f) - model.frame_position(seed, f))) for f in frames)
+        where = f", the tools' start moved by {moved:.3g} m" if moved > 1e-9 else ""
+        warnings.warn(
+            SeedReplacedWarning(
+                f"q_seed failed the inverse kinematics ({failure.reason}"
+                f"{'' if failure.time is None else f', t = {failure.time:.4g} s'}); another "
+                f"configuration, {what}{where}, succeeded and is used: q_seed = "
+                f"[{', '.join(f'{x:.6g}' for x in alt)}] (docs/defaults.md, start configurations)"
+            ),
+            stacklevel=3,
+        )
+        return joint, alt, sample
+    kinds: dict[str, int] = {}
+    for _, what in candidates:
+        kinds[what] = kinds.get(what, 0) + 1
+    tried = ", ".join(f"{n} {w}" for w, n in kinds.items()) or "no other configuration"
+    raise failure.with_detail(
+        f"tried {len(candidates)} other configurations ({tried}; docs/defaults.md), every one failed too: "
+        "give another q_seed or a path away from the singularity (dsc-sim check-reference shows the "
+        "conditioning along a path)"
+    ) from None
 
 
 def _default_seed(model: RobotModel) -> np.ndarray:
@@ -240,7 +319,15 @@ def prepare(scn: Scenario) -> Prepared:
                     raise _reference_error(scn, e, at) from None
             task = task_ref.sample(t, initial)
             chains = _two_link_chains(model, scn.robot.tool_frames, seed) if not any(task.oriented) else None
-            joint = tabulate_joint_reference(model, frames, t, task, seed, chains)
+            if chains:
+                joint = tabulate_joint_reference(model, frames, t, task, seed, chains)
+            else:
+                joint, used, task = _tabulate_with_seeds(
+                    model, frames, t, task, seed, task_ref, seed_given=bool(ref.q_seed)
+                )
+                if used is not seed:
+                    seed = used
+                    scn = scn.with_options(reference={"q_seed": tuple(float(x) for x in used)})
             tips, load_p, load_acc, held = task.p, task.load, task.load_dd, task.grasp
         else:
             jref = joint_space_reference(ref.spec(), model.nv)

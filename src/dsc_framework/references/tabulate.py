@@ -21,6 +21,7 @@ import pinocchio as pin
 
 from ..errors import IKError, InputError
 from ..model.robot import RobotModel
+from .conditioning import path_conditioning
 from .ik import DampedLeastSquaresIK, TwoLinkIK
 from .joint import JointSpaceReference
 from .task import TaskSample
@@ -85,7 +86,7 @@ def tabulate_joint_reference(
         try:
             q = dls.solve(task.p[k], q, rot)
         except IKError as err:
-            raise err.at_time(float(t[k])) from None
+            raise _with_conditioning(err.at_time(float(t[k])), model, frames, oriented, t[:k], Q[:k]) from None
         xd = (
             np.concatenate(
                 [np.concatenate([task.pd[k, i], task.w[k, i]]) if o else task.pd[k, i] for i, o in enumerate(oriented)]
@@ -112,13 +113,14 @@ def tabulate_joint_reference(
         v = Jp @ xd
         resid = float(np.max(np.abs(J @ v - xd))) if xd.size else 0.0
         if resid > 1e-6 * (1.0 + float(np.max(np.abs(xd)))):
-            raise IKError(
+            failure = IKError(
                 f"the reference velocity of frames {list(frames)} cannot be followed (residual {resid:.3g}): "
                 f"the robot is at a singularity of the task "
                 f"(Jacobian rank {np.linalg.matrix_rank(J, 1e-8)} < {J.shape[0]} task rows)",
                 target=task.p[k],
                 residual=resid,
             ).at_time(float(t[k]))
+            raise _with_conditioning(failure, model, frames, oriented, t[: k + 1], np.vstack([Q[:k], q[None]]))
         pin.computeJointJacobiansTimeVariation(pm, data, q, v)
         Jd = np.vstack(
             [
@@ -129,6 +131,15 @@ def tabulate_joint_reference(
         a = Jp @ (xdd - Jd @ v) + (eye - Jp @ J) @ (Jd.T @ (Jp.T @ v))
         Q[k], V[k], A[k] = q, v, a
     return JointReference(t=np.array(t, dtype=float), q=Q, v=V, a=A)
+
+
+def _with_conditioning(
+    err: IKError, model: RobotModel, frames: Sequence[str], oriented: Sequence[bool], t: np.ndarray, Q: np.ndarray
+) -> IKError:
+    """The failure with how singular the path was up to it (:mod:`.conditioning`)."""
+    if len(Q) == 0:
+        return err
+    return err.with_detail("up to there " + path_conditioning(model, frames, oriented, t, Q, count=200).summary())
 
 
 def _tabulate_chains(

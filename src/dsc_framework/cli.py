@@ -1,9 +1,12 @@
 """``dsc-sim``: the command line.
 
 Subcommands:
-  run [FILE.toml]          the paper's scenario (or a scenario file): runs the
+  run [FILE.toml]          the paper's scenario (or a scenario file, or --robot ROBOT:
+                           a zero-config run chosen from the model): runs the
                            controllers, prints a comparison table, writes runs,
                            figures, metrics.json and the playback HTML
+  check-reference FILE     the tool Jacobian's conditioning and the joint-limit
+                           margins along a scenario's reference
   check-model URDF         summary of a URDF and the model identities at random states
                            (--against mujoco: M, bias, gravity, Jacobians against MuJoCo's)
   frames ROBOT             every frame's world position and orientation (--q, --scenario)
@@ -28,7 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from . import __version__
-from .errors import DSCError
+from .errors import DSCError, InputError
 from .fileio import OutputFiles, atomic_write_text, check_folder, check_page
 from .results.report import run_table, saturation_note
 from .simulation.native import ENGINES
@@ -109,9 +112,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .config import Scenario, load_scenario, prepare, run
     from .results import metrics as mt
 
-    scn = load_scenario(args.scenario) if args.scenario else Scenario()
+    zero = zero_config_scenario(args) if args.robot else None
+    if zero is not None:
+        scn = zero.scenario
+    else:
+        if args.frame:
+            raise InputError("--frame names the tool frames of a zero-config run: give it with --robot ROBOT")
+        scn = load_scenario(args.scenario) if args.scenario else Scenario()
     changes: dict[str, dict[str, Any]] = {}
-    if args.controller:
+    if args.controller and zero is None:
         changes["controllers"] = {"run": tuple(c for arg in args.controller for c in arg.split(",") if c)}
     for opt, section in (
         ("path", "reference"),
@@ -121,6 +130,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         ("plant_load", "simulation"),
         ("substeps", "simulation"),
     ):
+        if zero is not None and opt in ("duration", "control_rate"):
+            continue  # the zero-config scenario was built with them
         value = getattr(args, opt)
         if value is not None:
             changes.setdefault(section, {})[opt] = value
@@ -138,12 +149,17 @@ def _cmd_run(args: argparse.Namespace) -> int:
         files.claim(*(out / f"{name}.png" for name in FIGURES))
     if html is not None:
         files.claim(html, option="--html")
+    written = _check_scenario_file(args.write_scenario, files)
+    if zero is not None and not args.quiet:
+        print("\n".join(zero.lines()))
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         prepared = prepare(scn)
     for w in caught:
         _warn(str(w.message))
     _print_derived(prepared, args.quiet)
+    if written is not None:
+        _write_scenario(written, prepared, zero, files, args.quiet)
     engine = _engine(args.engine, args.quiet)
     results = []
     report: dict[str, Any] = {}
@@ -175,13 +191,69 @@ def _cmd_run(args: argparse.Namespace) -> int:
         ref, sim = scn.reference, scn.simulation
         kind = f"path {ref.path}" if ref.kind == "paper" else f"{ref.kind} reference"
         print(
-            f"scenario: {scn.source or 'the paper (built-in)'}; {kind}, initial {ref.initial}, "
+            f"scenario: {scn.source or ('zero-config: ' + zero.robot if zero else 'the paper (built-in)')}; "
+            f"{kind}, initial {ref.initial}, "
             f"{sim.duration:g} s at {sim.control_rate:g} Hz, plant load {sim.plant_load}, "
             f"disturbance {scn.disturbance.as_dict()}"
         )
         print(run_table(report, load=prepared.grasp is not None))
         print(f"wrote {out}/ (runs .npz/.csv, figures .png, metrics.json{html_note})")
     return 0
+
+
+def zero_config_scenario(args: argparse.Namespace) -> Any:
+    """``run --robot ROBOT [--frame FRAME ...]``: the zero-config scenario
+    (:func:`dsc_framework.config.zero_config.zero_config`), with the run's
+    ``--duration``, ``--control-rate`` and ``--controller``."""
+    from .config.zero_config import ZERO_CONFIG_DURATION, zero_config
+    from .errors import InputError
+
+    if args.scenario:
+        raise InputError(
+            f"give a scenario file or --robot, not both (got {args.scenario!r} and --robot {args.robot!r})",
+            key="robot",
+            value=args.robot,
+        )
+    controllers = tuple(c for arg in args.controller or () for c in arg.split(",") if c) or ("dsc", "smc", "ctc")
+    return zero_config(
+        args.robot,
+        tuple(args.frame or ()),
+        duration=args.duration if args.duration is not None else ZERO_CONFIG_DURATION,
+        control_rate=args.control_rate if args.control_rate is not None else 1000.0,
+        controllers=controllers,
+    )
+
+
+def _check_scenario_file(path: str | None, files: OutputFiles) -> Path | None:
+    """``--write-scenario FILE``, checked before anything runs."""
+    from .errors import InputError
+
+    if path is None:
+        return None
+    p = Path(path)
+    if p.suffix != ".toml":
+        raise InputError(f"--write-scenario writes a .toml file, got {path!r}", key="write_scenario", value=path)
+    if not p.parent.is_dir():
+        raise InputError(
+            f"--write-scenario: the folder {str(p.parent)!r} does not exist", key="write_scenario", value=path
+        )
+    files.claim(p, option="--write-scenario")
+    return p
+
+
+def _write_scenario(path: Path, prepared: Any, zero: Any, files: OutputFiles, quiet: bool) -> None:
+    """The prepared scenario (every derived value written in) as an editable TOML file."""
+    from .config.writer import scenario_toml
+
+    header = [
+        "Written by dsc-sim run --write-scenario: every value this run used, the ones derived from",
+        "the model included (docs/defaults.md); `dsc-sim run FILE` runs it again the same.",
+    ]
+    if zero is not None:
+        header += ["", *(line.strip() for line in zero.lines())]
+    files.record(atomic_write_text(path, scenario_toml(prepared.scenario, "\n".join(header))))
+    if not quiet:
+        print(f"wrote the scenario to {path}")
 
 
 def _print_derived(prepared: Any, quiet: bool) -> None:
@@ -307,6 +379,42 @@ def _cmd_frames(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_check_reference(args: argparse.Namespace) -> int:
+    """The conditioning and joint-limit margins along a scenario's reference (no controller is built)."""
+    import numpy as np
+
+    from .config import load_scenario, prepare
+    from .references.conditioning import path_conditioning
+
+    if args.rows < 2:
+        raise InputError(f"--rows must be >= 2, got {args.rows}", key="rows", value=args.rows, valid=">= 2")
+    scn = load_scenario(args.scenario, build=False)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        prepared = prepare(scn)
+    for w in caught:
+        _warn(str(w.message))
+    ref = prepared.reference
+    frames = list(prepared.scenario.robot.tool_frames)
+    oriented = [False] * len(frames)
+    if ref.tip_rotations is not None:
+        oriented = [bool(np.all(np.isfinite(ref.tip_rotations[0, i]))) for i in range(len(frames))]
+    pc = path_conditioning(prepared.model, frames, oriented, ref.t, ref.q, count=args.rows)
+    held = [f"{f} ({'orientation held' if o else 'position'})" for f, o in zip(frames, oriented, strict=True)]
+    print(
+        f"reference of {args.scenario}: {prepared.scenario.reference.kind}, {ref.t.size} ticks, "
+        f"frames {', '.join(held)}; robot {prepared.model.name!r}, {prepared.model.nv} joints"
+    )
+    print("sigma: the smallest singular value of the reach-scaled tool Jacobian (0: singular; docs/defaults.md)")
+    print("margin: the joint nearest a position limit, its distance as a share of its range")
+    print(f"{'t [s]':>8}  {'sigma':>9}  {'margin':>8}  joint")
+    for k in range(pc.t.size):
+        m = f"{100 * pc.margin[k]:7.3g}%" if np.isfinite(pc.margin[k]) else f"{'-':>8}"
+        print(f"{pc.t[k]:8.4g}  {pc.sigma[k]:9.4g}  {m}  {pc.margin_joint[k]}")
+    print(pc.summary())
+    return 0
+
+
 def _cmd_export_html(args: argparse.Namespace) -> int:
     from .results.result import SimulationResult
     from .visualization import export_html
@@ -411,8 +519,22 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
 
-    r = sub.add_parser("run", help="run the paper's scenario or a scenario file")
+    r = sub.add_parser("run", help="run the paper's scenario, a scenario file, or any robot (--robot)")
     r.add_argument("scenario", nargs="?", help="scenario TOML file (default: the paper's scenario)")
+    r.add_argument(
+        "--robot",
+        help="a zero-config run of this robot (URDF file, shipped name or example-robot-data:NAME): "
+        "tool frame, start configuration, a small circle and every setting chosen from the model "
+        "(docs/defaults.md)",
+    )
+    r.add_argument(
+        "--frame", action="append", help="with --robot: a tool frame (repeat for several; default: by the rule)"
+    )
+    r.add_argument(
+        "--write-scenario",
+        metavar="FILE",
+        help="write the scenario as run, every derived value included, to FILE.toml (dsc-sim run FILE repeats it)",
+    )
     r.add_argument("--controller", action="append", help="controller(s) to run: dsc, smc, ctc (repeat or comma list)")
     r.add_argument("--path", choices=["line", "arc"], help="transport path")
     r.add_argument(
@@ -456,6 +578,13 @@ def _parser() -> argparse.ArgumentParser:
         help="compare M, bias forces, gravity and end-link Jacobians with another engine's (needs mujoco)",
     )
     c.set_defaults(func=_cmd_check_model)
+
+    cr = sub.add_parser(
+        "check-reference", help="the tool Jacobian's conditioning and the joint-limit margins along a scenario's path"
+    )
+    cr.add_argument("scenario", help="scenario TOML file (its controllers are not built)")
+    cr.add_argument("--rows", type=int, default=21, help="rows of the table, spread over the run (default 21)")
+    cr.set_defaults(func=_cmd_check_reference)
 
     fr = sub.add_parser("frames", help="every frame's world position and orientation at a configuration")
     fr.add_argument("robot", nargs="?", help="URDF file, shipped robot name, or example-robot-data:NAME")

@@ -131,12 +131,14 @@ def scenario_from_dict(
     return Scenario(**sections, source=source)
 
 
-def load_scenario(path: str | os.PathLike[str]) -> Scenario:
+def load_scenario(path: str | os.PathLike[str], *, build: bool = True) -> Scenario:
     """Read a scenario TOML file; :class:`ConfigError` names the file, line and problem.
 
     Relative URDF paths and package folders are resolved against the file's
     folder. The robot, the controllers and the disturbance are built once, so
-    that bad names, gains and options fail here, before anything runs.
+    that bad names, gains and options fail here, before anything runs; with
+    ``build=False`` they are not (no controller module is imported:
+    ``dsc-sim check-reference``).
     """
     path = Path(path)
     src = str(path)
@@ -147,5 +149,6 @@ def load_scenario(path: str | os.PathLike[str]) -> Scenario:
         scn = scenario_from_dict(raw, src, path.parent)
     except SettingError as e:
         raise config_error(src, e) from None
-    check_components(scn)
+    if build:
+        check_components(scn)
     return scn

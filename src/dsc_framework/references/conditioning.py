@@ -64,7 +64,13 @@ def task_jacobian(
 
 
 def task_conditioning(J: np.ndarray) -> float:
-    """The smallest singular value of a (scaled) task Jacobian (0 when it has more rows than columns)."""
+    """The smallest singular value of a (scaled) task Jacobian, over the rows
+    the joints can move at all (a planar robot's out-of-plane rows are zero and
+    left out); 0 when more rows are left than joints."""
+    norms = np.linalg.norm(J, axis=1)
+    J = J[norms > 1e-12 * max(1.0, float(norms.max(initial=0.0)))]
+    if J.shape[0] == 0:
+        return 0.0
     if J.shape[0] > J.shape[1]:
         return 0.0
     return float(np.linalg.svd(J, compute_uv=False)[-1])
@@ -135,9 +141,9 @@ def path_conditioning(
     count: int | None = None,
 ) -> PathConditioning:
     """:class:`PathConditioning` of configurations ``Q`` (N, nq) at times ``t``
-    (every one, or about ``count`` of them spread over the path, the last included)."""
+    (every one, or ``count`` of them evenly spread over the path, the first and last included)."""
     n = len(Q)
-    idx = list(range(n)) if count is None or n <= count else sorted({*range(0, n, max(1, n // count)), n - 1})
+    idx = list(range(n)) if count is None or n <= count else sorted({round(x) for x in np.linspace(0, n - 1, count)})
     data = model.model.createData()
     reaches = [reach(model, f) for f in frames]
     sig, marg, mj = [], [], []

@@ -25,9 +25,11 @@ of held torque a joint of effective inertia ``M_j = 1 / (M^-1)_jj`` and damping
 on top of ``B_j v``) then gets the velocity change ``a dt r(x)``,
 ``r(x) = (1 - e^-x) / x``, ``x = B_j dt / M_j``, not ``a dt``: every gain, and
 the feed-forward, reaches that joint at the share r. Our choice: a joint with
-``r < FAST_JOINT_RETAINED`` (0.5, ``x > 1.594``) is named before the run, with
+``r < FAST_JOINT_RETAINED`` (0.2, ``x > 4.97``) is named before the run, with
 the three ways out: the motor's reflected inertia (``[robot] armature``, the
-inertia that makes ``r = 0.5``), a control rate that does, or locking it.
+inertia that makes ``r = 0.2``), a control rate that does, or locking it.
+Measured on TIAGo's wrist roll (docs/defaults.md): up to x = 5 its error stays
+at the other joints' level, at x = 10 it is twice theirs, at x = 20 five times.
 """
 
 from __future__ import annotations
@@ -71,7 +73,7 @@ MAX_AUTO_SUBSTEPS = 1000
 SUBSTEPS_EXPLAINED = 20
 #: A joint whose held-torque velocity change is below this share of the commanded
 #: one (``r(x)`` of the module docstring) is too fast for the control rate (our choice).
-FAST_JOINT_RETAINED = 0.5
+FAST_JOINT_RETAINED = 0.2
 
 
 def retained_share(x: float) -> float:
@@ -91,7 +93,7 @@ def _critical_x(share: float) -> float:
     return 0.5 * (lo + hi)
 
 
-#: x = B dt / M at which a joint keeps FAST_JOINT_RETAINED of its commanded velocity change (1.594).
+#: x = B dt / M at which a joint keeps FAST_JOINT_RETAINED of its commanded velocity change (4.97).
 FAST_JOINT_X = _critical_x(FAST_JOINT_RETAINED)
 
 

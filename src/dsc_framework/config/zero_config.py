@@ -6,9 +6,10 @@ r"""Zero-config runs: a scenario chosen from the robot's model alone
 * **Tool frame** (unless given): on the longest kinematic chain (the most
   moving joints from the root, the end effector's own joints left out), the
   last frame whose name says ``tcp``, ``tool``, ``ee``/``effector``,
-  ``gripper`` or ``hand`` (in that order of preference), else the chain's last
-  body. The end effector's joints are the leaf joints whose names say
-  ``finger``, ``gripper``, ``jaw`` or ``hand``.
+  ``gripper`` or ``hand`` (in that order of preference), else the frame on the
+  chain's last joint farthest from it. The end effector's joints are those
+  whose names say ``finger``, ``gripper``, ``jaw`` or ``hand`` and every joint
+  after them (a word every joint's name has does not count).
 * **Joints**: the tool frames' chains are controlled; every other joint (the
   end effector's, a head, wheels, another arm) is locked at its neutral value
   clipped into its limits, and so is a joint too fast for the control rate
@@ -23,13 +24,16 @@ r"""Zero-config runs: a scenario chosen from the robot's model alone
   value (else the best, and the run warns).
 * **Path**: per tool frame, one turn of a circle of radius
   :data:`PATH_RADIUS_FRACTION` (5 %) of its chain's reach, over the whole run
-  with a minimum-jerk profile (at rest at both ends), about the axis the tool
-  moves along least easily at the start (the eigenvector of the largest
-  eigenvalue of the position block of ``(J_s J_s^T)^-1``), so the circle lies
-  in the plane of the two easiest directions; the orientation is held when the
+  with a minimum-jerk profile (at rest at both ends), in the plane of the two
+  translations the joints make most easily at the start (the eigenvectors of
+  the two largest eigenvalues of ``J_p J_p^T``, ``J_p`` the position rows on
+  the joint velocities that keep the orientation where it is held), so a
+  planar arm's circle lies in its plane; the orientation is held when the
   frame's chain has at least six joints, free otherwise.
 * **Simulation**: :data:`ZERO_CONFIG_DURATION` (2 s) at the control rate given
-  (1 kHz), no load, the URDF's torque limits when every controlled joint has one.
+  (1 kHz), no load, the URDF's torque limits when every controlled joint has
+  one and some sampled start holds the robot against gravity within half of
+  them (else none, and it says why).
 * The disturbance's size and every gain are left to :mod:`.defaults`.
 """
 
@@ -43,12 +47,12 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ..errors import IKError, InputError
+from ..errors import IKError, InputError, ModelError
 from ..model.reduce import controlled_model
 from ..model.robot import RobotModel
 from ..references import limit_violations, tabulate_joint_reference, task_reference
-from ..references.conditioning import path_conditioning, reach, task_jacobian
-from ..references.seeds import START_MARGIN, START_SAMPLES, StartChoice, ranked_starts, start_configuration
+from ..references.conditioning import path_conditioning, reach, task_jacobian, task_rank
+from ..references.seeds import GRAVITY_SHARE, START_MARGIN, START_SAMPLES, StartChoice, ranked_starts
 from ..simulation.numerics import FastJoint, fast_joints
 from .build import build_robot
 from .sections import (
@@ -113,14 +117,19 @@ def _children(pm: pin.Model) -> dict[int, list[int]]:
 
 
 def end_effector_joints(model: RobotModel) -> list[str]:
-    """The leaf joints whose names say finger, gripper, jaw or hand (:data:`END_EFFECTOR_WORDS`)."""
+    """The end effector's joints: each joint whose name says finger, gripper,
+    jaw or hand (:data:`END_EFFECTOR_WORDS`), with every joint after it (a
+    finger's chain); a word every joint's name has (a robot's own prefix, as a
+    finger robot's "finger_...") does not count."""
     pm = model.model
-    kids = _children(pm)
-    return [
-        str(pm.names[j])
-        for j in range(1, pm.njoints)
-        if not kids[j] and any(_says(str(pm.names[j]), w) for w in END_EFFECTOR_WORDS)
-    ]
+    names = [str(pm.names[j]) for j in range(1, pm.njoints)]
+    shared = set.intersection(*(set(_words(n)) for n in names)) if names else set()
+    words = [w for w in END_EFFECTOR_WORDS if w not in shared]
+    marked: set[int] = set()
+    for j in range(1, pm.njoints):  # parents come before their children
+        if int(pm.parents[j]) in marked or any(_says(str(pm.names[j]), w) for w in words):
+            marked.add(j)
+    return [str(pm.names[j]) for j in sorted(marked)]
 
 
 def default_tool_frame(model: RobotModel, excluded: Sequence[str] = ()) -> tuple[str, str]:
@@ -144,10 +153,12 @@ def default_tool_frame(model: RobotModel, excluded: Sequence[str] = ()) -> tuple
         if named:
             name = pm.frames[named[-1]].name
             return name, f"the last frame named '{word}' on the longest chain ({depth[deepest]} joints)"
-    name = pm.frames[on_joint[-1]].name if on_joint else str(pm.names[deepest])
-    return (
-        name,
-        f"the last body of the longest chain ({depth[deepest]} joints; no frame named tool/tcp/ee/gripper/hand)",
+    if not on_joint:
+        return str(pm.names[deepest]), f"the last joint of the longest chain ({depth[deepest]} joints)"
+    far = max(reversed(on_joint), key=lambda i: float(np.linalg.norm(pm.frames[i].placement.translation)))
+    return pm.frames[far].name, (
+        f"the frame farthest from the last joint of the longest chain ({depth[deepest]} joints; "
+        "none named tool/tcp/ee/gripper/hand)"
     )
 
 
@@ -198,6 +209,7 @@ class ZeroConfig:
     oriented: tuple[bool, ...]
     torque_limit: str | None
     fast: tuple[FastJoint, ...] = field(default=())
+    limit_note: str = ""
 
     def lines(self) -> list[str]:
         """The choices, one short block (docs/defaults.md has the rules)."""
@@ -205,8 +217,11 @@ class ZeroConfig:
         out = [f"zero-config run of {self.robot} (rules: docs/defaults.md):"]
         for f, why in zip(self.tool_frames, self.frame_rule, strict=True):
             out.append(f"  tool frame   {f} ({why})")
-        locked = ", ".join(f"{j} ({w})" for j, w in self.locked.items()) or "none"
+        locked = ", ".join(f"{j} ({w})" for j, w in self.locked.items() if not w.startswith("kept")) or "none"
+        kept = [j for j, w in self.locked.items() if w.startswith("kept")]
         out.append(f"  joints       {len(self.controlled)} controlled; locked: {locked}")
+        for j in kept:
+            out.append(f"  kept         {j}: {self.locked[j]}")
         for fj in self.fast:
             out.append(f"  fast joint   {fj.describe()}")
         margin = f", limit margin {100 * self.start.margin:.3g} %" if math.isfinite(self.start.margin) else ""
@@ -222,23 +237,48 @@ class ZeroConfig:
                 f"the chain's reach {L:.3g} m) about [{', '.join(f'{x:.3g}' for x in ax)}], min-jerk over "
                 f"{sim.duration:g} s, orientation {'held' if o else 'free (fewer than six joints)'}"
             )
-        limit = "the URDF's torque limits" if self.torque_limit else "no torque limit (the URDF gives none)"
-        out.append(f"  simulation   {sim.duration:g} s at {sim.control_rate:g} Hz, {limit}")
+        out.append(f"  simulation   {sim.duration:g} s at {sim.control_rate:g} Hz, {self.limit_note}")
         return out
 
 
 def _circle(
     model: RobotModel, q: np.ndarray, frame: str, oriented: bool
 ) -> tuple[np.ndarray, np.ndarray, float, float]:
-    """(centre offset [m], axis, radius [m], reach [m]) of a frame's circle at ``q``."""
+    """(centre offset [m], axis, radius [m], reach [m]) of a frame's circle at ``q``:
+    in the plane of the two translations the joints make most easily (with the
+    orientation held where ``oriented``: the joint velocities that leave it
+    unchanged), about the third."""
     L = reach(model, frame)
     J = task_jacobian(model, q, [frame], [oriented], [L])
-    G = np.linalg.pinv(J @ J.T)[:3, :3]  # the cost of a unit tool speed in each direction (scaled)
-    w, V = np.linalg.eigh(0.5 * (G + G.T))
-    axis = V[:, -1] / np.linalg.norm(V[:, -1])
-    easy = V[:, 0] / np.linalg.norm(V[:, 0])
+    Jp = J[:3]
+    if oriented:  # translations at a constant orientation: J_p on the null space of J_rot
+        _, sv, Vt = np.linalg.svd(J[3:])
+        rank = int(np.sum(sv > 1e-10 * max(1.0, float(sv.max(initial=0.0)))))
+        Jp = Jp @ Vt[rank:].T
+    w, V = np.linalg.eigh(Jp @ Jp.T)  # eigenvalues ascending: the last the easiest direction
+    axis = V[:, 0] / np.linalg.norm(V[:, 0])
+    easy = V[:, -1] / np.linalg.norm(V[:, -1])
     radius = PATH_RADIUS_FRACTION * L
-    return np.round(radius * easy, 6), np.round(axis, 4), radius, L
+    return radius * easy, axis, radius, L
+
+
+def _controlled(full: RobotModel, chain: list[str], locked: dict[str, str]) -> tuple[RobotModel, list[str]]:
+    """The model with ``chain`` controlled. Where Pinocchio cannot lock the end
+    effector's joints (a joint named as a link: two frames of one name), they
+    stay controlled, held at their start (``locked`` says so)."""
+    try:
+        return controlled_model(full, chain)[0], chain
+    except ValueError as err:
+        kept = [j for j, why in locked.items() if why == "an end effector's joint"]
+        if not kept:
+            raise ModelError(f"robot {full.name!r}: locking {sorted(locked)} fails in Pinocchio: {err}") from None
+        for j in kept:
+            locked[j] = "kept controlled, held still: locking it fails (a joint named as a link)"
+        chain = [*chain, *kept]
+        try:
+            return controlled_model(full, chain)[0], chain
+        except ValueError as err2:
+            raise ModelError(f"robot {full.name!r}: locking {sorted(locked)} fails in Pinocchio: {err2}") from None
 
 
 def _paths(
@@ -323,20 +363,43 @@ def zero_config(
     for j in full.joint_names:
         if j not in chain:
             locked[j] = "an end effector's joint" if j in effector else "not on the tool's chain"
-    model, _ = controlled_model(full, chain)
+    model, chain = _controlled(full, chain, locked)
     period = 1.0 / control_rate
     rng_configs = [model.neutral(), *(model.random_configuration(np.random.default_rng(i)) for i in range(4))]
     fast = tuple(fast_joints(model, period, rng_configs))
     for fj in fast:
         locked[fj.joint] = "too fast for the control rate"
-    chain = [j for j in chain if j not in locked]
+    chain = [j for j in chain if j not in {fj.joint for fj in fast}]
     if not chain:
         raise InputError(f"robot {robot!r}: no joint of the tool frames' chains is left to control")
-    model, _ = controlled_model(full, chain)
+    model, chain = _controlled(full, chain, locked)
     oriented = tuple(len(_support(model, f)) >= POSE_DOF for f in tool_frames)
+    for f in tool_frames:
+        if task_rank(model, [f], [False]) < 2:
+            raise InputError(
+                f"robot {robot!r}: tool frame {f!r} moves in fewer than two directions (it sits on the axis of "
+                "its chain's last joint), so it cannot follow a circle: name another frame with --frame",
+                key="frame",
+                value=f,
+            )
     ranked = ranked_starts(model, tool_frames, oriented)
-    if not ranked:
-        start_configuration(model, tool_frames, oriented)  # raises, saying why
+    eff = model.effort_limits
+    limit = "urdf" if np.all(np.isfinite(eff) & (eff > 0)) else None
+    limit_note = "the URDF's torque limits" if limit else "no torque limit (the URDF gives none for some joint)"
+    if not ranked:  # no sample holds itself against gravity within half its effort limits
+        ranked = ranked_starts(model, tool_frames, oriented, gravity=False)
+        if limit:
+            limit = None
+            limit_note = (
+                f"no torque limit: no sampled start holds the robot against gravity within "
+                f"{100 * GRAVITY_SHARE:g} % of the URDF's effort limits"
+            )
+    if ranked[0].sigma < 1e-6:
+        raise IKError(
+            f"robot {robot!r}: the tool frames {list(tool_frames)} are singular at every sampled start "
+            f"(the tool Jacobian's smallest singular value is at most {ranked[0].sigma:.2g}): a frame does not "
+            "move with every joint of its chain (it sits on a joint's axis); name another with --frame"
+        )
     chosen = None
     for cand in ranked[:CHECKED_STARTS]:
         q = _round(cand.q, model)
@@ -353,8 +416,6 @@ def zero_config(
     radii = [g[0] for g in geometry]
     reaches = [g[1] for g in geometry]
     axes = [g[2] for g in geometry]
-    eff = model.effort_limits
-    limit = "urdf" if np.all(np.isfinite(eff) & (eff > 0)) else None
     scn = Scenario(
         robot=RobotSection(urdf=robot, tool_frames=tool_frames, joints=tuple(chain)),
         reference=ReferenceSection(
@@ -379,4 +440,5 @@ def zero_config(
         oriented=oriented,
         torque_limit=limit,
         fast=fast,
+        limit_note=limit_note,
     )

@@ -7,7 +7,9 @@ its chain's reach L (:func:`~.ik.dls.chain_reach`), ``J_s = [J_pos / L; J_rot]``
 so that its smallest singular value ``sigma`` is a pure number: a joint speed
 of 1 rad/s moves the tool by at least ``sigma L`` m/s (or turns it by
 ``sigma`` rad/s) in every task direction. sigma = 0 is a singularity; an arm
-stretched out or folded onto itself has sigma near 0, a well-bent one about 0.1-0.5.
+stretched out or folded onto itself has sigma near 0, a well-bent one about
+0.1-0.5. "Smallest" counts the task's directions away from singularities
+(:func:`task_rank`): a planar arm's out-of-plane rows are left out.
 
 The limit margin of a configuration is, over the joints with finite position
 limits, the smallest distance to a limit as a share of the joint's range
@@ -26,7 +28,15 @@ import pinocchio as pin
 from ..model.robot import RobotModel
 from .ik.dls import chain_reach
 
-__all__ = ["PathConditioning", "limit_margins", "path_conditioning", "reach", "task_conditioning", "task_jacobian"]
+__all__ = [
+    "PathConditioning",
+    "limit_margins",
+    "path_conditioning",
+    "reach",
+    "task_conditioning",
+    "task_jacobian",
+    "task_rank",
+]
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 #: Position ranges wider than this [rad or m] are unbounded (URDFs write 1e16 and the like).
@@ -63,17 +73,30 @@ def task_jacobian(
     return np.vstack(rows)
 
 
-def task_conditioning(J: np.ndarray) -> float:
-    """The smallest singular value of a (scaled) task Jacobian, over the rows
-    the joints can move at all (a planar robot's out-of-plane rows are zero and
-    left out); 0 when more rows are left than joints."""
-    norms = np.linalg.norm(J, axis=1)
-    J = J[norms > 1e-12 * max(1.0, float(norms.max(initial=0.0)))]
-    if J.shape[0] == 0:
+def task_rank(model: RobotModel, frames: Sequence[str], oriented: Sequence[bool], samples: int = 8) -> int:
+    """The task Jacobian's rank away from singularities: the largest numerical
+    rank over ``samples`` seeded random configurations (a planar arm's
+    out-of-plane rows never count)."""
+    rng = np.random.default_rng(0)
+    data = model.model.createData()
+    reaches = [reach(model, f) for f in frames]
+    best = 0
+    for _ in range(samples):
+        J = task_jacobian(model, model.random_configuration(rng), frames, oriented, reaches, data)
+        sv = np.linalg.svd(J, compute_uv=False)
+        best = max(best, int(np.sum(sv > 1e-9 * max(1.0, float(sv[0]) if sv.size else 1.0))))
+    return best
+
+
+def task_conditioning(J: np.ndarray, rank: int | None = None) -> float:
+    """The ``rank``-th largest singular value of a (scaled) task Jacobian (its
+    smallest when ``rank`` is None): with the task's rank away from
+    singularities (:func:`task_rank`), 0 where the task loses a direction."""
+    sv = np.linalg.svd(J, compute_uv=False)
+    k = min(J.shape) if rank is None else rank
+    if k <= 0:
         return 0.0
-    if J.shape[0] > J.shape[1]:
-        return 0.0
-    return float(np.linalg.svd(J, compute_uv=False)[-1])
+    return float(sv[k - 1]) if k <= sv.size else 0.0
 
 
 def limit_margins(model: RobotModel, q: np.ndarray) -> dict[str, float]:
@@ -146,9 +169,10 @@ def path_conditioning(
     idx = list(range(n)) if count is None or n <= count else sorted({round(x) for x in np.linspace(0, n - 1, count)})
     data = model.model.createData()
     reaches = [reach(model, f) for f in frames]
+    rank = task_rank(model, frames, oriented)
     sig, marg, mj = [], [], []
     for k in idx:
-        sig.append(task_conditioning(task_jacobian(model, Q[k], frames, oriented, reaches, data)))
+        sig.append(task_conditioning(task_jacobian(model, Q[k], frames, oriented, reaches, data), rank))
         margins = limit_margins(model, Q[k])
         if margins:
             joint = min(margins, key=margins.__getitem__)

@@ -32,7 +32,7 @@ import pinocchio as pin
 
 from ..errors import IKError
 from ..model.robot import RobotModel
-from .conditioning import UNBOUNDED, limit_margins, reach, task_conditioning, task_jacobian
+from .conditioning import UNBOUNDED, limit_margins, reach, task_conditioning, task_jacobian, task_rank
 from .ik import DampedLeastSquaresIK
 
 __all__ = [
@@ -139,16 +139,20 @@ def ranked_starts(
     samples: int = START_SAMPLES,
     margin: float = START_MARGIN,
     seed: int = 0,
+    gravity: bool = True,
 ) -> list[StartChoice]:
-    """The candidates of :func:`start_configuration`, best first (ties keep the sampling order)."""
+    """The candidates of :func:`start_configuration`, best first (ties keep the
+    sampling order); ``gravity=False``: without leaving out those that need
+    more than half an effort limit against gravity."""
     cands = [_clipped_neutral(model, margin), *sample_configurations(model, samples, margin, seed)]
     data = model.model.createData()
     reaches = [reach(model, f) for f in frames]
+    rank = task_rank(model, frames, oriented)
     scored = []
     for i, q in enumerate(cands):
-        if not _gravity_ok(model, q):
+        if gravity and not _gravity_ok(model, q):
             continue
-        sigma = task_conditioning(task_jacobian(model, q, frames, oriented, reaches, data))
+        sigma = task_conditioning(task_jacobian(model, q, frames, oriented, reaches, data), rank)
         margins = limit_margins(model, q)
         scored.append((-sigma, i, q, min(margins.values()) if margins else math.inf))
     scored.sort(key=lambda s: (s[0], s[1]))
@@ -198,6 +202,7 @@ def alternative_seeds(
     rotations = np.array([data.oMf[f].rotation for f in fids])
     dls = DampedLeastSquaresIK(model, frames, tol=1e-10, max_iter=200, orientations=oriented)
     reaches = [reach(model, f) for f in frames]
+    rank = task_rank(model, frames, oriented)
     found: list[tuple[float, np.ndarray]] = []
     for q0 in sample_configurations(model, count, START_MARGIN, seed):
         try:
@@ -210,7 +215,7 @@ def alternative_seeds(
             continue
         if any(np.max(np.abs(model.difference(q, other))) < 1e-3 for _, other in found):
             continue
-        sigma = task_conditioning(task_jacobian(model, q, frames, oriented, reaches, data))
+        sigma = task_conditioning(task_jacobian(model, q, frames, oriented, reaches, data), rank)
         found.append((sigma, q))
     found.sort(key=lambda s: -s[0])
     return [q for _, q in found]
@@ -243,11 +248,12 @@ def nearby_seeds(
     rng = np.random.default_rng(seed)
     data = model.model.createData()
     reaches = [reach(model, f) for f in frames]
+    rank = task_rank(model, frames, oriented)
     found = []
     for _ in range(count):
         dv = rng.uniform(-spread, spread, model.nv)
         q = _clip_inside(model, model.integrate(q_seed, dv), START_MARGIN)
-        found.append((task_conditioning(task_jacobian(model, q, frames, oriented, reaches, data)), q))
+        found.append((task_conditioning(task_jacobian(model, q, frames, oriented, reaches, data), rank), q))
     found.sort(key=lambda s: -s[0])
     return [q for _, q in found]
 

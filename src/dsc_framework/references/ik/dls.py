@@ -55,6 +55,12 @@ def _why_unreached(model: RobotModel, frames: Sequence[str], targets: np.ndarray
     return None
 
 
+#: An error [m or rad] below which a solve that stalls short of ``tol`` is accepted
+#: (our choice: floating-point rounding of the forward kinematics can keep a
+#: well-conditioned solve a few 1e-12 above it; 1e-10 m is far below any physical meaning).
+STALLED_TOL = 1e-10
+
+
 class DampedLeastSquaresIK:
     r"""Inverse kinematics for any model: damped least squares on the stacked
     errors of several frames (positions, and orientations where asked),
@@ -66,7 +72,8 @@ class DampedLeastSquaresIK:
         model: the robot.
         frames: tool frames whose positions are targeted.
         damping: lambda [m] (our choice: 1e-6 near the solution makes it Gauss-Newton).
-        tol: position [m] and orientation [rad] tolerance.
+        tol: position [m] and orientation [rad] tolerance (a solve that stalls
+            below :data:`STALLED_TOL` is accepted too).
         max_iter: iteration limit.
         orientations: per frame, whether its orientation is targeted too (default: none).
     """
@@ -122,6 +129,7 @@ class DampedLeastSquaresIK:
             raise InputError("orientation targets are needed for the frames whose orientation is tracked")
         lam2 = self.damping**2
         err_norm = math.inf
+        best = (math.inf, q)
         for _ in range(self.max_iter):
             pin.computeJointJacobians(pm, data, q)
             pin.updateFramePlacements(pm, data)
@@ -129,12 +137,16 @@ class DampedLeastSquaresIK:
             err_norm = float(np.max(np.abs(e)))
             if err_norm < self.tol:
                 return q
+            if err_norm < best[0]:
+                best = (err_norm, q)
             J = self.jacobian()
             dv = J.T @ np.linalg.solve(J @ J.T + lam2 * np.eye(J.shape[0]), e)
             step = float(np.max(np.abs(dv)))
             if step > 0.5:  # our choice: limit each step for robustness far from the solution
                 dv *= 0.5 / step
             q = pin.integrate(pm, q, dv)
+        if best[0] < STALLED_TOL:  # rounding, not the robot, kept it from tol
+            return best[1]
         unreached = _why_unreached(self.model, self.frames, targets)
         why = (
             unreached[1]

@@ -135,3 +135,33 @@ def test_inverse_dynamics_twin(native_module, robot_name: str, held: bool, reque
         expected = robot.inverse_dynamics_unchecked(q, v, a, items)
         got = native_module.twin_inverse_dynamics(robot.model, params, q, v, a, hat if held else np.zeros(0))
         assert close(got, expected)
+
+
+@pytest.mark.parametrize("load", ["none", "actual"])
+def test_rk4_step_twin_with_armature(native_module, spatial_arm: RobotModel, load: str) -> None:
+    # Pinocchio's ABA reads model.armature on both sides: the steps agree, and differ from the step without it.
+    robot = spatial_arm.with_armature({name: 0.05 * (i + 1) for i, name in enumerate(spatial_arm.joint_names)})
+    assert np.all(robot.armature > 0)
+    grasp = None if load == "none" else FrictionGrasp(ROBOTS["spatial_arm"], mass=0.2, mu=0.8)
+    plant = Plant(robot, grasp, load="actual")
+    bare = PythonStepper(Plant(spatial_arm, grasp, load="actual"))
+    stepper = PythonStepper(plant)
+    rng = np.random.default_rng(15)
+    compared = 0
+    for _ in range(STATES):
+        q, v, u = _state(robot, rng)
+        W = rng.uniform(-0.5, 0.5, (3, robot.nv))
+        ref = rng.normal(size=(2, 3))
+        held = grasp is not None
+        plant.reset()
+        code, _, q_n, v_n, _ = native_module.twin_rk4_step(robot.model, plant.parameters, q, v, u, W, 1e-3, held, ref)
+        try:
+            q_p, v_p, _ = stepper.rk4_step(q, v, u, W, 1e-3, held, None)
+            _, v_b, _ = bare.rk4_step(q, v, u, W, 1e-3, held, None)
+        except GraspUnbounded:
+            continue
+        assert code == StepCode.OK
+        assert close(q_n, q_p) and close(v_n, v_p)
+        assert np.abs(np.asarray(v_p) - np.asarray(v_b)).max() > 1e-6  # the armature changed the step
+        compared += 1
+    assert compared >= STATES // 2

@@ -315,7 +315,11 @@ def write_page(record: dict[str, Any], page: Path = PAGE) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--engine", default="auto", choices=["auto", "native", "python"])
+    parser.add_argument("--render", action="store_true", help="only rewrite the page's tables from the record")
     args = parser.parse_args(argv)
+    if args.render:
+        write_page(json.loads(RECORD.read_text(encoding="utf-8")))
+        return 0
     from dsc_framework.simulation.native import resolve_engine
 
     with contextlib.redirect_stdout(io.StringIO()):
@@ -324,8 +328,8 @@ def main(argv: list[str] | None = None) -> int:
     record = measure(engine)
     record["meta"]["total_s"] = time.perf_counter() - t0
     RECORD.parent.mkdir(parents=True, exist_ok=True)
-    RECORD.write_text(json.dumps(record, indent=1, sort_keys=True) + "\n", encoding="utf-8")
-    write_page(record)
+    RECORD.write_text(json.dumps(record, indent=1) + "\n", encoding="utf-8")  # the cases in their order
+    write_page(json.loads(RECORD.read_text(encoding="utf-8")))  # the page from the record as stored
     print(f"wrote {RECORD.relative_to(ROOT)} and {PAGE.relative_to(ROOT)} ({record['meta']['total_s']:.0f} s)")
     return 0
 

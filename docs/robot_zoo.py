@@ -227,7 +227,7 @@ def main(argv: list[str] | None = None) -> int:
     if not args.no_write and not args.robots:
         RECORD.parent.mkdir(parents=True, exist_ok=True)
         RECORD.write_text(json.dumps(record, indent=1, sort_keys=True) + "\n", encoding="utf-8")
-        write_page(record)
+        write_page(json.loads(RECORD.read_text(encoding="utf-8")))  # the page from the record as stored
         print(f"wrote {RECORD.relative_to(ROOT)} and {PAGE.relative_to(ROOT)}")
     broken = [r["robot"] for r in record["figures"]["rows"] if r["breaks"]]
     print(

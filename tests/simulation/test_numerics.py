@@ -58,3 +58,19 @@ def test_xarm7_gets_more_than_one_step() -> None:
     qs = [model.random_configuration(rng) for _ in range(5)]
     choice = choose_substeps(model, 1e-3, qs)
     assert choice.substeps > 1
+
+
+def test_a_fast_joints_ways_out_each_bring_it_to_the_threshold() -> None:
+    from dsc_framework.simulation.numerics import FAST_JOINT_RETAINED, FastJoint, retained_share
+
+    fast = FastJoint("wrist", inertia=4e-6, damping=1.0, period=1e-3)
+    assert fast.retained == pytest.approx(retained_share(1e-3 / 4e-6)) and fast.retained < 0.01
+    # the armature it names makes r = FAST_JOINT_RETAINED at this rate
+    armed = FastJoint("wrist", inertia=4e-6 + fast.armature_needed, damping=1.0, period=1e-3)
+    assert armed.retained == pytest.approx(FAST_JOINT_RETAINED, rel=1e-9)
+    # and so does the control rate it names, without armature
+    faster = FastJoint("wrist", inertia=4e-6, damping=1.0, period=1.0 / fast.rate_needed)
+    assert faster.retained == pytest.approx(FAST_JOINT_RETAINED, rel=1e-9)
+    assert retained_share(0.0) == 1.0 and retained_share(1.0) == pytest.approx(1 - np.exp(-1.0))
+    text = fast.describe()
+    assert "kg m^2" in text and "N m s/rad" in text and "51000 Hz" in text

@@ -110,12 +110,14 @@ class FastJoint:
         inertia: its smallest effective inertia ``1 / (M^-1)_jj`` over the configurations [kg m^2 or kg].
         damping: its viscous damping B [N m s/rad or N s/m].
         period: the control period [s].
+        prismatic: a prismatic joint (the units are kg and N s/m).
     """
 
     joint: str
     inertia: float
     damping: float
     period: float
+    prismatic: bool = False
 
     @property
     def time_constant(self) -> float:
@@ -135,17 +137,19 @@ class FastJoint:
     @property
     def rate_needed(self) -> float:
         """The control rate [Hz] at which the joint keeps FAST_JOINT_RETAINED."""
-        return FAST_JOINT_X / self.time_constant
+        return 1.0 / (FAST_JOINT_X * self.time_constant)  # dt / (M / B) <= FAST_JOINT_X
 
     def describe(self) -> str:
         """One line: what is wrong, and the three ways out."""
         return (
             f"joint {self.joint!r} is too fast for the control rate: its effective inertia {self.inertia:.3g} "
-            f"against its damping {self.damping:.3g} settles in M/B = {self.time_constant * 1e6:.3g} us, "
+            f"{'kg' if self.prismatic else 'kg m^2'} against its damping {self.damping:.3g} "
+            f"{'N s/m' if self.prismatic else 'N m s/rad'} settles in M/B = {self.time_constant * 1e6:.3g} us, "
             f"{self.period / self.time_constant:.3g} times shorter than the control period {self.period * 1e3:.3g} ms, "
             f"so the controllers' commands reach it at {100 * self.retained:.2g} % strength and it lags its "
             f"reference; give it its motor's reflected inertia ([robot] armature = {{ {self.joint} = "
-            f"{_up(self.armature_needed)} }} or more), a control rate of at least {_up(self.rate_needed):g} Hz, "
+            f"{_up(self.armature_needed)} }} {'kg' if self.prismatic else 'kg m^2'} or more), a control rate of at "
+            f"least {_up(self.rate_needed):g} Hz, "
             f"or lock it ([robot] locked)"
         )
 
@@ -168,10 +172,13 @@ def fast_joints(model: RobotModel, period: float, configurations: Iterable[np.nd
     for q in configurations:
         diag = np.maximum(diag, np.diag(model.minverse(np.asarray(q, dtype=float))))
     names = velocity_joint_names(model)
+    pm = model.model
     out = []
     for i in range(model.nv):
         if B[i] > 0 and diag[i] > 0:
-            fj = FastJoint(names[i], float(1.0 / diag[i]), float(B[i]), float(period))
+            kind = pm.joints[pm.getJointId(names[i])].shortname()
+            prismatic = "Prismatic" in kind or kind.startswith("JointModelP")
+            fj = FastJoint(names[i], float(1.0 / diag[i]), float(B[i]), float(period), prismatic)
             if fj.retained < FAST_JOINT_RETAINED:
                 out.append(fj)
     return out

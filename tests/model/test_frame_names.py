@@ -160,9 +160,9 @@ def test_the_contact_plant_on_arms_with_shared_names() -> None:
     robot = lock_joints(_facing_pair(), {"left_gripper": 0.0})
     tips = ("left_gripper", "right_gripper")
     plant = _contact_plant(robot, tips, robot.neutral())
+    # the box is put between the two links "gripper", not the joints "gripper" 8 cm further in
+    np.testing.assert_allclose(plant.q[robot.nq : robot.nq + 3], [0.45, 0.0, 0.3], atol=1e-12)
     _assert_plant_tips(plant, robot, tips)
-    # the box sits between the two links "gripper", not the joints "gripper" 8 cm further in
-    np.testing.assert_allclose(plant.q[robot.nq : robot.nq + 3], [0.45, 0.0, 0.3], atol=1e-6)
 
 
 def test_the_contact_plant_names_its_box_apart_from_the_robot() -> None:

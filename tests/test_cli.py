@@ -198,7 +198,8 @@ def test_no_figures_claims_none_and_a_loadless_scenario_names_no_load(
     lines = capsys.readouterr().out.splitlines()
     assert lines[-1] == f"wrote {out}/ (runs .npz/.csv, metrics.json)"
     assert not list(out.glob("*.png"))
-    assert ", no load, " in lines[0] and "plant load" not in lines[0]
+    scenario = next(line for line in lines if line.startswith("scenario: "))
+    assert ", no load, " in scenario and "plant load" not in scenario
 
 
 def test_run_help_shows_defaults_examples_and_the_scenarios_controllers(

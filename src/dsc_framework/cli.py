@@ -128,8 +128,8 @@ def _controller_choices(scn: Any) -> tuple[list[str], list[str], list[str]]:
     from .control import CONTROLLERS
 
     runs = list(scn.controllers.run)
-    tables = [n for n in scn.controllers.settings if n not in runs]
-    registry = [n for n in CONTROLLERS if n not in runs and n not in tables]
+    tables = [n for n in scn.controllers.settings if n not in runs and n not in CONTROLLERS]
+    registry = [n for n in CONTROLLERS if n not in runs]
     return runs, tables, registry
 
 

@@ -195,7 +195,7 @@ def test_contact_metrics_on_a_hand_made_run() -> None:
     # One slip: ticks 20-22 (3 um); the one-tick 50 nm blip and the slip state after the drop are none.
     assert mt.load_slips(r) == [(20, 22, pytest.approx(3e-6, rel=1e-6))]
     assert mt.slip_ticks(r) == pytest.approx([0.20, 0.21, 0.22])
-    s = mt.summary(r)
+    s = mt.summary_record(r)
     assert s["slip_ticks"] == 3 and s["load_dropped"] == pytest.approx(0.30)
     assert s["max_load_slip_m"] == pytest.approx(3e-6, rel=1e-6)
     assert s["max_contact_violation_m"] == pytest.approx(2.5e-4)

@@ -11,7 +11,13 @@ import pytest
 
 from dsc_framework.config import ControllersSection, DisturbanceSection, Scenario, prepare, run
 from dsc_framework.config import defaults as dd
-from dsc_framework.config.sections import PAPER_CONTROLLER_GAINS, ReferenceSection, RobotSection, SimulationSection
+from dsc_framework.config.sections import (
+    PAPER_CONTROLLER_GAINS,
+    MetricsSection,
+    ReferenceSection,
+    RobotSection,
+    SimulationSection,
+)
 from dsc_framework.control import CONTROLLERS
 from dsc_framework.model.robots import has_example_robot_data
 from dsc_framework.physics.disturbance import MultiSine
@@ -43,6 +49,7 @@ def generic(
         "simulation": SimulationSection(duration=0.3),
         "disturbance": DisturbanceSection(),
         "controllers": ControllersSection(run=("dsc", "smc", "ctc", "adaptive", "rbf_dsc")),
+        "metrics": MetricsSection(),
     }
     base.update(sections)
     return Scenario(**base)  # type: ignore[arg-type]
@@ -231,3 +238,26 @@ def test_a_joint_too_fast_for_the_control_rate_is_named_with_the_ways_out(tmp_pa
         warnings.simplefilter("error", FastJointWarning)
         q = prepare(fixed)
     assert q.derived.fast_joints == () and q.model.armature[1] == pytest.approx(fast.armature_needed * 1.01)
+
+
+def test_the_lost_tracking_bound_of_a_tool_frame_follows_its_reach() -> None:
+    """10 % of the longest tool chain's reach, unless given; the paper states its 0.24 m."""
+    from dsc_framework.config.sections import PAPER_LOST_TIP_ERROR
+    from dsc_framework.references import chain_reach
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        p = prepare(generic(*CASES["planar_3link"]))
+    reach = chain_reach(p.model, "arm1_tip")[2]
+    assert p.derived.metrics == {"lost_tip_error": pytest.approx(dd.LOST_TIP_REACH * reach, rel=1e-3)}
+    assert p.scenario.metrics.lost_tip_error == p.derived.metrics["lost_tip_error"]
+    assert any(line.startswith("lost track: a tool frame") for line in p.derived.lines())
+    r = run(p, "ctc", engine="python")
+    assert r.meta["tracking_bounds"]["tip_error_m"] == p.scenario.metrics.lost_tip_error
+    given = prepare(generic(*CASES["planar_3link"], metrics=MetricsSection(lost_tip_error=0.01)))
+    assert "lost_tip_error" not in given.derived.metrics and given.scenario.metrics.lost_tip_error == 0.01
+    assert (
+        Scenario().metrics.lost_tip_error
+        == PAPER_LOST_TIP_ERROR
+        == pytest.approx(dd.LOST_TIP_REACH * chain_reach(prepare(Scenario()).model, "arm1_tip")[2])
+    )

@@ -261,5 +261,5 @@ def test_config_run_tells_a_lost_track_once(paper) -> None:
     with pytest.warns(TrackingLostWarning, match=r"lost the track at t = 0\.\d+ s: joint '.*' is .* rad off") as rec:
         r = run(p, "dsc", engine="python")
     assert len([w for w in rec if issubclass(w.category, TrackingLostWarning)]) == 1
-    assert r.meta["tracking_bounds"] == {"joint_error_rad": 1e-4, "tip_error_m": 0.1}
+    assert r.meta["tracking_bounds"] == {"joint_error_rad": 1e-4, "tip_error_m": 0.24}  # the paper's, stated
     assert mt.summary_record(r)["outcome"] == "lost"

@@ -33,6 +33,13 @@ The rules (all ours):
   (so the switching rejects it twice over), and the boundary layer ``phi_j = 2
   k_j dt`` [rad/s]: the sampled layer's loop gain ``k dt / phi`` is 0.5, so the
   switching neither chatters nor flips sign from tick to tick.
+* **Lost tracking** (``[metrics] lost_tip_error`` left out): a tool frame has
+  lost its track once its error grows :data:`LOST_TIP_REACH` (10 %) of its
+  chain's reach beyond its first-tick error (the reach: the sum of the distances
+  between the chain's joints and to the frame,
+  :func:`~dsc_framework.references.chain_reach`); the longest chain's sets the
+  bound. A joint's bound, 0.2 rad, is not derived: at a lever of half the reach
+  it is the same distance.
 * **adaptive**: ``lam = 20`` [1/s], ``kd_j = 20 M_j`` [N m s/rad] with ``M_j =
   1 / max_q (M^-1)_jj`` the joint's smallest effective inertia (the torque gain
   follows the inertia: ``kd dt / M`` stays 0.02 on every joint), ``gamma = 0.01``.
@@ -54,6 +61,8 @@ import numpy as np
 from ..control import CONTROLLERS
 from ..model.robot import RobotModel
 from ..physics.disturbance import DISTURBANCES, make_disturbance
+from ..references import chain_reach
+from ..results.metrics import LOST_JOINT_ERROR, LOST_TIP_ERROR
 from ..simulation.numerics import FastJoint, fast_joints, velocity_joint_names
 from .sections import ControllersSection, DisturbanceSection, Scenario
 
@@ -63,6 +72,7 @@ __all__ = [
     "DISTURBANCE_ACCELERATION",
     "DISTURBANCE_EFFORT_FRACTION",
     "DerivedDefaults",
+    "LOST_TIP_REACH",
     "SMC_K_FLOOR",
     "SMC_K_MARGIN",
     "SMC_LAYER",
@@ -78,6 +88,9 @@ __all__ = [
 DISTURBANCE_ACCELERATION = 10.0
 #: The derived disturbance's largest torque, as a share of a joint's URDF effort limit (our choice).
 DISTURBANCE_EFFORT_FRACTION = 0.1
+#: A tool frame's lost-tracking bound, as a share of its chain's reach (our choice: 10 %; the
+#: paper's arm, 2.4 m: 0.24 m; a UR3, 0.5 m: 5 cm).
+LOST_TIP_REACH = 0.1
 #: The SMC's smallest switching gain [rad/s^2] (our choice: it also covers the model's and load's errors).
 SMC_K_FLOOR = 50.0
 #: The SMC's switching gain over the disturbance's acceleration bound (our choice).
@@ -103,6 +116,7 @@ class DerivedDefaults:
     Attributes:
         disturbance: the disturbance options derived (its size option), empty when the scenario gave it.
         gains: controller name -> the gains derived (only those its table leaves out).
+        metrics: the ``[metrics]`` settings derived (``lost_tip_error``), empty when given.
         acceleration_bound: per joint velocity, the bound of the scenario's disturbance's
             |M^-1 W| [rad/s^2] over the sampled configurations (derived or given disturbance).
         fast_joints: the joints too fast for the control rate.
@@ -112,6 +126,7 @@ class DerivedDefaults:
 
     disturbance: dict[str, Any] = field(default_factory=dict)
     gains: dict[str, dict[str, Any]] = field(default_factory=dict)
+    metrics: dict[str, float] = field(default_factory=dict)
     acceleration_bound: np.ndarray = field(default_factory=lambda: np.zeros(0))
     fast_joints: tuple[FastJoint, ...] = ()
     effective_inertia: np.ndarray = field(default_factory=lambda: np.zeros(0))
@@ -120,7 +135,7 @@ class DerivedDefaults:
     @property
     def empty(self) -> bool:
         """Nothing was derived."""
-        return not self.disturbance and not self.gains
+        return not self.disturbance and not self.gains and not self.metrics
 
     def lines(self, kind: str = "") -> list[str]:
         """The choices, one short line each (printed once per run)."""
@@ -135,6 +150,11 @@ class DerivedDefaults:
             )
         for name, gains in self.gains.items():
             out.append(f"{name}: " + ", ".join(f"{k} = {_short(v)}" for k, v in gains.items()))
+        if "lost_tip_error" in self.metrics:
+            out.append(
+                f"lost track: a tool frame {self.metrics['lost_tip_error']:.3g} m further off than at the start "
+                f"({100 * LOST_TIP_REACH:g} % of its chain's reach), a joint {LOST_JOINT_ERROR:g} rad"
+            )
         return out
 
 
@@ -289,9 +309,14 @@ def derive(scn: Scenario, model: RobotModel, configurations: Sequence[np.ndarray
         missing = {k: v for k, v in every.items() if k not in given}
         if missing:
             gains[name] = missing
+    metrics: dict[str, float] = {}
+    if scn.metrics.lost_tip_error is None:
+        reach = max((chain_reach(model, f)[2] for f in scn.robot.tool_frames), default=0.0)
+        metrics["lost_tip_error"] = _sig(LOST_TIP_REACH * reach) if reach > 0 else LOST_TIP_ERROR
     return DerivedDefaults(
         disturbance=derived_dist,
         gains=gains,
+        metrics=metrics,
         acceleration_bound=bound,
         fast_joints=tuple(fast_joints(model, dt, configurations)),
         effective_inertia=m_eff,
@@ -312,4 +337,6 @@ def complete(scn: Scenario, derived: DerivedDefaults) -> Scenario:
         for name, gains in derived.gains.items():
             settings[name] = {**settings.get(name, {}), **gains}
         changes["controllers"] = ControllersSection(run=scn.controllers.run, settings=settings)
+    if derived.metrics:
+        changes["metrics"] = derived.metrics
     return scn.with_options(**changes)

@@ -16,6 +16,7 @@ from .build import check_components, resolve_relative
 from .sections import (
     PAPER_CONTROLLER_GAINS,
     PAPER_DISTURBANCE,
+    PAPER_LOST_TIP_ERROR,
     REFERENCE_SETTINGS,
     SECTIONS,
     ControllersSection,
@@ -123,7 +124,14 @@ def scenario_from_dict(
         elif name == "controllers":
             sections[name] = _controllers(tables[name], not generic)
         else:
-            given: dict[str, dict[str, Any]] = {"robot": robot, "reference": reference, "load": load}
+            paper_metrics = {} if generic else {"lost_tip_error": PAPER_LOST_TIP_ERROR}
+            metrics = {**paper_metrics, **tables["metrics"]}
+            given: dict[str, dict[str, Any]] = {
+                "robot": robot,
+                "reference": reference,
+                "load": load,
+                "metrics": metrics,
+            }
             kwargs = given.get(name, tables[name])
             if name != "reference":
                 checks.known_keys(kwargs, (name,), _keys(name))

@@ -29,6 +29,7 @@ from .contact import ContactSection
 __all__ = [
     "PAPER_CONTROLLER_GAINS",
     "PAPER_DISTURBANCE",
+    "PAPER_LOST_TIP_ERROR",
     "INITIAL_MODES",
     "PATHS",
     "TORQUE_LIMIT_MODES",
@@ -496,20 +497,30 @@ class MetricsSection:
     "after_transient" figures (our choice: 0.2); ``lost_joint_error`` [rad] and
     ``lost_tip_error`` [m], how far a joint's or a tool frame's error may grow
     beyond its first-tick value before the run counts as having lost its track
-    (:func:`dsc_framework.results.metrics.tracking_lost`; our choice: 0.2 rad, 10 cm)."""
+    (:func:`dsc_framework.results.metrics.tracking_lost`; our choice: 0.2 rad,
+    and for the tip None: derived from the model, :data:`~.defaults.LOST_TIP_REACH`
+    of the longest tool frame's reach; the paper's scenario states its 0.24 m)."""
 
     transient: float = 0.2
     lost_joint_error: float = LOST_JOINT_ERROR
-    lost_tip_error: float = LOST_TIP_ERROR
+    lost_tip_error: float | None = None
 
     def __post_init__(self) -> None:
         checks.number(self.transient, ("metrics", "transient"), low=0.0)
         checks.number(self.lost_joint_error, ("metrics", "lost_joint_error"), low=0.0, strict=True)
-        checks.number(self.lost_tip_error, ("metrics", "lost_tip_error"), low=0.0, strict=True)
+        if self.lost_tip_error is not None:
+            checks.number(self.lost_tip_error, ("metrics", "lost_tip_error"), low=0.0, strict=True)
 
     def tracking_bounds(self) -> dict[str, float]:
-        """The bounds as a run's ``meta["tracking_bounds"]`` holds them."""
-        return {"joint_error_rad": float(self.lost_joint_error), "tip_error_m": float(self.lost_tip_error)}
+        """The bounds as a run's ``meta["tracking_bounds"]`` holds them (a tip
+        bound not yet derived: :data:`~dsc_framework.results.metrics.LOST_TIP_ERROR`)."""
+        tip = LOST_TIP_ERROR if self.lost_tip_error is None else self.lost_tip_error
+        return {"joint_error_rad": float(self.lost_joint_error), "tip_error_m": float(tip)}
+
+
+#: The paper's lost-tracking bound for the tips [m]: the rule of
+#: :mod:`~dsc_framework.config.defaults` (10 % of an arm's reach, Table 1's 2 x 1.2 m) stated.
+PAPER_LOST_TIP_ERROR = 0.24
 
 
 #: The sections of a scenario file, by table name.
@@ -545,7 +556,7 @@ class Scenario:
     disturbance: DisturbanceSection = field(default_factory=lambda: DisturbanceSection.from_dict(PAPER_DISTURBANCE))
     controllers: ControllersSection = field(default_factory=lambda: paper_controllers())
     plant: PlantSection = field(default_factory=PlantSection)
-    metrics: MetricsSection = field(default_factory=MetricsSection)
+    metrics: MetricsSection = field(default_factory=lambda: MetricsSection(lost_tip_error=PAPER_LOST_TIP_ERROR))
     contact: ContactSection = field(default_factory=ContactSection)
     source: str | None = None
 

@@ -8,6 +8,7 @@ either the package's class or the builtin.
 from __future__ import annotations
 
 from collections.abc import Iterable
+from typing import Any
 
 
 class DSCError(Exception):
@@ -31,6 +32,28 @@ class ExampleRobotDataMissing(ModelError, ImportError):
         )
 
 
+class MissingDependency(DSCError, ImportError):
+    """An optional package that a feature needs is not installed (``package``;
+    the message names the feature and the pip command)."""
+
+    def __init__(self, package: str, feature: str, extra: str | None = None) -> None:
+        self.package = package
+        self.feature = feature
+        also = f" (or pip install 'dsc_framework[{extra}]')" if extra else ""
+        super().__init__(
+            f"{feature} needs the optional package {package}, which is not installed: pip install {package}{also}"
+        )
+
+
+def import_pandas(feature: str) -> Any:
+    """The pandas module, or :class:`MissingDependency` naming ``feature`` and ``pip install pandas``."""
+    try:
+        import pandas
+    except ImportError:
+        raise MissingDependency("pandas", feature, extra="pandas") from None
+    return pandas
+
+
 class URDFNotFound(ModelError, FileNotFoundError):
     """A URDF path does not exist."""
 
@@ -48,16 +71,20 @@ def _listing(names: Iterable[str], limit: int = 40) -> str:
 
 
 class NameNotFound(DSCError, LookupError):
-    """A frame, joint or registry name that does not exist; lists the valid ones."""
+    """A frame, joint or registry name that does not exist; lists the valid ones
+    (the first ``limit``) and, when given, a ``hint`` of what else is valid."""
 
     kind = "name"
 
-    def __init__(self, name: str, valid: Iterable[str], kind: str | None = None) -> None:
+    def __init__(
+        self, name: str, valid: Iterable[str], kind: str | None = None, *, limit: int = 40, hint: str | None = None
+    ) -> None:
         if kind is not None:
             self.kind = kind
         self.name = name
         self.valid = list(valid)
-        super().__init__(f"unknown {self.kind} {name!r}; valid {self.kind}s: {_listing(self.valid)}")
+        more = f"; {hint}" if hint else ""
+        super().__init__(f"unknown {self.kind} {name!r}; valid {self.kind}s: {_listing(self.valid, limit)}{more}")
 
     def __str__(self) -> str:  # LookupError would add quotes around the message
         return str(self.args[0])
@@ -176,6 +203,17 @@ class IKError(DSCError, RuntimeError):
         self.reason = reason if reason is not None else message
         self.time = time
         super().__init__(message)
+
+    def with_detail(self, detail: str) -> IKError:
+        """The same failure with ``detail`` (e.g. how singular the path was) added to its message and reason."""
+        return IKError(
+            f"{self.message}; {detail}",
+            frame=self.frame,
+            target=self.target,
+            residual=self.residual,
+            reason=f"{self.reason}; {detail}",
+            time=self.time,
+        )
 
     def at_time(self, time: float) -> IKError:
         """The same failure met at reference time ``time`` [s] of a tabulation."""

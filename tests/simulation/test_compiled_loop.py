@@ -112,6 +112,20 @@ def test_torque_limit_substeps_and_mismatch_agree(native_module) -> None:
         assert np.any(np.abs(b.signals["tau_applied"]) == 300.0)  # the saturation acted
 
 
+def test_armature_agrees(native_module) -> None:
+    """[robot] armature (Pinocchio's model.armature) on the controller's model and
+    the plant: the compiled law reads it as the Python one does, on the contact plant."""
+    base = Scenario(simulation=SimulationSection(plant_load="contact", duration=2.2))
+    plain = prepare(base)
+    p = prepare(base.with_options(robot={"armature": {n: 0.05 for n in plain.model.joint_names}}))
+    assert np.all(p.model.armature > 0)
+    for controller in ("dsc", "smc", "ctc"):
+        a, b = both_loops(p, controller)
+        assert_same_run(a, b)
+        c = run(plain, controller, engine="native")
+        assert np.abs(c.tau - b.tau).max() > 1e-6, controller  # the armature changed the run
+
+
 def _hold(robot: RobotModel, t: np.ndarray, q_ref: np.ndarray) -> RunReference:
     n = t.size
     return RunReference(

@@ -23,6 +23,7 @@ from dsc_framework import ConfigError
 from dsc_framework import sweep as sw
 from dsc_framework.cli import main
 from dsc_framework.sweep import COLUMNS, SweepProgress, SweepReport, load_sweep, read_results, run_sweep
+from dsc_framework.sweep.runs import identity_file
 
 ROOT = Path(__file__).resolve().parents[2]
 HAVE_DASK = importlib.util.find_spec("distributed") is not None
@@ -317,7 +318,8 @@ disturbance_scale = [1.0, 1e7]
     ]
     md = (tmp_path / "out" / "summary.md").read_text()
     assert "| group | disturbance_scale | runs |" in md and "4 of 4 runs recorded (2 ok, 2 failed)" in md
-    assert not [p for p in (tmp_path / "out").iterdir() if p.name.startswith(".")]  # no temporary files
+    hidden = [p.name for p in (tmp_path / "out").iterdir() if p.name.startswith(".")]
+    assert hidden == [identity_file("results.csv")]  # the sweep's identity; no temporary files
 
 
 def test_summary_labels_carry_the_varied_gains() -> None:
@@ -377,7 +379,8 @@ def test_progress_bar_only_on_a_terminal() -> None:
 # ---------------------------------------------------------------------- malformed sweep files
 BAD = [
     ('[sweep]\nsamples = "ten"\n', r"sweep.samples: must be an integer >= 0, got 'ten'", 2),
-    ("[sweep]\nworkers = 1.5\n", r"sweep.workers: must be an integer >= 0, got 1.5", 2),
+    ("[sweep]\nworkers = 1.5\n", r"workers must be an integer >= 0 and <= 256 \(0 = every core\), got 1.5", 2),
+    ("[sweep]\nworkers = 100000\n", r"workers must be an integer >= 0 and <= 256 \(0 = every core\), got 100000", 2),
     ("[sweep]\nseed = -1\n", r"sweep.seed: must be an integer >= 0, got -1", 2),
     ("[grid]\nseed = [0, -1]\n", r"grid.seed: must be an integer >= 0, got -1", 2),
     ('[grids]\ncontroller = ["dsc"]\n', r"unknown section 'grids'; valid sections", 1),
@@ -509,3 +512,26 @@ def test_a_binary_sweep_file_is_one_line_naming_it(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="not a UTF-8 text file") as err:
         load_sweep(path)
     assert err.value.path == str(path) and "\n" not in str(err.value)
+
+
+def test_batches_of_runs_per_worker_call_record_every_run_as_its_own(tmp_path: Path) -> None:
+    from dsc_framework.sweep.core import batch_size
+
+    assert [batch_size(n, 2) for n in (1, 15, 16, 40, 64, 1000)] == [1, 1, 1, 2, 4, 4]
+    assert batch_size(10, 0) == 1
+    sweep = load_sweep(
+        write(
+            tmp_path,
+            '[sweep]\nworkers = 1\n[base]\nduration = 0.02\n[grid]\ncontroller = ["dsc", "ctc"]\n'
+            "disturbance_scale = [0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5]\n",
+        )
+    )
+    assert batch_size(len(sweep.runs), 1) == 2
+    report = run_sweep(sweep, tmp_path / "out", executor="inline")
+    assert (report.done, report.ok) == (16, 16)
+    rows = {r["run_id"]: r for r in read_results(report.results)}
+    assert set(rows) == {s.run_id for s in sweep.runs}
+    for spec in sweep.runs:  # each row is its own run's: the settings, and metrics of that run
+        assert {k: rows[spec.run_id][k] for k in spec.settings_row()} == spec.settings_row()
+    tv = {(r["controller"], float(r["disturbance_scale"])): float(r["torque_tv_Nm"]) for r in rows.values()}
+    assert len(set(tv.values())) == 16  # no two rows share one run's figures

@@ -14,6 +14,9 @@ from ..errors import ConfigError, SettingError
 from . import checks
 from .build import check_components, resolve_relative
 from .sections import (
+    PAPER_CONTROLLER_GAINS,
+    PAPER_DISTURBANCE,
+    PAPER_LOST_TIP_ERROR,
     REFERENCE_SETTINGS,
     SECTIONS,
     ControllersSection,
@@ -67,12 +70,31 @@ def _reference(tbl: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def _controllers(tbl: dict[str, Any]) -> ControllersSection:
+def _controllers(tbl: dict[str, Any], paper: bool) -> ControllersSection:
+    """``[controllers]``; for the paper's reference every built-in controller's
+    table starts from the paper's gains (:data:`PAPER_CONTROLLER_GAINS`), the
+    file's keys on top; otherwise the gains a table leaves out are derived from
+    the model when the scenario is prepared."""
     run = tbl.get("run", ControllersSection.run)
     settings = {k: v for k, v in tbl.items() if k != "run"}
     for name, value in settings.items():
         checks.table(value, ("controllers", name))
+    if paper:
+        merged = {k: dict(v) for k, v in PAPER_CONTROLLER_GAINS.items()}
+        for name, value in settings.items():
+            spec = value.get("class", name)
+            paper_gains = PAPER_CONTROLLER_GAINS.get(spec, {}) if isinstance(spec, str) else {}
+            merged[name] = {**paper_gains, **value}
+        settings = merged
     return ControllersSection(run=run, settings=settings)
+
+
+def _disturbance(tbl: dict[str, Any], paper: bool) -> DisturbanceSection:
+    """``[disturbance]``; for the paper's reference the paper's multi-sine
+    (:data:`PAPER_DISTURBANCE`) unless the file names another kind."""
+    if paper and tbl.get("kind", PAPER_DISTURBANCE["kind"]) == PAPER_DISTURBANCE["kind"]:
+        tbl = {**PAPER_DISTURBANCE, **tbl}
+    return DisturbanceSection.from_dict(tbl)
 
 
 def scenario_from_dict(
@@ -83,7 +105,9 @@ def scenario_from_dict(
 
     A file whose reference is not the paper's (kind "task" or "joint") starts
     from generic defaults instead of the paper robot's: no tool frames, empty
-    ``q_seed`` and ``q_initial``, the load width from the tips."""
+    ``q_seed`` and ``q_initial``, the load width from the tips, and the
+    disturbance's size and the gains it leaves out derived from the model
+    (:mod:`.defaults`); a paper file starts from the paper's (explicit) ones."""
     checks.known_keys(raw, (), list(SECTIONS))
     tables = {name: checks.table(raw.get(name, {}), (name,)) for name in SECTIONS}
     generic = tables["reference"].get("kind", "paper") != "paper"
@@ -96,11 +120,18 @@ def scenario_from_dict(
     sections: dict[str, Any] = {}
     for name, cls in SECTIONS.items():
         if name == "disturbance":
-            sections[name] = DisturbanceSection.from_dict(tables[name])
+            sections[name] = _disturbance(tables[name], not generic)
         elif name == "controllers":
-            sections[name] = _controllers(tables[name])
+            sections[name] = _controllers(tables[name], not generic)
         else:
-            given: dict[str, dict[str, Any]] = {"robot": robot, "reference": reference, "load": load}
+            paper_metrics = {} if generic else {"lost_tip_error": PAPER_LOST_TIP_ERROR}
+            metrics = {**paper_metrics, **tables["metrics"]}
+            given: dict[str, dict[str, Any]] = {
+                "robot": robot,
+                "reference": reference,
+                "load": load,
+                "metrics": metrics,
+            }
             kwargs = given.get(name, tables[name])
             if name != "reference":
                 checks.known_keys(kwargs, (name,), _keys(name))
@@ -108,21 +139,30 @@ def scenario_from_dict(
     return Scenario(**sections, source=source)
 
 
-def load_scenario(path: str | os.PathLike[str]) -> Scenario:
+def load_scenario(path: str | os.PathLike[str], *, controllers: bool = True) -> Scenario:
     """Read a scenario TOML file; :class:`ConfigError` names the file, line and problem.
 
     Relative URDF paths and package folders are resolved against the file's
     folder. The robot, the controllers and the disturbance are built once, so
     that bad names, gains and options fail here, before anything runs.
+
+    A scenario file is code: a controller ``class = "module:Class"`` imports
+    that module, from the file's folder first (docs/scenarios.md). With
+    ``controllers=False`` (the commands that only inspect a scenario, such as
+    ``dsc-sim frames --scenario``) no controller is built, so no module is
+    imported; the controllers' names are still checked.
     """
     path = Path(path)
     src = str(path)
-    if not path.is_file():
+    if not path.exists():
         raise ConfigError("scenario file not found", src)
+    if not path.is_file():
+        kind = "a folder" if path.is_dir() else "not a regular file (a FIFO, socket or device)"
+        raise ConfigError(f"the scenario file is {kind}; give a .toml file", src)
     raw = parse(src)
     try:
         scn = scenario_from_dict(raw, src, path.parent)
     except SettingError as e:
         raise config_error(src, e) from None
-    check_components(scn)
+    check_components(scn, controllers=controllers)
     return scn

@@ -17,6 +17,7 @@ from ..references import (
     JointReference,
     PaperReference,
     TaskReference,
+    TaskSample,
     TwoLinkIK,
     joint_space_reference,
     joint_space_tabulate,
@@ -24,19 +25,24 @@ from ..references import (
     tabulate_joint_reference,
     task_reference,
 )
+from ..references.seeds import seed_candidates
 from ..simulation.loop import RunReference, tick_times
-from ..simulation.numerics import SubstepsChosen, choose_substeps, velocity_joint_names
+from ..simulation.numerics import FastJointWarning, SubstepsChosen, choose_substeps, velocity_joint_names
 from .budget import check_budget
 from .build import build_robot, scenario_error
 from .checks import KeyPath
 from .contact import UnusedContactWarning
+from .defaults import DerivedDefaults, complete, derive
 from .sections import Scenario
 from .tomlpos import config_error, line_of
 
-__all__ = ["Prepared", "ReferenceLimitWarning", "prepare"]
+__all__ = ["Prepared", "ReferenceLimitWarning", "SeedReplacedWarning", "prepare"]
 
 #: The paper's load width d1 [m] (Table 1), when a paper scenario leaves it unset.
 PAPER_WIDTH = 0.25
+#: How far ``[load] size[0]`` may differ from the load's width [m] (our choice:
+#: the tolerance to which the task reference's tips must end on the faces).
+SIZE_TOLERANCE = 1e-6
 
 
 class ReferenceLimitWarning(UserWarning):
@@ -47,6 +53,8 @@ class ReferenceLimitWarning(UserWarning):
 class Prepared:
     """What every controller's run of a scenario shares: models, grasp, references, initial state.
 
+    ``scenario`` states every value the runs use: the scenario as given, with
+    what it leaves out derived from the model (``derived``, :mod:`.defaults`).
     ``grasp`` is None when the scenario carries no load; ``torque_limit`` the
     plant's saturation [N m] (None: off); ``warnings`` the reference's limit
     warnings (also issued with :func:`warnings.warn`)."""
@@ -62,6 +70,7 @@ class Prepared:
     locked: dict[str, np.ndarray] = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
     substeps: int = 1
+    derived: DerivedDefaults = field(default_factory=DerivedDefaults)
 
 
 def _two_link_chains(model: RobotModel, frames: tuple[str, ...], q_seed: np.ndarray) -> list[TwoLinkIK] | None:
@@ -85,6 +94,83 @@ def _two_link_chains(model: RobotModel, frames: tuple[str, ...], q_seed: np.ndar
     if covered != set(range(1, pm.njoints)):
         return None
     return chains
+
+
+#: The rate [Hz] at which a candidate seed's path is screened before its full tabulation (our choice).
+SCREEN_RATE = 100.0
+
+
+class SeedReplacedWarning(UserWarning):
+    """``q_seed`` failed the inverse kinematics along the path, and another
+    configuration with the same tool placements was used (the message gives it)."""
+
+
+def _tabulate_with_seeds(
+    model: RobotModel,
+    frames: list[str],
+    t: np.ndarray,
+    task: TaskSample,
+    seed: np.ndarray,
+    task_ref: TaskReference,
+    seed_given: bool,
+) -> tuple[JointReference, np.ndarray, TaskSample]:
+    """The joint reference from ``seed``; if its IK fails, from the first of
+    :func:`~dsc_framework.references.seeds.seed_candidates` that succeeds
+    (warned): each is screened on a coarse grid (:data:`SCREEN_RATE`) first.
+    Returns the reference, the seed used and the task sample it follows.
+
+    Raises:
+        IKError: every seed failed: the first failure, with how many others were tried.
+    """
+    try:
+        return tabulate_joint_reference(model, frames, t, task, seed), seed, task
+    except IKError as first:
+        failure = first
+    oriented = tuple(task.oriented) if task.oriented else (False,) * len(frames)
+    # nearby seeds move the tools' start: not with a load, whose grasp is fixed by it
+    candidates = seed_candidates(
+        model, frames, oriented, seed, same_placement_only=task_ref.load is not None, seed_given=seed_given
+    )
+    step = max(1, round(1.0 / (SCREEN_RATE * float(t[1] - t[0])))) if t.size > 1 else 1
+    coarse = t[::step]
+    if coarse[-1] != t[-1]:
+        coarse = np.append(coarse, t[-1])
+    for alt, what in candidates:
+        sample = task
+        if not what.startswith("with the same"):  # the tools start elsewhere: the task's paths from there
+            try:
+                sample = task_ref.sample(t, [model.frame_placement(alt, f) for f in frames])
+                screen = task_ref.sample(coarse, [model.frame_placement(alt, f) for f in frames])
+            except InputError:
+                continue
+        else:
+            screen = task_ref.sample(coarse, [model.frame_placement(seed, f) for f in frames])
+        try:
+            tabulate_joint_reference(model, frames, coarse, screen, alt)
+            joint = tabulate_joint_reference(model, frames, t, sample, alt)
+        except IKError:
+            continue
+        moved = max(float(np.linalg.norm(model.frame_position(alt, f) - model.frame_position(seed, f))) for f in frames)
+        where = f", the tools' start moved by {moved:.3g} m" if moved > 1e-9 else ""
+        warnings.warn(
+            SeedReplacedWarning(
+                f"q_seed failed the inverse kinematics ({failure.reason}"
+                f"{'' if failure.time is None else f', t = {failure.time:.4g} s'}); another "
+                f"configuration, {what}{where}, succeeded and is used: q_seed = "
+                f"[{', '.join(f'{x:.6g}' for x in alt)}] (docs/defaults.md, start configurations)"
+            ),
+            stacklevel=3,
+        )
+        return joint, alt, sample
+    kinds: dict[str, int] = {}
+    for _, what in candidates:
+        kinds[what] = kinds.get(what, 0) + 1
+    tried = ", ".join(f"{n} {w}" for w, n in kinds.items()) or "no other configuration"
+    raise failure.with_detail(
+        f"tried {len(candidates)} other configurations ({tried}; docs/defaults.md), every one failed too: "
+        "give another q_seed or a path away from the singularity (dsc-sim check-reference shows the "
+        "conditioning along a path)"
+    ) from None
 
 
 def _default_seed(model: RobotModel) -> np.ndarray:
@@ -180,6 +266,58 @@ def _check_contact_used(scn: Scenario) -> None:
     )
 
 
+def _check_finite(scn: Scenario, model: RobotModel, t: np.ndarray, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> None:
+    """:class:`ConfigError` naming the first tick and joint where the tabulated
+    reference's q, v or a is not finite (e.g. an exponential profile whose
+    rate overflows): a run on it would be all NaN."""
+    for what, arr, by_q in (("q", q, True), ("v", v, False), ("a", a, False)):
+        bad = ~np.isfinite(np.asarray(arr, dtype=float))
+        if not bad.any():
+            continue
+        k, i = (int(x) for x in np.argwhere(bad)[0])
+        joint = str(i)
+        for name in model.joint_names:
+            j = model.model.joints[model.joint_id(name)]
+            first, size = (j.idx_q, j.nq) if by_q else (j.idx_v, j.nv)
+            if first <= i < first + size:
+                joint = name
+        raise scenario_error(
+            scn,
+            ("reference",),
+            f"the reference's {what} is not finite ({float(arr[k, i])!r}) at tick {k} (t = {t[k]:.6g} s), "
+            f"joint {joint!r}: check the reference's settings (a rate or size that overflows)",
+            value=float(arr[k, i]),
+            valid="a reference with finite q, v and a",
+        )
+
+
+def _load_size(scn: Scenario, width: float) -> tuple[float, float, float]:
+    """The box's size along (normal, second, third axis) [m]: ``[load] size``, or
+    (width, 0.1, 0.1) when it is empty. The width is the one source of the
+    distance between the faces the tips touch (the contact plant puts them
+    ``size[0]`` apart): a ``size[0]`` more than :data:`SIZE_TOLERANCE` from it
+    is refused (a box wider than the tips' distance would start inside them)."""
+    load = scn.load
+    if not load.size:
+        return (width, 0.1, 0.1)
+    if abs(load.size[0] - width) > SIZE_TOLERANCE:
+        if load.width is not None:
+            source = "[load] width"
+        elif scn.reference.kind == "paper":
+            source = "the paper's d1"
+        else:
+            source = "the tips' distance at the grasp start"
+        raise scenario_error(
+            scn,
+            ("load", "size"),
+            f"[load] size[0] = {load.size[0]:g} m must be the load's width {width:g} m ({source}): the tips touch "
+            f"faces size[0] apart; set size[0] = {width:g} or leave size empty",
+            value=list(load.size),
+            valid=f"size[0] = {width:g} m",
+        )
+    return (width, float(load.size[1]), float(load.size[2]))
+
+
 def _reference_error(scn: Scenario, e: DSCError, keypath: KeyPath) -> DSCError:
     if isinstance(e, SettingError):
         return config_error(scn.source, e)
@@ -216,49 +354,60 @@ def prepare(scn: Scenario) -> Prepared:
     grasp_normal = np.array([1.0, 0.0, 0.0])
     width = load.width
     task_ref: TaskReference | None = None
-    try:
-        if ref.kind == "paper":
-            width = load.width if load.width is not None else PAPER_WIDTH
-            task = PaperReference(path=ref.path, width=width).sample(t)
-            chains = _two_link_chains(model, scn.robot.tool_frames, seed)
-            joint = tabulate_joint_reference(model, frames, t, task, seed, chains)
-            tips, load_p, load_acc, held = task.p, task.load, task.load_dd, task.grasp
-        elif ref.kind == "task":
-            task_ref = task_reference(
-                ref.spec(), scn.robot.tool_frames, load_width=load.width, load_normal=load.normal or None
-            )
-            initial = [model.frame_placement(seed, f) for f in frames]
-            if task_ref.load is not None:
-                try:
-                    _, width, grasp_normal = task_ref.grasp_geometry(initial)
-                except InputError as e:
-                    at: KeyPath = ("load", "width") if load.width else ("reference", "load")
-                    raise _reference_error(scn, e, at) from None
-            task = task_ref.sample(t, initial)
-            chains = _two_link_chains(model, scn.robot.tool_frames, seed) if not any(task.oriented) else None
-            joint = tabulate_joint_reference(model, frames, t, task, seed, chains)
-            tips, load_p, load_acc, held = task.p, task.load, task.load_dd, task.grasp
-        else:
-            jref = joint_space_reference(ref.spec(), model.nv)
-            joint = joint_space_tabulate(model, jref, t, seed)
-            tips = _forward_tips(model, frames, joint)
-            load_p, load_acc = np.full((t.size, 3), np.nan), np.zeros((t.size, 3))
-            held = np.zeros(t.size, dtype=bool)
-    except SettingError as e:
-        raise _reference_error(scn, e, ("reference",)) from None
-    except (IKError, InputError) as e:
-        where: KeyPath = ("reference", "path") if ref.kind == "paper" else ("reference", "kind")
-        frame = getattr(e, "frame", None) or getattr(e, "key", None)
-        if ref.kind == "task" and frame in ref.settings.get("frames", {}):
-            where = ("reference", "frames", str(frame))
-        raise _reference_error(scn, e, where) from None
+    # An overflow in the tabulation is reported by _check_finite (its tick and joint), not as numpy's warning.
+    with np.errstate(over="ignore", invalid="ignore"):
+        try:
+            if ref.kind == "paper":
+                width = load.width if load.width is not None else PAPER_WIDTH
+                task = PaperReference(path=ref.path, width=width).sample(t)
+                chains = _two_link_chains(model, scn.robot.tool_frames, seed)
+                joint = tabulate_joint_reference(model, frames, t, task, seed, chains)
+                tips, load_p, load_acc, held = task.p, task.load, task.load_dd, task.grasp
+            elif ref.kind == "task":
+                task_ref = task_reference(
+                    ref.spec(), scn.robot.tool_frames, load_width=load.width, load_normal=load.normal or None
+                )
+                initial = [model.frame_placement(seed, f) for f in frames]
+                if task_ref.load is not None:
+                    try:
+                        _, width, grasp_normal = task_ref.grasp_geometry(initial)
+                    except InputError as e:
+                        at: KeyPath = ("load", "width") if load.width else ("reference", "load")
+                        raise _reference_error(scn, e, at) from None
+                task = task_ref.sample(t, initial)
+                chains = _two_link_chains(model, scn.robot.tool_frames, seed) if not any(task.oriented) else None
+                if chains:
+                    joint = tabulate_joint_reference(model, frames, t, task, seed, chains)
+                else:
+                    joint, used, task = _tabulate_with_seeds(
+                        model, frames, t, task, seed, task_ref, seed_given=bool(ref.q_seed)
+                    )
+                    if used is not seed:
+                        seed = used
+                        scn = scn.with_options(reference={"q_seed": tuple(float(x) for x in used)})
+                tips, load_p, load_acc, held = task.p, task.load, task.load_dd, task.grasp
+            else:
+                jref = joint_space_reference(ref.spec(), model.nv)
+                joint = joint_space_tabulate(model, jref, t, seed)
+                tips = _forward_tips(model, frames, joint)
+                load_p, load_acc = np.full((t.size, 3), np.nan), np.zeros((t.size, 3))
+                held = np.zeros(t.size, dtype=bool)
+        except SettingError as e:
+            raise _reference_error(scn, e, ("reference",)) from None
+        except (IKError, InputError) as e:
+            where: KeyPath = ("reference", "path") if ref.kind == "paper" else ("reference", "kind")
+            frame = getattr(e, "frame", None) or getattr(e, "key", None)
+            if ref.kind == "task" and frame in ref.settings.get("frames", {}):
+                where = ("reference", "frames", str(frame))
+            raise _reference_error(scn, e, where) from None
+    _check_finite(scn, model, t, joint.q, joint.v, joint.a)
     found = limit_violations(model, joint)
     for msg in found:
         warnings.warn(f"reference leaves the joint limits: {msg}", ReferenceLimitWarning, stacklevel=2)
     grasp = None
     if scn.has_load:
         assert width is not None
-        size = tuple(load.size) if load.size else (width, 0.1, 0.1)
+        size = _load_size(scn, width)
         grasp = FrictionGrasp(
             frames=(frames[0], frames[1]),
             mass=load.mass,
@@ -282,6 +431,10 @@ def prepare(scn: Scenario) -> Prepared:
         grasp=held,
         tip_rotations=rotations,
     )
+    derived = derive(scn, model, _samples(reference), t)
+    for fast in derived.fast_joints:
+        warnings.warn(FastJointWarning(fast.describe()), stacklevel=2)
+    scn = complete(scn, derived)
     substeps = resolve_substeps(scn, model, reference)
     if substeps != 1:
         check_budget(scn, model, len(frames), substeps=substeps)
@@ -293,7 +446,9 @@ def prepare(scn: Scenario) -> Prepared:
     else:
         q0 = _sized(scn, ref.q_initial, "q_initial", model) if ref.q_initial else seed.copy()
         v0 = np.zeros(model.nv)
-    return Prepared(scn, model, grasp, reference, q0, v0, built.urdf_text, limit, built.locked, tuple(found), substeps)
+    return Prepared(
+        scn, model, grasp, reference, q0, v0, built.urdf_text, limit, built.locked, tuple(found), substeps, derived
+    )
 
 
 def _samples(reference: RunReference, count: int = 20) -> list[np.ndarray]:

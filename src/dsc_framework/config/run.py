@@ -7,6 +7,8 @@ import warnings
 from dataclasses import asdict
 from typing import Any
 
+import numpy as np
+
 from ..control import Controller
 from ..errors import RunFailedWarning, SettingError, TrackingLostWarning
 from ..model.robot import RobotModel
@@ -15,7 +17,7 @@ from ..physics.perturb import perturb_load, perturbed_model
 from ..results.metrics import tracking_lost
 from ..results.result import SimulationResult
 from ..simulation.loop import Plant, simulate
-from .build import build_controller, build_disturbance, check_plant, scenario_error
+from .build import build_controller, build_controller_class, build_disturbance, check_plant, scenario_error
 from .prepare import Prepared, resolve_substeps
 from .sections import PlantSection, plain
 from .tomlpos import config_error
@@ -37,6 +39,11 @@ def plant_of(prepared: Prepared, plant: PlantSection) -> tuple[RobotModel | None
         except SettingError as e:
             raise config_error(scn.source, e) from None
         model = perturbed_model(prepared.urdf_text, pert, gravity=prepared.model.gravity.tolist())
+        if np.any(prepared.model.armature):  # the URDF text has no armature: the nominal one carries over
+            names = prepared.model.joint_names
+            model = model.with_armature(
+                {n: prepared.model.armature[prepared.model.joint_velocity_slice(n)].tolist() for n in names}
+            )
     grasp = None
     if plant.load_mass_factor != 1.0 or plant.load_mu_factor != 1.0:
         if prepared.grasp is None:
@@ -48,7 +55,7 @@ def plant_of(prepared: Prepared, plant: PlantSection) -> tuple[RobotModel | None
 
 def run(
     prepared: Prepared,
-    controller: str | Controller,
+    controller: str | Controller | type[Controller],
     *,
     plant: PlantSection | None = None,
     on_failure: str = "return",
@@ -59,7 +66,9 @@ def run(
     """Simulate one controller on a prepared scenario.
 
     ``controller``: a name of the scenario's ``[controllers]`` (or a registry
-    name), or a :class:`Controller` built for ``prepared.model``. ``plant``:
+    name), a :class:`Controller` built for ``prepared.model``, or a Controller
+    subclass (built for ``prepared.model`` with the gains of the scenario's
+    table of that class, else its defaults). ``plant``:
     the plant's model mismatch (default: the scenario's ``[plant]``); the
     controller always uses the nominal model and load. ``engine``: as
     :func:`dsc_framework.simulation.simulate` ("auto", "native", "python");
@@ -80,9 +89,13 @@ def run(
         ctrl = build_controller(scn, controller, model.copy())  # its own model: it cannot change the plant's
     elif isinstance(controller, Controller):
         ctrl = controller
+    elif isinstance(controller, type) and issubclass(controller, Controller):
+        ctrl = build_controller_class(scn, controller, model.copy())
     else:
         raise SettingError(
-            ("controllers",), f"must be a controller name or a Controller, got {controller!r}", value=controller
+            ("controllers",),
+            f"must be a controller name, a Controller subclass or instance, got {controller!r}",
+            value=controller,
         )
     disturbance = build_disturbance(scn, model)
     plant_model, plant_grasp = plant_of(prepared, scn.plant if plant is None else plant)
@@ -103,6 +116,8 @@ def run(
     if plant_model is not None and sim.substeps == "auto":  # a perturbed plant may be stiffer
         substeps = max(substeps, resolve_substeps(scn, plant_model, prepared.reference))
     robot_meta: dict[str, Any] = {"urdf": prepared.urdf_text}
+    if np.any(model.armature):
+        robot_meta["armature"] = model.armature.tolist()
     if prepared.locked:
         robot_meta["locked"] = {k: v.tolist() for k, v in prepared.locked.items()}
     meta: dict[str, Any] = {
@@ -111,6 +126,8 @@ def run(
         "robot": robot_meta,
         "tracking_bounds": scn.metrics.tracking_bounds(),
     }
+    # The run's name: the [controllers] run entry ("smc_tuned"), where meta["controller"] is its class's ("smc").
+    meta["run"] = controller if isinstance(controller, str) else ctrl.name
     if plant is not None:
         meta["plant"] = plain(asdict(plant))
     if prepared.torque_limit is not None:

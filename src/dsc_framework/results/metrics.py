@@ -17,8 +17,11 @@ start the transient is the filter's and the controllers' first reaction).
 * with orientation references: the largest and RMS orientation error per tool
   frame [rad] (the angle of R_ref^T R)
 * with the contact plant (the load a body): the load's largest slip against the
-  contact points [m], the deepest contact violation [m], and when the load was
-  dropped (None: never)
+  contact points [m], the deepest contact violation [m], when the load was
+  dropped (None: never), and its slips (the rule of
+  :data:`~dsc_framework.physics.contact_state.SLIP_DISTANCE`, the one the run's
+  warning uses: a run of ticks in the solver's slip state that moves a tip on
+  the load by more than 1 um)
 * the run's outcome: "tracked", "lost" (:func:`tracking_lost`: a joint's or a
   tool frame's error grew past a bound), "diverged" or "failed" (the run
   stopped early: ``meta["failure"]``)
@@ -26,11 +29,13 @@ start the transient is the filter's and the controllers' first reaction).
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from typing import Any, Literal
 
 import numpy as np
 
 from ..errors import InputError
+from ..physics.contact_state import DROP_TICKS, SLIP_DISTANCE, Slip, drop_tick, slips, tips_on_load
 from .result import SimulationResult
 
 __all__ = [
@@ -46,6 +51,7 @@ __all__ = [
     "max_load_slip",
     "max_contact_violation",
     "load_dropped",
+    "load_slips",
     "SETTLE_TIME",
     "applied_torque",
     "saturation_fraction",
@@ -57,7 +63,10 @@ __all__ = [
     "outcome",
     "LOST_JOINT_ERROR",
     "LOST_TIP_ERROR",
+    "SUMMARY_COLUMNS",
     "summary",
+    "summary_record",
+    "summary_rows",
 ]
 
 #: The load's slip is measured from this long after the grasp start [s] (our
@@ -164,21 +173,34 @@ def max_friction_use(result: SimulationResult, after: float = 0.0) -> float:
 
 
 def slip_ticks(result: SimulationResult, tol: float = 1e-9) -> np.ndarray:
-    """Tick times [s] where a contact's friction use exceeds 1 + tol (the grasp would slip)."""
+    """Tick times [s] at which the grasp slips. With the contact plant (the load
+    a body): the ticks of the load's slips (:func:`load_slips`). Otherwise: where a
+    contact's friction use exceeds 1 + tol (the planned grasp would slip)."""
+    found = load_slips(result)
+    if found is not None:
+        ticks = [np.arange(s.first, s.last + 1) for s in found]
+        return result.t[np.concatenate(ticks)] if ticks else result.t[:0]
     m = result.grasp_active & np.any(result.friction_use > 1.0 + tol, axis=1)
     return result.t[m]
 
 
-def _quat_matrices(quat: np.ndarray) -> np.ndarray:
-    """Rotation matrices (N, 3, 3) of quaternions (N, 4) stored (x, y, z, w)."""
-    x, y, z, w = (quat[:, i] for i in range(4))
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], axis=-1),
-            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], axis=-1),
-            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], axis=-1),
-        ],
-        axis=1,
+def load_slips(result: SimulationResult, distance: float = SLIP_DISTANCE) -> list[Slip] | None:
+    """The load's slips with the contact plant: runs of ticks with a contact in
+    state "slip" after the support's release and before the drop that moved a
+    tip on the load by more than ``distance`` [m]
+    (:func:`~dsc_framework.physics.contact_state.slips`; each a ``Slip(first,
+    last, distance)`` of tick rows). None unless the load is a body held by two
+    recorded tool frames."""
+    sig = result.signals
+    if not {"contact_state", "load_supported", "load_quaternion"} <= set(sig) or result.tip_positions.shape[1] != 2:
+        return None
+    return slips(
+        sig["contact_state"],
+        sig["load_supported"],
+        result.tip_positions,
+        result.load_position,
+        sig["load_quaternion"],
+        distance,
     )
 
 
@@ -198,9 +220,7 @@ def max_load_slip(result: SimulationResult, settle: float = SETTLE_TIME) -> floa
         m &= result.t < dropped
     if not m.any():
         return float("nan")
-    R = _quat_matrices(np.asarray(quat, float)[m])
-    rel = result.tip_positions[m] - result.load_position[m][:, None, :]
-    in_load = np.einsum("nji,nkj->nki", R, rel)  # R^T (tip - centre), per tick and contact
+    in_load = tips_on_load(result.tip_positions[m], result.load_position[m], np.asarray(quat)[m])
     return float(np.max(np.linalg.norm(in_load - in_load[0], axis=-1)))
 
 
@@ -210,21 +230,17 @@ def max_contact_violation(result: SimulationResult) -> float:
     return float(np.max(v)) if v is not None and v.size else float("nan")
 
 
-def load_dropped(result: SimulationResult, ticks: int = 10) -> float | None:
+def load_dropped(result: SimulationResult, ticks: int = DROP_TICKS) -> float | None:
     """The time [s] from which both contacts stayed open or lost for ``ticks``
-    ticks after the support let the load go (None: never dropped, or not a
-    contact-plant run)."""
+    ticks after the support let the load go
+    (:func:`~dsc_framework.physics.contact_state.drop_tick`; None: never
+    dropped, or not a contact-plant run)."""
     states = result.signals.get("contact_state")
     supported = result.signals.get("load_supported")
     if states is None or supported is None:
         return None
-    free = np.all(np.asarray(states) >= 2, axis=1) & ~np.asarray(supported, bool)  # STATES: open = 2, lost = 3
-    run = 0
-    for k, f in enumerate(free.tolist()):
-        run = run + 1 if f else 0
-        if run >= ticks:
-            return float(result.t[k - ticks + 1])
-    return None
+    k = drop_tick(states, supported, ticks)
+    return None if k is None else float(result.t[k])
 
 
 def tracking_lost(
@@ -287,10 +303,14 @@ def _bounds(result: SimulationResult) -> tuple[float, float]:
     return float(b.get("joint_error_rad", LOST_JOINT_ERROR)), float(b.get("tip_error_m", LOST_TIP_ERROR))
 
 
-def summary(result: SimulationResult, transient: float = 0.2) -> dict[str, Any]:
+def summary_record(result: SimulationResult, transient: float = 0.2) -> dict[str, Any]:
     """The figures of metrics.json for one run, over the whole run and after
     ``transient`` [s], and its outcome (``"outcome"``, ``"tracking_lost"`` with
-    the bounds of ``meta["tracking_bounds"]`` or the defaults, ``"failure"``)."""
+    the bounds of ``meta["tracking_bounds"]`` or the defaults, ``"failure"``):
+    a nested dictionary (per-joint figures as lists in the robot's joint order,
+    per-frame ones in the tool frames' order, the window's figures under
+    ``"after_transient"``), what ``dsc-sim run`` writes and its table reads.
+    :func:`summary` is the same figures as a flat table."""
 
     def figures(after: float) -> dict[str, Any]:
         out = {
@@ -327,3 +347,99 @@ def summary(result: SimulationResult, transient: float = 0.2) -> dict[str, Any]:
     window = transient if transient < float(result.t[-1]) else 0.5 * float(result.t[-1])
     out["after_transient"] = {"window_s": window, **figures(window)}
     return out
+
+
+#: The columns of :func:`summary`'s table.
+SUMMARY_COLUMNS = ("run", "window", "metric", "item", "value")
+#: Figures listed per tool frame (the others that are lists are per joint).
+_PER_FRAME = {"max_tip_error_per_frame_m", "max_orientation_error_rad", "rms_orientation_error_rad"}
+
+
+def _items(result: SimulationResult, metric: str, n: int) -> list[str]:
+    """The names of a list figure's entries: tool frames, joints, else their indices."""
+    frames = result.tool_frames
+    joints = [str(j) for j in (result.meta.get("robot", {}).get("joint_names") or [])]
+    if metric in _PER_FRAME and len(frames) == n:
+        return [str(f) for f in frames]
+    if len(joints) == n:
+        return joints
+    return [str(i) for i in range(n)]
+
+
+def _cell(value: Any) -> Any:
+    """A figure as a table cell: a number (None -> NaN, a bool -> 0 or 1) or its text."""
+    if value is None:
+        return float("nan")
+    if isinstance(value, (bool, int, float, np.integer, np.floating)):
+        return float(value)
+    return value if isinstance(value, str) else str(value)
+
+
+def summary_rows(result: SimulationResult, transient: float = 0.2, name: str | None = None) -> list[dict[str, Any]]:
+    """The figures of :func:`summary_record` as flat records, one per number:
+    ``run`` (``name``, default the run's :attr:`~.SimulationResult.name`),
+    ``window`` ("run": the whole run; "after_transient": from the window's
+    start), ``metric`` (the record's key, e.g. "max_joint_error_rad"),
+    ``item`` (the joint or tool frame of a per-joint or per-frame figure, the
+    key inside a figure that is a table, else "") and ``value`` (a number,
+    NaN for none; or the text of a text figure)."""
+    run = result.name if name is None else name
+    rows: list[dict[str, Any]] = []
+
+    def add(window: str, record: dict[str, Any]) -> None:
+        for metric, value in record.items():
+            if metric == "after_transient" and isinstance(value, dict):
+                continue
+            if isinstance(value, (list, tuple, np.ndarray)):
+                values = list(value)
+                for item, v in zip(_items(result, metric, len(values)), values, strict=True):
+                    rows.append({"run": run, "window": window, "metric": metric, "item": item, "value": _cell(v)})
+            elif isinstance(value, dict):
+                for item, v in value.items():
+                    rows.append({"run": run, "window": window, "metric": metric, "item": str(item), "value": _cell(v)})
+            else:
+                rows.append({"run": run, "window": window, "metric": metric, "item": "", "value": _cell(value)})
+
+    record = summary_record(result, transient)
+    add("run", record)
+    if isinstance(record.get("after_transient"), dict):
+        add("after_transient", record["after_transient"])
+    return rows
+
+
+def summary(
+    results: SimulationResult | Sequence[SimulationResult] | Mapping[str, SimulationResult], transient: float = 0.2
+) -> Any:
+    """The figures of one or several runs as one flat table, one row per
+    number (:func:`summary_rows`; columns :data:`SUMMARY_COLUMNS`): a pandas
+    ``DataFrame`` when pandas is installed, else the list of records.
+
+    ``results``: a run, a list of runs (named by their :attr:`~.SimulationResult.name`),
+    or a mapping name -> run. The nested form that metrics.json holds is
+    :func:`summary_record`.
+
+    .. code-block:: python
+
+        table = metrics.summary([dsc, smc])
+        table[table.metric == "max_joint_error_rad"].pivot(index="item", columns="run", values="value")
+    """
+    if isinstance(results, SimulationResult):
+        named: list[tuple[str | None, SimulationResult]] = [(None, results)]
+    elif isinstance(results, Mapping):
+        named = [(str(k), r) for k, r in results.items()]
+    else:
+        named = [(None, r) for r in results]
+    for _, r in named:
+        if not isinstance(r, SimulationResult):
+            raise InputError(
+                f"metrics.summary takes runs (SimulationResult), got {type(r).__name__}",
+                key="results",
+                value=r,
+                valid="a SimulationResult, a list of them, or a mapping name -> SimulationResult",
+            )
+    rows = [row for name, r in named for row in summary_rows(r, transient, name)]
+    try:
+        import pandas as pd
+    except ImportError:
+        return rows
+    return pd.DataFrame(rows, columns=list(SUMMARY_COLUMNS))

@@ -8,6 +8,8 @@ exports CSV.
 
 from __future__ import annotations
 
+import csv
+import io
 import json
 import os
 import zipfile
@@ -17,8 +19,9 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, import_pandas
 from ..fileio import atomic_path, atomic_write_text
+from ..names import shown
 
 __all__ = ["SimulationResult", "FORMAT_VERSION"]
 
@@ -26,6 +29,35 @@ __all__ = ["SimulationResult", "FORMAT_VERSION"]
 FORMAT_VERSION = 1
 #: Prefix of a signal's array name in a saved run (``signal:NAME``).
 SIGNAL_PREFIX = "signal:"
+
+#: Largest share of the machine's RAM a loaded run's arrays may take (our
+#: choice, as a run's own budget: ``config.budget.MEMORY_FRACTION``).
+LOAD_MEMORY_FRACTION = 0.25
+
+
+def _machine_memory() -> int:
+    return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+
+
+def _inflated_bytes(path: Path) -> tuple[int, str]:
+    """Bytes the arrays of an ``.npz`` take once loaded, from each member's
+    ``.npy`` header (shape and dtype; nothing is inflated but the headers),
+    and the largest member's description."""
+    total, largest, what = 0, -1, ""
+    with zipfile.ZipFile(path) as zf:
+        for info in zf.infolist():
+            with zf.open(info) as fh:
+                version = np.lib.format.read_magic(fh)
+                if version == (1, 0):
+                    shape, _, dtype = np.lib.format.read_array_header_1_0(fh)
+                else:
+                    shape, _, dtype = np.lib.format.read_array_header_2_0(fh)
+            size = int(np.prod(shape, dtype=object)) * dtype.itemsize
+            total += size
+            if size > largest:
+                largest, what = size, f"{info.filename.removesuffix('.npy')} {tuple(shape)} {dtype}"
+    return total, what
+
 
 _ARRAYS = (
     "t",
@@ -113,7 +145,15 @@ class SimulationResult:
     # ------------------------------------------------------------ derived series
     @property
     def controller(self) -> str:
+        """The controller's registry name (``meta["controller"]``: "dsc", "smc" ...)."""
         return str(self.meta.get("controller", "?"))
+
+    @property
+    def name(self) -> str:
+        """The run's name: the scenario's ``[controllers] run`` entry that made
+        it (``meta["run"]``, e.g. "smc_tuned"), else the controller's name."""
+        run = self.meta.get("run")
+        return str(run) if isinstance(run, str) and run else self.controller
 
     @property
     def tool_frames(self) -> list[str]:
@@ -183,6 +223,20 @@ class SimulationResult:
                     value=str(path),
                     valid="a saved run (.npz)",
                 )
+            try:
+                need, largest = _inflated_bytes(path)
+            except (ValueError, KeyError, OSError, zipfile.BadZipFile, EOFError) as err:
+                raise not_a_run(f"a member is not a numpy array ({shown(str(err))})") from None
+            limit = LOAD_MEMORY_FRACTION * _machine_memory()
+            if need > limit:
+                raise InputError(
+                    f"run file {str(path)!r} would take {need / 2**30:.3g} GiB once loaded (largest array: "
+                    f"{largest}); the limit is {100 * LOAD_MEMORY_FRACTION:g} % of this machine's RAM "
+                    f"({limit / 2**30:.3g} GiB): too large to load here",
+                    key="run",
+                    value=str(path),
+                    valid=f"a saved run of at most {limit / 2**30:.3g} GiB",
+                )
             with np.load(path, allow_pickle=False) as z:
                 missing = [n for n in (*_ARRAYS, "meta") if n not in z.files]
                 if missing:
@@ -217,8 +271,14 @@ class SimulationResult:
             )
         return cls(**arrays, meta=meta, **outcome, signals=signals)
 
-    def to_csv(self, path: str | os.PathLike[str]) -> Path:
-        """Export the time series as CSV (one row per tick, one column per scalar), atomically."""
+    def columns(self) -> list[tuple[str, np.ndarray]]:
+        """The run as named columns, one value per tick: ``t``; ``q[<joint>]``,
+        ``q_ref[<joint>]``, ``v[<joint>]``, ``v_ref[<joint>]``, ``tau[<joint>]``,
+        ``disturbance[<joint>]`` (``q`` by index when nq != nv); each tool
+        frame's ``<frame>.x`` ... and ``<frame>.ref_x`` ...; ``load.x`` ...;
+        ``friction_use[<k>]``; ``grasp_active``; ``lyapunov``; then every
+        numeric signal (``name`` or ``name[<i>]``). The columns of
+        :meth:`to_csv` and :meth:`to_dataframe`."""
         cols: list[tuple[str, np.ndarray]] = [("t", self.t)]
         joint_names = self.meta.get("robot", {}).get("joint_names") or [str(i) for i in range(self.v.shape[1])]
         nq_names = joint_names if self.q.shape[1] == len(joint_names) else [str(i) for i in range(self.q.shape[1])]
@@ -245,7 +305,28 @@ class SimulationResult:
             flat = np.asarray(series).reshape(len(self.t), -1)
             if flat.dtype.kind in "biuf":
                 cols += [(f"{name}[{i}]" if flat.shape[1] > 1 else name, flat[:, i]) for i in range(flat.shape[1])]
-        header = ",".join(c[0] for c in cols)
+        return cols
+
+    def to_dataframe(self) -> Any:
+        """The run as a pandas ``DataFrame``: one row per tick, the named
+        columns of :meth:`columns` (``t``, ``q[<joint>]``, ``tau[<joint>]`` ...),
+        with :attr:`name` as its ``attrs["run"]``.
+
+        Raises:
+            MissingDependency: pandas is not installed (``pip install pandas``,
+                or ``pip install 'dsc_framework[pandas]'``).
+        """
+        pd = import_pandas("SimulationResult.to_dataframe()")
+        frame = pd.DataFrame({name: np.asarray(values) for name, values in self.columns()})
+        frame.attrs["run"] = self.name
+        return frame
+
+    def to_csv(self, path: str | os.PathLike[str]) -> Path:
+        """Export the time series as CSV (one row per tick, the columns of :meth:`columns`), atomically."""
+        cols = self.columns()
         data = np.column_stack([c[1] for c in cols])
-        lines = [header] + [",".join(f"{x:.10g}" for x in row) for row in data]
-        return atomic_write_text(path, "\n".join(lines) + "\n")
+        buf = io.StringIO()
+        writer = csv.writer(buf, lineterminator="\n")  # a name with a comma, quote or newline is quoted
+        writer.writerow([c[0] for c in cols])
+        buf.writelines(",".join(f"{x:.10g}" for x in row) + "\n" for row in data)  # numbers need no quoting
+        return atomic_write_text(path, buf.getvalue())

@@ -106,10 +106,10 @@ def simulate(
        its outer law through the compiled inverse dynamics; its output checked;
     3. :func:`_tick_loop` — per tick: the divergence test, the controller, its
        ``advance`` and ``lyapunov``, the saturation, the plant's period; a
-       failure ends the ticks (:class:`_End`), it does not escape them;
-       or, for a controller with a compiled twin on the native engine,
-       :func:`_compiled_ticks` — the same ticks in compiled code (stage 2 is
-       then the twin's), the same failures;
+       failure ends the ticks (:class:`_End`), it does not escape them; for a
+       controller with a compiled twin on the native engine (stage 2 gave
+       :data:`_COMPILED`), it hands them to :func:`_compiled_ticks`: the same
+       ticks in compiled code, the same records and failures;
     4. :func:`_result` — the recorded rows up to the failure (if any) as a
        :class:`SimulationResult`, its outcome in ``meta``.
 
@@ -163,18 +163,12 @@ def simulate(
     if loop not in LOOPS:
         raise InputError(f"loop must be one of {list(LOOPS)}, got {loop!r}", key="loop", value=loop, valid=list(LOOPS))
     run = _set_up(plant, controller, reference, q0, v0, tool_frames, substeps, expected_grasp, engine, loop)
-    if run.phases is not None:
-        try:
-            end = _compiled_ticks(run, controller, max_velocity, progress)
-        finally:
-            run.stepper.close()
-    else:
-        law, release = _controller_law(run, controller)
-        try:
-            end = _tick_loop(run, controller, law, max_velocity, progress)
-        finally:
-            run.stepper.close()
-            release()
+    law, release = _controller_law(run, controller)
+    try:
+        end = _tick_loop(run, controller, law, max_velocity, progress)
+    finally:
+        run.stepper.close()
+        release()
     if end.failure is not None and on_failure == "raise":
         raise end.failure
     return _result(run, controller, end, meta)
@@ -192,8 +186,9 @@ class _Run:
     substeps: int
     engine: str
     module: Any  # the compiled module, or None (the Python engine)
-    hat6: np.ndarray  # per tick: the controller's expected load wrenches on its two grasp frames, (N, 2, 6)
-    hat_fids: tuple[int, int] | None
+    hat_fids: tuple[int, int] | None  # the expected load wrenches' frames in the controller's model
+    hat_ticks: np.ndarray  # the ticks at which they act
+    hat_wrenches: np.ndarray  # and their wrenches there, (ticks, 2, 6) [N, N m]
     tables: RunTables
     stepper: PlantStepper
     records: Any  # the stepper's Records
@@ -246,17 +241,16 @@ def _set_up(
 
     # Expected load wrenches for the controller, from the reference load
     # acceleration (docs/paper.md, C4: the controller knows it without measuring q'').
-    hat6 = np.zeros((N, 2, 6))  # force and zero torque (the Python loop's items: _hat_items)
-    hat_held = np.zeros(N)
+    hat_table = np.zeros((N, 2, 3))  # their forces per tick (the compiled inverse dynamics')
     hat_fids: tuple[int, int] | None = None
+    hat_ticks, hat_wrenches = np.zeros(0, dtype=int), np.zeros((0, 2, 6))
     nominal = expected_grasp if expected_grasp is not None else grasp
     if nominal is not None:
         hat_fids = (controller.model.frame_id(nominal.frames[0]), controller.model.frame_id(nominal.frames[1]))
-        held_ticks = np.flatnonzero(reference.grasp)
-        hat6[held_ticks] = nominal.forces_table(reference.load_acc[held_ticks]).on_tips6
-        hat_held[held_ticks] = 1.0
-    hat_table = np.ascontiguousarray(hat6[:, :, :3])  # the forces alone (the compiled inverse dynamics')
-    tables = _tables(plant, reference, int(substeps), fids, hat_table, hat_held)
+        hat_ticks = np.flatnonzero(reference.grasp)
+        hat_wrenches = nominal.forces_table(reference.load_acc[hat_ticks]).on_tips6
+        hat_table[hat_ticks] = hat_wrenches[:, :, :3]
+    tables = _tables(plant, reference, int(substeps), fids, hat_table, hat_ticks)
     stepper: PlantStepper
     if plant.load == "contact" and grasp is not None:
         held_ticks = np.flatnonzero(reference.grasp)
@@ -281,8 +275,9 @@ def _set_up(
         substeps=int(substeps),
         engine=engine_name,
         module=module,
-        hat6=hat6,
         hat_fids=hat_fids,
+        hat_ticks=hat_ticks,
+        hat_wrenches=hat_wrenches,
         tables=tables,
         stepper=stepper,
         records=records,
@@ -356,13 +351,27 @@ def _cut(text: str, limit: int) -> str:
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
-def _controller_law(run: _Run, controller: Controller) -> tuple[Callable[..., np.ndarray], Callable[[], None]]:
+class _CompiledLaw:
+    """Stage 2's law when the compiled loop runs the ticks: the controller's
+    compiled twin, taken by :func:`_compiled_ticks` after the controller's reset."""
+
+
+#: The one :class:`_CompiledLaw`.
+_COMPILED = _CompiledLaw()
+
+
+def _controller_law(
+    run: _Run, controller: Controller
+) -> tuple[Callable[..., np.ndarray] | _CompiledLaw, Callable[[], None]]:
     """Stage 2: the controller's call of one tick, ``law(k, q, v, q_ref, v_ref,
     a_ref) -> tau`` (written into the records' torque row k), and what releases it.
 
     A controller that composes outer law + the shared inverse dynamics gets the
     inverse dynamics compiled (on its own model) on the native engine, if it
-    says so (``compiled_inverse_dynamics``)."""
+    says so (``compiled_inverse_dynamics``). When stage 1 chose the compiled
+    loop, the law is :data:`_COMPILED` (its twin's, in compiled code)."""
+    if run.phases is not None:
+        return _COMPILED, lambda: None
     nv = run.model.nv
     rec_tau = run.records.tau
     composes = type(controller).torque_unchecked is Controller.torque_unchecked
@@ -379,7 +388,7 @@ def _controller_law(run: _Run, controller: Controller) -> tuple[Callable[..., np
             return tau if math.isfinite(tau.dot(tau)) else _checked(tau, nv, "torque")  # (the check's fast path first)
 
         return compiled, idyn.close
-    hat = _hat_items(run)
+    hat = _wrench_items(run)
     if composes:  # the same outer law through the same inverse dynamics, in Python
         outer, inverse_dynamics = controller.outer_law, controller.model.inverse_dynamics_unchecked
 
@@ -400,14 +409,15 @@ def _controller_law(run: _Run, controller: Controller) -> tuple[Callable[..., np
     return python, lambda: None
 
 
-def _hat_items(run: _Run) -> list[Any]:
-    """Per tick, the expected load wrenches as the Python controller reads them:
-    ((frame id, force and torque), (frame id, ...)) where the load is held, else ()."""
-    if run.hat_fids is None:
-        return [()] * run.t.size
-    c0, c1 = run.hat_fids
-    hat6, held = run.hat6, run.tables.hat_held
-    return [((c0, hat6[k, 0]), (c1, hat6[k, 1])) if held[k] else () for k in range(run.t.size)]
+def _wrench_items(run: _Run) -> list[Any]:
+    """The expected load wrenches per tick as the Python inverse dynamics takes
+    them: ``((frame id, 6-vector), (frame id, 6-vector))`` while held, else ``()``."""
+    items: list[Any] = [()] * run.t.size
+    if run.hat_fids is not None:
+        c0, c1 = run.hat_fids
+        for kk, w in zip(run.hat_ticks.tolist(), run.hat_wrenches, strict=True):
+            items[kk] = ((c0, w[0]), (c1, w[1]))
+    return items
 
 
 def _read_only(x: np.ndarray) -> np.ndarray:
@@ -420,14 +430,18 @@ def _read_only(x: np.ndarray) -> np.ndarray:
 def _tick_loop(
     run: _Run,
     controller: Controller,
-    law: Callable[..., np.ndarray],
+    law: Callable[..., np.ndarray] | _CompiledLaw,
     max_velocity: float,
     progress: Callable[[int, int], None] | None,
 ) -> _End:
     """Stage 3: the ticks. Returns how many were completed and the failure that
     stopped them (None: all of them): a divergence of the state, a controller's
     failure (an exception or a bad output), or the plant's (a grasp without a
-    bounded solution, a contact solve that does not converge)."""
+    bounded solution, a contact solve that does not converge). With the
+    compiled law (:data:`_COMPILED`) the compiled loop runs them
+    (:func:`_compiled_ticks`)."""
+    if isinstance(law, _CompiledLaw):
+        return _compiled_ticks(run, controller, max_velocity, progress)
     rec = run.records
     rec_q, rec_v = _read_only(rec.q), _read_only(rec.v)
     ref_q, ref_v, ref_a = (_read_only(np.asarray(x)) for x in (run.reference.q, run.reference.v, run.reference.a))
@@ -541,12 +555,13 @@ def _segments(N: int, phases: list[CompiledPhase], every: int | None) -> list[tu
 def _compiled_ticks(
     run: _Run, controller: Controller, max_velocity: float, progress: Callable[[int, int], None] | None
 ) -> _End:
-    """Stage 3 for a controller with a compiled twin on the native engine: the
-    ticks of :func:`_tick_loop` run by the compiled loop (``loop.hpp``), one call
-    per phase of the plant (the contact plant's approach, then its grasp) and,
-    with ``progress``, per :data:`PROGRESS_TICKS` ticks. The same records, the
-    same failures and messages (made here from the loop's outcome), and the
-    controller left in the state the Python loop would leave it in."""
+    """Stage 3 (from :func:`_tick_loop`) for a controller with a compiled twin on
+    the native engine: the ticks of the Python loop run by the compiled loop
+    (``loop.hpp``), one call per phase of the plant (the contact plant's
+    approach, then its grasp) and, with ``progress``, per :data:`PROGRESS_TICKS`
+    ticks. The same records, the same failures and messages (made here from the
+    loop's outcome), and the controller left in the state the Python loop would
+    leave it in."""
     controller.reset()
     twin = _twin(controller)
     if twin is None:
@@ -788,7 +803,7 @@ def _record_signals(
 
 
 def _tables(
-    plant: Plant, reference: RunReference, substeps: int, fids: list[int], hat_table: np.ndarray, hat_held: np.ndarray
+    plant: Plant, reference: RunReference, substeps: int, fids: list[int], hat_table: np.ndarray, hat_ticks: np.ndarray
 ) -> RunTables:
     """Everything the stepper reads, tabulated before the run: the disturbance
     at every integrator stage's time (stages fall on half steps), and in the
@@ -816,7 +831,7 @@ def _tables(
         tool_frames=list(fids),
         substeps=int(substeps),
         hat_forces=hat_table,
-        hat_held=hat_held,
+        hat_held=np.isin(np.arange(N), hat_ticks).astype(float),
     )
 
 

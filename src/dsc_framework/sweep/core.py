@@ -4,6 +4,7 @@ handles Ctrl-C (stop submitting, then abandon)."""
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import threading
@@ -13,14 +14,13 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from ..errors import ConfigError
-from ..fileio import atomic_path, check_folder, folder_lock
+from ..fileio import atomic_path, folder_lock
 from .errors import SweepError
-from .executors import make_executor
+from .executors import check_scheduler, check_workers, make_executor
 from .report import SweepReport
 from .results import COLUMNS, ResultsWriter, check_rows, clean_field, csv_line, fsync_dir, recover
-from .runner import execute_run
-from .runs import RunSpec, Sweep
+from .runner import execute_runs
+from .runs import RunSpec, Sweep, canonical_json, first_difference, identity_file
 from .summary import check_results_name
 
 __all__ = ["run_sweep"]
@@ -89,13 +89,11 @@ def run_sweep(
             an edited row, a corrupt line) or the executor failed.
         InputError: ``out`` cannot be written, or another sweep writes it.
     """
-    out = check_folder(out)
+    out = Path(out)
     check_results_name(sweep.results)
     name = executor or sweep.executor
-    n_workers = sweep.workers if workers is None else workers
-    if isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 0:
-        raise ConfigError(f"workers must be an integer >= 0 (0 = every core), got {n_workers!r}")
-    address = sweep.scheduler if scheduler is None else scheduler
+    n_workers = check_workers(sweep.workers if workers is None else workers)
+    address = check_scheduler(sweep.scheduler if scheduler is None else scheduler)
     with folder_lock(out, "dsc-sim sweep"):
         return _session(sweep, out, resume, name, n_workers, address, progress)
 
@@ -116,7 +114,10 @@ def _session(
         if not resume and path.read_bytes().count(b"\n") > 1:  # more than a header: refused before any change
             raise SweepError(f"{path} exists: continue that sweep with --resume, or choose another --out")
         rows, report.dropped = recover(path)
+        if rows:
+            _check_identity(sweep, out, path)
         check_rows(rows, {r.run_id: r.settings_row() for r in sweep.runs}, path)
+        _write_identity(sweep, out)
     recorded = {r["run_id"] for r in rows}
     report.recorded_before = len(recorded)
     todo = [r for r in sweep.runs if r.run_id not in recorded]
@@ -128,6 +129,7 @@ def _session(
         ex = make_executor(name, n_workers, address if name == "dask" else "")
         try:
             if not path.exists():  # only now: an executor that fails to start leaves no file behind
+                _write_identity(sweep, out)
                 with atomic_path(path) as tmp:
                     tmp.write_text(csv_line(COLUMNS), encoding="utf-8")
                 fsync_dir(path.parent)
@@ -154,6 +156,33 @@ def _session(
     return report
 
 
+def _check_identity(sweep: Sweep, out: Path, path: Path) -> None:
+    """:class:`SweepError` naming the first setting (a controller's class, a
+    base scenario's setting) that changed since the recorded runs were run."""
+    try:
+        recorded = json.loads((out / identity_file(sweep.results)).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return  # recorded before identities were kept: the run ids alone decide
+    diff = first_difference(recorded, sweep.identity)
+    if diff is not None:
+        raise SweepError(
+            f"{path}: the sweep changed since its runs were recorded ({diff}); its recorded runs are not runs "
+            "of this sweep: run it with another --out, or restore the sweep file"
+        )
+
+
+def _write_identity(sweep: Sweep, out: Path) -> None:
+    with atomic_path(out / identity_file(sweep.results)) as tmp:
+        tmp.write_text(canonical_json(sweep.identity) + "\n", encoding="utf-8")
+
+
+def batch_size(runs: int, workers: int) -> int:
+    """Runs per worker call: enough to make the round trip to a worker cheap
+    beside the runs, few enough that every worker stays busy to the end and a
+    Ctrl-C waits for little (our choice: at most 4, and at least 8 calls per worker)."""
+    return max(1, min(4, runs // (8 * max(workers, 1))))
+
+
 def _drive(
     sweep: Sweep,
     todo: list[RunSpec],
@@ -164,47 +193,50 @@ def _drive(
     start: float,
     progress: Callable[[SweepReport], None] | None,
 ) -> tuple[str | None, Any]:
-    """Submit (a window of ``2 workers + 2`` at a time) and record the runs
-    until done, Ctrl-C or an executor failure. Returns the failure's text (or
-    None) and the executor (None once aborted by a second Ctrl-C)."""
-    pending: dict[Any, RunSpec] = {}
+    """Submit batches of runs (:func:`batch_size`; a window of ``2 workers + 2``
+    batches at a time) and record each run until done, Ctrl-C or an executor
+    failure. Returns the failure's text (or None) and the executor (None once
+    aborted by a second Ctrl-C)."""
+    pending: dict[Any, list[RunSpec]] = {}
     infra_error: str | None = None
     window = 2 * ex.workers + 2
-    queue = iter(todo)
+    size = batch_size(len(todo), ex.workers)
+    batches = iter([todo[i : i + size] for i in range(0, len(todo), size)])
     exhausted = False
     try:
         while True:
             while not (flag.stop.is_set() or infra_error or exhausted) and len(pending) < window:
-                spec = next(queue, None)
-                if spec is None:
+                batch = next(batches, None)
+                if batch is None:
                     exhausted = True
                     break
-                pending[ex.submit(execute_run, sweep.base, spec)] = spec
+                pending[ex.submit(execute_runs, sweep.base, batch)] = batch
             if (flag.stop.is_set() or infra_error) and pending:
                 for fut in ex.cancel(list(pending)):
                     pending.pop(fut, None)
             if not pending:
                 break
             for fut in ex.wait(list(pending), 0.25):
-                spec = pending.pop(fut)
+                batch = pending.pop(fut)
                 try:
-                    result = fut.result()
+                    results = fut.result()
                 except Exception as e:  # the executor's failure, not the run's: not recorded
                     infra_error = infra_error or f"{type(e).__name__}: {e}"
                     continue
-                row = {**spec.settings_row(), **result}
-                writer.append(row)
-                report.done += 1
-                if row["status"] == "ok":
-                    report.ok += 1
-                else:
-                    report.failed += 1
+                for spec, result in zip(batch, results, strict=True):
+                    row = {**spec.settings_row(), **result}
+                    writer.append(row)
+                    report.done += 1
+                    if row["status"] == "ok":
+                        report.ok += 1
+                    else:
+                        report.failed += 1
                 report.elapsed = time.perf_counter() - start
                 if progress is not None:
                     progress(report)
     except KeyboardInterrupt:
         flag.closing = True
-        report.abandoned = len(pending)
+        report.abandoned = sum(len(b) for b in pending.values())
         ex.abort()
         ex = None
     report.interrupted = flag.stop.is_set()

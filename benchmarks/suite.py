@@ -330,7 +330,7 @@ def tick_costs(s: Settings, log: Callable[[str], None] = print) -> dict[str, Any
     for mode in LOAD_MODES:
         log(f"  tick costs, {mode}")
         p = prepare(Scenario(simulation=SimulationSection(plant_load=mode, duration=s.paper_duration)))
-        walls: dict[str, list[float]] = {k: [] for k in ("compiled", "python_loop", "plant", "controller")}
+        walls: dict[str, list[float]] = {k: [] for k in ("python_loop", "plant", "controller")}
         compiled: list[tuple[float, float, float]] = []
         res = None
         for _ in range(max(s.repeats, 5)):

@@ -1,6 +1,19 @@
 """The sweep file: :func:`load_sweep` reads and validates it (errors with
 file and line) and builds the run list (format: the :mod:`dsc_framework.sweep`
-docstring)."""
+docstring).
+
+:func:`load_sweep` runs five stages, each a function of its own:
+
+1. :func:`_read_options`: the ``[sweep]`` table (name, executor, samples, ...);
+2. :func:`read_base` (``sections.py``): the ``[base]`` scenario, prepared once;
+3. :func:`_read_axes`: the ``[grid]`` and ``[random]`` axes, checked against
+   the base (controllers and their gains, disturbance kinds, numeric axes);
+4. :func:`_read_plant_layers`: ``[perturb]`` on top of the base's ``[plant]``;
+   then :func:`_check_count` (something random when ``samples > 0``, at most
+   :data:`MAX_RUNS` runs);
+5. :func:`_expand`: the cartesian product, per random draw, as
+   :class:`RunSpec` s (:func:`_run_spec` builds one).
+"""
 
 from __future__ import annotations
 
@@ -8,18 +21,19 @@ import hashlib
 import itertools
 import math
 import os
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..config import Scenario
+from ..config import Prepared, Scenario
 from ..config.sections import PLANT_FACTORS
 from ..config.tomlpos import parse
 from ..control import CONTROLLERS
 from ..errors import ConfigError, InputError
 from ..physics.disturbance import DISTURBANCES
-from ..physics.perturb import Perturbation, combine
+from ..physics.perturb import Perturbation, RandomPerturbation, combine
 from .executors import check_executor
 from .reader import Reader
 from .runs import RunSpec, Sweep, run_id_of
@@ -37,6 +51,45 @@ SWEEP_KEYS = ("name", "executor", "workers", "scheduler", "samples", "seed", "re
 SWEEP_SECTIONS = ("sweep", "base", "grid", "random", "perturb")
 #: Largest number of runs of one sweep (our choice).
 MAX_RUNS = 1_000_000
+
+
+@dataclass(frozen=True)
+class _Options:
+    """The ``[sweep]`` table."""
+
+    name: str
+    executor: str
+    workers: int
+    scheduler: str
+    samples: int
+    seed: int
+    results: str
+
+
+@dataclass(frozen=True)
+class _Axes:
+    """What the ``[grid]`` and ``[random]`` tables vary: every numeric axis has
+    grid values (``[1.0]`` when not swept) unless it is random (uniform bounds)."""
+
+    controllers: list[str]
+    kinds: list[str]
+    seeds: list[int | None]
+    grid_values: dict[str, list[float]]
+    random_bounds: dict[str, tuple[float, float]]
+    gain_grid: dict[str, dict[str, list[float]]]
+    gain_bounds: dict[str, dict[str, tuple[float, float]]]
+
+
+@dataclass(frozen=True)
+class _PlantLayers:
+    """The plant's perturbation layers: the explicit one (the base's ``[plant]``
+    and ``[perturb]`` combined), the random spreads of ``[perturb.random]``, and
+    the load's factors."""
+
+    explicit: Perturbation
+    random: RandomPerturbation | None
+    inertia_follows_mass: bool
+    load_factors: dict[str, float]
 
 
 def _derived_seed(*entropy: int) -> int:
@@ -63,25 +116,49 @@ def load_sweep(path: str | os.PathLike[str]) -> Sweep:
     for section, value in raw.items():
         rd.table(value, section, None)
 
-    # [sweep]
-    sw = raw.get("sweep", {})
+    options = _read_options(rd, raw.get("sweep", {}), path)
+    base, prepared = read_base(rd, path, raw.get("base", {}))
+    axes = _read_axes(rd, raw, options, base, prepared)
+    layers = _read_plant_layers(rd, raw.get("perturb", {}), base, prepared)
+    _check_count(rd, raw.get("sweep", {}), options, axes, layers)
+    runs = _expand(rd, options, axes, layers, base, prepared.urdf_text)
+    return Sweep(
+        name=options.name,
+        source=src,
+        base=base,
+        runs=tuple(runs),
+        executor=options.executor,
+        workers=options.workers,
+        scheduler=options.scheduler,
+        results=options.results,
+    )
+
+
+def _read_options(rd: Reader, sw: dict[str, Any], path: Path) -> _Options:
+    """The ``[sweep]`` table: its keys, types and the results file's name."""
     rd.keys(sw, SWEEP_KEYS, "sweep")
-    name = rd.string(sw.get("name", path.stem), "name", "sweep")
     executor = check_executor(sw.get("executor", "local"), rd)
-    workers = rd.integer(sw.get("workers", 0), "workers", "sweep")
     scheduler = rd.string(sw.get("scheduler", ""), "scheduler", "sweep")
     if scheduler and executor != "dask":
         raise rd.fail(f"scheduler applies to the 'dask' executor only, not to {executor!r}", "scheduler", "sweep")
-    samples = rd.integer(sw.get("samples", 0), "samples", "sweep")
-    master_seed = rd.integer(sw.get("seed", 0), "seed", "sweep")
     results = rd.string(sw.get("results", "results.csv"), "results", "sweep")
     if not results or Path(results).is_absolute() or ".." in Path(results).parts:
         raise rd.fail(f"results must be a file name inside the output folder, got {results!r}", "results", "sweep")
+    return _Options(
+        name=rd.string(sw.get("name", path.stem), "name", "sweep"),
+        executor=executor,
+        workers=rd.integer(sw.get("workers", 0), "workers", "sweep"),
+        scheduler=scheduler,
+        samples=rd.integer(sw.get("samples", 0), "samples", "sweep"),
+        seed=rd.integer(sw.get("seed", 0), "seed", "sweep"),
+        results=results,
+    )
 
-    base, prepared = read_base(rd, path, raw.get("base", {}))
-    urdf_text = prepared.urdf_text
 
-    # [grid] and [random]
+def _read_axes(rd: Reader, raw: dict[str, Any], options: _Options, base: Scenario, prepared: Prepared) -> _Axes:
+    """The ``[grid]`` and ``[random]`` axes, checked against the base scenario:
+    controllers and disturbance kinds by name, numeric axes in range, load
+    factors only with a load, every controller built with its gains."""
     grid = raw.get("grid", {})
     rnd = raw.get("random", {})
     rd.keys(grid, GRID_KEYS, "grid", RENAMED_AXES)
@@ -89,30 +166,57 @@ def load_sweep(path: str | os.PathLike[str]) -> Sweep:
     both = sorted((set(grid) & set(rnd)) - {"gains"})
     if both:
         raise rd.fail(f"axis {both[0]!r} is in both [grid] and [random]; keep it in one", both[0], "random")
-    if rnd and samples == 0:
+    if rnd and options.samples == 0:
+        sw = raw.get("sweep", {})
         raise rd.fail(
             "[random] axes need samples >= 1 in [sweep]",
             "samples" if "samples" in sw else None,
             "sweep" if "samples" in sw else "random",
         )
+    controllers = _read_names(
+        rd,
+        grid.get("controller", list(base.controllers.run)),
+        "controller",
+        list(dict.fromkeys([*CONTROLLERS, *base.controllers.settings])),
+        "controller",
+        "controllers",
+    )
+    kinds = _read_names(
+        rd,
+        grid.get("disturbance_kind", [base.disturbance.kind]),
+        "disturbance_kind",
+        list(DISTURBANCES),
+        "disturbance kind",
+        "kinds",
+    )
+    grid_values, random_bounds = _read_numeric_axes(rd, grid, rnd)
+    if getattr(prepared, "grasp", None) is None:
+        for axis in ("load_mass_factor", "load_mu_factor"):
+            if axis in random_bounds or grid_values[axis] != [1.0]:
+                where = "random" if axis in random_bounds else "grid"
+                raise rd.fail(f"{axis}: the base scenario carries no load", axis, where)
+    seeds: list[int | None] = [None]
+    if "seed" in grid:
+        seeds = [rd.integer(s, "seed", "grid") for s in rd.values(grid["seed"], "seed", "grid")]
+    gain_grid, gain_bounds = read_gains(rd, grid.get("gains", {}), rnd.get("gains", {}), controllers)
+    check_controllers(rd, prepared, base, controllers, gain_grid, gain_bounds)
+    check_disturbances(rd, base.disturbance.as_dict(), kinds, grid_values, random_bounds, prepared.model)
+    return _Axes(controllers, kinds, seeds, grid_values, random_bounds, gain_grid, gain_bounds)
 
-    known = list(dict.fromkeys([*CONTROLLERS, *base.controllers.settings]))
-    controllers = rd.values(grid.get("controller", list(base.controllers.run)), "controller", "grid")
-    for c in controllers:
-        if c not in known:
-            raise rd.fail(
-                f"unknown controller {c!r}; valid controllers: {known}", "controller", "grid", value=c, valid=known
-            )
-    kinds = rd.values(grid.get("disturbance_kind", [base.disturbance.kind]), "disturbance_kind", "grid")
-    for k in kinds:
-        if k not in DISTURBANCES:
-            raise rd.fail(
-                f"unknown disturbance kind {k!r}; valid kinds: {list(DISTURBANCES)}",
-                "disturbance_kind",
-                "grid",
-                value=k,
-                valid=list(DISTURBANCES),
-            )
+
+def _read_names(rd: Reader, value: Any, key: str, valid: list[str], label: str, what: str) -> list[str]:
+    """A ``[grid]`` list of names (controllers, disturbance kinds), each one of ``valid``."""
+    names = rd.values(value, key, "grid")
+    for name in names:
+        if name not in valid:
+            raise rd.fail(f"unknown {label} {name!r}; valid {what}: {valid}", key, "grid", value=name, valid=valid)
+    return names
+
+
+def _read_numeric_axes(
+    rd: Reader, grid: dict[str, Any], rnd: dict[str, Any]
+) -> tuple[dict[str, list[float]], dict[str, tuple[float, float]]]:
+    """Every numeric axis: its grid values, or its random bounds; ``[1.0]`` when neither."""
     grid_values: dict[str, list[float]] = {}
     random_bounds: dict[str, tuple[float, float]] = {}
     for axis in NUMERIC_AXES:
@@ -124,24 +228,15 @@ def load_sweep(path: str | os.PathLike[str]) -> Sweep:
             random_bounds[axis] = rd.bounds(rnd[axis], axis, "random", low=0.0, strict=strict)
         else:
             grid_values[axis] = [1.0]
-    if getattr(prepared, "grasp", None) is None:
-        for axis in ("load_mass_factor", "load_mu_factor"):
-            if axis in random_bounds or grid_values[axis] != [1.0]:
-                where = "random" if axis in random_bounds else "grid"
-                raise rd.fail(f"{axis}: the base scenario carries no load", axis, where)
-    seeds: list[int | None] = [None]
-    if "seed" in grid:
-        seeds = [rd.integer(s, "seed", "grid") for s in rd.values(grid["seed"], "seed", "grid")]
+    return grid_values, random_bounds
 
-    gain_grid, gain_bounds = read_gains(rd, grid.get("gains", {}), rnd.get("gains", {}), controllers)
-    check_controllers(rd, prepared, base, controllers, gain_grid, gain_bounds)
-    check_disturbances(rd, base.disturbance.as_dict(), kinds, grid_values, random_bounds, prepared.model)
 
-    # [perturb], on top of the base scenario's [plant]
-    plant, random_pert = read_perturb(rd, raw.get("perturb", {}), urdf_text)
-    follows = plant.inertia_follows_mass
+def _read_plant_layers(rd: Reader, table: dict[str, Any], base: Scenario, prepared: Prepared) -> _PlantLayers:
+    """``[perturb]`` on top of the base scenario's ``[plant]``: the explicit
+    perturbation, the random spreads and the load's factors."""
+    plant, random_pert = read_perturb(rd, table, prepared.urdf_text)
     try:
-        explicit = combine(urdf_text, base.plant.perturbation(), plant.perturbation())
+        explicit = combine(prepared.urdf_text, base.plant.perturbation(), plant.perturbation())
     except InputError as e:
         raise rd.fail(f"[perturb] {e}", "inertia_follows_mass", "perturb") from None
     load_factors = {
@@ -150,18 +245,22 @@ def load_sweep(path: str | os.PathLike[str]) -> Sweep:
     }
     if prepared.grasp is None and any(f != 1.0 for f in load_factors.values()):
         raise rd.fail("load factors: the base scenario carries no load", "load_mass_factor", "perturb")
-    nothing_random = not random_bounds and not gain_bounds and random_pert is None and "noise" not in kinds
-    if samples > 0 and nothing_random:
+    return _PlantLayers(explicit, random_pert, plant.inertia_follows_mass, load_factors)
+
+
+def _check_count(rd: Reader, sw: dict[str, Any], options: _Options, axes: _Axes, layers: _PlantLayers) -> None:
+    """``samples > 0`` needs something random; the sweep has at most :data:`MAX_RUNS` runs."""
+    samples = options.samples
+    nothing_random = not axes.random_bounds and not axes.gain_bounds and layers.random is None
+    if samples > 0 and nothing_random and "noise" not in axes.kinds:
         raise rd.fail(
             f"samples = {samples} but nothing is random: add [random] axes, [perturb.random] spreads or "
             "a 'noise' disturbance, or set samples = 0",
             "samples",
             "sweep",
         )
-
-    # The runs.
-    n_grid = sum(math.prod(len(v) for v in gain_grid[c].values()) for c in controllers)
-    n_grid *= len(kinds) * len(seeds) * math.prod(len(v) for v in grid_values.values())
+    n_grid = sum(math.prod(len(v) for v in axes.gain_grid[c].values()) for c in axes.controllers)
+    n_grid *= len(axes.kinds) * len(axes.seeds) * math.prod(len(v) for v in axes.grid_values.values())
     total = n_grid * max(samples, 1)
     if total > MAX_RUNS:
         raise rd.fail(
@@ -169,88 +268,113 @@ def load_sweep(path: str | os.PathLike[str]) -> Sweep:
             "samples" if samples else None,
             "sweep" if samples else "grid",
         )
+
+
+def _expand(
+    rd: Reader, options: _Options, axes: _Axes, layers: _PlantLayers, base: Scenario, urdf_text: str
+) -> list[RunSpec]:
+    """The runs, in the sweep's order: per random draw (one ``None`` draw when
+    ``samples = 0``), per controller, per point of its gain grid, per
+    disturbance kind, grid seed and point of the numeric grid. Two runs with the
+    same settings are refused."""
     base_key = _base_settings(base, urdf_text)
     runs: list[RunSpec] = []
     ids: dict[str, int] = {}
-    draws: list[int | None] = list(range(samples)) if samples > 0 else [None]
-    axes = list(grid_values)
+    draws: list[int | None] = list(range(options.samples)) if options.samples > 0 else [None]
+    axis_names = list(axes.grid_values)
     for draw in draws:
-        drawn: dict[str, float] = {}
-        drawn_gains: dict[str, dict[str, float]] = {}
-        if draw is not None:
-            rng = np.random.default_rng([master_seed, draw, 0])
-            for axis in sorted(random_bounds):
-                lo, hi = random_bounds[axis]
-                drawn[axis] = float(rng.uniform(lo, hi))
-            for c in sorted(gain_bounds):
-                drawn_gains[c] = {g: float(rng.uniform(lo, hi)) for g, (lo, hi) in sorted(gain_bounds[c].items())}
-        for ctrl in controllers:
-            names = list(gain_grid[ctrl])
-            for gain_values in itertools.product(*(gain_grid[ctrl][g] for g in names)):
+        drawn, drawn_gains = _draw(options.seed, draw, axes)
+        for ctrl in axes.controllers:
+            names = list(axes.gain_grid[ctrl])
+            for gain_values in itertools.product(*(axes.gain_grid[ctrl][g] for g in names)):
                 gains = {
                     **base.controllers.spec(ctrl)[1],
                     **dict(zip(names, gain_values, strict=True)),
                     **drawn_gains.get(ctrl, {}),
                 }
                 for kind, grid_seed, point in itertools.product(
-                    kinds, seeds, itertools.product(*(grid_values[a] for a in axes))
+                    axes.kinds, axes.seeds, itertools.product(*(axes.grid_values[a] for a in axis_names))
                 ):
-                    values = {**dict(zip(axes, point, strict=True)), **drawn}
-                    load = {a: values[a] * f for a, f in load_factors.items()}
+                    values = {**dict(zip(axis_names, point, strict=True)), **drawn}
                     if draw is None:
-                        seed = master_seed if grid_seed is None else grid_seed
+                        seed = options.seed if grid_seed is None else grid_seed
                     else:
-                        seed = _derived_seed(master_seed, draw, 1, *(() if grid_seed is None else (grid_seed,)))
-                    parts = [explicit]
-                    if random_pert is not None:
-                        parts.append(random_pert.sample(urdf_text, seed))
-                    common = {a: {"*": values[a]} for a in PLANT_FACTORS if values[a] != 1.0}
-                    if common:
-                        parts.append(Perturbation(**common, inertia_follows_mass=follows))
-                    pert = combine(urdf_text, *parts)
-                    dist = scale_disturbance(base.disturbance.as_dict(), kind, values["disturbance_scale"], seed)
-                    settings = {
-                        "base": base_key,
-                        "controller": ctrl,
-                        "gains": gains,
-                        "disturbance": dist,
-                        **{a: values[a] for a in NUMERIC_AXES},
-                        **load,
-                        "seed": seed,
-                        "plant": pert.to_dict(),
-                    }
-                    rid = run_id_of(settings)
-                    if rid in ids:
-                        raise rd.fail(f"runs {ids[rid]} and {len(runs)} have the same settings", None, "grid")
-                    ids[rid] = len(runs)
-                    runs.append(
-                        RunSpec(
-                            run_id=rid,
-                            index=len(runs),
-                            controller=ctrl,
-                            gains=gains,
-                            disturbance=dist,
-                            disturbance_scale=values["disturbance_scale"],
-                            load_mass_factor=load["load_mass_factor"],
-                            load_mu_factor=load["load_mu_factor"],
-                            link_mass_factor=values["link_mass_factor"],
-                            link_com_factor=values["link_com_factor"],
-                            link_inertia_factor=values["link_inertia_factor"],
-                            joint_damping_factor=values["joint_damping_factor"],
-                            seed=seed,
-                            draw=draw,
-                            perturbation=pert,
-                        )
+                        seed = _derived_seed(options.seed, draw, 1, *(() if grid_seed is None else (grid_seed,)))
+                    spec = _run_spec(
+                        len(runs), ctrl, gains, kind, values, seed, draw, layers, base, base_key, urdf_text
                     )
-    return Sweep(
-        name=name,
-        source=src,
-        base=base,
-        runs=tuple(runs),
-        executor=executor,
-        workers=workers,
-        scheduler=scheduler,
-        results=results,
+                    if spec.run_id in ids:
+                        raise rd.fail(f"runs {ids[spec.run_id]} and {len(runs)} have the same settings", None, "grid")
+                    ids[spec.run_id] = len(runs)
+                    runs.append(spec)
+    return runs
+
+
+def _draw(master_seed: int, draw: int | None, axes: _Axes) -> tuple[dict[str, float], dict[str, dict[str, float]]]:
+    """One random draw of the ``[random]`` axes and gains (uniform, from the
+    stream ``[master_seed, draw, 0]``); empty for the grid-only draw ``None``."""
+    drawn: dict[str, float] = {}
+    drawn_gains: dict[str, dict[str, float]] = {}
+    if draw is not None:
+        rng = np.random.default_rng([master_seed, draw, 0])
+        for axis in sorted(axes.random_bounds):
+            lo, hi = axes.random_bounds[axis]
+            drawn[axis] = float(rng.uniform(lo, hi))
+        for c in sorted(axes.gain_bounds):
+            drawn_gains[c] = {g: float(rng.uniform(lo, hi)) for g, (lo, hi) in sorted(axes.gain_bounds[c].items())}
+    return drawn, drawn_gains
+
+
+def _run_spec(
+    index: int,
+    ctrl: str,
+    gains: dict[str, Any],
+    kind: str,
+    values: dict[str, float],
+    seed: int,
+    draw: int | None,
+    layers: _PlantLayers,
+    base: Scenario,
+    base_key: dict[str, Any],
+    urdf_text: str,
+) -> RunSpec:
+    """One run: its plant (the explicit layer, a sample of the random spreads,
+    the common factors of the numeric axes), its disturbance and its id."""
+    load = {a: values[a] * f for a, f in layers.load_factors.items()}
+    parts = [layers.explicit]
+    if layers.random is not None:
+        parts.append(layers.random.sample(urdf_text, seed))
+    common = {a: {"*": values[a]} for a in PLANT_FACTORS if values[a] != 1.0}
+    if common:
+        parts.append(Perturbation(**common, inertia_follows_mass=layers.inertia_follows_mass))
+    pert = combine(urdf_text, *parts)
+    dist = scale_disturbance(base.disturbance.as_dict(), kind, values["disturbance_scale"], seed)
+    settings = {
+        "base": base_key,
+        "controller": ctrl,
+        "gains": gains,
+        "disturbance": dist,
+        **{a: values[a] for a in NUMERIC_AXES},
+        **load,
+        "seed": seed,
+        "plant": pert.to_dict(),
+    }
+    return RunSpec(
+        run_id=run_id_of(settings),
+        index=index,
+        controller=ctrl,
+        gains=gains,
+        disturbance=dist,
+        disturbance_scale=values["disturbance_scale"],
+        load_mass_factor=load["load_mass_factor"],
+        load_mu_factor=load["load_mu_factor"],
+        link_mass_factor=values["link_mass_factor"],
+        link_com_factor=values["link_com_factor"],
+        link_inertia_factor=values["link_inertia_factor"],
+        joint_damping_factor=values["joint_damping_factor"],
+        seed=seed,
+        draw=draw,
+        perturbation=pert,
     )
 
 

@@ -4,8 +4,9 @@ The section between the markers ``<!-- layers:begin -->`` and
 ``<!-- layers:end -->`` is written by this script: every package of
 ``src/dsc_framework`` (and the top-level modules), its modules with the first
 line of their docstrings, and the packages it imports, in an order where each
-imports only those above it. ``tests/test_docs_architecture.py`` fails when the
-page is out of date: run ``python docs/architecture_gen.py`` after moving code.
+imports only those above it. ``tests/test_docs.py::test_architecture_layers_are_current``
+fails when the page is out of date: run ``python docs/architecture_gen.py``
+after moving code.
 """
 
 from __future__ import annotations

@@ -25,8 +25,6 @@ from urdfs import MASSLESS_LINK_URDF, PLANAR_2LINK_URDF, SPATIAL_3DOF_URDF
 from dsc_framework import RobotModel, urdf_path
 from dsc_framework.simulation import native
 
-#: A 2-link arm whose second link has no inertial: M(q) is singular.
-
 
 @pytest.fixture
 def paper_robot() -> RobotModel:

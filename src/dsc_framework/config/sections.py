@@ -430,10 +430,6 @@ class PlantSection:
             inertia_follows_mass=pert.inertia_follows_mass,
         )
 
-    def is_nominal(self) -> bool:
-        """True when the plant is the nominal robot and load."""
-        return self.perturbation().is_identity() and self.load_mass_factor == 1.0 and self.load_mu_factor == 1.0
-
 
 @dataclass(frozen=True)
 class MetricsSection:

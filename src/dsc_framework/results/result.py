@@ -126,10 +126,6 @@ class SimulationResult:
         return self.q_error if self.q_error is not None else self.q - self.q_ref
 
     @property
-    def velocity_error(self) -> np.ndarray:
-        return self.v - self.v_ref
-
-    @property
     def tip_error(self) -> np.ndarray:
         """Distance [m] of each tool frame from its reference, shape (N, F)."""
         return np.linalg.norm(self.tip_positions - self.tip_references, axis=-1)

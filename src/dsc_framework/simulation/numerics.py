@@ -40,8 +40,6 @@ __all__ = [
 
 #: The largest h * lambda_max of a chosen step (our choice, see the module docstring).
 STEP_BUDGET = 1.0
-#: RK4's stability limit on the negative real axis (|R(z)| = 1 at z = -2.785).
-RK4_REAL_LIMIT = 2.785
 #: Above this many steps per period a run is refused (it would be very slow):
 #: lower the damping, raise the control rate or give ``substeps`` explicitly.
 MAX_AUTO_SUBSTEPS = 1000

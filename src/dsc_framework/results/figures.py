@@ -265,12 +265,14 @@ def plot_friction_use(results: Sequence[SimulationResult]) -> Figure:
 
 
 def plot_lyapunov(results: Sequence[SimulationResult]) -> Figure:
-    """The dynamic surface controller's V (eq. 21), log scale."""
+    """The dynamic surface controller's V (eq. 21), log scale; a tick where V
+    is exactly 0 is left out (no floor is added, so the axis shows V's own range)."""
     fig, ax = plt.subplots(figsize=(7, 3.2))
     for i, r in enumerate(results):
         if np.all(np.isnan(r.lyapunov)):
             continue
-        ax.semilogy(r.t, r.lyapunov + 1e-16, label=r.controller.upper(), **_run_kwargs(r.controller, i, r.t.size))
+        v = np.where(r.lyapunov > 0, r.lyapunov, np.nan)
+        ax.semilogy(r.t, v, label=r.controller.upper(), **_run_kwargs(r.controller, i, r.t.size))
     ax.set_xlabel("t [s]")
     ax.set_ylabel("V")
     starts = {str(r.meta.get("scenario", {}).get("reference", {}).get("initial", "")) for r in results}

@@ -2,10 +2,13 @@
 
 Runs the sweep examples/adaptive_mismatch.toml in this process (each run once,
 through :func:`dsc_framework.sweep.simulate_run`, so that the whole result and
-the controllers' estimates are at hand), prints the markdown table of
-docs/adaptive_study.md and draws docs/img/adaptive_mismatch.png::
+the controllers' estimates are at hand), writes the record
+docs/records/adaptive_study.json, rewrites its blocks (the table of
+docs/adaptive_study.md, ``gen:adaptive_study.table``, and README's,
+``gen:adaptive_study.readme``) and marked figures (docs/published.py), and
+draws docs/img/adaptive_mismatch.png::
 
-    python docs/adaptive_study.py            # about 10 s on one core
+    python docs/adaptive_study.py            # the time it takes: the record's meta.wall_s
     python docs/adaptive_study.py --out other.png
 
 The figures per run (our choices):
@@ -26,6 +29,9 @@ The figures per run (our choices):
 from __future__ import annotations
 
 import argparse
+import re
+import sys
+import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -34,6 +40,9 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import published  # noqa: E402  (docs/published.py, beside this script)
 
 from dsc_framework.fileio import atomic_path  # noqa: E402
 from dsc_framework.results.metrics import max_tip_error, rms_joint_error, torque_total_variation  # noqa: E402
@@ -80,6 +89,7 @@ def measure(sweep_file: Path = SWEEP) -> list[dict]:
             "tip": max_tip_error(result, after=TRANSPORT[0]),
             "tv": float(torque_total_variation(result).sum()),
             "signals": result.signals,
+            "engine": result.meta.get("engine", "?"),
         }
         if spec.controller in ADAPTIVE and not row["disturbed"]:
             fixed, _ = simulate_run(sweep.base, replace(spec, gains={**spec.gains, "gamma": 0.0}))
@@ -88,28 +98,83 @@ def measure(sweep_file: Path = SWEEP) -> list[dict]:
     return rows
 
 
-def estimates(row: dict) -> str:
-    s = row["signals"]
-    if "load_scale" in s:
-        return f"p_hat {s['load_scale'][-1]:.4f}, links' mass {link_mass_ratio(s['theta_hat'])[-1]:.3f}"
-    if "weights" in s:
-        return f"\\|W_hat\\| {np.linalg.norm(s['weights'][-1]):.2f}"
+def figures(rows: list[dict]) -> dict:
+    """The record's figures: per run (in the sweep's order) its label, case and
+    figures [rad, m, N m]; the estimates at the end; the gamma = 0 ratio. Also
+    by case and label (``none.rbf_dsc_sigma_0_1``), for the marked figures."""
+    out = []
+    for r in rows:
+        s = r["signals"]
+        fig = {k: r[k] for k in ("label", "disturbed", "median", "p90", "tip", "tv")}
+        if "load_scale" in s:
+            fig["p_hat"] = float(s["load_scale"][-1])
+            fig["links_mass"] = float(link_mass_ratio(s["theta_hat"])[-1])
+        if "weights" in s:
+            fig["w_norm"] = float(np.linalg.norm(s["weights"][-1]))
+        if "ratio" in r:
+            fig["ratio"] = r["ratio"]
+        out.append(fig)
+    cases = {
+        case: {re.sub(r"\W", "_", f["label"]): f for f in out if f["disturbed"] == d}
+        for case, d in (("none", False), ("multisine", True))
+    }
+    return {"runs": out, **cases}
+
+
+def estimates(f: dict, digits: tuple[int, int, int] = (4, 3, 2)) -> str:
+    if "p_hat" in f:
+        return f"p_hat {f['p_hat']:.{digits[0]}f}, links' mass {f['links_mass']:.{digits[1]}f}"
+    if "w_norm" in f:
+        return f"\\|W_hat\\| {f['w_norm']:.{digits[2]}f}"
     return ""
 
 
-def table(rows: list[dict]) -> str:
+def table(figs: dict) -> str:
+    """docs/adaptive_study.md's table: every run, undisturbed first."""
     lines = [
         "| controller | disturbance | median \\|e\\| [mrad] | p90 \\|e\\| [mrad] | max tip error [mm] "
         "| TV(u) [N m] | estimates at t = 4 s | RMS error / its gamma = 0 |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    for r in sorted(rows, key=lambda r: (r["disturbed"], rows.index(r))):
+    runs = figs["runs"]
+    for r in sorted(runs, key=lambda r: (r["disturbed"], runs.index(r))):
         ratio = f"{r['ratio']:.3f}" if "ratio" in r else ""
         lines.append(
             f"| `{r['label']}` | {'multisine' if r['disturbed'] else 'none'} | {1e3 * r['median']:.3f} "
             f"| {1e3 * r['p90']:.3f} | {1e3 * r['tip']:.3f} | {r['tv']:.4g} | {estimates(r)} | {ratio} |"
         )
     return "\n".join(lines)
+
+
+def readme_table(figs: dict) -> str:
+    """README's table: the undisturbed runs with the default settings, fewer digits."""
+    lines = [
+        "| controller | median / p90 \\|e\\| [mrad] | max tip error [mm] | TV(u) [N m] | estimates at 4 s "
+        "| RMS error after 1 s / with gamma = 0 |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in figs["runs"]:
+        if r["disturbed"] or " " in r["label"]:
+            continue
+        tv = f"{r['tv']:.2g} (chattering)" if r["label"] == "smc" else f"{r['tv']:.0f}"
+        tv = tv.replace("e+0", "e")
+        est = ""
+        if "p_hat" in r:
+            est = f"load mass {1.0 * r['p_hat']:.4f} (true 1.5), links' mass x{r['links_mass']:.2f} (true 1.3)"
+        elif "w_norm" in r:
+            est = f"\\|W_hat\\| {r['w_norm']:.1f}"
+        median = f"{1e3 * r['median']:.3f}" if r["median"] < 1e-4 else f"{1e3 * r['median']:.2f}"
+        ratio = f"{r['ratio']:.3f}" if r.get("ratio", 1) < 0.1 else f"{r['ratio']:.2f}" if "ratio" in r else ""
+        lines.append(
+            f"| `{r['label']}` | {median} / {1e3 * r['p90']:.2f} | {1e3 * r['tip']:.1f} | {tv} | {est} | {ratio} |"
+        )
+    return "\n".join(lines)
+
+
+def render(record: dict) -> dict[str, str]:
+    """The blocks of the published-figures convention (docs/published.py)."""
+    figs = record["figures"]
+    return {"table": table(figs), "readme": readme_table(figs)}
 
 
 def figure(rows: list[dict], path: Path) -> None:
@@ -151,10 +216,24 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=FIGURE, help="the figure (PNG)")
     args = parser.parse_args()
+    t0 = time.perf_counter()
     rows = measure()
-    print(table(rows))
+    engine = str(rows[0]["engine"]) if rows else "?"
     figure(rows, args.out)
-    print(f"\nwrote {args.out}")
+    record = published.make_record(
+        figures(rows),
+        command="python docs/adaptive_study.py",
+        engine=engine,
+        script="adaptive_study",
+        wall_s=round(time.perf_counter() - t0, 1),
+    )
+    changed = published.publish("adaptive_study", record, render(record))
+    print(table(record["figures"]))
+    print(
+        f"\nwrote {args.out}, {published.record_path('adaptive_study').relative_to(ROOT)}",
+        *(str(p.relative_to(ROOT)) for p in changed),
+        sep=", ",
+    )
 
 
 if __name__ == "__main__":

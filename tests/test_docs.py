@@ -1,14 +1,18 @@
-"""The documentation's citations hold: src/ cites only the project's own
-docs/paper.md (never a file outside the repository), every erratum, choice and
-section it cites exists there, every test docs/paper.md names exists, and every
-dotted ``dsc_framework.…`` name in the sources and the docs resolves."""
+"""The documentation holds: src/ cites only the project's own docs/paper.md
+(never a file outside the repository), every erratum, choice and section it
+cites exists there, every test docs/paper.md names exists, every dotted
+``dsc_framework.…`` name in the sources and the docs resolves; every
+published figure is its record's (docs/published.py: the generated blocks
+re-rendered, the marked figures at their printed precision); one version."""
 
 from __future__ import annotations
 
 import ast
 import importlib
+import importlib.util
 import re
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src"
@@ -145,3 +149,158 @@ def test_architecture_layers_are_current() -> None:
     spec.loader.exec_module(gen)
     page = (ROOT / "docs" / "architecture.md").read_text(encoding="utf-8")
     assert gen.render(page) == page, "run: python docs/architecture_gen.py"
+
+
+# --- the published figures (docs/published.py's convention) -----------------------
+
+
+def _import(path: Path) -> Any:
+    spec = importlib.util.spec_from_file_location(f"docs_{path.stem}", path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+PUBLISHED = _import(ROOT / "docs" / "published.py")
+MEASURE_HINT = "re-measure (python docs/measure.py --all) or re-render (python docs/measure.py --render)"
+
+
+def _page_name(page: Path) -> str:
+    return str(page.relative_to(ROOT))
+
+
+def test_records_follow_the_convention() -> None:
+    records = PUBLISHED.records()
+    assert records, "docs/records holds no record"
+    for topic, rec in records.items():
+        meta = rec.get("meta")
+        assert isinstance(meta, dict), f"docs/records/{topic}.json has no meta"
+        missing = [k for k in ("command", "date", "machine", "engine") if not meta.get(k)]
+        assert not missing, f"docs/records/{topic}.json: meta lacks {missing}"
+        assert isinstance(rec.get("figures"), dict), f"docs/records/{topic}.json: figures is not an object"
+        script = PUBLISHED.script_of(topic, rec)
+        assert script.is_file(), f"docs/records/{topic}.json names the script {script.name}, which does not exist"
+
+
+def test_generated_blocks_are_current() -> None:
+    """Every ``<!-- gen:TOPIC.BLOCK:begin -->`` block is what its record's script renders."""
+    records = PUBLISHED.records()
+    renders: dict[str, dict[str, str]] = {}
+    stale, unknown, seen = [], [], 0
+    for page in PUBLISHED.PAGES:
+        text = page.read_text(encoding="utf-8")
+        begins = re.findall(r"<!-- gen:([A-Za-z0-9_.-]+):begin -->", text)
+        blocks = list(PUBLISHED.BLOCK.finditer(text))
+        assert len(begins) == len(blocks), f"{_page_name(page)}: a gen block without its matching end marker"
+        for m in blocks:
+            topic, block = m.group("topic"), m.group("block")
+            where = f"{_page_name(page)}: gen:{topic}.{block}"
+            if topic not in records:
+                unknown.append(f"{where} (no docs/records/{topic}.json)")
+                continue
+            if topic not in renders:
+                script = PUBLISHED.script_of(topic, records[topic])
+                renders[topic] = _import(script).render(records[topic])
+            if block not in renders[topic]:
+                unknown.append(f"{where} (its script renders {sorted(renders[topic])})")
+            elif m.group("body").strip("\n") != renders[topic][block].strip("\n"):
+                stale.append(where)
+            seen += 1
+    assert not unknown, f"blocks without a record or renderer: {unknown}"
+    assert not stale, f"blocks that differ from their records: {stale}; {MEASURE_HINT}"
+    assert seen >= 5
+
+
+def test_marked_figures_match_their_records() -> None:
+    """Every ``<!-- fig:TOPIC.KEY -->...<!-- /fig -->`` prints its record's value at its printed precision."""
+    records = PUBLISHED.records()
+    problems, seen = [], 0
+    for page in PUBLISHED.PAGES:
+        text = page.read_text(encoding="utf-8")
+        assert text.count("<!-- fig:") == len(PUBLISHED.FIGURE.findall(text)), f"{_page_name(page)}: a bad fig marker"
+        for m in PUBLISHED.FIGURE.finditer(text):
+            line = text[: m.start()].count("\n") + 1
+            where = f"{_page_name(page)}:{line} fig:{m.group('topic')}.{m.group('key')}"
+            rec = records.get(m.group("topic"))
+            if rec is None:
+                problems.append(f"{where}: no docs/records/{m.group('topic')}.json")
+                continue
+            try:
+                value = PUBLISHED.lookup(rec["figures"], m.group("key"))
+            except (KeyError, IndexError):
+                problems.append(f"{where}: the record has no such key")
+                continue
+            why = PUBLISHED.check_figure(value, m.group("text"), m.group("unit"), where)
+            if why:
+                problems.append(why)
+            seen += 1
+    assert not problems, f"marked figures that differ from their records ({MEASURE_HINT}):\n" + "\n".join(problems)
+    assert seen >= 20
+
+
+def test_the_figure_check_holds_the_printed_precision() -> None:
+    check = PUBLISHED.check_figure
+    assert check(3.43, "3.4 mm") is None
+    assert check(3.46, "3.4 mm") is not None  # rounds to 3.5
+    assert check(0.00343, "3.4 mm", "mm") is None  # the record in SI, printed in mm
+    assert check(9.258e5, "9.3e5 N m") is None and check(9.35e5 + 1, "9.3e5") is not None
+    assert check([0.171, 0.183], "0.17-0.18 s") is None  # a range
+    assert check([0.183, 0.171], "0.17-0.18 s") is None  # a range, whatever the record's order
+    assert check([2.423, 2.420], "2.42 s") is None  # one figure that both engines print alike
+    assert check([2.423, 2.414], "2.42 s") is not None  # ... which they do not
+    assert check(250.4, "250 times") is None and check(248.9, "250 times") is not None
+    assert check(1.0, "1.0 and 2.0") is not None  # two numbers printed, one in the record
+    assert check("text", "1.0") is not None
+
+
+def test_figures_are_re_printed_at_their_digits() -> None:
+    update = PUBLISHED.update_text
+    assert update(0.0361, "3.4 mm", "mm") == "36.1 mm"
+    assert update(1.0213e6, "9.3e5 N m") == "1.0e6 N m"
+    assert update([0.171, 0.189], "0.17-0.18 s (22-23x)".split(" (")[0]) == "0.17-0.19 s"
+    assert update([2.423, 2.420], "2.42 s") == "2.42 s"  # both engines print it alike
+    assert update([0.0100, 0.0090], "9.1 mm", "mm") == "9.0-10.0 mm"  # they do not: their range
+    page = "a <!-- fig:t.x|mm -->3.4 mm<!-- /fig --> b"
+    assert (
+        PUBLISHED.update_figures(page, {"t": {"figures": {"x": 0.0361}}})
+        == "a <!-- fig:t.x|mm -->36.1 mm<!-- /fig --> b"
+    )
+    block = "<!-- gen:t.b:begin -->\nold\n<!-- gen:t.b:end -->"
+    assert PUBLISHED.replace_blocks(block, "t", {"b": "new\n"}) == "<!-- gen:t.b:begin -->\nnew\n<!-- gen:t.b:end -->"
+    assert PUBLISHED.lookup({"a": [{"b": 1}]}, "a.0.b") == 1
+
+
+def test_one_version() -> None:
+    """The version is dsc_framework.__version__; pyproject.toml reads it and CHANGELOG.md's top entry names it."""
+    import tomllib
+
+    import dsc_framework
+
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
+    assert "version" not in project["project"] and "version" in project["project"]["dynamic"]
+    assert project["tool"]["hatch"]["version"]["path"] == "src/dsc_framework/__init__.py"
+    top = re.search(r"^## (\S+)", (ROOT / "CHANGELOG.md").read_text(encoding="utf-8"), re.M)
+    assert top is not None and top.group(1) == dsc_framework.__version__
+
+
+def test_ci_runs_the_readmes_test_command() -> None:
+    """.ci/run's first step is README's test command, character for character, in a venv it made fresh."""
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    m = re.search(r"Install and pass the tests:\s*```bash\n(?P<cmd>[^\n]+)\n```", readme)
+    assert m is not None, "README.md's set-up shows no test command"
+    ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8").splitlines()
+    steps = [line for line in ci if line.strip() and not line.lstrip().startswith("#")]
+    assert m.group("cmd") in steps, f"'.ci/run' does not run README's test command {m.group('cmd')!r}"
+    first_pip = next(i for i, line in enumerate(steps) if "pip install" in line)
+    assert steps[first_pip] == m.group("cmd"), "README's test command must be the first install .ci/run does"
+    assert "rm -rf .venv" in steps[:first_pip], "the README's command must run in a fresh venv"
+
+
+def test_engines_figures_print_the_digits_they_share() -> None:
+    """docs/measure.py prints a round-off-moved figure to the digits both engines give, else as a range."""
+    agreed = _import(ROOT / "docs" / "measure.py").agreed
+    assert agreed([2.423, 2.420], 3) == "2.42"
+    assert agreed([2.105, 2.105], 3) == "2.105"
+    assert agreed([0.0904, 0.0873], 1) == "0.1"
+    assert agreed([90.413, 87.268], 1) == "87-90"

@@ -20,7 +20,9 @@ from .errors import (
 from .model.description import PAPER_ROBOT, urdf_path
 from .model.robot import RobotModel
 
-__version__ = "0.1.0"
+#: The one source of the version: pyproject.toml reads it (``[tool.hatch.version]``), and
+#: CHANGELOG.md's top entry names it (tests/test_docs.py).
+__version__ = "0.4.0"
 
 __all__ = [
     "PAPER_ROBOT",

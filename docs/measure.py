@@ -9,8 +9,9 @@ Usage (from the repository's root, with the environment that runs the project)::
     python docs/measure.py --all             # every part, the other scripts' records, then every block
     python docs/measure.py --render          # measure nothing: rewrite every block and figure from the records
 
-How long each part took is its record's ``meta.wall_s``; ``--all`` is their sum
-(the compile, the benchmarks and the test suite are most of it).
+How long each part took is its record's ``meta.wall_s``; ``--all`` is their sum:
+about 45 minutes on a 2-core machine at a load average of 7 (other jobs
+sharing it), most of it the compile, the benchmarks and the test suite.
 
 Parts, each measured by running the shipped commands in subprocesses, each
 writing one record ``docs/records/<topic>.json``:
@@ -567,7 +568,8 @@ def measure_suite(tmp: Path) -> dict[str, Any]:
     proc = subprocess.run(args, cwd=ROOT, capture_output=True, text=True)
     wall = time.perf_counter() - t0
     summary = (proc.stdout.strip().splitlines() or [""])[-1]
-    return {"quick_warm_s": wall, "summary": summary, "returncode": proc.returncode}
+    failed = [line for line in proc.stdout.splitlines() if line.startswith(("FAILED", "ERROR"))]
+    return {"quick_warm_s": wall, "summary": summary, "returncode": proc.returncode, "failed": failed}
 
 
 def measure_compile(tmp: Path) -> dict[str, Any] | None:
@@ -694,7 +696,9 @@ def render_paper_contact(f: dict[str, Any]) -> dict[str, str]:
 
 def render_examples(f: dict[str, Any]) -> dict[str, str]:
     return {
-        name: _code(f"$ dsc-sim run examples/{name}.toml --no-html", *f[name]["warnings"], f[name]["table"])
+        name: _code(
+            f"$ dsc-sim run examples/{name}.toml --no-html --no-figures", *f[name]["warnings"], f[name]["table"]
+        )
         for name in ROBOT_EXAMPLES
     }
 

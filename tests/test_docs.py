@@ -14,6 +14,8 @@ import re
 from pathlib import Path
 from typing import Any
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src"
 PAPER = ROOT / "docs" / "paper.md"
@@ -273,7 +275,7 @@ def test_figures_are_re_printed_at_their_digits() -> None:
 
 def test_one_version() -> None:
     """The version is dsc_framework.__version__; pyproject.toml reads it and CHANGELOG.md's top entry names it."""
-    import tomllib
+    tomllib = pytest.importorskip("tomllib", reason="tomllib is Python 3.11's")
 
     import dsc_framework
 

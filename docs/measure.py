@@ -102,18 +102,25 @@ TOPIC = {"contact": "paper_contact"}
 # --- running the shipped commands -------------------------------------------
 
 
-def run(args: list[str], env: dict[str, str] | None = None) -> tuple[float, str, str]:
-    """Run ``args`` from the repository's root; (seconds, stdout, stderr). Fails loudly."""
+def run(args: list[str], env: dict[str, str] | None = None, ok: tuple[int, ...] = (0,)) -> tuple[float, str, str]:
+    """Run ``args`` from the repository's root; (seconds, stdout, stderr). Fails
+    loudly on an exit status not in ``ok``."""
     t0 = time.perf_counter()
     proc = subprocess.run(args, cwd=ROOT, env={**os.environ, **(env or {})}, capture_output=True, text=True)
     wall = time.perf_counter() - t0
-    if proc.returncode != 0:
+    if proc.returncode not in ok:
         raise RuntimeError(f"{' '.join(args)} failed (rc {proc.returncode}):\n{proc.stderr[-3000:]}")
     return wall, proc.stdout, proc.stderr
 
 
+#: ``dsc-sim run``'s exit status when a controller lost its track, diverged or failed: its
+#: files, table and metrics are written all the same, and the outcome is a result to record.
+RUN_NOT_TRACKED = 1
+
+
 def dsc_sim(*args: str, env: dict[str, str] | None = None) -> tuple[float, str, str]:
-    return run([PY, "-m", "dsc_framework", *args], env)
+    ok = (0, RUN_NOT_TRACKED) if args[:1] == ("run",) else (0,)
+    return run([PY, "-m", "dsc_framework", *args], env, ok)
 
 
 def transcript(stdout: str) -> str:

@@ -53,8 +53,9 @@ writing one record ``docs/records/<topic>.json``:
 The convention (docs/published.py): a record's ``meta.script`` names the
 script under docs/ that wrote it and renders its blocks: a block
 ``<!-- gen:<topic>.<block>:begin -->`` is rendered by ``render(record)`` of
-``docs/<meta.script>.py``, or of ``docs/<topic>.py`` when a record has no
-``script``. This script writes several topics (``meta.script = "measure"``,
+``docs/<meta.script>.py``; a record without ``script`` names its script by
+the ``docs/<name>.py`` its ``meta.command`` runs, else it is ``docs/<topic>.py``
+(:func:`published.script_of`). This script writes several topics (``meta.script = "measure"``,
 ``meta.topic`` the topic), and its :func:`render` dispatches on the topic.
 ``--all`` also runs every other script that a record names (e.g.
 ``docs/contact_tables.py``, ``docs/robot_zoo.py``), then re-renders every

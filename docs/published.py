@@ -6,7 +6,8 @@ checked by tests/test_docs.py).
   "date": ..., "machine": ..., "engine": ..., "script": ...}, "figures": {...}}``.
   ``figures`` maps keys to numbers, strings, lists or nested objects. ``script``
   names the script under docs/ that wrote it and renders its blocks
-  (``docs/<script>.py``); without it the script is ``docs/<topic>.py``.
+  (``docs/<script>.py``); without it, the ``docs/<name>.py`` that ``command``
+  runs, else ``docs/<topic>.py`` (:func:`script_of`).
 * A **generated block** sits in a markdown file between
   ``<!-- gen:<topic>.<block>:begin -->`` and ``<!-- gen:<topic>.<block>:end -->``;
   the record's script has ``render(record: dict) -> dict[str, str]`` mapping
@@ -121,8 +122,14 @@ def records() -> dict[str, dict[str, Any]]:
 
 
 def script_of(topic: str, record: dict[str, Any]) -> Path:
-    """The script that wrote a record and renders its blocks: ``docs/<meta.script or topic>.py``."""
-    return DOCS / f"{record.get('meta', {}).get('script') or topic}.py"
+    """The script that wrote a record and renders its blocks: ``docs/<meta.script>.py``;
+    without ``meta.script``, the ``docs/<name>.py`` that ``meta.command`` runs; else
+    ``docs/<topic>.py``."""
+    meta = record.get("meta", {})
+    if meta.get("script"):
+        return DOCS / f"{meta['script']}.py"
+    named = re.search(r"\bdocs/(\w+)\.py\b", str(meta.get("command", "")))
+    return DOCS / f"{named.group(1) if named else topic}.py"
 
 
 def import_script(path: Path) -> ModuleType:

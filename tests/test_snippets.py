@@ -12,7 +12,8 @@ it is then only compiled). The leading comment lines of a block may say:
   shows with its commands);
 * ``# slow``: the block takes more than a few seconds (it runs with ``-m slow``);
 * ``# needs: EXTRA``: it needs an optional extra of pyproject.toml (``robots``,
-  ``mujoco``, ``sweep``), and is skipped, saying so, where it is not installed.
+  ``mujoco``, ``sweep``, ``pandas``), and is skipped, saying so, where it is not
+  installed.
 
 A ``print(...)`` whose line ends in ``# -> TEXT`` shows its output: the block's
 output must contain each such TEXT, in order.
@@ -57,6 +58,7 @@ EXTRAS: dict[str, Callable[[], bool]] = {
     "robots": has_example_robot_data,
     "mujoco": _importable("mujoco"),
     "sweep": _importable("dask"),
+    "pandas": _importable("pandas"),
 }
 #: Time limits [s] of a quick and of a slow block (our choice: generous for a shared 2-core machine).
 TIMEOUT = {False: 120, True: 900}

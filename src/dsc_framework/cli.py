@@ -12,25 +12,33 @@ Subcommands:
   sweep FILE.toml          many runs in parallel (local processes or dask), results
                            appended as they finish (--resume), summary tables and plots
 
-Errors print one line (``dsc-sim: error: ...``) and exit with status 2.
+Exit status: 0 done; 1 ``run``: a controller lost its track, diverged or
+failed (its files, the table, metrics.json, the figures and the page are still
+written for every controller, with one warning line per failed controller),
+``check-model``: a model identity fails; 2 bad input: a scenario, an option or
+a file (one line, ``dsc-sim: error: ...``); 3 an unexpected failure inside
+dsc-sim (one line; ``DSC_SIM_TRACEBACK=1`` shows the traceback); 130
+interrupted (Ctrl-C); 143 terminated (SIGTERM).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
+import signal
 import sys
 import time
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
 from typing import Any
 
 from . import __version__
+from .cli_checks import check_count, check_folder, check_page, check_seed, check_zmq_url
 from .errors import DSCError
-from .fileio import OutputFiles, atomic_write_text, check_folder, check_page
-from .results.report import run_table, saturation_note
+from .fileio import OutputFiles, atomic_write_text
+from .results.report import metrics_json, run_table, saturation_note
 from .simulation.native import ENGINES
 
 ENGINE_HELP = (
@@ -105,14 +113,112 @@ def _cmd_build_native(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_run(args: argparse.Namespace) -> int:
-    from .config import Scenario, load_scenario, prepare, run
-    from .results import metrics as mt
+def _registry_names() -> list[str]:
+    from .control import CONTROLLERS
 
+    return list(CONTROLLERS)
+
+
+def _controller_choices(scn: Any) -> tuple[list[str], list[str], list[str]]:
+    """What ``--controller`` may name for a scenario: its ``[controllers] run``
+    entries, its other ``[controllers.NAME]`` tables, and the registry's names."""
+    from .control import CONTROLLERS
+
+    runs = list(scn.controllers.run)
+    tables = [n for n in scn.controllers.settings if n not in runs]
+    registry = [n for n in CONTROLLERS if n not in runs and n not in tables]
+    return runs, tables, registry
+
+
+def _choices_text(runs: Sequence[str], tables: Sequence[str], registry: Sequence[str]) -> str:
+    text = f"the scenario runs {', '.join(runs)}"
+    if tables:
+        text += f"; its other [controllers] tables: {', '.join(tables)}"
+    return text + (f"; the registry's controllers: {', '.join(registry)}" if registry else "")
+
+
+def _chosen_controllers(scn: Any, given: Sequence[str]) -> tuple[str, ...]:
+    """The ``--controller`` names (repeated or comma lists), each checked
+    against :func:`_controller_choices`: an :class:`InputError` names the
+    unknown one and lists the choices."""
+    from .errors import InputError
+
+    names = tuple(c for arg in given for c in arg.split(",") if c)
+    runs, tables, registry = _controller_choices(scn)
+    valid = [*runs, *tables, *registry]
+    for name in names:
+        if name not in valid and ":" not in name:
+            raise InputError(
+                f"--controller {name!r} is not a controller of this scenario: {_choices_text(runs, tables, registry)}",
+                key="controller",
+                value=name,
+                valid=valid,
+            )
+    if not names:
+        raise InputError("--controller needs a controller name", key="controller", value="", valid=valid)
+    return names
+
+
+def _run_one(prepared: Any, name: str, progress: Any, engine: str) -> tuple[Any, str]:
+    """One controller's run on the prepared scenario, and "" or why it could not
+    run. A failure in the middle of a run (a divergence, the controller's or the
+    plant's failure) comes back as a truncated result (``config.run``'s
+    ``on_failure = "return"``); a :class:`PhysicsError` that escapes it (before
+    the first tick) leaves no run (None) and its message: a result to report,
+    never the end of the comparison."""
+    from .config import run
+    from .errors import PhysicsError
+
+    try:
+        return run(prepared, name, progress=progress, engine=engine), ""
+    except PhysicsError as err:
+        return None, str(err)
+
+
+def _outcome(res: Any, m: dict[str, Any], why: str) -> tuple[str, str, str]:
+    """A run's outcome ("tracked", "lost", "diverged", "failed"), its table
+    entry ("diverged at 0.412 s") and its one-line account ("" when tracked),
+    from its metrics' ``outcome``, ``tracking_lost`` and ``failure``."""
+    from .results.metrics import outcome as run_outcome
+    from .results.report import outcome_text
+
+    if res is None:
+        return "failed", "failed", f"failed: {why}"
+    outcome = m.get("outcome") or run_outcome(res)
+    failure = m.get("failure") if isinstance(m.get("failure"), dict) else res.meta.get("failure")
+    end = float(res.t[-1]) if res.t.size else None
+    short = outcome_text({**m, "outcome": outcome}, failure if isinstance(failure, dict) else None, end)
+    if outcome == "tracked":
+        return outcome, short, ""
+    detail = res.message
+    lost = m.get("tracking_lost")
+    if outcome == "lost" and isinstance(lost, dict):
+        joint = "joint" in lost
+        where = f"joint {lost['joint']!r}" if joint else f"tool frame {lost.get('frame')!r}"
+        unit, scale = ("rad", 1.0) if joint else ("mm", 1e3)
+        detail = (
+            f"{where} is {scale * lost['error']:.4g} {unit} off its reference (bound {scale * lost['bound']:.4g} "
+            f"{unit}; [metrics] lost_joint_error, lost_tip_error)"
+        )
+    return outcome, short, f"{short}: {detail}" if detail else short
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    """``dsc-sim run``: every controller of the scenario, one after the other;
+    each run's files, the table, metrics.json, the figures and the page for
+    every controller, whatever became of the others. Exit status 0 when every
+    controller tracked its reference, 1 when one lost it, diverged or failed
+    (the table and a warning line say which and when)."""
+    from .config import Scenario, load_scenario, prepare
+    from .names import check_name
+
+    names = tuple(c for arg in args.controller or () for c in arg.split(",") if c)
+    for name in names:  # each becomes NAME.npz and NAME.csv in --out
+        check_name(name, "controller name", "--controller")
     scn = load_scenario(args.scenario) if args.scenario else Scenario()
     changes: dict[str, dict[str, Any]] = {}
     if args.controller:
-        changes["controllers"] = {"run": tuple(c for arg in args.controller for c in arg.split(",") if c)}
+        changes["controllers"] = {"run": _chosen_controllers(scn, args.controller)}
     for opt, section in (
         ("path", "reference"),
         ("initial", "reference"),
@@ -131,56 +237,136 @@ def _cmd_run(args: argparse.Namespace) -> int:
     out = check_folder(args.out)
     html = None if args.no_html else check_page(args.html or out / "playback.html", "--html")
     files = OutputFiles(force=args.force, warn=_warn)
-    files.claim(
-        *(out / f"{name}.{ext}" for name in scn.controllers.run for ext in ("npz", "csv")), out / "metrics.json"
-    )
-    if not args.no_figures:
-        files.claim(*(out / f"{name}.png" for name in FIGURES))
-    if html is not None:
-        files.claim(html, option="--html")
+    outputs = _run_outputs(scn.controllers.run, out, html, not args.no_figures)
+    _claim(files, outputs, html)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         prepared = prepare(scn)
     for w in caught:
         _warn(str(w.message))
+    if html is not None:  # a mesh the page cannot draw fails now, not after the runs
+        from .visualization.geometry import check_visuals
+
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            check_visuals(prepared.urdf_text, f"the robot of {scn.source or 'the paper scenario'}")
+        for w in caught:
+            _warn(str(w.message))
     engine = _engine(args.engine, args.quiet)
+    with _run_set(out, outputs, html, args.force):
+        return _run_controllers(args, scn, prepared, engine, out, html, files)
+
+
+def _run_outputs(names: Sequence[str], out: Path, html: Path | None, figures: bool) -> list[Path]:
+    """Every file ``dsc-sim run`` may write for controllers ``names``."""
+    paths = [out / f"{name}.{ext}" for name in names for ext in ("npz", "csv")] + [out / "metrics.json"]
+    if figures:
+        paths += [out / f"{name}.png" for name in FIGURES]
+    return paths + ([html] if html is not None else [])
+
+
+def _claim(files: OutputFiles, outputs: list[Path], html: Path | None) -> None:
+    files.claim(*(p for p in outputs if p != html))
+    if html is not None:
+        files.claim(html, option="--html")
+
+
+def _is_run_file(name: str, listed: set[str]) -> bool:
+    """Whether a file a ``dsc-sim run`` wrote before run records existed belongs to its run set
+    (a run's ``NAME.csv`` only beside its ``NAME.npz``: a sweep's summary.csv is not one)."""
+    stem, _, ext = name.rpartition(".")
+    if ext == "csv":
+        return f"{stem}.npz" in listed
+    return name in ("metrics.json", "playback.html") or (ext == "png" and stem in FIGURES) or ext == "npz"
+
+
+@contextmanager
+def _run_set(out: Path, outputs: list[Path], html: Path | None, force: bool) -> Iterator[None]:
+    """Hold ``out``'s lock (a second run or sweep into it is refused, naming
+    this process) and write the run as one set (:class:`~dsc_framework.fileio.RunSet`):
+    marked "in progress" first, the previous run's files removed, "complete"
+    once every file is written; the page's folder, if elsewhere, is locked too."""
+    from .fileio import MANIFEST, RunSet, folder_lock
+
+    with folder_lock(out, "dsc-sim run"), ExitStack() as stack:
+        if html is not None and html.parent.resolve() != out.resolve():
+            stack.enter_context(folder_lock(html.parent, "dsc-sim run"))
+        _claim(OutputFiles(force=force), outputs, html)  # again, under the lock
+        runs = RunSet(out, "dsc-sim run", _is_run_file)
+        runs.begin([p.name for p in outputs if p.parent == out])
+        try:
+            yield
+        except KeyboardInterrupt:  # Ctrl-C or SIGTERM: say what is left (an error says so itself)
+            _warn(f"{str(out)!r} holds an incomplete run (marked 'in progress' in its {MANIFEST}; no metrics.json)")
+            raise
+        runs.finish()
+
+
+def _run_controllers(
+    args: argparse.Namespace, scn: Any, prepared: Any, engine: str, out: Path, html: Path | None, files: OutputFiles
+) -> int:
+    from .errors import RunFailedWarning, TrackingLostWarning
+    from .results import metrics as mt
+
     results = []
     report: dict[str, Any] = {}
+    outcomes: dict[str, str] = {}
     for name in scn.controllers.run:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            res = run(prepared, name, progress=_Progress(name, not args.quiet), engine=engine)
-        for w in caught:  # slip, drop ...: one line each, naming the controller
-            _warn(f"{name}: {w.message}")
-        results.append(res)
-        files.record(res.save(out / f"{name}.npz"), res.to_csv(out / f"{name}.csv"))
-        report[name] = mt.summary(res, scn.metrics.transient)
-        note = saturation_note(name, report[name], res.meta.get("robot", {}).get("joint_names", []))
+            res, why = _run_one(prepared, name, _Progress(name, not args.quiet), engine)
+        for w in caught:  # slip, drop ...: one line each, naming the run (its failure or lost track: below)
+            if not issubclass(w.category, (RunFailedWarning, TrackingLostWarning)):
+                _warn(f"{name}: {w.message}")
+        if res is None:
+            report[name] = {"outcome": "failed", "message": why}
+        else:
+            results.append(res)
+            files.record(res.save(out / f"{name}.npz"), res.to_csv(out / f"{name}.csv"))
+            report[name] = mt.summary_record(res, scn.metrics.transient)
+        outcome, outcomes[name], line = _outcome(res, report[name], why)
+        report[name].setdefault("outcome", outcome)
+        if outcome != "tracked":
+            _warn(f"{name}: {line}")
+        note = saturation_note(name, report[name], res.meta.get("robot", {}).get("joint_names", [])) if res else None
         if note:
             _warn(note)
-    if not args.no_figures:
+    written = ["runs .npz/.csv"] if results else []
+    if results and not args.no_figures:
         from .results.figures import write_figures
 
         files.record(*write_figures(results, out))
+        written.append("figures .png")
     doc = {"scenario": scn.to_dict(), "controllers": report}
-    files.record(atomic_write_text(out / "metrics.json", json.dumps(doc, indent=2) + "\n"))
-    html_note = ""
-    if html is not None:
+    files.record(atomic_write_text(out / "metrics.json", metrics_json(doc)))
+    written.append("metrics.json")
+    if html is not None and results:
         from .visualization import export_html
 
         files.record(export_html(results, html))
-        html_note = f", playback {html}"
+        written.append(f"playback {html}")
     if not args.quiet:
-        ref, sim = scn.reference, scn.simulation
-        kind = f"path {ref.path}" if ref.kind == "paper" else f"{ref.kind} reference"
-        print(
-            f"scenario: {scn.source or 'the paper (built-in)'}; {kind}, initial {ref.initial}, "
-            f"{sim.duration:g} s at {sim.control_rate:g} Hz, plant load {sim.plant_load}, "
-            f"disturbance {scn.disturbance.as_dict()}"
-        )
-        print(run_table(report, load=prepared.grasp is not None))
-        print(f"wrote {out}/ (runs .npz/.csv, figures .png, metrics.json{html_note})")
-    return 0
+        print(_scenario_line(scn, prepared))
+        print(run_table(report, load=prepared.grasp is not None, outcomes=outcomes))
+        print(f"wrote {out}/ ({', '.join(written)})")
+    bad = [name for name, m in report.items() if m.get("outcome") != "tracked"]
+    return RUN_FAILED if bad else 0
+
+
+#: ``dsc-sim run``'s exit status when a controller lost its track, diverged or failed.
+RUN_FAILED = 1
+
+
+def _scenario_line(scn: Any, prepared: Any) -> str:
+    """The first line of ``dsc-sim run``'s report: the scenario and its settings
+    (the plant's load only for a scenario that has one)."""
+    ref, sim = scn.reference, scn.simulation
+    kind = f"path {ref.path}" if ref.kind == "paper" else f"{ref.kind} reference"
+    load = f", plant load {sim.plant_load}" if prepared.grasp is not None else ", no load"
+    return (
+        f"scenario: {scn.source or 'the paper (built-in)'}; {kind}, initial {ref.initial}, "
+        f"{sim.duration:g} s at {sim.control_rate:g} Hz{load}, disturbance {scn.disturbance.as_dict()}"
+    )
 
 
 def _load_robot(spec: str, free_flyer: bool) -> Any:
@@ -193,6 +379,8 @@ def _load_robot(spec: str, free_flyer: bool) -> Any:
 
     source = resolve_robot(spec)
     text = source.text()
+    if "<robot" not in text:  # else it would be taken for a path, and echoed
+        raise ModelError(f"{str(source.path)!r} is not a URDF: it has no <robot> element")
     try:
         robot = RobotModel.from_urdf(
             text, root_joint=pin.JointModelFreeFlyer() if free_flyer else None, where=str(source.path)
@@ -208,8 +396,15 @@ def _load_robot(spec: str, free_flyer: bool) -> Any:
     return RobotModel(robot.model, name=robot.name, source=str(source.path))
 
 
+#: Most random states ``check-model --states`` checks (our choice: 20 take about a second on a large robot).
+MAX_STATES = 10_000
+
+
 def _cmd_check_model(args: argparse.Namespace) -> int:
     from .verify.checks import conditioning_line, format_report, model_summary, run_identity_checks
+
+    check_count(args.states, "--states", low=1, high=MAX_STATES)
+    check_seed(args.seed)
 
     if args.against == "mujoco":
         from .verify import mujoco as mj
@@ -256,7 +451,7 @@ def _cmd_frames(args: argparse.Namespace) -> int:
             raise InputError("frames: give a robot or --scenario, not both", key="robot", value=args.robot)
         from .config import build_robot, load_scenario
 
-        scn = load_scenario(args.scenario)
+        scn = load_scenario(args.scenario, controllers=False)  # inspecting: no controller module is imported
         robot = build_robot(scn).model
         seed = scn.reference.q_seed
         where = "q_seed of the scenario" if seed else "neutral configuration"
@@ -275,6 +470,7 @@ def _cmd_frames(args: argparse.Namespace) -> int:
 
 
 def _cmd_export_html(args: argparse.Namespace) -> int:
+    from .fileio import folder_lock, remove_temp_files
     from .results.result import SimulationResult
     from .visualization import export_html
 
@@ -282,12 +478,26 @@ def _cmd_export_html(args: argparse.Namespace) -> int:
     files = OutputFiles(force=args.force, warn=_warn)
     files.claim(page, option="FILE")
     results = [SimulationResult.load(p) for p in args.run]
+    _warn_incomplete(args.run)
     t0 = time.perf_counter()
-    path = export_html(results if len(results) > 1 else results[0], page, fps=args.fps, urdf=args.urdf)
-    files.record(path)
+    with folder_lock(page.parent, "dsc-sim export-html"):
+        files.claim(page, option="FILE")  # again, under the lock
+        remove_temp_files(page.parent, [page.name])
+        path = export_html(results if len(results) > 1 else results[0], page, fps=args.fps, urdf=args.urdf)
+        files.record(path)
     size = Path(path).stat().st_size
     print(f"wrote {path} ({size / 1e6:.2f} MB in {time.perf_counter() - t0:.1f} s)")
     return 0
+
+
+def _warn_incomplete(runs: Sequence[str]) -> None:
+    """One warning per folder whose last run set is marked "in progress" (interrupted or failed)."""
+    from .fileio import IN_PROGRESS, run_state
+
+    for folder in dict.fromkeys(Path(r).parent for r in runs):
+        state = run_state(folder)
+        if state is not None and state.get("state") == IN_PROGRESS:
+            _warn(f"{str(folder)!r} holds an incomplete run (its {state.get('command', 'run')} did not finish)")
 
 
 def _cmd_play(args: argparse.Namespace) -> int:
@@ -295,7 +505,10 @@ def _cmd_play(args: argparse.Namespace) -> int:
     from .visualization import LivePlayer
     from .visualization.server import LOOPBACK
 
+    if args.zmq_url:
+        check_zmq_url(args.zmq_url)
     results = [SimulationResult.load(p) for p in args.run]
+    _warn_incomplete(args.run)
     if args.zmq_url and args.host:
         _warn("--host applies to a server dsc-sim starts; ignored with --zmq-url")
     with LivePlayer(zmq_url=args.zmq_url, host=args.host or LOOPBACK) as player:
@@ -373,14 +586,88 @@ def _substeps(text: str) -> int | str:
     return n
 
 
+class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+    """Help with each option's default (argparse's, when the option has one
+    and its help does not already say it) and epilogs kept as written."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = action.help or ""
+        if any(action.default is v for v in (None, False, argparse.SUPPRESS)) or "default" in text:
+            return text
+        return super()._get_help_string(action)
+
+
+RUN_EXAMPLES = """examples:
+  dsc-sim run                                  the paper's scenario: DSC, SMC and CTC on the 4-DOF dual arm
+  dsc-sim run examples/z1_reach.toml --out results/z1
+  dsc-sim run --controller dsc,smc --duration 2 --path arc
+  dsc-sim run examples/paper.toml --plant-load actual --no-html --engine python
+
+exit status: 0 every controller tracked its reference; 1 a controller lost its track, diverged or
+failed (every controller's files, the table, metrics.json, the figures and the page are written
+all the same); 2 bad input (a scenario, an option, a file); 130 interrupted."""
+
+MAIN_EPILOG = """examples:
+  dsc-sim run                                  the paper's scenario (DSC vs SMC vs CTC)
+  dsc-sim run examples/dual_ur5_box.toml --out results/dual_ur5
+  dsc-sim check-model example-robot-data:panda
+  dsc-sim frames example-robot-data:so100
+  dsc-sim export-html results/dsc.npz results/smc.npz page.html
+  dsc-sim sweep examples/paper_gain_sweep.toml --workers 2
+
+dsc-sim COMMAND --help shows a command's options and their defaults."""
+
+
+class _RunHelp(argparse.Action):
+    """``run --help``: the help, with the controllers that ``--controller`` may
+    name for the scenario given before it (``run FILE --help``), else the paper's."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str = argparse.SUPPRESS, **kwargs: Any) -> None:
+        super().__init__(option_strings, dest=dest, nargs=0, default=argparse.SUPPRESS, **kwargs)
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace, *_: Any) -> None:
+        from .config import Scenario, load_scenario
+
+        source = getattr(namespace, "scenario", None)
+        try:
+            scn = load_scenario(source) if source else Scenario()
+            which = f"{source}" if source else "the paper's scenario"
+            choices = f"--controller for {which}: {_choices_text(*_controller_choices(scn))}"
+        except DSCError as err:
+            choices = f"--controller: the scenario {source!r} cannot be read ({err})"
+        parser.epilog = f"{RUN_EXAMPLES}\n\n{choices}"
+        parser.print_help()
+        parser.exit()
+
+
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="dsc-sim", description="Dynamic surface control of robots on Pinocchio.")
+    p = argparse.ArgumentParser(
+        prog="dsc-sim",
+        description="Dynamic surface control of robots on Pinocchio.",
+        epilog=MAIN_EPILOG,
+        formatter_class=_HelpFormatter,
+    )
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
 
-    r = sub.add_parser("run", help="run the paper's scenario or a scenario file")
+    r = sub.add_parser(
+        "run",
+        help="run the paper's scenario or a scenario file",
+        description="Run every controller of a scenario, print the comparison table, and write the runs,\n"
+        "the figures, metrics.json and the playback page.",
+        epilog=RUN_EXAMPLES,
+        formatter_class=_HelpFormatter,
+        add_help=False,
+    )
+    r.add_argument("-h", "--help", action=_RunHelp, help="show this help (with FILE first: its controllers) and exit")
     r.add_argument("scenario", nargs="?", help="scenario TOML file (default: the paper's scenario)")
-    r.add_argument("--controller", action="append", help="controller(s) to run: dsc, smc, ctc (repeat or comma list)")
+    r.add_argument(
+        "--controller",
+        action="append",
+        help="controller(s) to run, repeated or a comma list (default: the scenario's [controllers] run): "
+        "a [controllers] run entry or table of the scenario, or a registry name "
+        f"({', '.join(_registry_names())}); 'dsc-sim run FILE --help' lists FILE's",
+    )
     r.add_argument("--path", choices=["line", "arc"], help="transport path")
     r.add_argument(
         "--initial",
@@ -397,7 +684,7 @@ def _parser() -> argparse.ArgumentParser:
         help="the plant's load: a body held by frictional contacts (the scenario's default: contact), "
         "or the paper's model of it, from the tips' mean acceleration (actual) or the reference's (reference)",
     )
-    r.add_argument("--out", default="results", help="output folder (default: results)")
+    r.add_argument("--out", default="results", help="output folder")
     r.add_argument("--html", help="playback HTML file (default: OUT/playback.html)")
     r.add_argument("--no-html", action="store_true", help="do not write the playback HTML")
     r.add_argument("--no-figures", action="store_true", help="do not draw the figures")
@@ -406,7 +693,14 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--engine", choices=list(ENGINES), help=ENGINE_HELP)
     r.set_defaults(func=_cmd_run)
 
-    c = sub.add_parser("check-model", help="summarise a URDF and check the model identities")
+    c = sub.add_parser(
+        "check-model",
+        help="summarise a URDF and check the model identities",
+        formatter_class=_HelpFormatter,
+        epilog="examples:\n  dsc-sim check-model paper_dual_arm\n  dsc-sim check-model example-robot-data:tiago_no_hand"
+        "\n  dsc-sim check-model my_arm.urdf --against mujoco\n\nexit status: 0 every identity holds; 1 one fails; "
+        "2 bad input.",
+    )
     c.add_argument("urdf", help="URDF file, shipped robot name, or example-robot-data:NAME")
     c.add_argument("--states", type=int, default=20, help="random states to check (default 20)")
     c.add_argument("--seed", type=int, default=0, help="random seed")
@@ -418,7 +712,13 @@ def _parser() -> argparse.ArgumentParser:
     )
     c.set_defaults(func=_cmd_check_model)
 
-    fr = sub.add_parser("frames", help="every frame's world position and orientation at a configuration")
+    fr = sub.add_parser(
+        "frames",
+        help="every frame's world position and orientation at a configuration",
+        formatter_class=_HelpFormatter,
+        epilog="examples:\n  dsc-sim frames example-robot-data:so100\n"
+        "  dsc-sim frames paper_dual_arm --q 0.1 0.2 0.3 0.4\n  dsc-sim frames --scenario examples/z1_reach.toml",
+    )
     fr.add_argument("robot", nargs="?", help="URDF file, shipped robot name, or example-robot-data:NAME")
     fr.add_argument(
         "--q",
@@ -429,7 +729,13 @@ def _parser() -> argparse.ArgumentParser:
     fr.add_argument("--free-flyer", action="store_true", help="put the robot on a free-flyer root joint")
     fr.set_defaults(func=_cmd_frames)
 
-    e = sub.add_parser("export-html", help="write a saved run's self-contained HTML playback")
+    e = sub.add_parser(
+        "export-html",
+        help="write a saved run's self-contained HTML playback",
+        formatter_class=_HelpFormatter,
+        epilog="examples:\n  dsc-sim export-html results/dsc.npz dsc.html\n"
+        "  dsc-sim export-html results/dsc.npz results/smc.npz both.html --fps 60",
+    )
     e.add_argument("run", nargs="+", help="saved run file(s) (.npz); several are drawn together")
     e.add_argument("file", help="HTML file to write (its name ends in .html)")
     e.add_argument("--force", action="store_true", help="replace FILE even if dsc-sim did not write it")
@@ -437,7 +743,13 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--urdf", help="URDF to draw (default: the one stored in the run)")
     e.set_defaults(func=_cmd_export_html)
 
-    pl = sub.add_parser("play", help="live meshcat playback of saved runs")
+    pl = sub.add_parser(
+        "play",
+        help="live meshcat playback of saved runs",
+        formatter_class=_HelpFormatter,
+        epilog="examples:\n  dsc-sim play results/dsc.npz results/smc.npz --loop\n"
+        "  dsc-sim play results/dsc.npz --speed 0.5",
+    )
     pl.add_argument("run", nargs="+", help="saved run file(s) (.npz)")
     pl.add_argument("--loop", action="store_true", help="loop the animation")
     pl.add_argument("--speed", type=float, default=1.0, help="playback speed factor")
@@ -450,7 +762,14 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("--timeout", type=float, help="stop serving after this many seconds (default: until Ctrl-C)")
     pl.set_defaults(func=_cmd_play)
 
-    sw = sub.add_parser("sweep", help="many runs of a scenario (gains, disturbances, model mismatch) in parallel")
+    sw = sub.add_parser(
+        "sweep",
+        help="many runs of a scenario (gains, disturbances, model mismatch) in parallel",
+        formatter_class=_HelpFormatter,
+        epilog="examples:\n  dsc-sim sweep examples/paper_gain_sweep.toml --workers 2\n"
+        "  dsc-sim sweep examples/paper_montecarlo.toml --out results/mc --resume\n\n"
+        "exit status: 0 done; 2 bad input; 130 interrupted (continue with --resume).",
+    )
     sw.add_argument("file", help="sweep TOML file (format: docs/sweeps.md)")
     sw.add_argument("--out", help="output folder (default: results/<sweep name>)")
     sw.add_argument("--resume", action="store_true", help="continue a sweep: skip the runs already recorded")
@@ -463,28 +782,90 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("--engine", choices=list(ENGINES), help=ENGINE_HELP)
     sw.set_defaults(func=_cmd_sweep)
 
-    b = sub.add_parser("build-native", help="compile the native plant step now (it is otherwise built on first use)")
+    b = sub.add_parser(
+        "build-native",
+        help="compile the native plant step now (it is otherwise built on first use)",
+        formatter_class=_HelpFormatter,
+    )
     b.add_argument("--force", action="store_true", help="rebuild even if it is cached")
     b.set_defaults(func=_cmd_build_native)
     return p
 
 
+#: Longest error message printed [characters] (our choice: two or three lines of a terminal);
+#: a longer one keeps its start and its end (the advice).
+MESSAGE_MAX = 400
+
+
+def _one_line(message: str) -> str:
+    """A message on one line, at most :data:`MESSAGE_MAX` characters."""
+    text = " ".join(str(message).split())
+    if len(text) <= MESSAGE_MAX:
+        return text
+    return text[: MESSAGE_MAX - 150] + " [...] " + text[-140:]
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread so that the block being run unwinds
+    as for Ctrl-C: the atomic writers remove their temporary files, the
+    folder lock is released, the run set stays marked "in progress"."""
+
+
+def _on_sigterm(signum: int, frame: Any) -> None:
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a second SIGTERM ends the process at once
+    raise Terminated
+
+
+def _show_warning(message: Any, category: Any, filename: str, lineno: int, file: Any = None, line: Any = None) -> None:
+    """Warnings not caught by a command, as ``dsc-sim: warning: ...`` lines."""
+    _warn(_one_line(str(message)))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``dsc-sim``; returns the exit status."""
+    """Entry point of ``dsc-sim``; returns the exit status: 0, 1 (check-model:
+    an identity fails), 2 (an error, printed in one line), 3 (an unexpected
+    failure inside dsc-sim: its type and message in one line; set
+    ``DSC_SIM_TRACEBACK=1`` to see the traceback), 130 (Ctrl-C), 143 (SIGTERM)."""
     parser = _parser()
     args = parser.parse_args(argv)
+    old_term = None
+    try:
+        old_term = signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:  # not the main thread (main() called from a thread): no handler
+        pass
+    old_show = warnings.showwarning
+    warnings.showwarning = _show_warning
     try:
         return int(args.func(args))
     except DSCError as err:
-        print(f"dsc-sim: error: {err}", file=sys.stderr)
+        print(f"dsc-sim: error: {_one_line(str(err))}", file=sys.stderr)
         return 2
     except OSError as err:  # a file system refusal the checks could not foresee (disk full, a race ...)
         where = f" {err.filename!r}" if err.filename else ""
-        print(f"dsc-sim: error: cannot write or read{where}: {err.strerror or err}", file=sys.stderr)
+        print(f"dsc-sim: error: cannot write or read{where}: {_one_line(err.strerror or str(err))}", file=sys.stderr)
         return 2
+    except MemoryError:
+        print("dsc-sim: error: out of memory: the inputs ask for more memory than this machine has", file=sys.stderr)
+        return 2
+    except Terminated:
+        print("dsc-sim: terminated (SIGTERM)", file=sys.stderr)
+        return 143
     except KeyboardInterrupt:
         print("dsc-sim: interrupted", file=sys.stderr)
         return 130
+    except Exception as err:
+        if os.environ.get("DSC_SIM_TRACEBACK"):
+            raise
+        print(
+            f"dsc-sim: internal error: {type(err).__name__}: {_one_line(str(err))} "
+            "(set DSC_SIM_TRACEBACK=1 for the traceback)",
+            file=sys.stderr,
+        )
+        return 3
+    finally:
+        warnings.showwarning = old_show
+        if old_term is not None:
+            signal.signal(signal.SIGTERM, old_term)
 
 
 if __name__ == "__main__":  # pragma: no cover

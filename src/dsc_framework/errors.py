@@ -8,6 +8,7 @@ either the package's class or the builtin.
 from __future__ import annotations
 
 from collections.abc import Iterable
+from typing import Any
 
 
 class DSCError(Exception):
@@ -31,6 +32,28 @@ class ExampleRobotDataMissing(ModelError, ImportError):
         )
 
 
+class MissingDependency(DSCError, ImportError):
+    """An optional package that a feature needs is not installed (``package``;
+    the message names the feature and the pip command)."""
+
+    def __init__(self, package: str, feature: str, extra: str | None = None) -> None:
+        self.package = package
+        self.feature = feature
+        also = f" (or pip install 'dsc_framework[{extra}]')" if extra else ""
+        super().__init__(
+            f"{feature} needs the optional package {package}, which is not installed: pip install {package}{also}"
+        )
+
+
+def import_pandas(feature: str) -> Any:
+    """The pandas module, or :class:`MissingDependency` naming ``feature`` and ``pip install pandas``."""
+    try:
+        import pandas
+    except ImportError:
+        raise MissingDependency("pandas", feature, extra="pandas") from None
+    return pandas
+
+
 class URDFNotFound(ModelError, FileNotFoundError):
     """A URDF path does not exist."""
 
@@ -48,16 +71,20 @@ def _listing(names: Iterable[str], limit: int = 40) -> str:
 
 
 class NameNotFound(DSCError, LookupError):
-    """A frame, joint or registry name that does not exist; lists the valid ones."""
+    """A frame, joint or registry name that does not exist; lists the valid ones
+    (the first ``limit``) and, when given, a ``hint`` of what else is valid."""
 
     kind = "name"
 
-    def __init__(self, name: str, valid: Iterable[str], kind: str | None = None) -> None:
+    def __init__(
+        self, name: str, valid: Iterable[str], kind: str | None = None, *, limit: int = 40, hint: str | None = None
+    ) -> None:
         if kind is not None:
             self.kind = kind
         self.name = name
         self.valid = list(valid)
-        super().__init__(f"unknown {self.kind} {name!r}; valid {self.kind}s: {_listing(self.valid)}")
+        more = f"; {hint}" if hint else ""
+        super().__init__(f"unknown {self.kind} {name!r}; valid {self.kind}s: {_listing(self.valid, limit)}{more}")
 
     def __str__(self) -> str:  # LookupError would add quotes around the message
         return str(self.args[0])
@@ -202,8 +229,8 @@ class PhysicsError(DSCError, RuntimeError):
 class SimulationDiverged(PhysicsError):
     """The simulated state became non-finite or exploded. Carries the ``time``,
     the state ``q``, ``v``, the ``reason``, and when known the ``controller``'s
-    name and the ``joint`` with the largest |velocity|; the message names them
-    and what to try (not the raw arrays)."""
+    name, the ``joint`` with the largest |velocity| and the RK4 ``substeps`` per
+    control period; the message names them and what to try (not the raw arrays)."""
 
     def __init__(
         self,
@@ -215,23 +242,40 @@ class SimulationDiverged(PhysicsError):
         controller: str | None = None,
         joint: str | None = None,
         joint_velocity: float | None = None,
+        substeps: int | None = None,
     ) -> None:
         self.q = q
         self.v = v
         self.reason = reason
         self.controller = controller
         self.joint = joint
+        self.substeps = substeps
         who = f" under controller {controller!r}" if controller else ""
         where = ""
         if joint is not None:
             speed = f" ({joint_velocity:.3g} rad/s or m/s)" if joint_velocity is not None else ""
             where = f"; fastest joint {joint!r}{speed}"
+        steps = f" with {substeps} RK4 step{'s' if substeps != 1 else ''} per control period" if substeps else ""
         super().__init__(
-            f"simulation diverged at t = {time:.6g} s{who} ({reason}){where}; try substeps = 'auto' or more "
-            "substeps (a stiff plant), smaller gains or a higher control rate (gains too high for the control "
-            "period), or a smaller disturbance",
+            f"simulation diverged at t = {time:.6g} s{who} ({reason}){where}{steps}; try smaller gains or a "
+            "higher control rate (gains too fast for the control period), a smaller disturbance, or more "
+            "substeps for a stiff plant (dsc-sim check-model shows its fastest joints)",
             time,
         )
+
+
+class ControllerFailed(DSCError, RuntimeError):
+    """A controller's code failed in the middle of a run: it raised, or returned
+    a torque or acceleration of the wrong type, shape or a non-finite value.
+    Carries the ``controller``'s name, the ``time`` [s] and ``tick`` it happened
+    at, and the ``reason`` (what it raised or returned, shortened)."""
+
+    def __init__(self, controller: str, time: float, tick: int, reason: str) -> None:
+        self.controller = controller
+        self.time = time
+        self.tick = tick
+        self.reason = reason
+        super().__init__(f"controller {controller!r} failed at t = {time:.6g} s (tick {tick}): {reason}")
 
 
 class GraspUnbounded(PhysicsError):
@@ -286,3 +330,17 @@ class GraspWarning(UserWarning):
 
 class TorqueLimitWarning(UserWarning):
     """The torque limits cannot hold the robot along its reference, or a run saturated."""
+
+
+class RunFailedWarning(UserWarning):
+    """A run stopped early (it diverged, its controller failed, or the plant's
+    solve did): a result, kept with the others; the message says why."""
+
+
+class TrackingLostWarning(UserWarning):
+    """A run lost its track (:func:`dsc_framework.results.metrics.tracking_lost`):
+    carries ``where`` (the time, tick, joint or frame, error and bound)."""
+
+    def __init__(self, message: str, where: dict[str, object]) -> None:
+        self.where = where
+        super().__init__(message)

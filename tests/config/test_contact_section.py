@@ -62,12 +62,31 @@ def test_the_defaults_are_the_contact_plants() -> None:
         ("solver", '"lcp"', "unknown contact solver 'lcp'; valid: \\['admm', 'pgs'\\]", ["admm", "pgs"]),
         ("tolerance", "0", "must be > 0, got 0", "a number > 0"),
         ("tolerance", "nan", "must be a finite number, got nan", "a number > 0"),
-        ("max_iterations", "0", "must be an integer >= 1, got 0", "an integer >= 1"),
-        ("max_iterations", "10.5", "must be an integer >= 1, got 10.5", "an integer >= 1"),
-        ("max_unconverged", "0", "must be an integer >= 1, got 0", "an integer >= 1"),
+        ("max_iterations", "0", "must be an integer >= 1 and <= 100000, got 0", "an integer >= 1 and <= 100000"),
+        ("max_iterations", "10.5", "must be an integer >= 1 and <= 100000, got 10.5", "an integer >= 1 and <= 100000"),
+        (
+            "max_iterations",
+            "1_000_000_000_000",
+            "must be an integer >= 1 and <= 100000, got 1000000000000",
+            "an integer >= 1 and <= 100000",
+        ),
+        ("max_unconverged", "0", "must be an integer >= 1 and <= 1000000, got 0", "an integer >= 1 and <= 1000000"),
+        (
+            "max_unconverged",
+            "100_000_000_000_000_000_000",
+            "must be an integer >= 1 and <= 1000000, got 100000000000000000000",
+            "an integer >= 1 and <= 1000000",
+        ),
         ("patch_radius", "-0.001", "must be >= 0, got -0.001", "a number >= 0"),
-        ("patch_points", "2", "must be an integer >= 3, got 2", "an integer >= 3"),
-        ("patch_points", "true", "must be an integer >= 3, got True", "an integer >= 3"),
+        ("patch_points", "2", "must be an integer >= 3 and <= 64, got 2", "an integer >= 3 and <= 64"),
+        ("patch_points", "true", "must be an integer >= 3 and <= 64, got True", "an integer >= 3 and <= 64"),
+        (
+            "patch_points",
+            "100_000_000",
+            r"must be an integer >= 3 and <= 64, got 100000000 \(each contact step would solve a 600000000 x "
+            r"600000000 Delassus system, 2.88e\+09 GB\)",
+            "an integer >= 3 and <= 64",
+        ),
         ("baumgarte", "0", "must be > 0 and <= 1, got 0", "a number > 0 and <= 1"),
         ("baumgarte", "1.5", "must be > 0 and <= 1, got 1.5", "a number > 0 and <= 1"),
         ("correction_speed", "0", "must be > 0, got 0", "a number > 0"),
@@ -134,6 +153,52 @@ def test_every_setting_reaches_the_contact_plant(tmp_path: Path, monkeypatch: py
     assert len(built) == 2
     for kwargs in built:
         assert {k: kwargs[k] for k in settings} == settings and kwargs["step"] == 5e-4
+
+
+def test_every_setting_reaches_both_engines(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, native_module: object
+) -> None:
+    """A [contact] table of non-default values, run on the native engine: the
+    compiled plant steps with exactly the Python plant's constants (each read
+    back from it), and those are the table's."""
+    table = (
+        'release_window = 0.02\nsolver = "pgs"\ntolerance = 1e-6\nmax_iterations = 300\nmax_unconverged = 7\n'
+        "patch_radius = 0.002\npatch_points = 4\nbaumgarte = 0.5\ncorrection_speed = 0.02\n"
+    )
+    steppers: list[contact_stepper.ContactStepper] = []
+    made = contact_stepper.ContactStepper.__init__
+
+    def recording(self: contact_stepper.ContactStepper, *args: object, **kwargs: object) -> None:
+        made(self, *args, **kwargs)  # type: ignore[arg-type]
+        steppers.append(self)
+
+    monkeypatch.setattr(contact_stepper.ContactStepper, "__init__", recording)
+    scn = load_scenario(write(tmp_path, CONTACT_RUN.format(duration=0.05, step=5e-4) + "[contact]\n" + table))
+    run(prepare(scn), "dsc", engine="native")
+    (stepper,) = steppers
+    assert stepper.native is not None
+    native, params = stepper.native.settings(), stepper.contact.parameters()
+    expected = {
+        "release_window": 0.02,
+        "solvers": (1, 0),  # PGS first, ADMM the fallback
+        "tolerance": 1e-6,
+        "max_iterations": 300,
+        "max_unconverged": 7,
+        "baumgarte": 0.5,
+        "correction_speed": 0.02,
+        "step": 5e-4,
+    }
+    assert {k: native[k] for k in expected} == expected
+    offsets = np.array(native["offsets"])
+    assert offsets.shape == (4, 2) and np.allclose(np.linalg.norm(offsets, axis=1), 0.002)
+    for name, value in vars(params).items():  # every constant, as the Python plant has it
+        got = native[name]
+        if value is None:
+            assert got is None, name
+        elif isinstance(value, np.ndarray):
+            np.testing.assert_array_equal(np.reshape(got, value.shape), value, err_msg=name)
+        else:
+            assert got == (tuple(value) if isinstance(value, tuple) else value), name
 
 
 @pytest.mark.filterwarnings("ignore::dsc_framework.errors.LoadEventWarning")  # a box released early settles

@@ -22,7 +22,7 @@ from dsc_framework.config import (
     prepare,
     run,
 )
-from dsc_framework.config.budget import check_budget, estimate_bytes
+from dsc_framework.config.budget import check_budget, contact_steps_per_period, estimate_bytes
 from dsc_framework.control import make_controller
 from dsc_framework.errors import SettingError
 from dsc_framework.results import metrics as mt
@@ -235,7 +235,7 @@ def test_a_run_too_large_for_the_memory_is_refused_before_it_starts(tmp_path: Pa
     # With room for exactly the paper's 4001 ticks: 1 kHz fits, 1.01 kHz does not, and the
     # message names the largest rate and duration that fit.
     model = prepare(Scenario(simulation=SimulationSection(duration=0.01))).model
-    memory = 4 * estimate_bytes(4001, model.nq, model.nv, 2, 1)
+    memory = 4 * estimate_bytes(4001, model.nq, model.nv, 2, 1, contact_steps_per_period(Scenario()))
     check_budget(Scenario(), model, 2, memory=memory)
     faster = Scenario(simulation=SimulationSection(control_rate=1010.0, duration=4.0))
     with pytest.raises(ConfigError, match="the highest control rate is 1000 Hz") as info:
@@ -260,3 +260,68 @@ def test_a_long_run_warns() -> None:
     with pytest.warns(LongRunWarning, match="the run will take about"):
         seconds = check_budget(scn, model, 2, memory=10**15)
     assert seconds > 180
+
+
+# ---------------------------------------------------------------------- hostile settings
+def test_a_reference_that_is_not_finite_is_refused_at_its_first_tick_and_joint(tmp_path: Path) -> None:
+    text = (Path(__file__).resolve().parents[2] / "examples" / "paper_as_task.toml").read_text()
+    path = write(
+        tmp_path, text.replace("rate = 10.0 }]", "rate = 1e300 }]").replace("duration = 4.0", "duration = 0.1")
+    )
+    with pytest.raises(
+        ConfigError, match=r"the reference's a is not finite \(nan\) at tick 0 \(t = 0 s\), joint 'arm1_joint1'"
+    ):
+        prepare(load_scenario(path))
+    joint = write(tmp_path, '[reference]\nkind = "joint"\namplitude = 1e300\nfrequency = 1e300\n', "joint.toml")
+    with pytest.raises(ConfigError, match=r"the reference's v is not finite \(inf\) at tick 0"):
+        prepare(load_scenario(joint))
+
+
+def test_a_contact_step_too_small_for_the_memory_is_refused_with_the_estimate() -> None:
+    scn = Scenario(simulation=SimulationSection(duration=2.0, plant_load="contact", contact_step=1e-9))
+    model = prepare(Scenario(simulation=SimulationSection(duration=0.01))).model
+    assert contact_steps_per_period(scn) == 1_000_000
+    with pytest.raises(
+        ConfigError, match=r"the run needs about 64 GB of arrays \(2001 ticks x .* bytes \(1000000 contact steps"
+    ):
+        check_budget(scn, model, 2, memory=16 * 10**9)
+    with pytest.raises(ConfigError, match=r"or a contact_step of at least 1.6e-08 s"):
+        check_budget(scn, model, 2, memory=16 * 10**9)
+
+
+def test_a_run_that_fits_no_period_gives_no_negative_advice() -> None:
+    model = prepare(Scenario(simulation=SimulationSection(duration=0.01))).model
+    scn = Scenario(simulation=SimulationSection(duration=1.0, plant_load="actual"))
+    with pytest.raises(ConfigError, match="even one control period does not fit") as info:
+        check_budget(scn, model, 2, memory=1000)
+    assert "-0." not in info.value.message and info.value.valid == "at most 0 control periods"
+
+
+def test_run_accepts_a_controller_class() -> None:
+    from dsc_framework.control import ComputedTorque, DynamicSurface
+
+    scn = Scenario(simulation=SimulationSection(duration=0.05, plant_load="actual"))
+    scn = scn.with_options(controllers={"settings": {"dsc": {"c1": 7.0}}})
+    prepared = prepare(scn)
+    res = run(prepared, DynamicSurface)  # the scenario's gains for its class
+    assert res.meta["gains"]["c1"] == 7.0 and res.t.size == 51
+    assert run(prepared, ComputedTorque).meta["gains"] == make_controller("ctc", prepared.model, 1e-3).describe()
+    with pytest.raises(SettingError, match="must be a controller name, a Controller subclass or instance, got 3"):
+        run(prepared, 3)  # type: ignore[arg-type]
+
+
+def test_the_load_size_along_the_normal_is_the_width(tmp_path: Path) -> None:
+    """``[load] size[0]`` is the distance between the faces the tips touch: the
+    width is its one source. A size[0] that differs is refused, naming both
+    values and the setting's line; one that agrees (or an empty size) is used."""
+    path = write(tmp_path, "[load]\nwidth = 0.25\nsize = [0.26, 0.1, 0.1]\n")
+    with pytest.raises(
+        ConfigError, match=r"size\[0\] = 0.26 m must be the load's width 0.25 m \(\[load\] width\)"
+    ) as e:
+        prepare(load_scenario(path))
+    assert e.value.line == 3 and e.value.key == "load.size" and e.value.value == [0.26, 0.1, 0.1]
+    assert "\n" not in str(e.value)
+    with pytest.raises(ConfigError, match=r"width 0.25 m \(the paper's d1\)"):
+        prepare(Scenario().with_options(load={"width": None, "size": (0.2, 0.1, 0.1)}))
+    assert prepare(Scenario().with_options(load={"size": (0.25, 0.12, 0.08)})).grasp.size == (0.25, 0.12, 0.08)
+    assert prepare(Scenario()).grasp.size == (0.25, 0.1, 0.1)

@@ -34,6 +34,15 @@ _PARAMETERS = inspect.signature(ContactPlant.__init__).parameters
 CONTACT_DEFAULTS: dict[str, Any] = {key: _PARAMETERS[key].default for key in CONTACT_KEYS}
 
 
+#: Upper bounds of the solver's settings (our choice: far above what a step
+#: needs - the defaults are 1000 and 20 - and within the C++ solvers' int).
+MAX_ITERATIONS = 100_000
+MAX_UNCONVERGED = 1_000_000
+#: Most points on a soft-finger patch (our choice): each contact step solves
+#: a dense Delassus system of 3 rows per point of both patches, (6 P)^2 floats.
+MAX_PATCH_POINTS = 64
+
+
 class UnusedContactWarning(UserWarning):
     """A ``[contact]`` table in a scenario whose plant load is not "contact" (its settings are not used)."""
 
@@ -43,8 +52,12 @@ class ContactSection:
     """``[contact]``: the contact plant's settings (:class:`ContactPlant`'s arguments).
 
     Attributes:
-        release_window: the longest time [s] after the grasp start that the load's
-            support waits for both contacts to close (>= 0; 0: released at the grasp start).
+        release_window: the latest time [s] after the grasp start at which the load's
+            support lets the box go (>= 0; 0: at the grasp start). The support, a
+            surface that carries the box's weight and nothing else, lets go earlier
+            when the tips' friction can carry the weight or the box leaves it
+            (:class:`ContactPlant`); the window only ends a hand-over in which the
+            tips never take the box.
         solver: "admm" or "pgs", the constraint solver tried first.
         tolerance: the solver's absolute and relative tolerance (> 0).
         max_iterations: the solver's iteration limit per step (>= 1).
@@ -70,10 +83,15 @@ class ContactSection:
         checks.number(self.release_window, (*k, "release_window"), low=0.0)
         checks.choice(self.solver, (*k, "solver"), SOLVERS, "contact solver")
         checks.number(self.tolerance, (*k, "tolerance"), low=0.0, strict=True)
-        checks.integer(self.max_iterations, (*k, "max_iterations"), low=1)
-        checks.integer(self.max_unconverged, (*k, "max_unconverged"), low=1)
+        checks.integer(self.max_iterations, (*k, "max_iterations"), low=1, high=MAX_ITERATIONS)
+        checks.integer(self.max_unconverged, (*k, "max_unconverged"), low=1, high=MAX_UNCONVERGED)
         checks.number(self.patch_radius, (*k, "patch_radius"), low=0.0)
-        checks.integer(self.patch_points, (*k, "patch_points"), low=3)
+        if isinstance(self.patch_points, int) and not isinstance(self.patch_points, bool):
+            rows = 6 * self.patch_points
+            why = f" (each contact step would solve a {rows} x {rows} Delassus system, {8 * rows**2 / 1e9:.3g} GB)"
+        else:
+            why = ""
+        checks.integer(self.patch_points, (*k, "patch_points"), low=3, high=MAX_PATCH_POINTS, why=why)
         checks.number(self.baumgarte, (*k, "baumgarte"), low=0.0, strict=True, high=1.0)
         checks.number(self.correction_speed, (*k, "correction_speed"), low=0.0, strict=True)
 

@@ -37,6 +37,9 @@ __all__ = ["Prepared", "ReferenceLimitWarning", "prepare"]
 
 #: The paper's load width d1 [m] (Table 1), when a paper scenario leaves it unset.
 PAPER_WIDTH = 0.25
+#: How far ``[load] size[0]`` may differ from the load's width [m] (our choice:
+#: the tolerance to which the task reference's tips must end on the faces).
+SIZE_TOLERANCE = 1e-6
 
 
 class ReferenceLimitWarning(UserWarning):
@@ -180,6 +183,58 @@ def _check_contact_used(scn: Scenario) -> None:
     )
 
 
+def _check_finite(scn: Scenario, model: RobotModel, t: np.ndarray, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> None:
+    """:class:`ConfigError` naming the first tick and joint where the tabulated
+    reference's q, v or a is not finite (e.g. an exponential profile whose
+    rate overflows): a run on it would be all NaN."""
+    for what, arr, by_q in (("q", q, True), ("v", v, False), ("a", a, False)):
+        bad = ~np.isfinite(np.asarray(arr, dtype=float))
+        if not bad.any():
+            continue
+        k, i = (int(x) for x in np.argwhere(bad)[0])
+        joint = str(i)
+        for name in model.joint_names:
+            j = model.model.joints[model.joint_id(name)]
+            first, size = (j.idx_q, j.nq) if by_q else (j.idx_v, j.nv)
+            if first <= i < first + size:
+                joint = name
+        raise scenario_error(
+            scn,
+            ("reference",),
+            f"the reference's {what} is not finite ({float(arr[k, i])!r}) at tick {k} (t = {t[k]:.6g} s), "
+            f"joint {joint!r}: check the reference's settings (a rate or size that overflows)",
+            value=float(arr[k, i]),
+            valid="a reference with finite q, v and a",
+        )
+
+
+def _load_size(scn: Scenario, width: float) -> tuple[float, float, float]:
+    """The box's size along (normal, second, third axis) [m]: ``[load] size``, or
+    (width, 0.1, 0.1) when it is empty. The width is the one source of the
+    distance between the faces the tips touch (the contact plant puts them
+    ``size[0]`` apart): a ``size[0]`` more than :data:`SIZE_TOLERANCE` from it
+    is refused (a box wider than the tips' distance would start inside them)."""
+    load = scn.load
+    if not load.size:
+        return (width, 0.1, 0.1)
+    if abs(load.size[0] - width) > SIZE_TOLERANCE:
+        if load.width is not None:
+            source = "[load] width"
+        elif scn.reference.kind == "paper":
+            source = "the paper's d1"
+        else:
+            source = "the tips' distance at the grasp start"
+        raise scenario_error(
+            scn,
+            ("load", "size"),
+            f"[load] size[0] = {load.size[0]:g} m must be the load's width {width:g} m ({source}): the tips touch "
+            f"faces size[0] apart; set size[0] = {width:g} or leave size empty",
+            value=list(load.size),
+            valid=f"size[0] = {width:g} m",
+        )
+    return (width, float(load.size[1]), float(load.size[2]))
+
+
 def _reference_error(scn: Scenario, e: DSCError, keypath: KeyPath) -> DSCError:
     if isinstance(e, SettingError):
         return config_error(scn.source, e)
@@ -216,49 +271,52 @@ def prepare(scn: Scenario) -> Prepared:
     grasp_normal = np.array([1.0, 0.0, 0.0])
     width = load.width
     task_ref: TaskReference | None = None
-    try:
-        if ref.kind == "paper":
-            width = load.width if load.width is not None else PAPER_WIDTH
-            task = PaperReference(path=ref.path, width=width).sample(t)
-            chains = _two_link_chains(model, scn.robot.tool_frames, seed)
-            joint = tabulate_joint_reference(model, frames, t, task, seed, chains)
-            tips, load_p, load_acc, held = task.p, task.load, task.load_dd, task.grasp
-        elif ref.kind == "task":
-            task_ref = task_reference(
-                ref.spec(), scn.robot.tool_frames, load_width=load.width, load_normal=load.normal or None
-            )
-            initial = [model.frame_placement(seed, f) for f in frames]
-            if task_ref.load is not None:
-                try:
-                    _, width, grasp_normal = task_ref.grasp_geometry(initial)
-                except InputError as e:
-                    at: KeyPath = ("load", "width") if load.width else ("reference", "load")
-                    raise _reference_error(scn, e, at) from None
-            task = task_ref.sample(t, initial)
-            chains = _two_link_chains(model, scn.robot.tool_frames, seed) if not any(task.oriented) else None
-            joint = tabulate_joint_reference(model, frames, t, task, seed, chains)
-            tips, load_p, load_acc, held = task.p, task.load, task.load_dd, task.grasp
-        else:
-            jref = joint_space_reference(ref.spec(), model.nv)
-            joint = joint_space_tabulate(model, jref, t, seed)
-            tips = _forward_tips(model, frames, joint)
-            load_p, load_acc = np.full((t.size, 3), np.nan), np.zeros((t.size, 3))
-            held = np.zeros(t.size, dtype=bool)
-    except SettingError as e:
-        raise _reference_error(scn, e, ("reference",)) from None
-    except (IKError, InputError) as e:
-        where: KeyPath = ("reference", "path") if ref.kind == "paper" else ("reference", "kind")
-        frame = getattr(e, "frame", None) or getattr(e, "key", None)
-        if ref.kind == "task" and frame in ref.settings.get("frames", {}):
-            where = ("reference", "frames", str(frame))
-        raise _reference_error(scn, e, where) from None
+    # An overflow in the tabulation is reported by _check_finite (its tick and joint), not as numpy's warning.
+    with np.errstate(over="ignore", invalid="ignore"):
+        try:
+            if ref.kind == "paper":
+                width = load.width if load.width is not None else PAPER_WIDTH
+                task = PaperReference(path=ref.path, width=width).sample(t)
+                chains = _two_link_chains(model, scn.robot.tool_frames, seed)
+                joint = tabulate_joint_reference(model, frames, t, task, seed, chains)
+                tips, load_p, load_acc, held = task.p, task.load, task.load_dd, task.grasp
+            elif ref.kind == "task":
+                task_ref = task_reference(
+                    ref.spec(), scn.robot.tool_frames, load_width=load.width, load_normal=load.normal or None
+                )
+                initial = [model.frame_placement(seed, f) for f in frames]
+                if task_ref.load is not None:
+                    try:
+                        _, width, grasp_normal = task_ref.grasp_geometry(initial)
+                    except InputError as e:
+                        at: KeyPath = ("load", "width") if load.width else ("reference", "load")
+                        raise _reference_error(scn, e, at) from None
+                task = task_ref.sample(t, initial)
+                chains = _two_link_chains(model, scn.robot.tool_frames, seed) if not any(task.oriented) else None
+                joint = tabulate_joint_reference(model, frames, t, task, seed, chains)
+                tips, load_p, load_acc, held = task.p, task.load, task.load_dd, task.grasp
+            else:
+                jref = joint_space_reference(ref.spec(), model.nv)
+                joint = joint_space_tabulate(model, jref, t, seed)
+                tips = _forward_tips(model, frames, joint)
+                load_p, load_acc = np.full((t.size, 3), np.nan), np.zeros((t.size, 3))
+                held = np.zeros(t.size, dtype=bool)
+        except SettingError as e:
+            raise _reference_error(scn, e, ("reference",)) from None
+        except (IKError, InputError) as e:
+            where: KeyPath = ("reference", "path") if ref.kind == "paper" else ("reference", "kind")
+            frame = getattr(e, "frame", None) or getattr(e, "key", None)
+            if ref.kind == "task" and frame in ref.settings.get("frames", {}):
+                where = ("reference", "frames", str(frame))
+            raise _reference_error(scn, e, where) from None
+    _check_finite(scn, model, t, joint.q, joint.v, joint.a)
     found = limit_violations(model, joint)
     for msg in found:
         warnings.warn(f"reference leaves the joint limits: {msg}", ReferenceLimitWarning, stacklevel=2)
     grasp = None
     if scn.has_load:
         assert width is not None
-        size = tuple(load.size) if load.size else (width, 0.1, 0.1)
+        size = _load_size(scn, width)
         grasp = FrictionGrasp(
             frames=(frames[0], frames[1]),
             mass=load.mass,

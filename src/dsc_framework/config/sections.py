@@ -15,12 +15,13 @@ from typing import Any
 
 import numpy as np
 
-from ..control import CONTROLLERS
+from ..control import BUILTIN, CONTROLLERS
 from ..errors import SettingError
 from ..model.description import PAPER_ROBOT
 from ..physics.disturbance import DISTURBANCES
 from ..physics.perturb import FACTOR_FIELDS, Perturbation
 from ..references import REFERENCE_KINDS, joint_space_reference, task_reference
+from ..results.metrics import LOST_JOINT_ERROR, LOST_TIP_ERROR
 from ..simulation.loop import PLANT_LOAD_MODES
 from . import checks
 from .contact import ContactSection
@@ -337,8 +338,11 @@ class ControllersSection:
         run = checks.strings(self.run, (*k, "run"), "controller names")
         if not run:
             raise SettingError((*k, "run"), "needs at least one controller", value=[], valid="controller names")
+        for i, name in enumerate(run):  # each becomes NAME.npz and NAME.csv in the output folder
+            checks.name(name, (*k, "run", i))
         object.__setattr__(self, "run", run)
         for name, tbl in checks.table(self.settings, k).items():
+            checks.name(name, (*k, name), "controller table name")
             checks.table(tbl, (*k, name))
             spec = tbl.get("class", name)
             checks.string(spec, (*k, name, "class"), nonempty=True)
@@ -347,7 +351,8 @@ class ControllersSection:
                 valid = [*CONTROLLERS, "module:Class"]
                 msg = f"unknown controller {spec!r}; valid controllers: {valid}"
                 raise SettingError(key, msg, value=spec, valid=valid)
-            defaults = CONTROLLERS[spec].defaults if spec in CONTROLLERS else {}
+            # Built-ins only: an entry point's module is imported when the controller is built, not here.
+            defaults = BUILTIN[spec].defaults if spec in BUILTIN else {}
             for gain, value in tbl.items():  # a gain whose default is a number takes numbers only
                 if checks.is_number(defaults.get(gain)) and not checks.is_number(value):
                     if isinstance(value, (list, tuple)):
@@ -434,12 +439,23 @@ class PlantSection:
 @dataclass(frozen=True)
 class MetricsSection:
     """``[metrics]``: ``transient`` [s], the initial window left out of the
-    "after_transient" figures (our choice: 0.2)."""
+    "after_transient" figures (our choice: 0.2); ``lost_joint_error`` [rad] and
+    ``lost_tip_error`` [m], how far a joint's or a tool frame's error may grow
+    beyond its first-tick value before the run counts as having lost its track
+    (:func:`dsc_framework.results.metrics.tracking_lost`; our choice: 0.2 rad, 10 cm)."""
 
     transient: float = 0.2
+    lost_joint_error: float = LOST_JOINT_ERROR
+    lost_tip_error: float = LOST_TIP_ERROR
 
     def __post_init__(self) -> None:
         checks.number(self.transient, ("metrics", "transient"), low=0.0)
+        checks.number(self.lost_joint_error, ("metrics", "lost_joint_error"), low=0.0, strict=True)
+        checks.number(self.lost_tip_error, ("metrics", "lost_tip_error"), low=0.0, strict=True)
+
+    def tracking_bounds(self) -> dict[str, float]:
+        """The bounds as a run's ``meta["tracking_bounds"]`` holds them."""
+        return {"joint_error_rad": float(self.lost_joint_error), "tip_error_m": float(self.lost_tip_error)}
 
 
 #: The sections of a scenario file, by table name.

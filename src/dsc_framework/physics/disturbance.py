@@ -20,6 +20,7 @@ size is a fraction of each joint's URDF effort limit.
 
 from __future__ import annotations
 
+import hashlib
 import inspect
 import math
 from abc import ABC, abstractmethod
@@ -157,9 +158,7 @@ class MultiSine(Disturbance):
 
     def sample(self, t: np.ndarray) -> np.ndarray:
         t = np.asarray(t, dtype=float).reshape(-1)
-        s, c = np.sin, np.cos
-        w1 = 2 * c(5 * t) - s(8.1 * t) - s(2.5 * t) * c(3.5 * t) - s(10.5 * t + 3)
-        w2 = c(8 * t) ** 2 + s(4.5 * t - 2) + 3 * s(7 * t) * c(2 * t) * s(t) - c(6.5 * t)
+        w1, w2 = _multisine_components(t)
         out = np.empty((t.size, self.nv))
         out[:, self._even] = self.scale[self._even] * w1[:, None]
         out[:, self._odd] = self.scale[self._odd] * w2[:, None]
@@ -167,6 +166,27 @@ class MultiSine(Disturbance):
 
     def describe(self) -> dict[str, Any]:
         return {"kind": "multisine", "scale": _plain(self.scale)}
+
+
+#: The unscaled (w1, w2) of the last few time grids sampled (a sweep samples the
+#: same grid once per run, with another scale; our choice of a small cache).
+_COMPONENTS: dict[tuple[int, bytes], tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _multisine_components(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """MultiSine's (w1, w2) at the times ``t`` [s] (read-only arrays, kept for a next call on the same times)."""
+    key = (t.size, hashlib.blake2b(t.tobytes(), digest_size=16).digest())
+    found = _COMPONENTS.get(key)
+    if found is not None:
+        return found
+    s, c = np.sin, np.cos
+    w1 = 2 * c(5 * t) - s(8.1 * t) - s(2.5 * t) * c(3.5 * t) - s(10.5 * t + 3)
+    w2 = c(8 * t) ** 2 + s(4.5 * t - 2) + 3 * s(7 * t) * c(2 * t) * s(t) - c(6.5 * t)
+    w1.flags.writeable = w2.flags.writeable = False
+    if len(_COMPONENTS) >= 4:
+        _COMPONENTS.pop(next(iter(_COMPONENTS)))
+    _COMPONENTS[key] = (w1, w2)
+    return w1, w2
 
 
 class Step(Disturbance):
@@ -215,6 +235,12 @@ class Pulse(Disturbance):
         return {"kind": "pulse", "amplitude": self.amplitude.tolist(), "t0": self.t0, "width": self.width}
 
 
+#: Most sinusoids per joint of the band-limited noise (our choice: its
+#: spectrum is smooth from a few dozen on; the default is 32).
+MAX_NOISE_COMPONENTS = 4096
+_SAMPLE_CHUNK = 1 << 20  # floats of one block of :meth:`BandLimitedNoise.sample` (8 MB)
+
+
 class BandLimitedNoise(Disturbance):
     r"""Seeded band-limited noise: per joint, a sum of ``n_components`` sinusoids
     with frequencies uniform in (0, bandwidth] [Hz] and random phases, scaled so
@@ -236,6 +262,15 @@ class BandLimitedNoise(Disturbance):
         self.bandwidth = _per_joint("bandwidth", bandwidth, self.nv, "Hz", positive=True)
         self.seed = _integer("seed", seed, 0)
         n = _integer("n_components", n_components, 1)
+        if n > MAX_NOISE_COMPONENTS:
+            raise InputError(
+                f"disturbance n_components must be an integer >= 1 and <= {MAX_NOISE_COMPONENTS}, got {n}: each "
+                f"evaluation sums nv x n_components = {self.nv * n:.3g} sines (about {self.nv * n * 1e-8:.3g} s at "
+                "10 ns a sine), at every RK4 stage of every tick",
+                key="n_components",
+                value=n,
+                valid=f"an integer >= 1 and <= {MAX_NOISE_COMPONENTS}",
+            )
         rng = np.random.default_rng(self.seed)
         self._omega = 2 * math.pi * rng.uniform(0.0, self.bandwidth[:, None], (self.nv, n))
         self._phase = rng.uniform(0.0, 2 * math.pi, (self.nv, n))
@@ -248,8 +283,13 @@ class BandLimitedNoise(Disturbance):
     def sample(self, t: np.ndarray) -> np.ndarray:
         t = np.asarray(t, dtype=float).reshape(-1)
         out = np.empty((t.size, self.nv))
-        for i in range(self.nv):  # one joint at a time keeps memory at (n_components x len(t))
-            out[:, i] = self._gain[i] * np.sin(np.outer(t, self._omega[i]) + self._phase[i]).sum(axis=1)
+        chunk = max(1, _SAMPLE_CHUNK // self._omega.shape[1])  # memory of (chunk x n_components) at a time
+        for i in range(self.nv):
+            for k in range(0, t.size, chunk):
+                tk = t[k : k + chunk]
+                out[k : k + chunk, i] = self._gain[i] * np.sin(np.outer(tk, self._omega[i]) + self._phase[i]).sum(
+                    axis=1
+                )
         return out
 
     def describe(self) -> dict[str, Any]:

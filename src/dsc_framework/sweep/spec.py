@@ -21,6 +21,7 @@ import hashlib
 import itertools
 import math
 import os
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -30,14 +31,16 @@ import numpy as np
 from ..config import Prepared, Scenario
 from ..config.sections import PLANT_FACTORS
 from ..config.tomlpos import parse
-from ..control import CONTROLLERS
+from ..control import BUILTIN, CONTROLLERS, resolve_controller
 from ..errors import ConfigError, InputError
+from ..names import check_name
 from ..physics.disturbance import DISTURBANCES
 from ..physics.perturb import Perturbation, RandomPerturbation, combine
-from .executors import check_executor
+from .executors import check_executor, check_scheduler, check_workers
 from .reader import Reader
 from .runs import RunSpec, Sweep, run_id_of
 from .sections import check_controllers, check_disturbances, read_base, read_gains, read_perturb, scale_disturbance
+from .summary import check_results_name
 
 __all__ = ["NUMERIC_AXES", "load_sweep"]
 
@@ -108,8 +111,11 @@ def load_sweep(path: str | os.PathLike[str]) -> Sweep:
     """
     path = Path(path)
     src = str(path)
-    if not path.is_file():
+    if not path.exists():
         raise ConfigError("sweep file not found", src)
+    if not path.is_file():
+        kind = "a folder" if path.is_dir() else "not a regular file (a FIFO, socket or device)"
+        raise ConfigError(f"the sweep file is {kind}; give a .toml file", src)
     raw = parse(src)
     rd = Reader(src)
     rd.keys(raw, SWEEP_SECTIONS, "")
@@ -121,7 +127,9 @@ def load_sweep(path: str | os.PathLike[str]) -> Sweep:
     axes = _read_axes(rd, raw, options, base, prepared)
     layers = _read_plant_layers(rd, raw.get("perturb", {}), base, prepared)
     _check_count(rd, raw.get("sweep", {}), options, axes, layers)
-    runs = _expand(rd, options, axes, layers, base, prepared.urdf_text)
+    base_key = _base_settings(base, prepared.urdf_text)
+    classes = {c: _class_identity(base, c) for c in axes.controllers}
+    runs = _expand(rd, options, axes, layers, base, base_key, classes, prepared.urdf_text)
     return Sweep(
         name=options.name,
         source=src,
@@ -131,26 +139,41 @@ def load_sweep(path: str | os.PathLike[str]) -> Sweep:
         workers=options.workers,
         scheduler=options.scheduler,
         results=options.results,
+        identity={"base": base_key, "controllers": classes},
     )
 
 
 def _read_options(rd: Reader, sw: dict[str, Any], path: Path) -> _Options:
-    """The ``[sweep]`` table: its keys, types and the results file's name."""
+    """The ``[sweep]`` table: its keys, types, the sweep's name (the default
+    output folder is results/NAME) and the results file's name."""
     rd.keys(sw, SWEEP_KEYS, "sweep")
+    name = rd.string(sw.get("name", path.stem), "name", "sweep")
+    try:
+        check_name(name, "sweep name", "[sweep] name" if "name" in sw else "the sweep file's name ([sweep] name)")
+    except InputError as e:
+        raise rd.fail(e.message, "name" if "name" in sw else None, "sweep", value=name, valid=e.valid) from None
     executor = check_executor(sw.get("executor", "local"), rd)
-    scheduler = rd.string(sw.get("scheduler", ""), "scheduler", "sweep")
+    workers = check_workers(sw.get("workers", 0), lambda m: rd.fail(m, "workers", "sweep"))
+    scheduler = check_scheduler(
+        rd.string(sw.get("scheduler", ""), "scheduler", "sweep"), lambda m: rd.fail(m, "scheduler", "sweep")
+    )
     if scheduler and executor != "dask":
         raise rd.fail(f"scheduler applies to the 'dask' executor only, not to {executor!r}", "scheduler", "sweep")
+    samples = rd.integer(sw.get("samples", 0), "samples", "sweep")
+    seed = rd.integer(sw.get("seed", 0), "seed", "sweep")
     results = rd.string(sw.get("results", "results.csv"), "results", "sweep")
-    if not results or Path(results).is_absolute() or ".." in Path(results).parts:
-        raise rd.fail(f"results must be a file name inside the output folder, got {results!r}", "results", "sweep")
+    try:
+        check_name(results, "results file name", "[sweep] results")
+        check_results_name(results)
+    except (InputError, ConfigError) as e:
+        raise rd.fail(getattr(e, "message", str(e)), "results", "sweep", value=results) from None
     return _Options(
-        name=rd.string(sw.get("name", path.stem), "name", "sweep"),
+        name=name,
         executor=executor,
-        workers=rd.integer(sw.get("workers", 0), "workers", "sweep"),
+        workers=workers,
         scheduler=scheduler,
-        samples=rd.integer(sw.get("samples", 0), "samples", "sweep"),
-        seed=rd.integer(sw.get("seed", 0), "seed", "sweep"),
+        samples=samples,
+        seed=seed,
         results=results,
     )
 
@@ -271,13 +294,20 @@ def _check_count(rd: Reader, sw: dict[str, Any], options: _Options, axes: _Axes,
 
 
 def _expand(
-    rd: Reader, options: _Options, axes: _Axes, layers: _PlantLayers, base: Scenario, urdf_text: str
+    rd: Reader,
+    options: _Options,
+    axes: _Axes,
+    layers: _PlantLayers,
+    base: Scenario,
+    base_key: dict[str, Any],
+    classes: dict[str, dict[str, str]],
+    urdf_text: str,
 ) -> list[RunSpec]:
     """The runs, in the sweep's order: per random draw (one ``None`` draw when
     ``samples = 0``), per controller, per point of its gain grid, per
     disturbance kind, grid seed and point of the numeric grid. Two runs with the
-    same settings are refused."""
-    base_key = _base_settings(base, urdf_text)
+    same settings are refused. ``base_key`` and ``classes`` (per controller) are
+    what of the base scenario and of each controller's class a run's id covers."""
     runs: list[RunSpec] = []
     ids: dict[str, int] = {}
     draws: list[int | None] = list(range(options.samples)) if options.samples > 0 else [None]
@@ -300,8 +330,9 @@ def _expand(
                         seed = options.seed if grid_seed is None else grid_seed
                     else:
                         seed = _derived_seed(options.seed, draw, 1, *(() if grid_seed is None else (grid_seed,)))
+                    identity = {"base": base_key, "class": classes[ctrl]}
                     spec = _run_spec(
-                        len(runs), ctrl, gains, kind, values, seed, draw, layers, base, base_key, urdf_text
+                        len(runs), ctrl, gains, kind, values, seed, draw, layers, base, identity, urdf_text
                     )
                     if spec.run_id in ids:
                         raise rd.fail(f"runs {ids[spec.run_id]} and {len(runs)} have the same settings", None, "grid")
@@ -335,11 +366,12 @@ def _run_spec(
     draw: int | None,
     layers: _PlantLayers,
     base: Scenario,
-    base_key: dict[str, Any],
+    identity: dict[str, Any],
     urdf_text: str,
 ) -> RunSpec:
     """One run: its plant (the explicit layer, a sample of the random spreads,
-    the common factors of the numeric axes), its disturbance and its id."""
+    the common factors of the numeric axes), its disturbance and its id (of its
+    settings and ``identity``: the base scenario's key and the controller's class)."""
     load = {a: values[a] * f for a, f in layers.load_factors.items()}
     parts = [layers.explicit]
     if layers.random is not None:
@@ -350,8 +382,9 @@ def _run_spec(
     pert = combine(urdf_text, *parts)
     dist = scale_disturbance(base.disturbance.as_dict(), kind, values["disturbance_scale"], seed)
     settings = {
-        "base": base_key,
+        "base": identity["base"],
         "controller": ctrl,
+        "class": identity["class"],
         "gains": gains,
         "disturbance": dist,
         **{a: values[a] for a in NUMERIC_AXES},
@@ -376,6 +409,23 @@ def _run_spec(
         draw=draw,
         perturbation=pert,
     )
+
+
+def _class_identity(base: Scenario, name: str) -> dict[str, str]:
+    """What of controller ``name``'s class a run's id depends on: its spec
+    (``class``), and for a class outside the package (a "module:Class" or an
+    entry point) the SHA-256 of its module's file, so that an edited
+    controller is a new run. The class was built (imported) by the checks."""
+    spec, _ = base.controllers.spec(name)
+    out = {"class": spec}
+    if spec in BUILTIN:
+        return out
+    folder = str(Path(base.source).resolve().parent) if base.source and ":" in spec else None
+    cls = resolve_controller(spec, search_dir=folder)
+    source = getattr(sys.modules.get(cls.__module__), "__file__", None)
+    if source and Path(source).is_file():
+        out["source_sha256"] = hashlib.sha256(Path(source).read_bytes()).hexdigest()
+    return out
 
 
 def _base_settings(base: Scenario, urdf_text: str) -> dict[str, Any]:

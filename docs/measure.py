@@ -221,7 +221,7 @@ def arc_safety_scan() -> dict[str, Any]:
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                r = run_scenario(prepare(scn), "dsc", on_divergence="return")
+                r = run_scenario(prepare(scn), "dsc")
             runs[f"{safety:g}"] = {"runs": bool(r.success), "message": r.message}
         except DSCError as e:
             runs[f"{safety:g}"] = {"runs": False, "message": str(e).splitlines()[0]}
@@ -496,7 +496,7 @@ def _adaptive_run(prepared: Any, name: str, **gains: float) -> dict[str, Any]:
     ctrl = make_controller(name, prepared.model, 1.0 / prepared.scenario.simulation.control_rate, **gains)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        r = run_scenario(prepared, ctrl, on_divergence="return")
+        r = run_scenario(prepared, ctrl)
     out: dict[str, Any] = {"gains": gains, "bounded": bool(r.success)}
     if not r.success:
         out["diverged_at_s"] = float(r.t[-1])
@@ -670,12 +670,15 @@ def _contact_cell(c: dict[str, Any], ticks: bool) -> str:
 
 def render_paper_contact(f: dict[str, Any]) -> dict[str, str]:
     d = f["default"]["controllers"]
-    each = [
-        f"{name.upper()} {1e3 * d[name]['slip_m'][0]:.3f} and {1e3 * d[name]['slip_m'][1]:.3f} mm, "
-        f"dropped at {d[name]['dropped_s'][0]:.3f} and {d[name]['dropped_s'][1]:.3f} s"
-        for name in CONTROLLERS
-        if d[name]["dropped_s"] is not None
-    ]
+
+    def one(name: str) -> str:
+        c = d[name]
+        slip = f"{name.upper()} {1e3 * c['slip_m'][0]:.3f} and {1e3 * c['slip_m'][1]:.3f} mm"
+        if c["dropped_s"] is not None:
+            return f"{slip}, dropped at {c['dropped_s'][0]:.3f} and {c['dropped_s'][1]:.3f} s"
+        return f"{slip}, held" if c["held"] else f"{slip}, dropped on one engine only"
+
+    each = [one(name) for name in CONTROLLERS]
     slip = max(1e3 * abs(d[n]["slip_m"][0] - d[n]["slip_m"][1]) for n in CONTROLLERS)
     drop = max(
         (1e3 * abs(d[n]["dropped_s"][0] - d[n]["dropped_s"][1]) for n in CONTROLLERS if d[n]["dropped_s"]), default=0.0

@@ -14,7 +14,8 @@ checked by tests/test_docs.py).
   block names to their markdown, and the test re-renders every block.
 * A **marked figure** is a number inside prose:
   ``<!-- fig:<topic>.<key path> -->3.4 mm<!-- /fig -->``, the key path a
-  dotted path into the record's ``figures`` (list items by index). Every
+  dotted path into the record's ``figures`` (list items by index; a flat key
+  with dots or slashes in it, whole). Every
   number printed between the markers is checked against the record at the
   precision it is printed with: "3.4" holds a value in [3.35, 3.45], "9.3e5"
   one in [9.25e5, 9.35e5], "250" one in [249.5, 250.5]. A figure that is a list
@@ -55,7 +56,7 @@ BLOCK = re.compile(
     re.S,
 )
 FIGURE = re.compile(
-    r"<!-- fig:(?P<topic>[A-Za-z0-9_]+)\.(?P<key>[A-Za-z0-9_.-]+)(?:\|(?P<unit>[A-Za-z%]+))? -->"
+    r"<!-- fig:(?P<topic>[A-Za-z0-9_]+)\.(?P<key>[A-Za-z0-9_./-]+)(?:\|(?P<unit>[A-Za-z%]+))? -->"
     r"(?P<text>.*?)<!-- /fig -->",
     re.S,
 )
@@ -143,9 +144,14 @@ def import_script(path: Path) -> ModuleType:
 
 
 def lookup(figures: Any, key: str) -> Any:
-    """The value at a dotted key path (``a.b.0.c``) in a record's figures."""
+    """The value at a dotted key path (``a.b.0.c``) in a record's figures; a
+    flat key that holds dots itself (``table/line/1.5/dsc/wall_s``) is found whole."""
     value = figures
-    for part in key.split("."):
+    parts = key.split(".")
+    for i, part in enumerate(parts):
+        rest = ".".join(parts[i:])
+        if isinstance(value, dict) and rest in value:
+            return value[rest]
         if isinstance(value, list) and part.lstrip("-").isdigit():
             value = value[int(part)]
         elif isinstance(value, dict) and part in value:

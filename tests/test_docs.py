@@ -271,6 +271,7 @@ def test_figures_are_re_printed_at_their_digits() -> None:
     block = "<!-- gen:t.b:begin -->\nold\n<!-- gen:t.b:end -->"
     assert PUBLISHED.replace_blocks(block, "t", {"b": "new\n"}) == "<!-- gen:t.b:begin -->\nnew\n<!-- gen:t.b:end -->"
     assert PUBLISHED.lookup({"a": [{"b": 1}]}, "a.0.b") == 1
+    assert PUBLISHED.lookup({"table/line/1.5/dsc/wall_s": 2.0}, "table/line/1.5/dsc/wall_s") == 2.0
 
 
 def test_one_version() -> None:

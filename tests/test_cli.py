@@ -65,7 +65,9 @@ def test_run_from_a_scenario_file(tmp_path: Path) -> None:
     assert main(["run", str(scn), "--out", str(tmp_path / "o"), "--no-html", "--no-figures", "--quiet"]) == 0
     doc = json.loads((tmp_path / "o" / "metrics.json").read_text())
     assert list(doc["controllers"]) == ["smc"]
-    assert doc["scenario"]["controllers"] == {"run": ["smc"], "settings": {"smc": {"phi": 0.05}}}
+    # a paper file's table starts from the paper's gains (stated, never derived), the file's phi on top
+    assert doc["scenario"]["controllers"]["run"] == ["smc"]
+    assert doc["scenario"]["controllers"]["settings"]["smc"] == {"lam": 10.0, "k": 20.0, "phi": 0.05}
 
 
 @pytest.mark.parametrize(
@@ -196,7 +198,8 @@ def test_no_figures_claims_none_and_a_loadless_scenario_names_no_load(
     lines = capsys.readouterr().out.splitlines()
     assert lines[-1] == f"wrote {out}/ (runs .npz/.csv, metrics.json)"
     assert not list(out.glob("*.png"))
-    assert ", no load, " in lines[0] and "plant load" not in lines[0]
+    scenario = next(line for line in lines if line.startswith("scenario: "))
+    assert ", no load, " in scenario and "plant load" not in scenario
 
 
 def test_run_help_shows_defaults_examples_and_the_scenarios_controllers(

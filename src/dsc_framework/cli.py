@@ -1,11 +1,14 @@
 """``dsc-sim``: the command line.
 
 Subcommands:
-  run [FILE.toml]          the paper's scenario (or a scenario file): runs the
+  run [FILE.toml]          the paper's scenario (or a scenario file, or --robot ROBOT:
+                           a zero-config run chosen from the model): runs the
                            controllers, prints a comparison table, writes runs,
                            figures, metrics.json and the playback HTML
   check-model URDF         summary of a URDF and the model identities at random states
                            (--against mujoco: M, bias, gravity, Jacobians against MuJoCo's)
+  check-reference FILE     the tool Jacobian's conditioning and the joint-limit
+                           margins along a scenario's reference
   frames ROBOT             every frame's world position and orientation (--q, --scenario)
   export-html RUN FILE     a saved run's self-contained HTML playback
   play RUN [RUN ...]       live meshcat playback of saved runs
@@ -36,7 +39,7 @@ from typing import Any
 
 from . import __version__
 from .cli_checks import check_count, check_folder, check_page, check_seed, check_zmq_url
-from .errors import DSCError
+from .errors import DSCError, InputError
 from .fileio import OutputFiles, atomic_write_text
 from .results.report import metrics_json, run_table, saturation_note
 from .simulation.native import ENGINES
@@ -125,8 +128,8 @@ def _controller_choices(scn: Any) -> tuple[list[str], list[str], list[str]]:
     from .control import CONTROLLERS
 
     runs = list(scn.controllers.run)
-    tables = [n for n in scn.controllers.settings if n not in runs]
-    registry = [n for n in CONTROLLERS if n not in runs and n not in tables]
+    tables = [n for n in scn.controllers.settings if n not in runs and n not in CONTROLLERS]
+    registry = [n for n in CONTROLLERS if n not in runs]
     return runs, tables, registry
 
 
@@ -215,9 +218,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
     names = tuple(c for arg in args.controller or () for c in arg.split(",") if c)
     for name in names:  # each becomes NAME.npz and NAME.csv in --out
         check_name(name, "controller name", "--controller")
-    scn = load_scenario(args.scenario) if args.scenario else Scenario()
+    zero = zero_config_scenario(args) if args.robot else None
+    if zero is not None:
+        scn = zero.scenario
+    else:
+        if args.frame:
+            raise InputError("--frame names the tool frames of a zero-config run: give it with --robot ROBOT")
+        scn = load_scenario(args.scenario) if args.scenario else Scenario()
     changes: dict[str, dict[str, Any]] = {}
-    if args.controller:
+    if args.controller and zero is None:
         changes["controllers"] = {"run": _chosen_controllers(scn, args.controller)}
     for opt, section in (
         ("path", "reference"),
@@ -227,6 +236,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         ("plant_load", "simulation"),
         ("substeps", "simulation"),
     ):
+        if zero is not None and opt in ("duration", "control_rate"):
+            continue  # the zero-config scenario was built with them
         value = getattr(args, opt)
         if value is not None:
             changes.setdefault(section, {})[opt] = value
@@ -239,6 +250,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     files = OutputFiles(force=args.force, warn=_warn)
     outputs = _run_outputs(scn.controllers.run, out, html, not args.no_figures)
     _claim(files, outputs, html)
+    written = _check_scenario_file(args.write_scenario, files)
+    if zero is not None and not args.quiet:
+        print("\n".join(zero.lines()))
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         prepared = prepare(scn)
@@ -252,9 +266,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
             check_visuals(prepared.urdf_text, f"the robot of {scn.source or 'the paper scenario'}")
         for w in caught:
             _warn(str(w.message))
+    _print_derived(prepared, args.quiet)
+    if written is not None:
+        _write_scenario(written, prepared, zero, files, args.quiet)
     engine = _engine(args.engine, args.quiet)
     with _run_set(out, outputs, html, args.force):
-        return _run_controllers(args, scn, prepared, engine, out, html, files)
+        return _run_controllers(args, scn, prepared, engine, out, html, files, zero)
 
 
 def _run_outputs(names: Sequence[str], out: Path, html: Path | None, figures: bool) -> list[Path]:
@@ -303,7 +320,14 @@ def _run_set(out: Path, outputs: list[Path], html: Path | None, force: bool) -> 
 
 
 def _run_controllers(
-    args: argparse.Namespace, scn: Any, prepared: Any, engine: str, out: Path, html: Path | None, files: OutputFiles
+    args: argparse.Namespace,
+    scn: Any,
+    prepared: Any,
+    engine: str,
+    out: Path,
+    html: Path | None,
+    files: OutputFiles,
+    zero: Any = None,
 ) -> int:
     from .errors import RunFailedWarning, TrackingLostWarning
     from .results import metrics as mt
@@ -337,7 +361,7 @@ def _run_controllers(
 
         files.record(*write_figures(results, out))
         written.append("figures .png")
-    doc = {"scenario": scn.to_dict(), "controllers": report}
+    doc = {"scenario": prepared.scenario.to_dict(), "controllers": report}
     files.record(atomic_write_text(out / "metrics.json", metrics_json(doc)))
     written.append("metrics.json")
     if html is not None and results:
@@ -346,7 +370,7 @@ def _run_controllers(
         files.record(export_html(results, html))
         written.append(f"playback {html}")
     if not args.quiet:
-        print(_scenario_line(scn, prepared))
+        print(_scenario_line(scn, prepared, zero))
         print(run_table(report, load=prepared.grasp is not None, outcomes=outcomes))
         print(f"wrote {out}/ ({', '.join(written)})")
     bad = [name for name, m in report.items() if m.get("outcome") != "tracked"]
@@ -357,16 +381,104 @@ def _run_controllers(
 RUN_FAILED = 1
 
 
-def _scenario_line(scn: Any, prepared: Any) -> str:
+def _scenario_line(scn: Any, prepared: Any, zero: Any = None) -> str:
     """The first line of ``dsc-sim run``'s report: the scenario and its settings
     (the plant's load only for a scenario that has one)."""
     ref, sim = scn.reference, scn.simulation
     kind = f"path {ref.path}" if ref.kind == "paper" else f"{ref.kind} reference"
     load = f", plant load {sim.plant_load}" if prepared.grasp is not None else ", no load"
     return (
-        f"scenario: {scn.source or 'the paper (built-in)'}; {kind}, initial {ref.initial}, "
+        f"scenario: {scn.source or ('zero-config: ' + zero.robot if zero else 'the paper (built-in)')}; "
+        f"{kind}, initial {ref.initial}, "
         f"{sim.duration:g} s at {sim.control_rate:g} Hz{load}, disturbance {scn.disturbance.as_dict()}"
     )
+
+
+def zero_config_scenario(args: argparse.Namespace) -> Any:
+    """``run --robot ROBOT [--frame FRAME ...]``: the zero-config scenario
+    (:func:`dsc_framework.config.zero_config.zero_config`), with the run's
+    ``--duration``, ``--control-rate`` and ``--controller``."""
+    from .config.zero_config import ZERO_CONFIG_DURATION, zero_config
+    from .errors import InputError
+
+    if args.scenario:
+        raise InputError(
+            f"give a scenario file or --robot, not both (got {args.scenario!r} and --robot {args.robot!r})",
+            key="robot",
+            value=args.robot,
+        )
+    controllers = tuple(c for arg in args.controller or () for c in arg.split(",") if c) or ("dsc", "smc", "ctc")
+    return zero_config(
+        args.robot,
+        tuple(args.frame or ()),
+        duration=args.duration if args.duration is not None else ZERO_CONFIG_DURATION,
+        control_rate=args.control_rate if args.control_rate is not None else 1000.0,
+        controllers=controllers,
+    )
+
+
+def _check_scenario_file(path: str | None, files: OutputFiles) -> Path | None:
+    """``--write-scenario FILE``, checked before anything runs."""
+    from .errors import InputError
+
+    if path is None:
+        return None
+    p = Path(path)
+    if p.suffix != ".toml":
+        raise InputError(f"--write-scenario writes a .toml file, got {path!r}", key="write_scenario", value=path)
+    if not p.parent.is_dir():
+        raise InputError(
+            f"--write-scenario: the folder {str(p.parent)!r} does not exist", key="write_scenario", value=path
+        )
+    files.claim(p, option="--write-scenario")
+    return p
+
+
+def _write_scenario(path: Path, prepared: Any, zero: Any, files: OutputFiles, quiet: bool) -> None:
+    """The prepared scenario (every derived value written in) as an editable TOML file."""
+    from .config.writer import scenario_toml
+
+    header = [
+        "Written by dsc-sim run --write-scenario: every value this run used, the ones derived from",
+        "the model included (docs/defaults.md); `dsc-sim run FILE` runs it again the same.",
+    ]
+    if zero is not None:
+        header += ["", *(line.strip() for line in zero.lines())]
+    files.record(atomic_write_text(path, scenario_toml(prepared.scenario, "\n".join(header))))
+    if not quiet:
+        print(f"wrote the scenario to {path}")
+
+
+def _print_derived(prepared: Any, quiet: bool) -> None:
+    """The defaults derived from the model for this run (config.defaults), one short block."""
+    if quiet or prepared.derived.empty:
+        return
+    print("derived from the model (docs/defaults.md):")
+    for line in prepared.derived.lines(prepared.scenario.disturbance.kind):
+        print(f"  {line}")
+
+
+def _armature(items: Sequence[str] | None, robot: Any) -> Any:
+    """``--armature`` values (``JOINT=VALUE``, or ``VALUE`` for every joint [kg m^2]) applied to ``robot``."""
+    from .errors import InputError
+
+    if not items:
+        return robot
+    table: dict[str, float] = {}
+    for item in items:
+        name, _, text = item.rpartition("=")
+        try:
+            value = float(text)
+        except ValueError:
+            raise InputError(
+                f"--armature takes JOINT=VALUE or VALUE [kg m^2], got {item!r}",
+                key="armature",
+                value=item,
+                valid="JOINT=VALUE or VALUE",
+            ) from None
+        for joint in [name] if name else robot.joint_names:
+            table[joint] = value
+    return robot.with_armature(table)
 
 
 def _load_robot(spec: str, free_flyer: bool) -> Any:
@@ -415,7 +527,7 @@ def _cmd_check_model(args: argparse.Namespace) -> int:
         report = mj.compare(args.urdf, n_states=args.states, seed=args.seed, free_flyer=args.free_flyer)
         print(report.text())
         return 0 if report.passed else 1
-    robot = _load_robot(args.urdf, args.free_flyer)
+    robot = _armature(args.armature, _load_robot(args.urdf, args.free_flyer))
     print(model_summary(robot))
     print(conditioning_line(robot, n_states=args.states, seed=args.seed))
     results = run_identity_checks(robot, n_states=args.states, seed=args.seed)
@@ -423,6 +535,42 @@ def _cmd_check_model(args: argparse.Namespace) -> int:
     ok = all(r.passed for r in results)
     print("all model identities hold" if ok else "SOME MODEL IDENTITIES FAIL: do not trust a controller on this model")
     return 0 if ok else 1
+
+
+def _cmd_check_reference(args: argparse.Namespace) -> int:
+    """The conditioning and joint-limit margins along a scenario's reference (no controller is built)."""
+    import numpy as np
+
+    from .config import load_scenario, prepare
+    from .references.conditioning import path_conditioning
+
+    if args.rows < 2:
+        raise InputError(f"--rows must be >= 2, got {args.rows}", key="rows", value=args.rows, valid=">= 2")
+    scn = load_scenario(args.scenario, controllers=False)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        prepared = prepare(scn)
+    for w in caught:
+        _warn(str(w.message))
+    ref = prepared.reference
+    frames = list(prepared.scenario.robot.tool_frames)
+    oriented = [False] * len(frames)
+    if ref.tip_rotations is not None:
+        oriented = [bool(np.all(np.isfinite(ref.tip_rotations[0, i]))) for i in range(len(frames))]
+    pc = path_conditioning(prepared.model, frames, oriented, ref.t, ref.q, count=args.rows)
+    held = [f"{f} ({'orientation held' if o else 'position'})" for f, o in zip(frames, oriented, strict=True)]
+    print(
+        f"reference of {args.scenario}: {prepared.scenario.reference.kind}, {ref.t.size} ticks, "
+        f"frames {', '.join(held)}; robot {prepared.model.name!r}, {prepared.model.nv} joints"
+    )
+    print("sigma: the smallest singular value of the reach-scaled tool Jacobian (0: singular; docs/defaults.md)")
+    print("margin: the joint nearest a position limit, its distance as a share of its range")
+    print(f"{'t [s]':>8}  {'sigma':>9}  {'margin':>8}  joint")
+    for k in range(pc.t.size):
+        m = f"{100 * pc.margin[k]:7.3g}%" if np.isfinite(pc.margin[k]) else f"{'-':>8}"
+        print(f"{pc.t[k]:8.4g}  {pc.sigma[k]:9.4g}  {m}  {pc.margin_joint[k]}")
+    print(pc.summary())
+    return 0
 
 
 def _parse_q(text: Sequence[str], nq: int, robot_name: str) -> Any:
@@ -602,15 +750,18 @@ RUN_EXAMPLES = """examples:
   dsc-sim run examples/z1_reach.toml --out results/z1
   dsc-sim run --controller dsc,smc --duration 2 --path arc
   dsc-sim run examples/paper.toml --plant-load actual --no-html --engine python
+  dsc-sim run --robot example-robot-data:ur5 --write-scenario ur5.toml   any robot, every setting from the model
 
 exit status: 0 every controller tracked its reference; 1 a controller lost its track, diverged or
 failed (every controller's files, the table, metrics.json, the figures and the page are written
-all the same); 2 bad input (a scenario, an option, a file); 130 interrupted."""
+all the same); 2 bad input (a scenario, an option, a file); 130 interrupted; 143 terminated."""
 
 MAIN_EPILOG = """examples:
   dsc-sim run                                  the paper's scenario (DSC vs SMC vs CTC)
   dsc-sim run examples/dual_ur5_box.toml --out results/dual_ur5
+  dsc-sim run --robot example-robot-data:panda      a zero-config run: the task chosen from the model
   dsc-sim check-model example-robot-data:panda
+  dsc-sim check-reference examples/panda_circle.toml
   dsc-sim frames example-robot-data:so100
   dsc-sim export-html results/dsc.npz results/smc.npz page.html
   dsc-sim sweep examples/paper_gain_sweep.toml --workers 2
@@ -652,7 +803,7 @@ def _parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser(
         "run",
-        help="run the paper's scenario or a scenario file",
+        help="run the paper's scenario, a scenario file, or any robot (--robot)",
         description="Run every controller of a scenario, print the comparison table, and write the runs,\n"
         "the figures, metrics.json and the playback page.",
         epilog=RUN_EXAMPLES,
@@ -661,6 +812,20 @@ def _parser() -> argparse.ArgumentParser:
     )
     r.add_argument("-h", "--help", action=_RunHelp, help="show this help (with FILE first: its controllers) and exit")
     r.add_argument("scenario", nargs="?", help="scenario TOML file (default: the paper's scenario)")
+    r.add_argument(
+        "--robot",
+        help="a zero-config run of this robot (URDF file, shipped name or example-robot-data:NAME): "
+        "tool frame, start configuration, a small circle and every setting chosen from the model "
+        "(docs/defaults.md)",
+    )
+    r.add_argument(
+        "--frame", action="append", help="with --robot: a tool frame (repeat for several; default: by the rule)"
+    )
+    r.add_argument(
+        "--write-scenario",
+        metavar="FILE",
+        help="write the scenario as run, every derived value included, to FILE.toml (dsc-sim run FILE repeats it)",
+    )
     r.add_argument(
         "--controller",
         action="append",
@@ -710,7 +875,20 @@ def _parser() -> argparse.ArgumentParser:
         choices=["mujoco"],
         help="compare M, bias forces, gravity and end-link Jacobians with another engine's (needs mujoco)",
     )
+    c.add_argument(
+        "--armature",
+        action="append",
+        metavar="JOINT=VALUE",
+        help="a motor's reflected inertia [kg m^2] added to M's diagonal (repeat; VALUE alone: every joint)",
+    )
     c.set_defaults(func=_cmd_check_model)
+
+    cr = sub.add_parser(
+        "check-reference", help="the tool Jacobian's conditioning and the joint-limit margins along a scenario's path"
+    )
+    cr.add_argument("scenario", help="scenario TOML file (its controllers are not built)")
+    cr.add_argument("--rows", type=int, default=21, help="rows of the table, spread over the run (default 21)")
+    cr.set_defaults(func=_cmd_check_reference)
 
     fr = sub.add_parser(
         "frames",

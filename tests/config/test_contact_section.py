@@ -228,3 +228,50 @@ def test_a_contact_table_without_the_contact_plant_warns_once(tmp_path: Path) ->
         prepare(load_scenario(write(tmp_path, empty, "empty.toml")))
         default_plant = "[simulation]\nduration = 0.01\n[contact]\nrelease_window = 0.0\n"  # the contact plant
         prepare(load_scenario(write(tmp_path, default_plant, "default.toml")))
+
+
+@pytest.mark.parametrize(
+    ("simulation", "match", "valid"),
+    [
+        ({"contact_step": 2e-4, "contact_stick_step": 3e-4}, "not a whole multiple of the contact step", "2e-4"),
+        ({"contact_step": 2e-4, "contact_stick_step": 1e-4}, "not a whole multiple of the contact step", "2e-4"),
+        ({"contact_stick_step": 2e-3}, "longer than the control period", "0.001"),
+        ({"contact_stick_step": "fast"}, "a step \\[s\\] or 'auto'", "'auto'"),
+        ({"contact_stick_step": -1e-3}, "contact_stick_step", None),
+    ],
+)
+def test_a_bad_stick_step_is_refused(simulation, match, valid) -> None:
+    """``[simulation] contact_stick_step``: a SettingError naming the key, the value and what is valid."""
+    with pytest.raises(SettingError, match=match) as err:
+        Scenario().with_options(simulation=simulation)
+    assert err.value.keypath == ("simulation", "contact_stick_step")
+    assert err.value.value == simulation["contact_stick_step"]
+    if valid is not None:
+        assert valid.replace("2e-4", "0.0002") in str(err.value.valid)
+
+
+def test_the_stick_step_reaches_the_plant(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """None (the default): no stick step; "auto": 1 ms on the paper's robot
+    held at the grasp (its held damping rate 152 /s) at 0.5 ms steps (2 of
+    them); a number as given; without a contact step, a number rounded down to
+    a whole number of the chosen one (0.2 ms). The runs end 10 ms after the grasp."""
+    steppers: list[contact_stepper.ContactStepper] = []
+    made = contact_stepper.ContactStepper.__init__
+
+    def recording(self: contact_stepper.ContactStepper, *args: object, **kwargs: object) -> None:
+        made(self, *args, **kwargs)  # type: ignore[arg-type]
+        steppers.append(self)
+
+    monkeypatch.setattr(contact_stepper.ContactStepper, "__init__", recording)
+    for line, step, stick in (
+        ("", 5e-4, 5e-4),
+        ('contact_stick_step = "auto"\n', 5e-4, 1e-3),
+        ("contact_stick_step = 1e-3\n", 5e-4, 1e-3),
+    ):
+        text = CONTACT_RUN.format(duration=2.01, step=5e-4).replace("[controllers]", line + "[controllers]")
+        run(prepare(load_scenario(write(tmp_path, text))), "dsc", engine="native")
+        assert (steppers[-1].contact.step, steppers[-1].contact.stick_step) == pytest.approx((step, stick))
+    scn = Scenario().with_options(simulation={"duration": 2.01, "contact_stick_step": 7e-4})
+    run(prepare(scn), "dsc", engine="native")
+    assert steppers[-1].contact.step == pytest.approx(2e-4)
+    assert steppers[-1].contact.stick_step == pytest.approx(6e-4)

@@ -19,6 +19,7 @@ from dsc_framework.config import Scenario, prepare
 from dsc_framework.errors import InputError, PhysicsError
 from dsc_framework.model.robot import RobotModel
 from dsc_framework.physics.contact import ContactPlant, load_axes
+from dsc_framework.physics.impulses import SolveStats
 
 PERIOD = 1e-3  # the paper's control period (1 kHz)
 KP, KD = 2000.0, 100.0  # the holding PD's gains [N m/rad, N m s/rad] (our choice)
@@ -401,3 +402,67 @@ def test_a_tip_inside_its_face_is_pushed_out_gently(paper, speed):
         assert records[-1].states == ("stick", "stick") and records[-1].violation < 1e-5
     else:
         assert records[0].states == ("open", "open") and records[0].violation == 0.0
+
+
+def test_stick_steps_while_held(paper) -> None:
+    """Twice the squeeze, 0.2 ms steps and 1 ms stick steps: after the support
+    lets go each period is one stick step (none retaken), and the box stays in
+    stick within 1 um of the tips (as at 1 ms steps above)."""
+    robot, grasp, q_hold = paper
+    plant = ContactPlant(robot, grasp, step=2e-4, stick_step=PERIOD, grasp_start=0.0, grasp_q=q_hold)
+    assert plant.stick_steps == 5 and plant.stick_step == pytest.approx(PERIOD)
+    plant.reset(q_hold, np.zeros(robot.nv))
+    squeeze = 2.0 * grasp.mass * 9.81 / (2.0 * grasp.mu)
+    recs, tips = [], []
+    for k in range(300):
+        u = hold_torque(robot, grasp, q_hold, plant.q_robot, plant.v_robot, squeeze)
+        recs.append(plant.advance(k * PERIOD, PERIOD, u))
+        tips.append(tips_in_box(plant, robot, recs[-1]))
+    assert recs[0].steps == 5 and not recs[0].supported  # let go at the end of the first period
+    assert all(r.steps == 1 and r.retaken == 0 and r.states == ("stick", "stick") for r in recs[1:])
+    assert np.abs(np.array(tips) - tips[1]).max() < 1e-6
+
+
+def test_a_slip_within_a_stick_step_is_retaken_at_the_step(paper) -> None:
+    """The box held with stick steps, then the squeeze cut to half of the
+    minimum: the period's stick step ends with the contacts sliding, so it is
+    undone and the period is stepped at 0.2 ms from the state before it; the
+    period is the one the same plant takes without stick steps from that state
+    (to the solver's tolerance), and the box slides from its first step."""
+    robot, grasp, q_hold = paper
+    plant = ContactPlant(robot, grasp, step=2e-4, stick_step=PERIOD, grasp_start=0.0, grasp_q=q_hold)
+    plant.reset(q_hold, np.zeros(robot.nv))
+    minimum = grasp.mass * 9.81 / (2.0 * grasp.mu)
+    for k in range(50):
+        u = hold_torque(robot, grasp, q_hold, plant.q_robot, plant.v_robot, 2.0 * minimum)
+        rec = plant.advance(k * PERIOD, PERIOD, u)
+    assert rec.states == ("stick", "stick") and rec.steps == 1
+    u = hold_torque(robot, grasp, q_hold, plant.q_robot, plant.v_robot, 0.5 * minimum)
+    plant_stats = SolveStats()
+    saved = plant._save(plant_stats)
+    slid = plant.advance(50 * PERIOD, PERIOD, u)
+    assert slid.retaken == 1 and slid.steps == 1 + 5  # the stick step, then its five steps
+    assert slid.states == ("slip", "slip")
+    after = plant.q.copy(), plant.v.copy()
+    plant._restore(saved, plant_stats)
+    plant.set_stick_step(None)
+    short = plant.advance(50 * PERIOD, PERIOD, u)
+    assert short.steps == 5 and short.retaken == 0 and short.states == slid.states
+    np.testing.assert_allclose(after[0], plant.q, rtol=0, atol=1e-7 * PERIOD)
+    np.testing.assert_allclose(after[1], plant.v, rtol=0, atol=1e-7)
+    np.testing.assert_allclose(slid.normal, short.normal, rtol=0, atol=1e-5)
+    # Taken as a stick step and kept, the period would have moved the box otherwise.
+    plant._restore(saved, plant_stats)
+    plant.set_stick_step(PERIOD)
+    kept = plant._substep(50 * PERIOD, u, plant_stats, PERIOD)
+    assert not plant._sticking and kept[3] != [False, False]
+    assert np.abs(plant.q - after[0]).max() > 1e-7
+
+
+@pytest.mark.parametrize("stick_step", [3e-4, 1e-4, 0.0, -1e-3, float("nan"), "fast"])
+def test_a_bad_stick_step_is_refused(paper, stick_step) -> None:
+    robot, grasp, q_hold = paper
+    with pytest.raises(InputError, match="stick_step") as err:
+        ContactPlant(robot, grasp, step=2e-4, stick_step=stick_step, grasp_start=0.0, grasp_q=q_hold)
+    assert err.value.key == "stick_step"
+    assert err.value.value == stick_step or stick_step != stick_step  # NaN != NaN

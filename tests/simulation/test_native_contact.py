@@ -73,11 +73,10 @@ def squeeze_torque(robot, grasp, q_hold, q, v, s: float) -> np.ndarray:
     return KP * dq - KD * v + J1.T @ (-N * n) + J2.T @ (N * n)
 
 
-def assert_records_agree(py, nat: dict) -> None:
+def assert_records_agree(py, nat: dict, position: float = TOL * PERIOD) -> None:
     """A Python ContactRecord and the native period's numbers agree, every field
-    (the tolerances of the module's docstring)."""
+    (the tolerances of the module's docstring; ``position`` [m] the positions')."""
     force = 10 * TOL * max(1.0, float(np.abs(py.normal).max()), abs(py.support_force))
-    position = TOL * PERIOD
     np.testing.assert_allclose(nat["position"], py.position, rtol=0, atol=position)
     np.testing.assert_allclose(nat["quaternion"], py.quaternion, rtol=0, atol=position)
     np.testing.assert_allclose(nat["twist"], py.twist, rtol=0, atol=TOL)
@@ -93,14 +92,17 @@ def assert_records_agree(py, nat: dict) -> None:
     assert nat["support_force"] == pytest.approx(py.support_force, abs=force)
     assert nat["residual"] == pytest.approx(py.residual, abs=TOL)
     assert nat["unconverged"] == py.unconverged
+    assert (nat["steps"], nat["retaken"]) == (py.steps, py.retaken)
 
 
-def twin_periods(native_module, plant: ContactPlant, robot, torque, periods: int, W=None, t0=0.0):
+def twin_periods(
+    native_module, plant: ContactPlant, robot, torque, periods: int, W=None, t0=0.0, position: float = TOL * PERIOD
+):
     """Step ``plant`` and its native twin ``periods`` periods with ``torque(q, v)``
     (the Python plant's state); compare every output after each, the whole
-    state (q to TOL over a period, v to TOL), and the solvers' iteration counts
-    (equal on at least 95 % of the periods, as one step's count may differ by
-    one). Returns the Python records."""
+    state (q to ``position``, by default TOL over a period, v to TOL), and the
+    solvers' iteration counts (equal on at least 95 % of the periods, as one
+    step's count may differ by one). Returns the Python records."""
     native = native_module.NativeContactPlant(plant.model, plant.parameters())
     native.reset(plant.q, plant.v)
     n = plant.steps_per_period(PERIOD)
@@ -111,8 +113,8 @@ def twin_periods(native_module, plant: ContactPlant, robot, torque, periods: int
         table = np.zeros((n, robot.nv)) if W is None else np.array([W(t + j * plant.step) for j in range(n)])
         py = plant.advance(t, PERIOD, u, table)
         nat = native.period(t, n, u, table)
-        assert_records_agree(py, nat)
-        np.testing.assert_allclose(native.q, plant.q, rtol=0, atol=TOL * PERIOD)
+        assert_records_agree(py, nat, position)
+        np.testing.assert_allclose(native.q, plant.q, rtol=0, atol=position)
         np.testing.assert_allclose(native.v, plant.v, rtol=0, atol=TOL)
         iterations.append((py.iterations, nat["iterations"]))
         records.append(py)
@@ -129,6 +131,27 @@ def test_held_box_twin(native_module, paper):
     plant.reset(q_hold, np.zeros(robot.nv))
     recs = twin_periods(native_module, plant, robot, lambda q, v: squeeze_torque(robot, grasp, q_hold, q, v, 2.0), 150)
     assert recs[-1].states == ("stick", "stick") and not recs[-1].supported
+
+
+def test_stick_steps_twin(native_module, paper):
+    """0.2 ms steps and 1 ms stick steps: twice the squeeze for 60 ms (each
+    period one stick step once the support let go), then half of it: the
+    period's stick step ends sliding, both engines retake it at 0.2 ms, and the
+    box slides off the tips."""
+    robot, grasp, q_hold, _ = paper
+    plant = ContactPlant(robot, grasp, step=2e-4, stick_step=PERIOD, grasp_start=0.0, grasp_q=q_hold)
+    assert plant.parameters().stick_steps == 5
+    plant.reset(q_hold, np.zeros(robot.nv))
+    periods = iter(range(10**6))
+
+    def torque(q, v):
+        return squeeze_torque(robot, grasp, q_hold, q, v, 2.0 if next(periods) < 60 else 0.5)
+
+    recs = twin_periods(native_module, plant, robot, torque, 400)
+    assert [r.steps for r in recs[1:60]] == [1] * 59
+    assert recs[60].retaken == 1 and recs[60].steps == 6 and "slip" in recs[60].states
+    assert sum(r.retaken for r in recs) == 1  # then it slides: no stick step
+    assert recs[-1].states == ("lost", "lost")
 
 
 @pytest.mark.parametrize(("s", "step", "window"), [(2.0, 1e-4, 0.05), (0.5, PERIOD, 0.0)])
@@ -184,12 +207,17 @@ def test_sliding_box_twin(native_module, paper):
 
 
 def test_support_and_disturbance_twin(native_module, paper):
-    """Before the grasp start the box rests on its support while the arms move under a disturbance."""
+    """Before the grasp start the box rests on its support while the arms move
+    under a disturbance; then it falls free. Its velocity leaves the support's
+    solve within TOL of the other engine's (measured: 6.8e-9 m/s, rad/s), and
+    in free fall that difference adds up in its pose (measured: the quaternion
+    within 1.03e-10 after 0.1 s): the positions are bounded by TOL over the
+    run's 0.1 s."""
     robot, grasp, q_hold, _ = paper
     plant = ContactPlant(robot, grasp, step=2e-4, grasp_start=0.05, grasp_q=q_hold, release_window=0.02)
     plant.reset(q_hold + 0.01, np.array([0.2, -0.1, 0.3, 0.1]))
     W = lambda t: np.array([np.sin(30 * t), 2.0, -np.cos(20 * t), 0.5])  # noqa: E731
-    recs = twin_periods(native_module, plant, robot, lambda q, v: np.zeros(robot.nv), 100, W=W)
+    recs = twin_periods(native_module, plant, robot, lambda q, v: np.zeros(robot.nv), 100, W=W, position=TOL * 0.1)
     assert recs[0].supported and not recs[-1].supported  # released at the end of the window
     assert recs[-1].position[2] < recs[0].position[2] - 1e-4  # nobody squeezes it: it falls
 
@@ -247,13 +275,13 @@ def test_bad_parameters_are_refused(native_module, paper):
         native_module.NativeContactPlant(plant.model, dataclasses.replace(params, offsets=np.zeros(3)))
 
 
-def loop_run(engine: str, safety: float, duration: float):
+def loop_run(engine: str, safety: float, duration: float, contact: dict | None = None):
     scn = Scenario().with_options(simulation={"duration": duration})
     p = prepare(scn)
     from dsc_framework.config.build import build_disturbance
 
     grasp = dataclasses.replace(p.grasp, safety=safety)
-    plant = Plant(p.model, grasp, build_disturbance(scn, p.model), "contact")
+    plant = Plant(p.model, grasp, build_disturbance(scn, p.model), "contact", contact=contact)
     ctrl = make_controller("dsc", p.model, 1.0 / scn.simulation.control_rate)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -278,14 +306,17 @@ def largest_force(r) -> float:
     return max(1.0, float(np.abs(r.signals["contact_normal"]).max()))
 
 
-def test_a_held_run_agrees_between_engines(native_module):
+@pytest.mark.parametrize("contact", [None, {"stick_step": "auto"}], ids=["steps", "stick_steps"])
+def test_a_held_run_agrees_between_engines(native_module, contact):
     """The paper's scenario with its disturbance, 1.5 times the squeeze, to
     2.3 s: the box is held, the contact problem has one solution at every step
     after the support lets go, and every recorded array agrees within the
     tolerances tied to the solver's (measured: q within 2.4e-12 rad, the
     contact forces within 3.3e-6 N of 37 N, the same iteration counts on every
-    tick, the slip 0.351 um on both)."""
-    (a, ev_a), (b, ev_b) = loop_run("python", 1.5, 2.3), loop_run("native", 1.5, 2.3)
+    tick, the slip 0.351 um on both). With the auto stick step (1 ms: one
+    stick step per period once the support let go) as well, and the plant
+    steps of every period alike."""
+    (a, ev_a), (b, ev_b) = loop_run("python", 1.5, 2.3, contact), loop_run("native", 1.5, 2.3, contact)
     assert a.meta["engine"] == "python" and b.meta["engine"] == "native"
     force = 10 * TOL * largest_force(a)
     bounds = {
@@ -308,10 +339,14 @@ def test_a_held_run_agrees_between_engines(native_module):
         x = getattr(a, name) if name in RECORDS else a.signals[name]
         y = getattr(b, name) if name in RECORDS else b.signals[name]
         np.testing.assert_allclose(y, x, rtol=0, atol=bound, err_msg=name)
-    for name in ("contact_state", "load_supported", "solver_iterations"):
+    for name in ("contact_state", "load_supported", "solver_iterations", "contact_steps"):
         np.testing.assert_array_equal(a.signals[name], b.signals[name], err_msg=name)
         assert a.signals[name].dtype == b.signals[name].dtype
     assert set(a.signals) == set(b.signals)
+    k0 = int(np.flatnonzero(a.grasp_active)[0])
+    steps = a.signals["contact_steps"]
+    assert (steps[: k0 + 1] == 0).all() and steps[k0 + 1] == 5  # the support holds the box in the first period
+    assert (steps[k0 + 20 :] == (5 if contact is None else 1)).all()
     assert mt.max_load_slip(b) == pytest.approx(mt.max_load_slip(a), rel=1e-6)
     assert mt.load_slips(a) == mt.load_slips(b) == [] and mt.load_dropped(a) is mt.load_dropped(b) is None
     assert ev_a == ev_b == []

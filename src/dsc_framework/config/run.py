@@ -105,7 +105,11 @@ def run(
         sim.plant_load,
         torque_limit=prepared.torque_limit,
         contact=(
-            {**({} if sim.contact_step is None else {"step": sim.contact_step}), **scn.contact.plant_settings()}
+            {
+                **({} if sim.contact_step is None else {"step": sim.contact_step}),
+                **({} if sim.contact_stick_step is None else {"stick_step": sim.contact_stick_step}),
+                **scn.contact.plant_settings(),
+            }
             if sim.plant_load == "contact"
             else None
         ),

@@ -280,6 +280,17 @@ class SimulationSection:
             and small enough for the joint damping (our choice,
             :func:`dsc_framework.simulation.contact_stepper.auto_contact_step`;
             docs/contact.md has the accuracy). Used with ``plant_load = "contact"`` only.
+        contact_stick_step: the contact plant's step [s] while both contacts
+            stick (the support gone), a whole multiple of the contact step of at
+            most the control period; a stick step after which a contact does not
+            stick is retaken at the contact step. None (the default): the contact
+            step (no longer steps; our choice: the stick step is opt-in, as on
+            the paper's held run it lets the tips creep 9 um on the box, docs/contact.md);
+            "auto": the longest multiple that divides the control period, of at
+            most 1 ms and small enough for the held system's joint damping
+            (:func:`dsc_framework.simulation.contact_stepper.auto_stick_step`).
+            Without a ``contact_step``, a number is rounded down to a whole
+            number of the chosen contact step. Used with ``plant_load = "contact"`` only.
         torque_limit: None or "none" (off), "urdf" (the URDF's effort limits), or a
             number or one number per joint [N m].
     """
@@ -290,6 +301,7 @@ class SimulationSection:
     plant_load: str = "contact"
     torque_limit: Any = None
     contact_step: float | None = None
+    contact_stick_step: float | str | None = None
 
     def __post_init__(self) -> None:
         k = ("simulation",)
@@ -315,6 +327,35 @@ class SimulationSection:
                     value=step,
                     valid=f"the period divided by a whole number, e.g. {1.0 / rate / max(1, round(per_period)):g} s",
                 )
+        if self.contact_stick_step is not None and self.contact_stick_step != "auto":
+            key = (*k, "contact_stick_step")
+            if isinstance(self.contact_stick_step, str):
+                raise SettingError(
+                    key,
+                    f"must be a step [s] or 'auto', got {self.contact_stick_step!r}",
+                    value=self.contact_stick_step,
+                    valid="a step > 0 [s] (a whole multiple of the contact step) or 'auto'",
+                )
+            stick = checks.number(self.contact_stick_step, key, low=0.0, strict=True)
+            period = 1.0 / rate
+            if stick > period * (1 + 1e-9):
+                raise SettingError(
+                    key,
+                    f"the stick step {stick:g} s is longer than the control period {period:g} s "
+                    "(it would never be taken)",
+                    value=stick,
+                    valid=f"a step of at most the control period {period:g} s",
+                )
+            if self.contact_step is not None:
+                h = float(self.contact_step)
+                ratio = stick / h
+                if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-6 * ratio:
+                    raise SettingError(
+                        key,
+                        f"the stick step {stick:g} s is not a whole multiple of the contact step {h:g} s",
+                        value=stick,
+                        valid=f"a whole multiple of the contact step {h:g} s, e.g. {h * max(1, round(ratio)):g} s",
+                    )
         steps = duration * rate
         if round(steps) < 1 or abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
             raise SettingError(

@@ -59,6 +59,16 @@ Model (our choices, not the paper's; docs/contact.md has the measurements):
   sticking tip's offset from its anchor as ``baumgarte * error / h``, at most
   ``correction_speed`` (a tip that arrives inside its face is pushed out
   gently, not kicked off the box).
+* While both contacts stick and the support has let go, a step may be
+  ``stick_step`` long (a whole number of steps; our choice: the robot and box
+  then move as one body, so a longer step costs little accuracy, measured in
+  docs/contact.md). A step is a stick step when the last step left both
+  contacts in ``stick`` and a stick step fits the period from there on the
+  period's grid of stick steps; otherwise it is a step of ``step``. A stick
+  step that ends with a contact not in ``stick`` (sliding, open or lost) is
+  undone and retaken as a step of ``step`` from the state before it, so every
+  change of contact state (a contact closing, opening, sliding, the support
+  letting go) is stepped at ``step``.
 """
 
 from __future__ import annotations
@@ -115,6 +125,8 @@ class ContactPlant:
         release_window: the latest time [s] after the grasp start at which the
             support lets the box go when the tips have not taken it before
             (>= 0; 0: at the grasp start).
+        stick_step: the step [s] while both contacts stick and the support has let
+            go, a whole multiple of ``step`` (None: ``step``, no longer steps).
     """
 
     def __init__(
@@ -137,8 +149,10 @@ class ContactPlant:
         patch_points: int = 3,
         release_window: float = 0.05,
         correction_speed: float = 0.01,
+        stick_step: float | None = None,
     ) -> None:
         self.step = positive_setting("step", step, "a time step > 0 [s]")
+        self.set_stick_step(stick_step)
         self.grasp_start = float(grasp_start)
         if math.isnan(self.grasp_start) or self.grasp_start == -math.inf:
             raise InputError(
@@ -191,6 +205,29 @@ class ContactPlant:
         self._build_contacts(points)
         self._build_support()
         self.reset(self.robot.neutral() if self._grasp_q is None else self._grasp_q, np.zeros(self.nv_robot))
+
+    def set_stick_step(self, stick_step: float | None) -> None:
+        """Set the step [s] while both contacts stick (None: ``step``); an
+        :class:`InputError` unless it is a whole multiple of the step. (Before
+        :meth:`parameters` is read: the native twin takes it from there.)"""
+        #: The steps of ``step`` in a stick step (1: none longer).
+        self.stick_steps = self._stick_steps(stick_step)
+        #: The stick step [s].
+        self.stick_step = self.stick_steps * self.step
+
+    def _stick_steps(self, stick_step: float | None) -> int:
+        if stick_step is None:
+            return 1
+        value = positive_setting("stick_step", stick_step, "a time step > 0 [s]")
+        n = round(value / self.step)
+        if n < 1 or abs(n * self.step - value) > 1e-9 * value:
+            raise InputError(
+                f"contact plant stick_step {stick_step!r} s is not a whole multiple of the step {self.step!r} s",
+                key="stick_step",
+                value=stick_step,
+                valid=f"a whole multiple of the step {self.step!r} s (e.g. {max(n, 1) * self.step!r} s)",
+            )
+        return int(n)
 
     # ------------------------------------------------------------ building
     def _build_model(self) -> None:
@@ -293,6 +330,7 @@ class ContactPlant:
                 )
             self.initial_twist = tw
         self.supported = True
+        self._sticking = False  # both contacts stuck after the last step, the support gone
         self._place_support()
         self._anchors: list[np.ndarray | None] = [None, None]
         self.impulses.reset()
@@ -372,6 +410,7 @@ class ContactPlant:
             baumgarte=self.baumgarte,
             correction_speed=self.correction_speed,
             step=self.step,
+            stick_steps=self.stick_steps,
             damping=np.ascontiguousarray(self.damping, dtype=float),
             solvers=tuple(SOLVERS.index(name) for name in self.impulses.order),
             tolerance=self.impulses.tolerance,
@@ -392,6 +431,11 @@ class ContactPlant:
         (eq. 8); None: no disturbance. Returns the record at ``t0 + period``.
         Raises :class:`PhysicsError` when the contact solve fails to converge
         for ``max_unconverged`` steps in a row.
+
+        The period's steps are steps of ``step``, or, while both contacts stick
+        (after the support let go), stick steps of ``stick_steps`` of them
+        where one fits on the period's grid of stick steps (the disturbance
+        then taken at the stick step's start).
         """
         n = self.steps_per_period(period)
         u = self.robot.check_v(u, "u")
@@ -406,13 +450,26 @@ class ContactPlant:
                     valid=f"({n}, {self.nv_robot}): W at each of the period's steps",
                 )
         stats = SolveStats()
-        for k in range(n):
+        r, k = self.stick_steps, 0
+        while k < n:
+            m = r if r > 1 and self._sticking and k % r == 0 and k + r <= n else 1
             t = t0 + k * self.step
             if table is not None:
                 w = table[k]
             else:
                 w = np.zeros(self.nv_robot) if disturbance is None else self.robot.check_v(disturbance(t), "W(t)")  # type: ignore[operator]
-            raw = self._substep(t, u - w, stats)
+            if m > 1:
+                saved = self._save(stats)
+                raw = self._substep(t, u - w, stats, m * self.step)
+                stats.steps += 1
+                if not self._sticking:  # a contact slid, opened or was lost: retake it at the step
+                    self._restore(saved, stats)
+                    stats.retaken += 1
+                    m = 1
+            if m == 1:
+                raw = self._substep(t, u - w, stats, self.step)
+                stats.steps += 1
+            k += m
         out = self._outputs(*raw)  # the period's last step
         return ContactRecord(
             time=t0 + period,
@@ -420,8 +477,30 @@ class ContactPlant:
             iterations=stats.iterations,
             residual=stats.residual,
             unconverged=stats.unconverged,
+            steps=stats.steps,
+            retaken=stats.retaken,
             **out,
         )
+
+    def _save(self, stats: SolveStats) -> tuple:
+        """What a stick step changes: the state, the anchors, the warm start,
+        the count of failed solves in a row and the period's statistics."""
+        return (
+            self.q.copy(),
+            self.v.copy(),
+            list(self._anchors),  # each anchor is replaced, never changed in place
+            self.impulses.state(),
+            (stats.iterations, stats.residual, stats.unconverged),
+        )
+
+    def _restore(self, saved: tuple, stats: SolveStats) -> None:
+        """Undo a stick step (:meth:`_save`'s state back; the solver's proximal
+        parameter stays as the step's solve left it: it only speeds the next solve)."""
+        q, v, anchors, impulses, (stats.iterations, stats.residual, stats.unconverged) = saved
+        self.q, self.v = q.copy(), v.copy()
+        self._anchors = list(anchors)
+        self.impulses.set_state(impulses)
+        self._sticking = True  # it held before the step
 
     def _contact_error(self, i: int, R_box: np.ndarray, p_box: np.ndarray) -> np.ndarray | None:
         """Place contact i's centre point and compute its constraint (the box at
@@ -492,6 +571,44 @@ class ContactPlant:
             errors[j, 2] = gap
         return errors
 
+    def held_rate(self) -> float:
+        """The fastest damping rate [1/s] of the robot and the box moving as one
+        body, at the current configuration: the largest eigenvalue of
+        ``(N^T M N)^-1 N^T B N``, ``N`` the null space of the contacts' Jacobian
+        (the patch points' rows of the contacts that touch their faces, anchored
+        at the tips' projections). The rate a stick step must keep within the
+        damping's budget: held, the arms carry the box, so it is slower than the
+        free robot's (250 /s for the paper's robot's, 152 /s held)."""
+        m, d = self.model, self.data
+        B = np.asarray(self.damping, dtype=float)
+        if not np.any(B > 0):
+            return 0.0
+        anchors = list(self._anchors)
+        self._anchors = [None, None]
+        try:
+            pin.computeJointJacobians(m, d, self.q)
+            pin.updateFramePlacements(m, d)
+            oMb = d.oMi[self.box_joint]
+            R_box, p_box = oMb.rotation.copy(), oMb.translation.copy()
+            active = [i for i in range(2) if self._contact_error(i, R_box, p_box) is not None]
+            M = np.array(pin.crba(m, d, self.q))
+            M = np.triu(M) + np.triu(M, 1).T  # Pinocchio fills the upper triangle
+            if active:
+                J = self._patch_jacobian(active, R_box)
+                _, s, vt = np.linalg.svd(J)
+                rank = int(np.sum(s > 1e-9 * s[0])) if s.size and s[0] > 0 else 0
+                N = vt[rank:].T
+            else:
+                N = np.eye(m.nv)
+        finally:
+            self._anchors = anchors
+        if N.shape[1] == 0:
+            return 0.0
+        L = np.linalg.cholesky(N.T @ M @ N)
+        X = np.linalg.solve(L, N.T @ (B[:, None] * N))
+        S = np.linalg.solve(L, X.T)  # L^-1 (N^T B N) L^-T: symmetric, the same eigenvalues
+        return float(max(0.0, np.linalg.eigvalsh(0.5 * (S + S.T))[-1]))
+
     def resting_force(self) -> float:
         """The support's force on the box at rest [N]: the weight along the support's normal."""
         return float(max(0.0, -self.mass * (np.asarray(self.robot.gravity, dtype=float) @ self._rest_R[:, 2])))
@@ -513,8 +630,8 @@ class ContactPlant:
         corr[:, 2] = np.where(err[:, 2] > 0, err[:, 2] / h, corr[:, 2])
         return corr
 
-    def _substep(self, t: float, tau_robot: np.ndarray, stats: SolveStats) -> tuple:
-        m, d, h, nvr = self.model, self.data, self.step, self.nv_robot
+    def _substep(self, t: float, tau_robot: np.ndarray, stats: SolveStats, h: float) -> tuple:
+        m, d, nvr = self.model, self.data, self.nv_robot
         q, v = self.q, self.v
         pin.computeJointJacobians(m, d, q)
         pin.updateFramePlacements(m, d)
@@ -579,6 +696,10 @@ class ContactPlant:
             off = support_force <= 1e-6 or self._off_support(p_box)
             if held or off or t + h >= self.grasp_start + self.release_window - 1e-12:
                 self._release()
+        # Both contacts in stick, the support gone: the next step may be a stick step.
+        self._sticking = not self.supported and all(
+            not lost[i] and not sliding[i] and normal[i] > 1e-6 for i in range(2)
+        )
         return normal, tangential, slip, sliding, gaps, lost, support_force
 
     def _outputs(self, normal, tangential, slip, sliding, gaps, lost, support_force) -> dict:

@@ -81,6 +81,11 @@ class ContactRecord:
         residual: the solver's largest residual (feasibility, complementarity) over the period.
         unconverged: the steps of the period whose solve did not converge.
         supported: whether the support still held the box at the period's end.
+        steps: the plant steps the period took (fewer than ``period / step``
+            where stick steps were taken; a stick step retaken at the step
+            counts once, beside its retake).
+        retaken: the period's stick steps retaken at the step (a contact
+            stopped sticking within them).
     """
 
     time: float
@@ -99,6 +104,8 @@ class ContactRecord:
     residual: float
     unconverged: int
     supported: bool
+    steps: int
+    retaken: int
 
 
 @dataclass(frozen=True)
@@ -124,6 +131,7 @@ class ContactParameters:
     baumgarte: float
     correction_speed: float
     step: float
+    stick_steps: int
     damping: np.ndarray
     solvers: tuple[int, ...]
     tolerance: float

@@ -30,11 +30,15 @@ SOLVERS = ("admm", "pgs")
 @dataclass
 class SolveStats:
     """What the solves of one control period did: the largest iteration count,
-    the largest residual, and the number of steps that did not converge."""
+    the largest residual, the number of steps that did not converge, the
+    number of plant steps, and of the stick steps retaken at the short step
+    (each counted in ``steps`` once, its retake too)."""
 
     iterations: int = 0
     residual: float = 0.0
     unconverged: int = 0
+    steps: int = 0
+    retaken: int = 0
 
 
 def positive_setting(key: str, value: object, valid: str, *, allow_zero: bool = False) -> float:
@@ -76,6 +80,15 @@ class ImpulseSolver:
         self._solvers: dict[tuple[str, int], tuple[Any, Any, Any]] = {}
         self._guess: dict[tuple, np.ndarray] = {}
         self._streak = 0
+
+    def state(self) -> tuple:
+        """The warm start and the count of failed solves in a row (for :meth:`set_state`)."""
+        return dict(self._guess), self._streak
+
+    def set_state(self, state: tuple) -> None:
+        """Put back a :meth:`state` (a step undone)."""
+        guess, self._streak = state
+        self._guess = dict(guess)
 
     def _settings(self, name: str) -> Any:
         s = pin.ADMMSolverSettings() if name == "admm" else pin.PGSSolverSettings()

@@ -21,8 +21,10 @@ w), ``load_twist`` (linear, angular; world axes), ``contact_normal`` [N],
 ``contact_tangential`` [N], ``contact_slip_speed`` [m/s], ``contact_state``
 (an index into :data:`~dsc_framework.physics.contact.STATES`),
 ``contact_violation`` [m], ``solver_iterations``, ``solver_residual``,
-``load_supported`` (the support still under the box) and ``support_force``
-(its force on the box [N]); ``load_position`` is the box's centre. Slip and drop are
+``load_supported`` (the support still under the box), ``support_force``
+(its force on the box [N]) and ``contact_steps`` (the plant steps of the
+period that ends at the tick: fewer than the period's steps where stick steps
+were taken; 0 before the grasp); ``load_position`` is the box's centre. Slip and drop are
 results, not errors: each is told once, as a :class:`LoadEventWarning` naming
 the time, when the run ends, by the rules the metrics use
 (:func:`~dsc_framework.physics.contact_state.slips`,
@@ -53,10 +55,12 @@ __all__ = [
     "ContactRun",
     "ContactStepper",
     "DEFAULT_CONTACT_STEP",
+    "STICK_STEP_LIMIT",
     "DROP_TICKS",
     "EULER_BUDGET",
     "SIGNALS",
     "auto_contact_step",
+    "auto_stick_step",
 ]
 
 #: The contact plant's longest step [s] unless the scenario gives one (our
@@ -64,6 +68,12 @@ __all__ = [
 #: while the load is carried are within 0.5 % of a 25 us step's, at half the
 #: cost of 0.1 ms).
 DEFAULT_CONTACT_STEP = 2e-4
+#: The longest stick step [s] (the step while both contacts stick) that
+#: ``stick_step = "auto"`` chooses (our choice). The stick step is opt-in:
+#: by default the stick step is the contact step (no longer steps), because on
+#: the paper's held run the auto stick step (1 ms) lets the tips creep 9 um
+#: on the box while it is lifted, against 0.35 um at 0.2 ms (docs/contact.md).
+STICK_STEP_LIMIT = 1e-3
 #: The step also keeps h * lambda_max <= EULER_BUDGET, lambda_max the plant's
 #: fastest damping rate (:func:`~.numerics.fastest_rate`): the velocity-level step
 #: is explicit in the joint damping (our choice: 2 % off the exact decay per step).
@@ -82,6 +92,7 @@ SIGNALS: dict[str, tuple[int, Any]] = {
     "solver_residual": (1, float),
     "load_supported": (1, bool),
     "support_force": (1, float),
+    "contact_steps": (1, np.int32),
 }
 
 _STATE_INDEX = {s: i for i, s in enumerate(STATES)}
@@ -93,6 +104,20 @@ def auto_contact_step(period: float, rate: float = 0.0) -> float:
     ``rate`` [1/s], of at most ``EULER_BUDGET / rate``."""
     limit = DEFAULT_CONTACT_STEP if rate <= 0 else min(DEFAULT_CONTACT_STEP, EULER_BUDGET / rate)
     return period / math.ceil(period / limit - 1e-9)
+
+
+def auto_stick_step(period: float, step: float, rate: float = 0.0) -> float:
+    """The longest stick step [s]: the largest whole multiple of ``step`` that
+    divides ``period`` [s], of at most :data:`STICK_STEP_LIMIT` and, for a
+    held system whose fastest damping rate is ``rate`` [1/s]
+    (:meth:`ContactPlant.held_rate`), of at most ``EULER_BUDGET / rate``; at least ``step``."""
+    n = max(1, round(period / step))
+    limit = STICK_STEP_LIMIT if rate <= 0 else min(STICK_STEP_LIMIT, EULER_BUDGET / rate)
+    best = 1
+    for r in range(1, n + 1):
+        if n % r == 0 and r * step <= limit * (1 + 1e-9):
+            best = r
+    return best * step
 
 
 @dataclass(frozen=True)
@@ -127,7 +152,10 @@ class ContactStepper(PlantStepper):
 
     Args:
         plant: the plant (its model, grasp, disturbance, and ``contact``
-            settings: keyword arguments of :class:`ContactPlant`).
+            settings: keyword arguments of :class:`ContactPlant`; without a
+            ``step`` it is :func:`auto_contact_step`'s and a ``stick_step`` is
+            rounded down to a whole number of it, at least one; a ``stick_step``
+            of "auto" is :func:`auto_stick_step`'s; without one, or None: the step).
         grasp_tick: the first tick at which the load is held (None: never).
         grasp_q: the robot's reference configuration at that tick (where the
             load's support puts it: centred between the tool frames).
@@ -153,8 +181,18 @@ class ContactStepper(PlantStepper):
         if "step" not in settings and self.times.size > 1:
             rate = fastest_rate(plant.model, [plant.model.neutral() if grasp_q is None else grasp_q])[0]
             settings["step"] = auto_contact_step(float(self.times[1] - self.times[0]), rate)
+            if settings.get("stick_step") not in (None, "auto"):  # a whole number of the chosen steps, at least one
+                h = float(settings["step"])  # type: ignore[arg-type]
+                wanted = float(settings["stick_step"])  # type: ignore[arg-type]
+                settings["stick_step"] = max(1, math.floor(wanted / h + 1e-9)) * h
         start = float(self.times[grasp_tick]) if grasp_tick is not None else float("inf")
+        auto_stick = settings.get("stick_step") == "auto"
+        if auto_stick:
+            settings["stick_step"] = None
         self.contact = ContactPlant(plant.model, plant.grasp, grasp_start=start, grasp_q=grasp_q, **settings)  # type: ignore[arg-type]
+        if auto_stick and self.times.size > 1:  # the stick step from the held system's damping
+            period = float(self.times[1] - self.times[0])
+            self.contact.set_stick_step(auto_stick_step(period, self.contact.step, self.contact.held_rate()))
         self.steps = 0
         if grasp_tick is not None and grasp_tick + 1 < self.times.size:
             periods = np.diff(self.times[grasp_tick:])
@@ -266,6 +304,7 @@ class ContactStepper(PlantStepper):
         s["solver_residual"][row] = out.residual
         s["load_supported"][row] = out.supported
         s["support_force"][row] = out.support_force
+        s["contact_steps"][row] = out.steps
         # The forces the load applies to the tips (the loop's convention): the
         # opposite of the contacts' forces on the box. Contact 1 pushes the box
         # along -e1 (into its +e1 face), contact 2 along +e1.

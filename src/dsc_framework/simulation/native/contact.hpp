@@ -15,12 +15,24 @@
 //     point contacts from a fixed plane (the box's bottom face at rest) to the
 //     corners of the bottom face, in the same problem as the tips' contacts; it
 //     lets go when the tips' cones can carry the weight, when the box is off it,
-//     or at the latest release_window after the grasp start.
+//     or at the latest release_window after the grasp start;
+//   * while both contacts stick (the support gone) a step may be stick_steps
+//     steps long (ContactPlant's stick_step); one that ends with a contact not
+//     in stick is undone and retaken at the step.
+// Where it differs from the Python plant it computes the same numbers to
+// round-off, cheaper (our choices): M^-1 from Pinocchio's sparse Cholesky
+// factorization of M (crba, whose pass also gives the joint Jacobians, then
+// cholesky::decompose) instead of computeMinverse, and the Delassus matrix as
+// Y^T D^-1 Y with Y = U^-1 J^T (one triangular solve of J^T along the tree);
+// the constraint rows written in place, the solver's cone lists rebuilt only
+// when the active set changes, the Delassus operators and solvers kept per size.
 // The model choices are the project's (docs/contact.md). Plain C++ on Pinocchio's
 // constraint API; plant_step.cpp binds it to Python.
 #pragma once
 
 #include <pinocchio/algorithm/aba.hpp>
+#include <pinocchio/algorithm/cholesky.hpp>
+#include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/delassus-operator.hpp>
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
@@ -60,6 +72,7 @@ struct ContactConstants {
   double carried_weight = 0.0;      // the weight across the normal the tips must carry [N]
   Vec3 size = Vec3::Ones();         // the box's extent along its axes [m]
   double mu = 0.5, baumgarte = 0.2, correction_speed = 0.01, step = 1e-4;
+  int stick_steps = 1;              // steps of `step` in a step taken while both contacts stick
   Vec damping;                      // B for the whole system (zeros on the box)
   std::vector<int> solvers;         // the order tried: 0 ADMM, 1 PGS
   double tolerance = 1e-7;
@@ -83,6 +96,8 @@ struct SolveStats {
   int iterations = 0;
   double residual = 0.0;
   int unconverged = 0;
+  int steps = 0;    // the plant steps taken
+  int retaken = 0;  // the stick steps retaken at the step
 };
 
 // The solver ran out of steps in a row without converging (the PhysicsError of ImpulseSolver).
@@ -97,6 +112,7 @@ class ContactStep {
   using PointData = pinocchio::PointContactConstraintData;
   using Models = std::vector<PointContact, Eigen::aligned_allocator<PointContact>>;
   using Datas = std::vector<PointData, Eigen::aligned_allocator<PointData>>;
+  using Rows3 = Eigen::Matrix<double, 3, Eigen::Dynamic>;
 
   ContactStep(const pinocchio::Model &model, ContactConstants constants)
       : model_(model), data_(model_), k_(std::move(constants)) {
@@ -112,14 +128,15 @@ class ContactStep {
       support_.back().setFriction(k_.support_mu);
     }
     for (std::size_t j = 0; j < support_.size(); ++j) support_datas_.emplace_back(support_[j]);
-    Js_.setZero(3 * static_cast<int>(support_.size()), nv);
     q_.setZero(model_.nq);
     v_.setZero(nv);
-    Minv_.setZero(nv, nv);
     tau_.setZero(nv);
     v_free_.setZero(nv);
+    dv_.setZero(nv);
     Jw_.setZero(6, nv);
     Jb_.setZero(6, nv);
+    Jc3_.setZero(3, nv);
+    spin_.setZero(nv);
     dq_.setZero(nv);
     qn_.setZero(model_.nq);
     reset(q_, v_);
@@ -140,12 +157,14 @@ class ContactStep {
     q_ = q;
     v_ = v;
     supported_ = true;
+    sticking_ = false;
     rest_p_ = q_.template segment<3>(k_.nq_robot);
     rest_R_ = box_rotation();
     plane_ = rest_p_ - 0.5 * k_.size[2] * rest_R_.col(2);
     for (auto &sc : support_) sc.joint1_placement.rotation() = rest_R_;
     has_anchor_ = {false, false};
     guess_key_ = -1;
+    cone_key_ = -1;
     guess_.resize(0);
     streak_ = 0;
     admm_.clear();
@@ -153,15 +172,38 @@ class ContactStep {
   }
 
   // ContactPlant.advance: n steps from t0 with the robot torque u held and the
-  // disturbance W (n x nv_robot, each step's start) subtracted. Throws
+  // disturbance W (n x nv_robot, each step's start) subtracted; while both
+  // contacts stick (after the support let go), a step of stick_steps steps
+  // where the period's steps allow it (ContactPlant.advance's rule). Throws
   // ContactUnconverged after max_unconverged failed solves in a row.
+  // A stick step that ends with a contact not in stick is undone (save/restore)
+  // and retaken at the step.
   void period(double t0, int n, const double *u, const double *W, SolveStats &stats, StepOutputs &out) {
-    const int nvr = k_.nv_robot;
-    for (int j = 0; j < n; ++j) {
+    const int nvr = k_.nv_robot, r = k_.stick_steps;
+    for (int j = 0; j < n;) {
+      int m = r > 1 && sticking_ && j % r == 0 && j + r <= n ? r : 1;
       const double t = t0 + j * k_.step;
-      tau_.setZero();
-      tau_.head(nvr) = Eigen::Map<const Vec>(u, nvr) - Eigen::Map<const Vec>(W + static_cast<std::ptrdiff_t>(j) * nvr, nvr);
-      substep(t, stats, out);
+      auto torque = [&] {  // substep uses tau_ as its workspace: set before each
+        tau_.setZero();
+        tau_.head(nvr) = Eigen::Map<const Vec>(u, nvr) - Eigen::Map<const Vec>(W + static_cast<std::ptrdiff_t>(j) * nvr, nvr);
+      };
+      if (m > 1) {
+        save(stats);
+        torque();
+        substep(t, m * k_.step, stats, out);
+        stats.steps += 1;
+        if (!sticking_) {  // a contact slid, opened or was lost: retake it at the step
+          restore(stats);
+          stats.retaken += 1;
+          m = 1;
+        }
+      }
+      if (m == 1) {
+        torque();
+        substep(t, k_.step, stats, out);
+        stats.steps += 1;
+      }
+      j += m;
     }
   }
 
@@ -206,37 +248,32 @@ class ContactStep {
   }
 
   // ContactPlant._patch_jacobian: 3 rows (face x, y, normal) per patch point of
-  // the active contacts, into J_'s first rows (sized by the caller).
-  void patch_jacobian(const std::vector<int> &active, const Mat3 &R_box) {
+  // the active contacts, written into J_'s first rows (zeroed by the caller).
+  void patch_jacobian(const int *active, int na, const Mat3 &R_box) {
     const int P = static_cast<int>(k_.offsets.size());
-    active_models_.clear();
-    active_datas_.clear();
-    for (int i : active) {
-      active_models_.push_back(centres_[i]);
-      active_datas_.push_back(centre_datas_[i]);
-    }
-    Jc_.setZero(3 * static_cast<int>(active.size()), model_.nv);
-    pinocchio::getConstraintsJacobian(model_, data_, active_models_, active_datas_, Jc_);
     Jb_.setZero();
     pinocchio::getJointJacobian(model_, data_, k_.box_joint, pinocchio::WORLD, Jb_);
-    for (std::size_t j = 0; j < active.size(); ++j) {
+    for (int j = 0; j < na; ++j) {
       const int i = active[j];
+      Jc3_.setZero();
+      pinocchio::getConstraintJacobian(model_, data_, centres_[i], centre_datas_[i], Jc3_);
       const Vec3 n = R_box * k_.face_R[i].col(2);
       Jw_.setZero();
       pinocchio::getJointJacobian(model_, data_, k_.tip_joints[i], pinocchio::WORLD, Jw_);
-      const Eigen::RowVectorXd spin = n.transpose() * (Jw_.bottomRows<3>() - Jb_.bottomRows<3>());
+      spin_.noalias() = (Jw_.bottomRows<3>() - Jb_.bottomRows<3>()).transpose() * n;
       for (int p = 0; p < P; ++p) {
-        auto block = J_.middleRows(3 * (static_cast<int>(j) * P + p), 3);
-        block = Jc_.middleRows(3 * static_cast<int>(j), 3);
-        block.row(0) -= k_.offsets[p][1] * spin;  // (spin n) x o = spin (-o_y, o_x, 0)
-        block.row(1) += k_.offsets[p][0] * spin;
+        auto block = J_.middleRows<3>(3 * (j * P + p));
+        block = Jc3_;
+        block.row(0) -= k_.offsets[p][1] * spin_.transpose();  // (spin n) x o = spin (-o_y, o_x, 0)
+        block.row(1) += k_.offsets[p][0] * spin_.transpose();
       }
     }
   }
 
   // ContactPlant._support_errors: place the support's points under the box's
-  // corners and compute them; each corner's gap above the plane into support_gaps_.
-  void support_errors(const Mat3 &R_box, const Vec3 &p_box) {
+  // corners and compute them; each corner's gap above the plane into support_gaps_,
+  // its Jacobian into J_'s rows from `first` on.
+  void support_errors(const Mat3 &R_box, const Vec3 &p_box, int first) {
     const Vec3 up = rest_R_.col(2);
     support_gaps_.resize(support_.size());
     for (std::size_t j = 0; j < support_.size(); ++j) {
@@ -246,6 +283,8 @@ class ContactStep {
       support_[j].joint2_placement.rotation() = R_box.transpose() * rest_R_;
       support_[j].calc(model_, data_, support_datas_[j]);
       support_gaps_[j] = gap;
+      pinocchio::getConstraintJacobian(model_, data_, support_[j], support_datas_[j],
+                                       J_.middleRows<3>(first + 3 * static_cast<int>(j)));
     }
   }
 
@@ -255,12 +294,34 @@ class ContactStep {
     return std::abs(d.dot(rest_R_.col(0))) > 0.5 * k_.size[0] || std::abs(d.dot(rest_R_.col(1))) > 0.5 * k_.size[1];
   }
 
+  // The solver's constraint list for the active set `key`: one friction cone per
+  // patch point of the active contacts, then the support's (the cones read only
+  // their friction coefficient: copied when the set changes, not at each step).
+  void cones(int key, const int *active, int na) {
+    if (key == cone_key_) return;
+    const int P = static_cast<int>(k_.offsets.size());
+    cone_models_.clear();
+    cone_datas_.clear();
+    for (int j = 0; j < na; ++j)
+      for (int p = 0; p < P; ++p) {
+        cone_models_.push_back(centres_[active[j]]);
+        cone_datas_.push_back(centre_datas_[active[j]]);
+      }
+    if (supported_)
+      for (std::size_t j = 0; j < support_.size(); ++j) {
+        cone_models_.push_back(support_[j]);
+        cone_datas_.push_back(support_datas_[j]);
+      }
+    cone_key_ = key;
+  }
+
   // ImpulseSolver.solve: the first solver warm-started from the last impulses of
   // the same active set, the other one from its iterate when it fails.
   void solve(double t, const Mat &G, const Vec &g, const Models &models, const Datas &datas, int key,
              SolveStats &stats) {
-    pinocchio::DelassusOperatorDense delassus(G);
     const int size = static_cast<int>(g.size());
+    pinocchio::DelassusOperatorDense &delassus = cached_delassus(size);
+    delassus.rebuild(G);
     bool have_guess = guess_key_ == key && guess_.size() == size;
     bool ok = false;
     double residual = 0.0;
@@ -343,25 +404,35 @@ class ContactStep {
     return *it->second;
   }
 
+  // The Delassus operator of a problem of `size` rows (its storage kept; rebuilt from G at each solve).
+  pinocchio::DelassusOperatorDense &cached_delassus(int size) {
+    auto it = delassus_.find(size);
+    if (it == delassus_.end()) it = delassus_.emplace(size, std::make_unique<pinocchio::DelassusOperatorDense>()).first;
+    return *it->second;
+  }
+
   // ContactPlant._substep: one velocity-level step of size h at time t, with tau_ the robot's net torque.
-  void substep(double t, SolveStats &stats, StepOutputs &out) {
-    const double h = k_.step;
-    pinocchio::computeJointJacobians(model_, data_, q_);
+  void substep(double t, double h, SolveStats &stats, StepOutputs &out) {
+    // One pass for the placements, the joint Jacobians (crba's WORLD convention
+    // computes data.oMi and data.J as computeJointJacobians does) and the upper
+    // triangle of M, then M = U D U^T along the tree (the robot's and the box's
+    // blocks apart): every M^-1 product below is a pair of sparse triangular
+    // solves (the Python plant forms M^-1 with computeMinverse: the same to round-off).
+    pinocchio::crba(model_, data_, q_, pinocchio::Convention::WORLD);
     pinocchio::updateFramePlacements(model_, data_);
-    pinocchio::computeMinverse(model_, data_, q_);
-    Minv_ = data_.Minv;
-    Minv_.triangularView<Eigen::StrictlyLower>() = Minv_.transpose().triangularView<Eigen::StrictlyLower>();
+    pinocchio::cholesky::decompose(model_, data_);
     tau_ -= k_.damping.cwiseProduct(v_);  // B v, applied here (eq. 8)
     tau_ -= pinocchio::nonLinearEffects(model_, data_, q_, v_);
-    v_free_ = v_ + h * (Minv_ * tau_);
+    pinocchio::cholesky::solve(model_, data_, tau_);  // M^-1 tau, in place
+    v_free_ = v_ + h * tau_;
     const Mat3 R_box = data_.oMi[k_.box_joint].rotation();
     const Vec3 p_box = data_.oMi[k_.box_joint].translation();
     std::array<Vec3, 2> errors;
-    std::vector<int> active;
+    int active[2], na = 0;
     for (int i = 0; i < 2; ++i) {
       out.lost[i] = !contact_error(i, R_box, p_box, errors[i]);
       out.gaps[i] = out.lost[i] ? 0.0 : errors[i][2];
-      if (!out.lost[i]) active.push_back(i);
+      if (!out.lost[i]) active[na++] = i;
     }
     out.normal.setZero();
     out.tangential.setZero();
@@ -369,16 +440,14 @@ class ContactStep {
     out.sliding = {false, false};
     out.support_force = 0.0;
     Vec &v_next = v_free_;
-    if (!active.empty() || supported_) {
+    if (na > 0 || supported_) {
       // Rows: the active contacts' patch points, then (while it holds the box) the support's points.
       const int P = static_cast<int>(k_.offsets.size());
       const int S = static_cast<int>(support_.size());
-      const int tip_rows = 3 * P * static_cast<int>(active.size());
+      const int tip_rows = 3 * P * na;
       const int rows = tip_rows + (supported_ ? 3 * S : 0);
       J_.setZero(rows, model_.nv);
       g_.resize(rows);
-      cone_models_.clear();
-      cone_datas_.clear();
       // Drift: a gap closes within the step at the latest; a penetration and the
       // tangential error from the anchor lose the fraction baumgarte per step,
       // at most correction_speed (ContactPlant._drift).
@@ -388,46 +457,41 @@ class ContactStep {
         return Vec3(clipped(k_.baumgarte * e[0] / h), clipped(k_.baumgarte * e[1] / h),
                     e[2] > 0 ? e[2] / h : clipped(k_.baumgarte * e[2] / h));
       };
-      if (!active.empty()) {
-        patch_jacobian(active, R_box);
-        for (int i : active)
-          for (int p = 0; p < P; ++p) {
-            cone_models_.push_back(centres_[i]);
-            cone_datas_.push_back(centre_datas_[i]);
-          }
-        for (std::size_t j = 0; j < active.size(); ++j) {
+      if (na > 0) {
+        patch_jacobian(active, na, R_box);
+        for (int j = 0; j < na; ++j) {
           const Vec3 corr = drift(errors[active[j]]);
-          for (int p = 0; p < P; ++p) g_.segment<3>(3 * (static_cast<int>(j) * P + p)) = corr;
+          for (int p = 0; p < P; ++p) g_.segment<3>(3 * (j * P + p)) = corr;
         }
       }
       if (supported_) {
-        support_errors(R_box, p_box);
-        Js_.setZero();
-        pinocchio::getConstraintsJacobian(model_, data_, support_, support_datas_, Js_);
-        J_.bottomRows(3 * S) = Js_;
-        for (int j = 0; j < S; ++j) {
-          cone_models_.push_back(support_[j]);
-          cone_datas_.push_back(support_datas_[j]);
-          g_.segment<3>(tip_rows + 3 * j) = drift(Vec3(0.0, 0.0, support_gaps_[j]));
-        }
+        support_errors(R_box, p_box, tip_rows);
+        for (int j = 0; j < S; ++j) g_.segment<3>(tip_rows + 3 * j) = drift(Vec3(0.0, 0.0, support_gaps_[j]));
       }
-      MJt_.noalias() = Minv_ * J_.transpose();
+      // The Delassus matrix J M^-1 J^T = Y^T D^-1 Y, Y = U^-1 J^T.
+      Y_ = J_.transpose();
+      pinocchio::cholesky::Uiv(model_, data_, Y_);
+      DY_.noalias() = data_.Dinv.asDiagonal() * Y_;
+      G_.noalias() = Y_.transpose() * DY_;
       g_.noalias() += J_ * v_free_;
-      G_.noalias() = J_ * MJt_;
       // The active set's key (ImpulseSolver's (*active, supported)).
-      const int base = active.size() == 2 ? 2 : (active.empty() ? 3 : active[0]);
-      solve(t, G_, g_, cone_models_, cone_datas_, base + (supported_ ? 4 : 0), stats);
+      const int base = na == 2 ? 2 : (na == 0 ? 3 : active[0]);
+      const int key = base + (supported_ ? 4 : 0);
+      cones(key, active, na);
+      solve(t, G_, g_, cone_models_, cone_datas_, key, stats);
       const Vec &lam = guess_;
-      v_next.noalias() += MJt_ * lam;
+      dv_.noalias() = J_.transpose() * lam;
+      pinocchio::cholesky::solve(model_, data_, dv_);  // M^-1 J^T lam
+      v_next += dv_;
       sigma_.noalias() = J_ * v_next;
-      for (std::size_t j = 0; j < active.size(); ++j) {
+      for (int j = 0; j < na; ++j) {
         const int i = active[j];
         double nz = 0.0;
         Vec2 ft = Vec2::Zero();
         double speed_max = 0.0;
         bool sliding = false;
         for (int p = 0; p < P; ++p) {
-          const int r = 3 * (static_cast<int>(j) * P + p);
+          const int r = 3 * (j * P + p);
           nz += lam[r + 2];
           ft -= lam.segment<2>(r);
           const double speed = sigma_.segment<2>(r).norm();
@@ -459,6 +523,39 @@ class ContactStep {
       const bool off = out.support_force <= 1e-6 || off_support(p_box);
       if (held || off || t + h >= k_.grasp_start + k_.release_window - 1e-12) release();
     }
+    // Both contacts in stick, the support gone: the next step may be a stick step.
+    sticking_ = !supported_;
+    for (int i = 0; i < 2; ++i)
+      sticking_ = sticking_ && !out.lost[i] && !out.sliding[i] && out.normal[i] > 1e-6;
+  }
+
+  // ContactPlant._save / _restore: what a stick step changes (the state, the
+  // anchors, the warm start, the failed solves in a row, the period's statistics;
+  // the ADMM's rho stays as the step's solve left it).
+  void save(const SolveStats &stats) {
+    saved_q_ = q_;
+    saved_v_ = v_;
+    saved_guess_ = guess_;
+    saved_has_anchor_ = has_anchor_;
+    saved_anchor_ = anchor_;
+    saved_guess_key_ = guess_key_;
+    saved_streak_ = streak_;
+    saved_stats_ = stats;
+  }
+
+  void restore(SolveStats &stats) {
+    q_ = saved_q_;
+    v_ = saved_v_;
+    guess_ = saved_guess_;
+    has_anchor_ = saved_has_anchor_;
+    anchor_ = saved_anchor_;
+    guess_key_ = saved_guess_key_;
+    streak_ = saved_streak_;
+    const int steps = stats.steps, retaken = stats.retaken;
+    stats = saved_stats_;
+    stats.steps = steps;
+    stats.retaken = retaken;
+    sticking_ = true;  // it held before the step
   }
 
   void release() {
@@ -473,19 +570,23 @@ class ContactStep {
   pinocchio::Model model_;
   pinocchio::Data data_;
   ContactConstants k_;
-  Models centres_, active_models_, cone_models_, support_;
-  Datas centre_datas_, active_datas_, cone_datas_, support_datas_;
-  Vec q_, v_, tau_, v_free_, dq_, qn_, g_, sigma_, guess_, support_gaps_;
-  Mat Minv_, Jc_, J_, MJt_, G_, Js_;
+  Models centres_, cone_models_, support_;
+  Datas centre_datas_, cone_datas_, support_datas_;
+  Vec q_, v_, tau_, v_free_, dv_, dq_, qn_, g_, sigma_, guess_, support_gaps_, spin_;
+  Mat J_, Y_, DY_, G_;
+  Rows3 Jc3_;
   Vec3 rest_p_ = Vec3::Zero(), plane_ = Vec3::Zero();
   Mat3 rest_R_ = Mat3::Identity();
   Matrix6x Jw_, Jb_;
-  bool supported_ = true;
-  std::array<bool, 2> has_anchor_{{false, false}};
-  std::array<Vec2, 2> anchor_;
-  int guess_key_ = -1, streak_ = 0;
+  bool supported_ = true, sticking_ = false;
+  std::array<bool, 2> has_anchor_{{false, false}}, saved_has_anchor_{{false, false}};
+  std::array<Vec2, 2> anchor_, saved_anchor_;
+  int guess_key_ = -1, cone_key_ = -1, streak_ = 0, saved_guess_key_ = -1, saved_streak_ = 0;
+  Vec saved_q_, saved_v_, saved_guess_;
+  SolveStats saved_stats_;
   std::map<int, std::unique_ptr<Admm>> admm_;
   std::map<int, std::unique_ptr<Pgs>> pgs_;
+  std::map<int, std::unique_ptr<pinocchio::DelassusOperatorDense>> delassus_;
 };
 
 }  // namespace dsc

@@ -467,6 +467,7 @@ class NativeContactPlant {
     d["baumgarte"] = c.baumgarte;
     d["correction_speed"] = c.correction_speed;
     d["step"] = c.step;
+    d["stick_steps"] = c.stick_steps;
     d["tolerance"] = c.tolerance;
     d["max_iterations"] = c.max_iterations;
     d["max_unconverged"] = c.max_unconverged;
@@ -512,6 +513,8 @@ class NativeContactPlant {
     d["iterations"] = stats.iterations;
     d["residual"] = stats.residual;
     d["unconverged"] = stats.unconverged;
+    d["steps"] = stats.steps;
+    d["retaken"] = stats.retaken;
     d["supported"] = step_.supported();
     return d;
   }
@@ -544,8 +547,9 @@ class NativeContactPlant {
     const bp::object s = run.attr("signals");
     const char *names[] = {"load_position",     "load_quaternion", "load_twist",      "contact_normal",
                            "contact_tangential", "contact_slip_speed", "contact_state", "contact_violation",
-                           "solver_iterations", "solver_residual", "load_supported",  "support_force"};
-    const int widths[] = {3, 4, 6, 2, 2, 2, 2, 1, 1, 1, 1, 1};
+                           "solver_iterations", "solver_residual", "load_supported",  "support_force",
+                           "contact_steps"};
+    const int widths[] = {3, 4, 6, 2, 2, 2, 2, 1, 1, 1, 1, 1, 1};
     for (int i = 0; i < kSignals; ++i)
       sig_[i].bind(s[names[i]], N_ * static_cast<Py_ssize_t>(widths[i]), names[i], true);
   }
@@ -641,6 +645,7 @@ class NativeContactPlant {
     sig_[9].data[r] = stats.residual;
     sig_[10].data[r] = step_.supported() ? 1.0 : 0.0;
     sig_[11].data[r] = out.support_force;
+    sig_[12].data[r] = stats.steps;
     const Vec3 e1 = Eigen::Quaterniond(row.quaternion[3], row.quaternion[0], row.quaternion[1], row.quaternion[2])
                         .toRotationMatrix()
                         .col(0);
@@ -686,6 +691,8 @@ class NativeContactPlant {
     c.baumgarte = bp::extract<double>(p.attr("baumgarte"));
     c.correction_speed = bp::extract<double>(p.attr("correction_speed"));
     c.step = bp::extract<double>(p.attr("step"));
+    c.stick_steps = bp::extract<int>(p.attr("stick_steps"));
+    if (c.stick_steps < 1) throw std::invalid_argument("contact plant: stick_steps must be >= 1");
     c.damping = copy_array(p.attr("damping"), model.nv, "damping");
     const bp::object order = p.attr("solvers");
     for (bp::ssize_t i = 0; i < bp::len(order); ++i) c.solvers.push_back(bp::extract<int>(order[i]));
@@ -708,7 +715,7 @@ class NativeContactPlant {
   ContactUnconverged fail_{0.0, 0.0, 0};
   int N_ = 0, first_ = 0, steps_ = 1;
   Buffer times_, W_, rec_q_, rec_v_, rec_tips_, rec_fc_, rec_use_, u_;
-  static constexpr int kSignals = 12;  // ContactStepper's SIGNALS
+  static constexpr int kSignals = 13;  // ContactStepper's SIGNALS
   Buffer sig_[kSignals];
   std::vector<pinocchio::FrameIndex> tips_;
   Vec un_;

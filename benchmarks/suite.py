@@ -307,6 +307,19 @@ def _speedups(by_engine: dict[str, Any], baseline_wall: float, peer: tuple[str, 
 
 
 # ---------------------------------------------------------------------- the cost of one tick
+#: The figures of :func:`tick_costs` per plant load mode [us] (besides its ``ticks``).
+TICK_KEYS = (
+    "compiled_tick_us",
+    "compiled_controller_us",
+    "compiled_plant_us",
+    "compiled_loop_overhead_us",
+    "python_loop_tick_us",
+    "python_controller_us",
+    "python_plant_us",
+    "python_loop_overhead_us",
+)
+
+
 def tick_costs(s: Settings, log: Callable[[str], None] = print) -> dict[str, Any]:
     """What one tick of the paper's DSC run costs [us], per plant load mode
     ("actual", "reference"), each the best of ``max(repeats, 5)``:
@@ -348,7 +361,7 @@ def tick_costs(s: Settings, log: Callable[[str], None] = print) -> dict[str, Any
         us = 1e6 / ticks
         wall, law, plant = min(compiled)  # the least disturbed compiled run, its parts
         per = {k: min(v) * us for k, v in walls.items()}
-        out[mode] = {
+        row = {
             "ticks": ticks,
             "compiled_tick_us": wall * us,
             "compiled_controller_us": law * us,
@@ -359,6 +372,8 @@ def tick_costs(s: Settings, log: Callable[[str], None] = print) -> dict[str, Any
             "python_plant_us": per["plant"],
             "python_loop_overhead_us": per["python_loop"] - per["plant"] - per["controller"],
         }
+        assert set(row) == {"ticks", *TICK_KEYS}
+        out[mode] = row
     return out
 
 

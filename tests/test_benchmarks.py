@@ -221,56 +221,56 @@ def test_quick_run_writes_a_complete_report(tmp_path: Path, capsys: pytest.Captu
     assert "Paper scenario" in text and "Agreement" in text
 
 
-# ---------------------------------------------------------------------- the published record (docs/bench.py)
-def _docs_bench():
+# ---------------------------------------------------------------------- the published record (docs/measure.py)
+def _measure():
+    """docs/measure.py, which records this suite as the topic "speed" and renders its blocks."""
     import importlib.util
 
-    path = BENCH.parent / "docs" / "bench.py"
-    spec = importlib.util.spec_from_file_location("docs_bench", path)
+    path = BENCH.parent / "docs" / "measure.py"
+    spec = importlib.util.spec_from_file_location("docs_measure", path)
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
 
 
-def _fake_data(bench, speedup: float) -> dict:
-    """The suite's sections as docs/bench.py reads them, with made-up numbers."""
+def _fake_suite(speedup: float) -> dict:
+    """The suite's sections that the speed blocks read, with made-up numbers."""
     row = {"wall_s": 0.04, "real_time_factor": 100.0, "tick_us": 9.5}
-    engines = {v: {c: dict(row) for c in ("dsc", "smc")} for v in ("native", "native_python_loop", "python")}
-    paper = {
-        mode: {"engines": engines, "engine_difference_rad": {"dsc": 1e-15}, "loop_difference_rad": {"dsc": 0.0}}
-        for mode in ("actual", "reference")
-    }
-    plain = {"wall_s": 0.04 * speedup, "speedup_native": speedup, "speedup_native_python_loop": speedup / 3}
-    plain.update({"target_speedup": 250.0, "target_met": speedup >= 250.0})
-    ticks = {k: 1.0 for k in bench.TICKS}
+    engines = {v: {c: dict(row) for c in ("dsc", "smc")} for v in suite.VARIANTS}
+    paper = {mode: {"engines": engines, "engine_difference_rad": {"dsc": 1e-15}} for mode in ("actual", "reference")}
+    plain_actual = {"wall_s": 0.04 * speedup, "ratio_project_run": 1 / speedup, "speedup_native": speedup}
+    plain_actual.update({"speedup_native_python_loop": speedup / 3, "target_speedup": 250.0})
+    plain_actual["target_met"] = speedup >= 250.0
+    ticks = {"actual": {k: 1.0 for k in suite.TICK_KEYS}, "reference": {k: 2.0 for k in suite.TICK_KEYS}}
     return {
-        "meta": {"date": "2026-01-01T00:00:00+00:00", "cpu": "cpu", "cpu_count": 2, "settings": {"repeats": 3}},
         "paper": paper,
-        "baselines": {"plain": {"actual": plain}, "mujoco": {}},
-        "agreement": [{"ok": True}],
-        "ticks": {"actual": ticks, "reference": ticks},
+        "baselines": {"plain": {"actual": plain_actual}, "mujoco": {}},
+        "agreement": [{"max_trajectory_difference_rad": 1e-14}],
+        "scaling": [],
+        "ticks": ticks,
     }
 
 
 @pytest.mark.parametrize("speedup", [300.0, 120.0])
-def test_bench_record_renders_the_speed_tables(speedup: float) -> None:
-    bench = _docs_bench()
-    rec = bench.record(_fake_data(bench, speedup), "python docs/bench.py")
-    assert set(rec) == {"meta", "figures"} and rec["meta"]["engine"] == "native"
-    assert rec["figures"]["peer.plain.actual.speedup_native"] == speedup
-    blocks = bench.render(rec)
-    assert set(blocks) == {"speed", "peers", "ticks"}
-    assert '| plant load "actual" | 40 ms (100x real time) |' in blocks["speed"]
+def test_speed_record_renders_the_loops_and_ticks(speedup: float) -> None:
+    measure = _measure()
+    blocks = measure.render_speed(measure.with_derived_speed(_fake_suite(speedup)))
+    assert set(blocks) == {"paper_table", "baseline_table", "loops", "ticks"}
+    assert '| plant load "actual" | 40 ms (100x real time) | 40 ms (100x real time) |' in blocks["loops"]
     met = "met" if speedup >= 250 else "not met"
-    assert f"| {speedup:.0f}x faster | " in blocks["peers"] and f"250x: {met} |" in blocks["peers"]
-    assert blocks["ticks"].count("| 1.00 | 1.00 |") == len(bench.TICKS)
+    assert f"| {speedup:.1f}x faster | {speedup / 3:.1f}x faster | 250x: {met} |" in blocks["loops"]
+    assert set(measure.TICK_ROWS) == set(suite.TICK_KEYS)
+    assert blocks["ticks"].count("| 1.00 | 2.00 |") == len(suite.TICK_KEYS)
 
 
-def test_published_bench_record_renders() -> None:
-    bench = _docs_bench()
-    rec = json.loads(bench.RECORD.read_text())
-    assert {"command", "date", "machine", "engine"} <= set(rec["meta"])
-    blocks = bench.render(rec)
-    assert "naive Pinocchio loop" in blocks["peers"] and "whole tick, compiled loop" in blocks["ticks"]
-    assert rec["figures"]["agreement_ok"] is True
+def test_speed_record_without_the_loops_renders_readme_tables_only() -> None:
+    """A record of the suite before the compiled loop (two engines, no tick costs): README's blocks alone."""
+    measure = _measure()
+    rec = json.loads((BENCH.parent / "docs" / "records" / "speed.json").read_text())
+    data = _fake_suite(300.0)
+    for sec in data["paper"].values():
+        sec["engines"] = {v: sec["engines"][v] for v in ("native", "python")}
+    del data["ticks"]
+    assert set(measure.render_speed(measure.with_derived_speed(data))) == {"paper_table", "baseline_table"}
+    assert {"paper_table", "baseline_table"} <= set(measure.render(rec))

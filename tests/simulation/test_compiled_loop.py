@@ -101,6 +101,16 @@ def test_contact_runs_agree(native_module, controller: str) -> None:
     assert (b.signals["load_supported"][-20:] == 0).all()  # released into the contacts
 
 
+def test_contact_stick_steps_agree(native_module) -> None:
+    """The contact plant with stick steps ([simulation] contact_stick_step = "auto"): the
+    longer steps and the retaken ones happen inside the plant's period, alike under both loops."""
+    p = prepare(Scenario(simulation=SimulationSection(plant_load="contact", duration=2.6, contact_stick_step="auto")))
+    a, b = both_loops(p, "dsc")
+    assert_same_run(a, b)
+    steps = b.signals["contact_steps"][b.grasp_active]
+    assert steps.min() < steps.max()  # some periods took stick steps, others the contact step
+
+
 def test_torque_limit_substeps_and_mismatch_agree(native_module) -> None:
     p = prepare(
         Scenario(simulation=SimulationSection(duration=2.2, torque_limit=300.0, substeps=3, plant_load="actual"))

@@ -110,8 +110,14 @@ def _engine(name: str | None, quiet: bool) -> str:
 def _cmd_build_native(args: argparse.Namespace) -> int:
     from .simulation import native
 
+    before = native.last_build
     path = native.build(force=args.force, verbose=True)
     native.load()
+    report = native.last_build
+    if report is not None and report is not before:
+        print(report.summary())
+    else:
+        print("already built (a module this installation compiled; --force rebuilds it)")
     print(f"native plant step: {path}")
     return 0
 

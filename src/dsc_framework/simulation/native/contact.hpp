@@ -17,7 +17,7 @@
 //     lets go when the tips' cones can carry the weight, when the box is off it,
 //     or at the latest release_window after the grasp start.
 // The model choices are the project's (docs/contact.md). Plain C++ on Pinocchio's
-// constraint API; plant_step.cpp binds it to Python.
+// constraint API; contact_step.cpp compiles it, contact_plant.cpp binds it to Python.
 #pragma once
 
 #include <pinocchio/algorithm/aba.hpp>
@@ -30,66 +30,24 @@
 #include <pinocchio/algorithm/solvers/pgs-solver.hpp>
 #include <pinocchio/constraints.hpp>
 
+#include "compiled.hpp"  // before any call: computeMinverse(model, data, q) by the compiled ABA
+#include "contact_types.hpp"  // its constants and outputs
 #include "laws.hpp"
+#include "solvers.hpp"  // the solvers compiled in their own units
 
 #include <array>
 #include <cmath>
 #include <map>
 #include <memory>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
 namespace dsc {
 
 using Mat = Eigen::MatrixXd;
-using Vec2 = Eigen::Vector2d;
-
-// A contact's states, the indices of dsc_framework.physics.contact.STATES.
-enum ContactState { STATE_STICK = 0, STATE_SLIP = 1, STATE_OPEN = 2, STATE_LOST = 3 };
-
-// The constants of ContactPlant (dsc_framework.physics.contact.ContactParameters).
-struct ContactConstants {
-  int nq_robot = 0, nv_robot = 0;
-  pinocchio::JointIndex box_joint = 0;
-  std::array<pinocchio::JointIndex, 2> tip_joints{};
-  std::array<pinocchio::FrameIndex, 2> tip_frames{};
-  std::array<Mat3, 2> face_R;       // face frames in the box's frame (z: the outward normal)
-  std::vector<Vec2> offsets;        // the patch's points in the face plane [m]
-  std::vector<Vec3> support_points; // the support's points on the box (its bottom face's corners) [m]
-  double support_mu = 1e-3;         // SUPPORT_MU
-  double carried_weight = 0.0;      // the weight across the normal the tips must carry [N]
-  Vec3 size = Vec3::Ones();         // the box's extent along its axes [m]
-  double mu = 0.5, baumgarte = 0.2, correction_speed = 0.01, step = 1e-4;
-  Vec damping;                      // B for the whole system (zeros on the box)
-  std::vector<int> solvers;         // the order tried: 0 ADMM, 1 PGS
-  double tolerance = 1e-7;
-  int max_iterations = 1000, max_unconverged = 20;
-  double grasp_start = INFINITY, release_window = 0.05;
-  bool has_twist = false;
-  Eigen::Matrix<double, 6, 1> initial_twist = Eigen::Matrix<double, 6, 1>::Zero();
-  double stick_speed = 1e-6, cone_edge = 0.99;  // STICK_SPEED, CONE_EDGE
-};
-
-// What one step leaves for the period's record (ContactPlant._substep's return).
-struct StepOutputs {
-  Eigen::Vector2d normal = Eigen::Vector2d::Zero(), slip = Eigen::Vector2d::Zero(), gaps = Eigen::Vector2d::Zero();
-  double support_force = 0.0;
-  Eigen::Matrix<double, 2, 3> tangential = Eigen::Matrix<double, 2, 3>::Zero();
-  std::array<bool, 2> sliding{{false, false}}, lost{{false, false}};
-};
-
-// The solves of one control period (SolveStats).
-struct SolveStats {
-  int iterations = 0;
-  double residual = 0.0;
-  int unconverged = 0;
-};
-
-// The solver ran out of steps in a row without converging (the PhysicsError of ImpulseSolver).
-struct ContactUnconverged {
-  double time, residual;
-  int streak;
-};
+static_assert(std::is_same<JointIndex, pinocchio::JointIndex>::value && std::is_same<FrameIndex, pinocchio::FrameIndex>::value,
+              "contact_types.hpp's indices are Pinocchio's");
 
 class ContactStep {
  public:

@@ -3,7 +3,7 @@
 //   * solve_coupled: the "actual" load relation in closed form (FrictionGrasp.solve_coupled);
 //   * inverse_dynamics: the controllers' shared inverse dynamics (control/base.py),
 //     tau = RNEA(q, v, a_des) + B v - sum J^T F_hat (eq. 8 solved for u, erratum E4 of docs/paper.md).
-// Plain C++ on Eigen and Pinocchio; plant_step.cpp binds them to Python and
+// Plain C++ on Eigen and Pinocchio; plant.cpp binds them to Python and
 // builds eq. 8 and the RK4 step on them. A grasp failure is thrown as a
 // GraspFailure and returned to Python as a status code.
 #pragma once
@@ -48,7 +48,7 @@ struct Forces {
 };
 
 // FrictionGrasp.forces: eq. 3 (f = m (a - g)), eq. 4-7 (the squeeze).
-Forces forces_of(const GraspLaw &law, const Vec3 &a) {
+inline Forces forces_of(const GraspLaw &law, const Vec3 &a) {
   Forces out;
   out.a = a;
   const Vec3 f = law.mass * (a - law.g);
@@ -67,7 +67,7 @@ Forces forces_of(const GraspLaw &law, const Vec3 &a) {
 
 // FrictionGrasp.solve_coupled: a = a0 + G1 t1(a) + G2 t2(a), on each branch
 // of sign(f_n) a quadratic in the squeeze N (see its docstring).
-Forces solve_coupled(const GraspLaw &law, const Vec3 &a0, const Mat3 &G1, const Mat3 &G2, double first) {
+inline Forces solve_coupled(const GraspLaw &law, const Vec3 &a0, const Mat3 &G1, const Mat3 &G2, double first) {
   const double m = law.mass, c = law.c;
   const Vec3 &n = law.n, &g = law.g;
   const Vec3 G1n = G1 * n, G2n = G2 * n;
@@ -106,7 +106,7 @@ Forces solve_coupled(const GraspLaw &law, const Vec3 &a0, const Mat3 &G1, const 
 
 // RobotModel.inverse_dynamics_unchecked with the expected load forces:
 // out = RNEA(q, v, a) + B v - J_1^T F_hat_1 - J_2^T F_hat_2 (hat: 6 numbers, or null when not held).
-void inverse_dynamics(const pinocchio::Model &model, pinocchio::Data &data, const Vec &damping, const CRef &q,
+inline void inverse_dynamics(const pinocchio::Model &model, pinocchio::Data &data, const Vec &damping, const CRef &q,
                       const CRef &v, const CRef &a, const pinocchio::FrameIndex *frames, const double *hat,
                       Matrix6x &J6, Eigen::Ref<Vec> out) {
   out = pinocchio::rnea(model, data, q, v, a);

@@ -29,6 +29,7 @@ from .contact import ContactSection
 __all__ = [
     "PAPER_CONTROLLER_GAINS",
     "PAPER_DISTURBANCE",
+    "PAPER_LOST_TIP_ERROR",
     "INITIAL_MODES",
     "PATHS",
     "TORQUE_LIMIT_MODES",
@@ -280,6 +281,17 @@ class SimulationSection:
             and small enough for the joint damping (our choice,
             :func:`dsc_framework.simulation.contact_stepper.auto_contact_step`;
             docs/contact.md has the accuracy). Used with ``plant_load = "contact"`` only.
+        contact_stick_step: the contact plant's step [s] while both contacts
+            stick (the support gone), a whole multiple of the contact step of at
+            most the control period; a stick step after which a contact does not
+            stick is retaken at the contact step. None (the default): the contact
+            step (no longer steps; our choice: the stick step is opt-in, as on
+            the paper's held run it lets the tips creep 9 um on the box, docs/contact.md);
+            "auto": the longest multiple that divides the control period, of at
+            most 1 ms and small enough for the held system's joint damping
+            (:func:`dsc_framework.simulation.contact_stepper.auto_stick_step`).
+            Without a ``contact_step``, a number is rounded down to a whole
+            number of the chosen contact step. Used with ``plant_load = "contact"`` only.
         torque_limit: None or "none" (off), "urdf" (the URDF's effort limits), or a
             number or one number per joint [N m].
     """
@@ -290,6 +302,7 @@ class SimulationSection:
     plant_load: str = "contact"
     torque_limit: Any = None
     contact_step: float | None = None
+    contact_stick_step: float | str | None = None
 
     def __post_init__(self) -> None:
         k = ("simulation",)
@@ -315,6 +328,35 @@ class SimulationSection:
                     value=step,
                     valid=f"the period divided by a whole number, e.g. {1.0 / rate / max(1, round(per_period)):g} s",
                 )
+        if self.contact_stick_step is not None and self.contact_stick_step != "auto":
+            key = (*k, "contact_stick_step")
+            if isinstance(self.contact_stick_step, str):
+                raise SettingError(
+                    key,
+                    f"must be a step [s] or 'auto', got {self.contact_stick_step!r}",
+                    value=self.contact_stick_step,
+                    valid="a step > 0 [s] (a whole multiple of the contact step) or 'auto'",
+                )
+            stick = checks.number(self.contact_stick_step, key, low=0.0, strict=True)
+            period = 1.0 / rate
+            if stick > period * (1 + 1e-9):
+                raise SettingError(
+                    key,
+                    f"the stick step {stick:g} s is longer than the control period {period:g} s "
+                    "(it would never be taken)",
+                    value=stick,
+                    valid=f"a step of at most the control period {period:g} s",
+                )
+            if self.contact_step is not None:
+                h = float(self.contact_step)
+                ratio = stick / h
+                if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-6 * ratio:
+                    raise SettingError(
+                        key,
+                        f"the stick step {stick:g} s is not a whole multiple of the contact step {h:g} s",
+                        value=stick,
+                        valid=f"a whole multiple of the contact step {h:g} s, e.g. {h * max(1, round(ratio)):g} s",
+                    )
         steps = duration * rate
         if round(steps) < 1 or abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
             raise SettingError(
@@ -485,10 +527,6 @@ class PlantSection:
             inertia_follows_mass=pert.inertia_follows_mass,
         )
 
-    def is_nominal(self) -> bool:
-        """True when the plant is the nominal robot and load."""
-        return self.perturbation().is_identity() and self.load_mass_factor == 1.0 and self.load_mu_factor == 1.0
-
 
 @dataclass(frozen=True)
 class MetricsSection:
@@ -496,20 +534,30 @@ class MetricsSection:
     "after_transient" figures (our choice: 0.2); ``lost_joint_error`` [rad] and
     ``lost_tip_error`` [m], how far a joint's or a tool frame's error may grow
     beyond its first-tick value before the run counts as having lost its track
-    (:func:`dsc_framework.results.metrics.tracking_lost`; our choice: 0.2 rad, 10 cm)."""
+    (:func:`dsc_framework.results.metrics.tracking_lost`; our choice: 0.2 rad,
+    and for the tip None: derived from the model, :data:`~.defaults.LOST_TIP_REACH`
+    of the longest tool frame's reach; the paper's scenario states its 0.24 m)."""
 
     transient: float = 0.2
     lost_joint_error: float = LOST_JOINT_ERROR
-    lost_tip_error: float = LOST_TIP_ERROR
+    lost_tip_error: float | None = None
 
     def __post_init__(self) -> None:
         checks.number(self.transient, ("metrics", "transient"), low=0.0)
         checks.number(self.lost_joint_error, ("metrics", "lost_joint_error"), low=0.0, strict=True)
-        checks.number(self.lost_tip_error, ("metrics", "lost_tip_error"), low=0.0, strict=True)
+        if self.lost_tip_error is not None:
+            checks.number(self.lost_tip_error, ("metrics", "lost_tip_error"), low=0.0, strict=True)
 
     def tracking_bounds(self) -> dict[str, float]:
-        """The bounds as a run's ``meta["tracking_bounds"]`` holds them."""
-        return {"joint_error_rad": float(self.lost_joint_error), "tip_error_m": float(self.lost_tip_error)}
+        """The bounds as a run's ``meta["tracking_bounds"]`` holds them (a tip
+        bound not yet derived: :data:`~dsc_framework.results.metrics.LOST_TIP_ERROR`)."""
+        tip = LOST_TIP_ERROR if self.lost_tip_error is None else self.lost_tip_error
+        return {"joint_error_rad": float(self.lost_joint_error), "tip_error_m": float(tip)}
+
+
+#: The paper's lost-tracking bound for the tips [m]: the rule of
+#: :mod:`~dsc_framework.config.defaults` (10 % of an arm's reach, Table 1's 2 x 1.2 m) stated.
+PAPER_LOST_TIP_ERROR = 0.24
 
 
 #: The sections of a scenario file, by table name.
@@ -545,7 +593,7 @@ class Scenario:
     disturbance: DisturbanceSection = field(default_factory=lambda: DisturbanceSection.from_dict(PAPER_DISTURBANCE))
     controllers: ControllersSection = field(default_factory=lambda: paper_controllers())
     plant: PlantSection = field(default_factory=PlantSection)
-    metrics: MetricsSection = field(default_factory=MetricsSection)
+    metrics: MetricsSection = field(default_factory=lambda: MetricsSection(lost_tip_error=PAPER_LOST_TIP_ERROR))
     contact: ContactSection = field(default_factory=ContactSection)
     source: str | None = None
 

@@ -24,16 +24,18 @@ build-native`` builds it ahead of time and says what the build took. The
 sources are several translation units (:data:`UNITS`, the ``.cpp`` files beside
 this file), compiled as parallel compiler processes (as many at once as there
 are cores, or ``$DSC_FRAMEWORK_BUILD_JOBS``) and linked into one module. Each
-unit includes only the Pinocchio headers it uses, calls the algorithms the pin
-wheel ships compiled instead of instantiating them again (``compiled.hpp``),
-and the constraint solvers are instantiated once in units of their own
-(``solvers.hpp``). A new unit is one line in :data:`UNITS` and its
+unit includes only the Pinocchio headers it uses and calls the algorithms the
+pin wheel ships compiled (on ``Eigen::Ref`` arguments) instead of instantiating
+them again; the constraint solvers are instantiated once, in a unit of their
+own (``solvers.hpp``), and the contact plant's step (``contact_step.cpp``) is
+compiled apart from its Python bindings (``contact_plant.cpp``, which sees it
+through ``contact_step.hpp``). A new unit is one line in :data:`UNITS` and its
 ``DSC_NATIVE_EXPORTS`` block (``registry.hpp``). On a terminal one line,
 rewritten in place, says what is being compiled and for how long; otherwise a
 line per step. The build's figures (wall time, each compiler process's time
 and peak memory) are kept in :data:`last_build` and in ``build.json`` beside
 the module. The figures this project measured are in ``docs/records/compile.json``
-(``docs/measure_compile.py``).
+(``python docs/measure.py --part compile``).
 
 The cache, a trust boundary
 ---------------------------

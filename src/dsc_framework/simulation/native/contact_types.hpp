@@ -36,6 +36,7 @@ struct ContactConstants {
   double carried_weight = 0.0;      // the weight across the normal the tips must carry [N]
   Vec3 size = Vec3::Ones();         // the box's extent along its axes [m]
   double mu = 0.5, baumgarte = 0.2, correction_speed = 0.01, step = 1e-4;
+  int stick_steps = 1;              // steps of `step` in a step taken while both contacts stick
   Vec damping;                      // B for the whole system (zeros on the box)
   std::vector<int> solvers;         // the order tried: 0 ADMM, 1 PGS
   double tolerance = 1e-7;
@@ -59,6 +60,8 @@ struct SolveStats {
   int iterations = 0;
   double residual = 0.0;
   int unconverged = 0;
+  int steps = 0;    // the plant steps taken
+  int retaken = 0;  // the stick steps retaken at the step
 };
 
 // The solver ran out of steps in a row without converging (the PhysicsError of ImpulseSolver).

@@ -372,7 +372,8 @@ class ContactStep {
     // triangle of M, then M = U D U^T along the tree (the robot's and the box's
     // blocks apart): every M^-1 product below is a pair of sparse triangular
     // solves (the Python plant forms M^-1 with computeMinverse: the same to round-off).
-    pinocchio::crba(model_, data_, q_, pinocchio::Convention::WORLD);
+    // (q as an Eigen::Ref: the pin wheel's compiled crba, not one instantiated from the headers.)
+    pinocchio::crba(model_, data_, CRef(q_), pinocchio::Convention::WORLD);
     pinocchio::updateFramePlacements(model_, data_);
     pinocchio::cholesky::decompose(model_, data_);
     tau_ -= k_.damping.cwiseProduct(v_);  // B v, applied here (eq. 8)

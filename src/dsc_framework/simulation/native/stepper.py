@@ -1,5 +1,5 @@
 """The native engine's :class:`~dsc_framework.simulation.stepper.PlantStepper`:
-the compiled plant step (``plant_step.cpp``) behind the same interface as the
+the compiled plant step (``plant.cpp``) behind the same interface as the
 Python engine's, and the compiled inverse dynamics of the controllers that
 declare they use it."""
 

@@ -69,15 +69,17 @@ class ControllerLaw {
     const Eigen::Map<const Vec> q(t.q, nq), q_ref(t.q_ref, nq);
     if (nq == nv) {
       e = q - q_ref;
-    } else {
-      pinocchio::difference(model_, q_ref, q, e);
+    } else {  // on plain vectors: the pin wheel's compiled difference, not one instantiated from the headers
+      qa_ = q_ref;
+      qb_ = q;
+      pinocchio::difference(model_, qa_, qb_, e);
     }
   }
   static Eigen::Map<const Vec> map(const double *x, int n) { return Eigen::Map<const Vec>(x, n); }
 
   const pinocchio::Model &model_;
   pinocchio::Data &data_;
-  Vec e_;
+  Vec e_, qa_, qb_;  // qa_, qb_: error()'s copies of q_ref and q (nq != nv)
 };
 
 // DynamicSurface (control/dynamic_surface.py), eq. 18-23 in the sampled form of
@@ -279,7 +281,7 @@ class AdaptiveLaw : public ControllerLaw {
 
   void advance(const Tick &t, bool same_tick) override {
     if (!same_tick) terms(t);  // the same tick's terms are already in place
-    pinocchio::crba(model_, data_, map(t.q, model_.nq));
+    pinocchio::crba(model_, data_, CRef(map(t.q, model_.nq)));  // an Eigen::Ref: the pin wheel's compiled crba
     const auto &M = data_.M;  // its upper triangle (s^T M s / 2)
     V_ = 0.5 * (s_.dot(M.triangularView<Eigen::Upper>() * s_) + s_.dot(M.triangularView<Eigen::StrictlyUpper>() * s_));
     if (gamma_ != 0.0) {
@@ -311,7 +313,7 @@ class AdaptiveLaw : public ControllerLaw {
     s_ = ed_ + lam_.cwiseProduct(e_);
     yf_.setZero();  // y_F = -sum J^T F_hat (the expected load wrenches; none when not held)
     if (t.hat != nullptr && has_grasp_) {
-      pinocchio::computeJointJacobians(model_, data_, q);
+      pinocchio::computeJointJacobians(model_, data_, CRef(q));
       for (int i = 0; i < 2; ++i) {
         J6_.setZero();
         pinocchio::getFrameJacobian(model_, data_, frames_[i], pinocchio::LOCAL_WORLD_ALIGNED, J6_);
@@ -322,12 +324,13 @@ class AdaptiveLaw : public ControllerLaw {
     // Y = [Y_rnea(q, v + v_r, 2 a_r) - Y_rnea(q, v - v_r, -2 a_r)] / 4 + Y_rnea(q, 0, 0)   (A2), by polarization
     x_ = v + vr_;
     a2_ = 2.0 * ar_;
-    plus_ = pinocchio::computeJointTorqueRegressor(model_, data_, q, x_, a2_);
+    qb_ = q;  // the regressor on plain vectors: the pin wheel's compiled one
+    plus_ = pinocchio::computeJointTorqueRegressor(model_, data_, qb_, x_, a2_);
     x_ = v - vr_;
     a2_ = -2.0 * ar_;
-    Y_ = pinocchio::computeJointTorqueRegressor(model_, data_, q, x_, a2_);  // minus
+    Y_ = pinocchio::computeJointTorqueRegressor(model_, data_, qb_, x_, a2_);  // minus
     Y_ = 0.25 * (plus_ - Y_);
-    Y_ += pinocchio::computeJointTorqueRegressor(model_, data_, q, zero_, zero_);  // still
+    Y_ += pinocchio::computeJointTorqueRegressor(model_, data_, qb_, zero_, zero_);  // still
   }
 
   Vec lam_, kd_;

@@ -4,12 +4,12 @@
 // (|v|^2 >= max_velocity^2 or q.q non-finite, from tick 1 on), the controller's
 // law (outer law + the shared inverse dynamics of laws.hpp, or its own torque),
 // its finiteness checks, advance, lyapunov and signals, the saturation, and the
-// plant's period (NativePlant or NativeContactPlant, through their tick()).
+// plant's period (NativePlant or NativeContactPlant, through TickPlant::tick()).
 // A run stops at the first failure and says which (Outcome); the Python side
 // (loop._compiled_ticks) makes the same exceptions and messages as its own loop.
 // Also the twin hooks of the laws (TwinLaw, for tests/simulation/test_native_laws.py).
-// Included by plant_step.cpp after its classes (it uses Buffer, copy_array,
-// to_list, frames_from, NativePlant and NativeContactPlant), bound by def_compiled_loop().
+// Included by loop.cpp (it uses Buffer, copy_array, to_list, frames_from and
+// the TickPlant interface), bound by def_compiled_loop().
 #pragma once
 
 #include <chrono>
@@ -188,11 +188,9 @@ class CompiledLoop {
   bp::tuple run(int k0, int k1, bp::object plant, double max_v2) {
     if (!bound_) throw std::invalid_argument("compiled loop: bind the run first");
     if (k0 < 0 || k1 > N_ || k0 > k1) throw std::invalid_argument("compiled loop: tick range out of the run");
-    bp::extract<NativePlant &> free(plant);
-    if (free.check()) return ticks(free(), k0, k1, max_v2);
-    bp::extract<NativeContactPlant &> contact(plant);
-    if (contact.check()) return ticks(contact(), k0, k1, max_v2);
-    throw std::invalid_argument("compiled loop: the plant must be a NativePlant or a NativeContactPlant");
+    TickPlant *p = tick_plant_of(plant.ptr());
+    if (p == nullptr) throw std::invalid_argument("compiled loop: the plant must be a NativePlant or a NativeContactPlant");
+    return ticks(*p, k0, k1, max_v2);
   }
 
   // The non-finite acceleration or torque of a LOOP_BAD_* tick; the message of a LOOP_RAISED one.
@@ -207,8 +205,7 @@ class CompiledLoop {
   using Clock = std::chrono::steady_clock;
   static double seconds(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
 
-  template <class Plant>
-  bp::tuple ticks(Plant &plant, int k0, int k1, double max_v2) {
+  bp::tuple ticks(TickPlant &plant, int k0, int k1, double max_v2) {
     int k = k0, outcome = LOOP_DONE, code = 0;
     {
       WithoutGil released;
@@ -217,8 +214,7 @@ class CompiledLoop {
     return bp::make_tuple(k, outcome, code);
   }
 
-  template <class Plant>
-  int loop(Plant &plant, int &k, int k1, double max_v2, int &code) {
+  int loop(TickPlant &plant, int &k, int k1, double max_v2, int &code) {
     const pinocchio::Model &m = runner_.model();
     const int nq = m.nq, nv = m.nv;
     ControllerLaw &law = runner_.law();

@@ -66,7 +66,7 @@ def measure(path: str, safety: float, name: str, engine: str, contact: dict[str,
         t0 = time.perf_counter()
         r = run(prepared, name, engine=engine)
         wall = time.perf_counter() - t0
-    s = mt.summary(r)
+    s = mt.summary_record(r)
     k0 = int(np.flatnonzero(r.grasp_active)[0])
     free = np.flatnonzero(~np.asarray(r.signals["load_supported"][k0:], dtype=bool))
     return {

@@ -141,7 +141,7 @@ def _summary(res: Any, prepared: Any) -> dict[str, Any]:
 
     if not res.meta.get("success", True):
         return {"success": False, "message": str(res.meta.get("message", ""))[:200]}
-    m = mt.summary(res, prepared.scenario.metrics.transient)
+    m = mt.summary_record(res, prepared.scenario.metrics.transient)
     return {
         "success": True,
         "tip_m": float(m["max_tip_error_m"]),
@@ -165,7 +165,7 @@ def _runs(scn: Any, engine: str, controllers: tuple[str, ...] = ("dsc", "smc", "
         out["prepare_s"] = time.perf_counter() - t0
         for c in controllers:
             t1 = time.perf_counter()
-            res = run(prepared, c, engine=engine, on_divergence="return")
+            res = run(prepared, c, engine=engine, on_failure="return")
             out[c] = {**_summary(res, prepared), "wall_s": time.perf_counter() - t1}
     out["warnings"] = [str(w.message)[:160] for w in caught]
     out["substeps"] = prepared.substeps

@@ -390,7 +390,7 @@ def effort_limit_run() -> dict[str, Any]:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             r = run(p, name)
-        s = mt.summary(r)
+        s = mt.summary_record(r)
         out[name] = {
             "last_joint_error_rad": float(s["max_joint_error_rad"][-1]),
             "last_joint_saturation": float(s.get("saturation_fraction", [0.0])[-1]),
@@ -433,7 +433,8 @@ def _variant(tmp: Path, name: str, example: str, controller: str, changes: dict[
         )
     finally:
         scenario.unlink()
-    if proc.returncode != 0 or not (out / "metrics.json").exists():
+    # exit 1: a controller lost its track or diverged, a result (metrics.json holds it); 2: bad input
+    if proc.returncode not in (0, 1) or not (out / "metrics.json").exists():
         return {"gains": gains, "failed": (proc.stderr.strip().splitlines() or ["?"])[-1]}
     return {"gains": gains, **compact(metrics_of(out)[name])}
 

@@ -92,11 +92,11 @@ def _one(name: str, scn: Any, zero_lines: list[str], engine: str) -> dict[str, A
         row["prepare_s"] = time.perf_counter() - t0
         for ctrl in CONTROLLERS:
             t1 = time.perf_counter()
-            res = run(prepared, ctrl, engine=engine, on_divergence="return")
+            res = run(prepared, ctrl, engine=engine, on_failure="return")
             wall = time.perf_counter() - t1
             entry: dict[str, Any] = {"wall_s": wall, "success": bool(res.meta.get("success", True))}
             if entry["success"]:
-                m = mt.summary(res, prepared.scenario.metrics.transient)
+                m = mt.summary_record(res, prepared.scenario.metrics.transient)
                 entry["tip_m"] = float(m["max_tip_error_m"])
                 entry["joint_rad"] = float(max(m["max_joint_error_rad"]))
                 orient = m.get("max_orientation_error_rad")

@@ -21,26 +21,8 @@ from dsc_framework.control import make_controller
 from dsc_framework.control.dynamic_surface import DynamicSurface
 from dsc_framework.errors import ControllerFailed, GraspUnbounded, PhysicsError
 from dsc_framework.physics.disturbance import MultiSine
+from dsc_framework.results.result import _ARRAYS as ARRAYS  # every array a result records
 from dsc_framework.simulation import Plant, RunReference, simulate, tick_times
-
-ARRAYS = (
-    "t",
-    "q",
-    "v",
-    "q_ref",
-    "v_ref",
-    "a_ref",
-    "tau",
-    "disturbance",
-    "tip_positions",
-    "tip_references",
-    "load_position",
-    "load_reference",
-    "contact_forces",
-    "friction_use",
-    "grasp_active",
-    "lyapunov",
-)
 
 
 def assert_same_run(a, b, tol: float = 1e-12) -> None:

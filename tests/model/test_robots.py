@@ -95,7 +95,12 @@ def test_path_specs_resolve_relative_to_a_folder(tmp_path: Path) -> None:
 def test_unknown_spec_names_the_choices() -> None:
     with pytest.raises(URDFNotFound, match=r"'nope\.urdf' \(neither a shipped robot \(paper_dual_arm"):
         resolve_robot("nope.urdf")
-    assert "example-robot-data:panda" in robot_specs()
+    specs = robot_specs()
+    assert "paper_dual_arm" in specs
+    if has_example_robot_data():  # the optional package's robots are listed only when it is installed
+        assert "example-robot-data:panda" in specs
+    else:
+        assert not [s for s in specs if s.startswith("example-robot-data:")]
 
 
 def test_missing_example_robot_data_says_how_to_install(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:

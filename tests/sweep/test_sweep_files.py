@@ -408,6 +408,7 @@ def test_bad_executor_options_are_one_line(tmp_path: Path, capsys, args: list[st
 
 
 def test_a_scheduler_that_is_not_an_address_is_refused_in_the_file(tmp_path: Path) -> None:
+    pytest.importorskip("dask.distributed", reason="without it the file is refused for the missing package first")
     toml = write(tmp_path, SMALL.replace('executor = "inline"', 'executor = "dask"\nscheduler = "not a url"'))
     with pytest.raises(
         ConfigError, match=r"scheduler 'not a url' is not a dask scheduler address: give tcp://HOST:PORT"

@@ -97,6 +97,13 @@ from .impulses import SOLVERS, ImpulseSolver, SolveStats, positive_setting
 __all__ = ["ContactParameters", "ContactPlant", "ContactRecord", "SOLVERS", "STATES", "load_axes"]
 
 
+def _multiple(total: float, step: float) -> tuple[int, bool]:
+    """The whole number n nearest ``total / step``, and whether ``total`` is n
+    steps (n >= 1, to 1e-9 relative)."""
+    n = round(total / step)
+    return n, n >= 1 and abs(n * step - total) <= 1e-9 * total
+
+
 class ContactPlant:
     """The robot and its load as one multibody system with frictional contacts.
 
@@ -219,8 +226,8 @@ class ContactPlant:
         if stick_step is None:
             return 1
         value = positive_setting("stick_step", stick_step, "a time step > 0 [s]")
-        n = round(value / self.step)
-        if n < 1 or abs(n * self.step - value) > 1e-9 * value:
+        n, whole = _multiple(value, self.step)
+        if not whole:
             raise InputError(
                 f"contact plant stick_step {stick_step!r} s is not a whole multiple of the step {self.step!r} s",
                 key="stick_step",
@@ -382,8 +389,8 @@ class ContactPlant:
         """The plant's steps in a control period of ``period`` s; an
         :class:`InputError` unless the step divides it."""
         period = positive_setting("period", period, "a control period > 0 [s]")
-        n = round(period / self.step)
-        if n < 1 or abs(n * self.step - period) > 1e-9 * period:
+        n, whole = _multiple(period, self.step)
+        if not whole:
             raise InputError(
                 f"the plant step {self.step!r} s does not divide the control period {period!r} s",
                 key="step",

@@ -487,25 +487,25 @@ class ContactStep {
   // ContactPlant._save / _restore: what a stick step changes (the state, the
   // anchors, the warm start, the failed solves in a row, the period's statistics;
   // the ADMM's rho stays as the step's solve left it).
+  // Each member a stick step changes, beside its saved copy (one list for save and restore).
+  template <class Copy>
+  void rewindable(Copy &&copy) {
+    copy(q_, saved_q_);
+    copy(v_, saved_v_);
+    copy(guess_, saved_guess_);
+    copy(has_anchor_, saved_has_anchor_);
+    copy(anchor_, saved_anchor_);
+    copy(guess_key_, saved_guess_key_);
+    copy(streak_, saved_streak_);
+  }
+
   void save(const SolveStats &stats) {
-    saved_q_ = q_;
-    saved_v_ = v_;
-    saved_guess_ = guess_;
-    saved_has_anchor_ = has_anchor_;
-    saved_anchor_ = anchor_;
-    saved_guess_key_ = guess_key_;
-    saved_streak_ = streak_;
+    rewindable([](const auto &now, auto &saved) { saved = now; });
     saved_stats_ = stats;
   }
 
   void restore(SolveStats &stats) {
-    q_ = saved_q_;
-    v_ = saved_v_;
-    guess_ = saved_guess_;
-    has_anchor_ = saved_has_anchor_;
-    anchor_ = saved_anchor_;
-    guess_key_ = saved_guess_key_;
-    streak_ = saved_streak_;
+    rewindable([](auto &now, const auto &saved) { now = saved; });
     const int steps = stats.steps, retaken = stats.retaken;
     stats = saved_stats_;
     stats.steps = steps;

@@ -74,6 +74,7 @@ import argparse
 import csv
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -449,12 +450,23 @@ def _number(text: str) -> Any:
 
 
 def measure_montecarlo(tmp: Path) -> dict[str, Any]:
-    """The 100-run Monte Carlo: its wall time and summary per group."""
+    """The 100-run Monte Carlo: its wall time (the whole process), the sweep's
+    session (from starting its workers to the last run recorded, as it reports
+    it) and the summary per group."""
     out = tmp / "mc"
-    wall, _, _ = dsc_sim("sweep", "examples/paper_montecarlo.toml", "--out", str(out), "--quiet")
+    wall, stdout, stderr = dsc_sim("sweep", "examples/paper_montecarlo.toml", "--out", str(out), "--quiet")
+    found = re.search(r"sweep complete: (\d+) runs .* in ([0-9.]+) s \(([0-9.]+) runs/s", stdout + stderr)
+    if found is None:
+        raise SystemExit("dsc-sim sweep did not report its session ('sweep complete: ... runs/s')")
     with (out / "summary.csv").open() as f:
         groups = {row["group"]: {k: _number(v) for k, v in row.items()} for row in csv.DictReader(f)}
-    return {"wall_s": wall, "groups": groups}
+    return {
+        "wall_s": wall,
+        "runs": int(found.group(1)),
+        "session_s": float(found.group(2)),
+        "runs_per_s": float(found.group(3)),
+        "groups": groups,
+    }
 
 
 def measure_adaptive_study(tmp: Path) -> None:

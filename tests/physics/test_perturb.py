@@ -113,10 +113,74 @@ def test_bad_tables_and_spreads_are_rejected() -> None:
             RandomPerturbation(mass=spread)  # type: ignore[arg-type]
     with pytest.raises(URDFNotFound):
         inertial_links("/no/such/robot.urdf")
-    with pytest.raises(ModelError, match="yourdfpy cannot read"):
+    with pytest.raises(ModelError, match=r"<mass value='heavy'> is not 1 number"):
         perturb_urdf(
             '<robot name="x"><link name="a"><inertial><mass value="heavy"/></inertial></link></robot>', Perturbation()
         )
+
+
+# ---------------------------------------------------------------------- the description's reading
+def _yourdfpy_description(text: str) -> dict[str, object]:
+    """What yourdfpy reads of a URDF: the independent reading _describe is checked against."""
+    import io
+
+    import yourdfpy
+
+    urdf = yourdfpy.URDF.load(io.BytesIO(text.encode("utf-8")), build_scene_graph=False, load_meshes=False)
+    out: dict[str, object] = {}
+    for link in urdf.robot.links:
+        i = link.inertial
+        if i is None or i.mass is None:
+            continue
+        origin = np.eye(4) if i.origin is None else np.asarray(i.origin, dtype=float)
+        tensor = np.zeros((3, 3)) if i.inertia is None else np.asarray(i.inertia, dtype=float)
+        out[link.name] = (float(i.mass), origin[:3, 3], origin[:3, :3], tensor)
+    for joint in urdf.robot.joints:
+        if joint.type != "fixed":
+            dyn = joint.dynamics
+            out["joint " + joint.name] = float(dyn.damping) if dyn is not None and dyn.damping is not None else 0.0
+    return out
+
+
+def _description_texts() -> list[tuple[str, str]]:
+    from dsc_framework.model.description import shipped_urdfs
+    from dsc_framework.model.robots import example_robot_data_robots, resolve_robot
+
+    texts = [(name, path.read_text(encoding="utf-8")) for name, path in shipped_urdfs().items()]
+    texts += [("planar_2link", PLANAR_2LINK_URDF), ("spatial_3dof", SPATIAL_3DOF_URDF)]
+    texts.append(  # absent attributes: yourdfpy's defaults (mass 0, diagonal moments 1, rpy 0, damping 0)
+        (
+            "defaults",
+            '<robot name="d"><link name="a"><inertial><mass/><inertia ixy="0.1"/><origin xyz="1 2 3"/>'
+            '</inertial></link><link name="b"><inertial><mass value="2"/><origin rpy="0.3 -1.2 2.5"/></inertial>'
+            '</link><link name="c"><inertial/></link><joint name="j" type="revolute"><parent link="a"/>'
+            '<child link="b"/><dynamics friction="1"/></joint><joint name="k" type="continuous"><parent link="b"/>'
+            '<child link="c"/><dynamics damping="0.25"/></joint></robot>',
+        )
+    )
+    for name in example_robot_data_robots():
+        texts.append((name, resolve_robot(f"example-robot-data:{name}").path.read_text(encoding="utf-8")))
+    return texts
+
+
+def test_the_description_reads_what_yourdfpy_reads() -> None:
+    """_describe (lxml) against yourdfpy on every URDF at hand: the shipped ones,
+    the tests' arms, one of absent attributes and, when installed, every robot
+    of example-robot-data. Rotations agree to round-off, the rest exactly."""
+    from dsc_framework.physics.perturb import _describe
+
+    texts = _description_texts()
+    for name, text in texts:
+        d, ref = _describe(text), _yourdfpy_description(text)
+        assert set(d.links) | {"joint " + j for j in d.joints} == set(ref), name
+        for link in d.links:
+            m, com, rot, tensor = ref[link]  # type: ignore[misc]
+            assert d.mass[link] == m, (name, link)
+            assert np.array_equal(d.com[link], com), (name, link)
+            np.testing.assert_allclose(d.rotation[link], rot, rtol=0, atol=1e-15, err_msg=f"{name} {link}")
+            assert np.array_equal(d.inertia[link], tensor), (name, link)
+        for joint in d.joints:
+            assert d.damping[joint] == ref["joint " + joint], (name, joint)
 
 
 # ---------------------------------------------------------------------- exactness of 0 %

@@ -179,6 +179,35 @@ def test_local_and_dask_give_identical_metrics(tmp_path: Path) -> None:
     }
 
 
+def test_workers_take_the_shipped_base_and_give_the_same_rows(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A worker given the sweep's prepared base (pickled) does not prepare it
+    again and records the rows a worker that prepares it records; a shipped
+    base of another scenario is not taken."""
+    import pickle
+
+    from dsc_framework.sweep import runner
+
+    sweep = load_sweep(write(tmp_path, SMALL))
+    assert sweep.prepared is not None
+    specs = list(sweep.runs[:3])
+    runner._PREPARED.clear()
+    own = runner.execute_runs(sweep.base, specs)  # prepared here
+    runner._PREPARED.clear()
+    calls: list[object] = []
+    real = runner.prepare
+    monkeypatch.setattr(runner, "prepare", lambda base: calls.append(base) or real(base))
+    shipped = runner.execute_runs(sweep.base, specs, pickle.dumps(sweep.prepared))
+    assert calls == []
+    strip = [{k: v for k, v in row.items() if k != "wall_time_s"} for row in own]
+    assert [{k: v for k, v in row.items() if k != "wall_time_s"} for row in shipped] == strip
+    assert all(row["status"] == "ok" for row in shipped)
+    runner._PREPARED.clear()
+    other = load_sweep(write(tmp_path, SMALL.replace("duration = 0.3", "duration = 0.2"), "other.toml"))
+    runner.execute_runs(sweep.base, specs[:1], pickle.dumps(other.prepared))
+    assert len(calls) == 1  # the other base's preparation was refused: this one was prepared
+    runner._PREPARED.clear()
+
+
 def test_unknown_executor_lists_the_available_ones(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     with pytest.raises(
         ConfigError, match=r"unknown executor 'ray'; available executors: \['local', 'dask', 'inline'\]"

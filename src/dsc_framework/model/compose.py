@@ -32,13 +32,16 @@ import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import yourdfpy
 
 from ..errors import InputError, ModelError
 from .description import robot_xml, urdf_origin
 from .robots import resolve_mesh, resolve_robot
+
+if TYPE_CHECKING:  # yourdfpy (and trimesh, scipy under it) is imported where a URDF is read or built
+    import yourdfpy
 
 __all__ = ["ArmPlacement", "base_placement", "compose_arms"]
 
@@ -77,6 +80,8 @@ class ArmPlacement:
 
 def _load_arm(arm: ArmPlacement, base_dir: Path | None) -> tuple[yourdfpy.Robot, Path | None, tuple[Path, ...]]:
     """The arm's yourdfpy robot, its URDF folder and its package folders."""
+    import yourdfpy
+
     if isinstance(arm.urdf, str) and "<robot" in arm.urdf:
         source: object = io.BytesIO(arm.urdf.encode("utf-8"))
         folder, pkgs = None, tuple(Path(p) for p in arm.package_dirs)
@@ -108,6 +113,7 @@ def _root_link(robot: yourdfpy.Robot, prefix: str) -> str:
 
 def _prefixed(robot: yourdfpy.Robot, prefix: str, folder: Path | None, pkgs: Sequence[Path]) -> yourdfpy.Robot:
     """A copy of ``robot`` with every name prefixed and every mesh filename absolute."""
+    import yourdfpy
 
     def geom(g: yourdfpy.Geometry | None) -> yourdfpy.Geometry | None:
         if g is None or g.mesh is None:
@@ -147,6 +153,8 @@ def compose_arms(
         ModelError: an arm's URDF cannot be read, has no single root link, or
             the prefixed names collide.
     """
+    import yourdfpy
+
     if not arms:
         raise InputError("compose_arms needs at least one arm")
     prefixes = [a.prefix for a in arms]

@@ -15,12 +15,15 @@ import os
 from dataclasses import asdict, dataclass
 from importlib import resources
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import yourdfpy
 
 from ..errors import InputError, NameNotFound, URDFNotFound
 from ..fileio import atomic_write_text
+
+if TYPE_CHECKING:  # yourdfpy (and trimesh, scipy under it) is imported where a URDF is read or built
+    import yourdfpy
 
 __all__ = [
     "PaperRobotParameters",
@@ -173,6 +176,8 @@ def planar_dual_arm(params: PlanarDualArmParameters | None = None) -> yourdfpy.R
     ``arm2_joint1`` ... Joint axes are z, so gravity (-z) gives G(q) = 0.
     The tool frames ``arm1_tip`` and ``arm2_tip`` sit at the last links' ends.
     """
+    import yourdfpy
+
     p = params or PlanarDualArmParameters()
     n = p.links_per_arm
     limits = p.limits()
@@ -280,6 +285,7 @@ def paper_robot(params: PaperRobotParameters | None = None) -> yourdfpy.Robot:
 
 def robot_xml(robot: yourdfpy.Robot) -> str:
     """A yourdfpy ``Robot`` as URDF text (pretty-printed, with the XML declaration)."""
+    import yourdfpy
     from lxml import etree  # yourdfpy's own XML backend
 
     urdf = yourdfpy.URDF(robot=robot, build_scene_graph=False, load_meshes=False)

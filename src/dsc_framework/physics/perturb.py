@@ -33,7 +33,8 @@ This module makes those copies.
 * :func:`perturb_load` — a :class:`FrictionGrasp` with its mass and friction
   coefficient scaled.
 
-yourdfpy reads the description (names, masses, inertias, damping). The new
+lxml reads the description (names, masses, inertias, damping), as yourdfpy
+would read it (``tests/physics/test_perturb.py`` compares the two). The new
 values are written into a copy of the original XML tree, attribute by
 attribute, so that everything not perturbed stays byte-identical: yourdfpy's
 own writer re-derives every ``rpy`` from a rotation matrix, which can change
@@ -43,7 +44,6 @@ factor of 1 (0 % perturbation) reproduces the nominal dynamics exactly.
 
 from __future__ import annotations
 
-import io
 import math
 import os
 from collections.abc import Mapping, Sequence
@@ -54,7 +54,6 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
-import yourdfpy
 from lxml import etree
 
 from ..errors import InputError, ModelError, NameNotFound, URDFNotFound
@@ -103,7 +102,7 @@ def _urdf_text(urdf: str | os.PathLike[str]) -> str:
 
 @dataclass(frozen=True)
 class _Description:
-    """What this module needs of a URDF, read once by yourdfpy."""
+    """What this module needs of a URDF, read once (:func:`_describe`)."""
 
     links: tuple[str, ...]  # links with a mass (document order)
     joints: tuple[str, ...]  # moving joints (document order)
@@ -114,32 +113,88 @@ class _Description:
     damping: dict[str, float]  # [N m s/rad]
 
 
+def _numbers(el: Any, attr: str, default: str, count: int, where: str) -> list[float]:
+    """``count`` numbers of attribute ``attr`` of element ``el`` (``default`` when absent)."""
+    text = el.get(attr, default)
+    try:
+        values = [float(x) for x in text.split()]
+    except ValueError:
+        values = []
+    if len(values) != count:
+        raise ModelError(f"{where}: <{el.tag} {attr}={text!r}> is not {count} number(s)")
+    return values
+
+
+def _rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """URDF's rpy (fixed axes x, y, z: R = Rz(yaw) Ry(pitch) Rx(roll)), entry by entry."""
+    si, sj, sk = math.sin(roll), math.sin(pitch), math.sin(yaw)
+    ci, cj, ck = math.cos(roll), math.cos(pitch), math.cos(yaw)
+    cc, cs, sc, ss = ci * ck, ci * sk, si * ck, si * sk
+    return np.array(
+        [
+            [cj * ck, sj * sc - cs, sj * cc + ss],
+            [cj * sk, sj * ss + cc, sj * cs - sc],
+            [-sj, cj * si, cj * ci],
+        ]
+    )
+
+
 @lru_cache(maxsize=16)
 def _describe(text: str) -> _Description:
+    """The links' inertials and the moving joints' damping of a URDF text, read
+    with lxml (our choice: the reading yourdfpy makes, with its defaults - an
+    absent mass value is 0, an absent diagonal moment 1 - without importing it
+    and trimesh in every process that perturbs a plant)."""
     try:
-        urdf = yourdfpy.URDF.load(io.BytesIO(text.encode("utf-8")), build_scene_graph=False, load_meshes=False)
-    except Exception as err:  # yourdfpy raises ValueError, lxml errors, ...
-        raise ModelError(f"yourdfpy cannot read the URDF: {err}") from err
-    links, mass, com, inertia, rotation = [], {}, {}, {}, {}
-    for link in urdf.robot.links:
-        inertial = link.inertial
-        if inertial is None or inertial.mass is None:
+        root = etree.fromstring(text.encode("utf-8"))
+    except etree.XMLSyntaxError as err:
+        raise ModelError(f"the URDF is not well-formed XML: {err}") from err
+    links: list[str] = []
+    mass: dict[str, float] = {}
+    com: dict[str, np.ndarray] = {}
+    inertia: dict[str, np.ndarray] = {}
+    rotation: dict[str, np.ndarray] = {}
+    for link in root.findall("link"):
+        name = str(link.get("name"))
+        inertial = link.find("inertial")
+        mass_el = None if inertial is None else inertial.find("mass")
+        if inertial is None or mass_el is None:
             continue
-        links.append(link.name)
-        mass[link.name] = float(inertial.mass)
-        origin = np.eye(4) if inertial.origin is None else np.asarray(inertial.origin, dtype=float)
-        com[link.name] = origin[:3, 3].copy()
-        rotation[link.name] = origin[:3, :3].copy()
-        inertia[link.name] = np.zeros((3, 3)) if inertial.inertia is None else np.asarray(inertial.inertia, float)
-    joints, damping = [], {}
-    for joint in urdf.robot.joints:
-        if joint.type == "fixed":
+        where = f"link {name!r}"
+        links.append(name)
+        (mass[name],) = _numbers(mass_el, "value", "0", 1, where)
+        origin = inertial.find("origin")
+        xyz = [0.0] * 3 if origin is None else _numbers(origin, "xyz", "0 0 0", 3, where)
+        rpy = (0.0, 0.0, 0.0) if origin is None else _numbers(origin, "rpy", "0 0 0", 3, where)
+        com[name] = np.array(xyz, dtype=float)
+        rotation[name] = np.eye(3) if origin is None else _rpy_matrix(*rpy)
+        el = inertial.find("inertia")
+        if el is None:
+            inertia[name] = np.zeros((3, 3))
+        else:
+            m = {k: _numbers(el, k, d, 1, where)[0] for k, d in _MOMENTS.items()}
+            inertia[name] = np.array(
+                [
+                    [m["ixx"], m["ixy"], m["ixz"]],
+                    [m["ixy"], m["iyy"], m["iyz"]],
+                    [m["ixz"], m["iyz"], m["izz"]],
+                ]
+            )
+    joints: list[str] = []
+    damping: dict[str, float] = {}
+    for joint in root.findall("joint"):
+        if joint.get("type") == "fixed":
             continue
-        joints.append(joint.name)
-        dyn = joint.dynamics
-        # yourdfpy keeps the attribute as text.
-        damping[joint.name] = float(dyn.damping) if dyn is not None and dyn.damping is not None else 0.0
+        name = str(joint.get("name"))
+        joints.append(name)
+        dyn = joint.find("dynamics")
+        has = dyn is not None and dyn.get("damping") is not None
+        damping[name] = _numbers(dyn, "damping", "0", 1, f"joint {name!r}")[0] if has else 0.0
     return _Description(tuple(links), tuple(joints), mass, com, inertia, rotation, damping)
+
+
+#: The inertia tensor's attributes and the values taken when one is absent.
+_MOMENTS = {"ixx": "1", "ixy": "0", "ixz": "0", "iyy": "1", "iyz": "0", "izz": "1"}
 
 
 def inertial_links(urdf: str | os.PathLike[str]) -> list[str]:
@@ -354,7 +409,7 @@ def perturb_urdf(urdf: str | os.PathLike[str], perturbation: Perturbation) -> st
     p = perturbation.resolve(text)
     try:
         root = etree.fromstring(text.encode("utf-8"))
-    except etree.XMLSyntaxError as err:  # pragma: no cover - yourdfpy read it already
+    except etree.XMLSyntaxError as err:  # pragma: no cover - _describe read it already
         raise ModelError(f"malformed URDF XML: {err}") from err
     links = {el.get("name"): el for el in reversed(root.findall("link"))}  # the first of a name wins
     joints = {el.get("name"): el for el in reversed(root.findall("joint"))}
@@ -365,7 +420,7 @@ def perturb_urdf(urdf: str | os.PathLike[str], perturbation: Perturbation) -> st
         if f_m == 1.0 and f_c == 1.0 and f_i == 1.0:
             continue
         inertial = links[name].find("inertial")
-        assert inertial is not None  # yourdfpy found it
+        assert inertial is not None  # _describe found it
         if f_m != 1.0:
             mass_el = inertial.find("mass")
             assert mass_el is not None

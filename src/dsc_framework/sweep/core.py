@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import pickle
 import signal
 import threading
 import time
@@ -183,6 +184,17 @@ def batch_size(runs: int, workers: int) -> int:
     return max(1, min(4, runs // (8 * max(workers, 1))))
 
 
+def _shipped(sweep: Sweep) -> bytes | None:
+    """The sweep's prepared base, pickled once for every batch (None: the
+    workers prepare it; also when something in it cannot be pickled)."""
+    if sweep.prepared is None:
+        return None
+    try:
+        return pickle.dumps(sweep.prepared, protocol=pickle.HIGHEST_PROTOCOL)
+    except Exception:  # e.g. a user's object that does not pickle: each worker prepares the base
+        return None
+
+
 def _drive(
     sweep: Sweep,
     todo: list[RunSpec],
@@ -199,6 +211,7 @@ def _drive(
     aborted by a second Ctrl-C)."""
     pending: dict[Any, list[RunSpec]] = {}
     infra_error: str | None = None
+    shipped = _shipped(sweep)
     window = 2 * ex.workers + 2
     size = batch_size(len(todo), ex.workers)
     batches = iter([todo[i : i + size] for i in range(0, len(todo), size)])
@@ -210,7 +223,7 @@ def _drive(
                 if batch is None:
                     exhausted = True
                     break
-                pending[ex.submit(execute_runs, sweep.base, batch)] = batch
+                pending[ex.submit(execute_runs, sweep.base, batch, shipped)] = batch
             if (flag.stop.is_set() or infra_error) and pending:
                 for fut in ex.cancel(list(pending)):
                     pending.pop(fut, None)

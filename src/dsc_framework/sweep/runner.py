@@ -1,10 +1,12 @@
 """One run, in a worker: :func:`execute_run` turns a run's settings into
-its status and metric columns (the base scenario prepared once per process);
+its status and metric columns (the base scenario prepared once per process,
+or received prepared from the sweep's process);
 :func:`simulate_run` gives the run's whole :class:`SimulationResult` (for
 studies that need more than the metric columns)."""
 
 from __future__ import annotations
 
+import pickle
 import time
 from dataclasses import replace
 
@@ -20,20 +22,26 @@ __all__ = ["execute_run", "execute_runs", "simulate_run"]
 _PREPARED: dict[str, Prepared] = {}
 
 
-def _prepared(base: Scenario) -> Prepared:
-    """The base scenario prepared once per worker process (references tabulated)."""
+def _prepared(base: Scenario, shipped: bytes | None = None) -> Prepared:
+    """The base scenario prepared once per worker process (references tabulated):
+    ``shipped`` (the sweep process's, pickled) when it is this base's, else prepared here."""
     key = canonical_json(base.to_dict())
     if key not in _PREPARED:
         _PREPARED.clear()
-        _PREPARED[key] = prepare(base)
+        received = pickle.loads(shipped) if shipped is not None else None  # noqa: S301 - our own parent's
+        if isinstance(received, Prepared) and canonical_json(received.scenario.to_dict()) == key:
+            _PREPARED[key] = received
+        else:
+            _PREPARED[key] = prepare(base)
     return _PREPARED[key]
 
 
-def simulate_run(base: Scenario, spec: RunSpec) -> tuple[SimulationResult, Scenario]:
+def simulate_run(base: Scenario, spec: RunSpec, shipped: bytes | None = None) -> tuple[SimulationResult, Scenario]:
     """The result of one sweep run and the run's scenario (the base with the
     run's controller, gains and disturbance; its plant is ``spec.plant()``).
-    A divergence is returned (``meta["success"]`` False), not raised."""
-    prepared = _prepared(base)
+    A divergence is returned (``meta["success"]`` False), not raised.
+    ``shipped``: the base prepared, pickled (:func:`execute_runs`)."""
+    prepared = _prepared(base, shipped)
     ctrl = spec.controller
     spec_class, _ = prepared.scenario.controllers.spec(ctrl)
     scn = prepared.scenario.with_options(
@@ -44,7 +52,7 @@ def simulate_run(base: Scenario, spec: RunSpec) -> tuple[SimulationResult, Scena
     return result, scn
 
 
-def execute_run(base: Scenario, spec: RunSpec) -> dict[str, str]:
+def execute_run(base: Scenario, spec: RunSpec, shipped: bytes | None = None) -> dict[str, str]:
     """Run one sweep run and return its status and metric columns (as text).
 
     Never raises for a run's own failure: a divergence or :class:`DSCError` is
@@ -53,7 +61,7 @@ def execute_run(base: Scenario, spec: RunSpec) -> dict[str, str]:
     t0 = time.perf_counter()
     row = {"status": "ok", "message": ""}
     try:
-        result, scn = simulate_run(base, spec)
+        result, scn = simulate_run(base, spec, shipped)
         if not result.meta.get("success", True):
             row.update(
                 status="failed",
@@ -86,7 +94,11 @@ def execute_run(base: Scenario, spec: RunSpec) -> dict[str, str]:
     return row
 
 
-def execute_runs(base: Scenario, specs: list[RunSpec]) -> list[dict[str, str]]:
+def execute_runs(base: Scenario, specs: list[RunSpec], shipped: bytes | None = None) -> list[dict[str, str]]:
     """:func:`execute_run` for several runs in one call (a worker's batch: one
-    round trip to the worker for them all), their rows in the same order."""
-    return [execute_run(base, spec) for spec in specs]
+    round trip to the worker for them all), their rows in the same order.
+    ``shipped``: the base scenario prepared by the sweep's process, pickled
+    (``pickle.dumps(sweep.prepared)``), used by a worker that has not prepared
+    it yet instead of preparing it again (our choice: a worker's first batch
+    then costs its runs alone)."""
+    return [execute_run(base, spec, shipped) for spec in specs]

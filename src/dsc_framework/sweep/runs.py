@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from ..config import PlantSection, Scenario
+from ..config import PlantSection, Prepared, Scenario
 from ..names import shown
 from ..physics.perturb import Perturbation
 
@@ -115,6 +115,9 @@ class Sweep:
             "controllers": {name: {"class": spec, "source_sha256": ...}}}``;
             kept beside the results (:func:`identity_file`) so that a resume
             names what changed.
+        prepared: the base scenario prepared (``load_sweep`` prepares it to
+            check it), handed to the workers so that none prepares it again
+            (our choice); None: each worker prepares it once.
     """
 
     name: str
@@ -126,6 +129,7 @@ class Sweep:
     scheduler: str = ""
     results: str = "results.csv"
     identity: dict[str, Any] = field(default_factory=dict)
+    prepared: Prepared | None = field(default=None, compare=False, repr=False)
 
     def run_ids(self) -> list[str]:
         return [r.run_id for r in self.runs]

@@ -140,6 +140,7 @@ def load_sweep(path: str | os.PathLike[str]) -> Sweep:
         scheduler=options.scheduler,
         results=options.results,
         identity={"base": base_key, "controllers": classes},
+        prepared=prepared,
     )
 
 

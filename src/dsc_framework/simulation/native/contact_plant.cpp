@@ -5,12 +5,7 @@
 // The step itself is compiled in contact_step.cpp: this unit sees it through
 // contact_step.hpp, without Pinocchio's algorithms and constraint solvers.
 
-#if __has_include(<pinocchio/multibody/model.hpp>)
-#include <pinocchio/multibody/data.hpp>
-#include <pinocchio/multibody/model.hpp>
-#else
-#include <pinocchio/multibody.hpp>
-#endif
+#include "pinocchio_model.hpp"
 
 #include <algorithm>
 #include <stdexcept>

@@ -3,11 +3,7 @@
 // inverse dynamics (loop.hpp).
 #pragma once
 
-#if __has_include(<pinocchio/multibody/model.hpp>)
-#include <pinocchio/multibody/model.hpp>
-#else
-#include <pinocchio/multibody.hpp>
-#endif
+#include "pinocchio_model.hpp"
 
 #include <stdexcept>
 

@@ -4,12 +4,7 @@
 // through their TickPlant interface (tick_plant.hpp), without their headers.
 // One translation unit of the native module (module.cpp; our design choice).
 
-#if __has_include(<pinocchio/multibody/model.hpp>)
-#include <pinocchio/multibody/data.hpp>
-#include <pinocchio/multibody/model.hpp>
-#else
-#include <pinocchio/multibody.hpp>
-#endif
+#include "pinocchio_model.hpp"
 
 #include "bindings.hpp"
 #include "grasp_frames.hpp"

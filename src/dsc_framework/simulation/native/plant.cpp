@@ -15,12 +15,8 @@
 // Grasp failures come back as a status code (STATUS_*) with the loop gain.
 // One translation unit of the native module (module.cpp; our design choice).
 
-#if __has_include(<pinocchio/multibody/model.hpp>)
-#include <pinocchio/multibody/data.hpp>
-#include <pinocchio/multibody/model.hpp>
-#else
-#include <pinocchio/multibody.hpp>
-#endif
+#include "pinocchio_model.hpp"
+
 #include <pinocchio/algorithm/aba.hpp>
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>

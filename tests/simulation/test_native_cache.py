@@ -119,6 +119,16 @@ def test_every_unit_is_a_source_and_every_source_is_used() -> None:
     cpp = {p.stem for p in native.SOURCE_DIR.glob("*.cpp")}
     assert set(native.UNITS) == cpp
     assert len(set(native.UNITS)) == len(native.UNITS)
+    assert set(native._MEMORY_BOUND_UNITS) <= set(native.UNITS)
+
+
+def test_no_unit_includes_the_inline_regressor() -> None:
+    # Pinocchio's regressor.hpp defines the regressor inline: a unit including it would
+    # re-instantiate it (50 s of the loop unit's compile); torque_regressor.hpp declares it.
+    for path in native.SOURCE_DIR.iterdir():
+        if path.suffix in (".cpp", ".hpp"):
+            includes = [line for line in path.read_text().splitlines() if line.lstrip().startswith("#include")]
+            assert not [line for line in includes if "algorithm/regressor.hpp" in line], path.name
 
 
 def _foreign_library() -> bytes:

@@ -273,6 +273,9 @@ def test_bad_parameters_are_refused(native_module, paper):
         native_module.NativeContactPlant(plant.model, dataclasses.replace(params, nq_robot=robot.nq - 1))
     with pytest.raises(Exception, match="offsets"):
         native_module.NativeContactPlant(plant.model, dataclasses.replace(params, offsets=np.zeros(3)))
+    # The unit that binds the plant takes its model as an object (model_arg.hpp): a wrong one is named.
+    with pytest.raises(TypeError, match="expected a pinocchio.Model, got RobotModel"):
+        native_module.NativeContactPlant(robot, params)
 
 
 def loop_run(engine: str, safety: float, duration: float, contact: dict | None = None):

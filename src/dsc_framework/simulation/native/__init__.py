@@ -29,10 +29,16 @@ this file), compiled as parallel compiler processes (as many at once as there
 are cores, or ``$DSC_FRAMEWORK_BUILD_JOBS``) and linked into one module. Each
 unit includes only the Pinocchio headers it uses and calls the algorithms the
 pin wheel ships compiled (on ``Eigen::Ref`` arguments) instead of instantiating
-them again; the constraint solvers are instantiated once, in a unit of their
-own (``solvers.hpp``), and the contact plant's step (``contact_step.cpp``) is
-compiled apart from its Python bindings (``contact_plant.cpp``, which sees it
-through ``contact_step.hpp``). A new unit is one line in :data:`UNITS` and its
+them again; the joint torque regressor, which Pinocchio's header defines
+inline (a unit including it instantiates it whatever the library exports), is
+declared without its definition (``torque_regressor.hpp``), so the library's
+compiled one is called; the constraint solvers are instantiated once, in a
+unit of their own (``solvers.hpp``), and the contact plant's step
+(``contact_step.cpp``) is compiled apart from its Python bindings
+(``contact_plant.cpp``, which sees it through ``contact_step.hpp`` and takes
+its model through ``model_arg.hpp``, without Pinocchio's model header). GCC
+collects its garbage sooner in the two units that would otherwise peak above
+1.5 GB (``_MEMORY_BOUND_UNITS``). A new unit is one line in :data:`UNITS` and its
 ``DSC_NATIVE_EXPORTS`` block (``registry.hpp``). On a terminal one line,
 rewritten in place, says what is being compiled and for how long; otherwise a
 line per step. The build's figures (wall time, each compiler process's time
@@ -134,9 +140,9 @@ SOURCE_DIR = Path(__file__).parent
 #: parallel and linked into one module; listed longest first, so they start first
 #: (our choice: the build's wall time is then about its longest unit's, on 2 cores).
 UNITS: tuple[str, ...] = (
-    "loop",  # the compiled loop (loop.hpp) and the built-in controllers' laws (controllers.hpp)
     "contact_step",  # contact.hpp's ContactStep, behind ContactStepHandle (contact_step.hpp)
-    "plant",  # NativePlant (RK4, eq. 8), NativeInverseDynamics, the twin_* hooks
+    "plant",  # NativePlant (RK4, eq. 8), NativeInverseDynamics, the twin_* hooks, model_arg.hpp
+    "loop",  # the compiled loop (loop.hpp) and the built-in controllers' laws (controllers.hpp)
     "solvers",  # the constraint solvers on point contacts: ADMM through the library's, PGS (solvers.hpp)
     "contact_plant",  # NativeContactPlant: the handle bound to Python
     "module",  # the module's init: runs every unit's DSC_NATIVE_EXPORTS (registry.hpp)
@@ -156,8 +162,14 @@ _DEFINES = [
 # No -march=native: Eigen's alignment must match the one the pin wheel was built with.
 _FLAGS = ["-O2", "-DNDEBUG", "-std=c++17", "-fPIC", "-w"]
 # GCC only: collect the compiler's garbage when its heap has grown by 20 % instead
-# of 100 % (our choice: about a quarter less peak memory for a few % more time).
+# of 100 %, in the units that would otherwise peak above 1.5 GB (our choice, measured
+# with GCC 12: loop and plant 1.57 and 1.58 GB without it, 1.38 and 1.40 GB with it;
+# it costs a unit about a fifth more time, so the others, at most 1.37 GB, go without).
 _GCC_MEMORY_FLAGS = ["--param=ggc-min-expand=20"]
+_MEMORY_BOUND_UNITS = ("loop", "plant")
+# -z now: every symbol is bound when the module is loaded, so one the installed library does
+# not export (torque_regressor.hpp declares one) fails the build's import check (our choice).
+_LINK_FLAGS = ["-Wl,-z,now"]
 # At most this many digests are kept per key in the record of compiled modules.
 _RECORDS_KEPT = 16
 
@@ -368,6 +380,7 @@ def _is_gcc(cxx: str) -> bool:
 class _Toolchain:
     cxx: str
     compile: list[str]  # the flags of every unit's compile
+    memory: list[str]  # and of the units in _MEMORY_BOUND_UNITS
     link: list[str]  # the libraries and paths of the link
 
 
@@ -387,14 +400,13 @@ def _toolchain() -> _Toolchain:
     lib = prefix / "lib"
     flags = [
         *_FLAGS,
-        *(_GCC_MEMORY_FLAGS if _is_gcc(cxx) else []),
         *(f"-D{d}" for d in _DEFINES),
         f"-I{prefix / 'include'}",
         f"-I{eigen}",
         f"-I{py_include}",
     ]
-    link = [f"-L{lib}", "-lpinocchio_default", f"-l{boost_python}", f"-Wl,-rpath,{lib}"]
-    return _Toolchain(cxx, flags, link)
+    link = [f"-L{lib}", "-lpinocchio_default", f"-l{boost_python}", f"-Wl,-rpath,{lib}", *_LINK_FLAGS]
+    return _Toolchain(cxx, flags, _GCC_MEMORY_FLAGS if _is_gcc(cxx) else [], link)
 
 
 def _sources() -> list[Path]:
@@ -409,7 +421,11 @@ def _key() -> str:
     for path in _sources():
         h.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
     h.update(repr((pin.__version__, str(_prefix()), sys.version, sysconfig.get_config_var("EXT_SUFFIX"))).encode())
-    h.update(repr((UNITS, _FLAGS, _GCC_MEMORY_FLAGS, _DEFINES, os.environ.get("CXX", "g++"))).encode())
+    h.update(
+        repr(
+            (UNITS, _FLAGS, _GCC_MEMORY_FLAGS, _MEMORY_BOUND_UNITS, _DEFINES, _LINK_FLAGS, os.environ.get("CXX", "g++"))
+        ).encode()
+    )
     return h.hexdigest()[:16]
 
 
@@ -693,7 +709,18 @@ def _compile(tool: _Toolchain, entry: Path, out: Path, key: str, verbose: bool) 
     try:
         objects = [build_dir / f"{u}.o" for u in UNITS]
         compiles = [
-            (u, [tool.cxx, *tool.compile, "-c", str(SOURCE_DIR / f"{u}.cpp"), "-o", str(o)])
+            (
+                u,
+                [
+                    tool.cxx,
+                    *tool.compile,
+                    *(tool.memory if u in _MEMORY_BOUND_UNITS else []),
+                    "-c",
+                    str(SOURCE_DIR / f"{u}.cpp"),
+                    "-o",
+                    str(o),
+                ],
+            )
             for u, o in zip(UNITS, objects, strict=True)
         ]
         tmp = build_dir / out.name

@@ -5,7 +5,7 @@
 // The step itself is compiled in contact_step.cpp: this unit sees it through
 // contact_step.hpp, without Pinocchio's algorithms and constraint solvers.
 
-#include "pinocchio_model.hpp"
+#include <Eigen/Geometry>
 
 #include <algorithm>
 #include <stdexcept>
@@ -13,6 +13,7 @@
 
 #include "bindings.hpp"
 #include "contact_step.hpp"
+#include "model_arg.hpp"
 #include "tick_plant.hpp"
 
 namespace {
@@ -25,11 +26,13 @@ using namespace dsc::py;
 class NativeContactPlant : public TickPlant {
  public:
   // params: a ContactParameters (dsc_framework.physics.contact).
-  NativeContactPlant(const pinocchio::Model &model, bp::object params) : step_(model, constants_from(model, params)) {}
+  // model: the pinocchio.Model of the robot and the box (model_arg.hpp).
+  NativeContactPlant(bp::object model, bp::object params)
+      : step_(model_from(model), constants_from(sizes_of(model_from(model)), params)) {}
 
   // Put robot and box at (q, v) (the whole system's), the box on its support.
   void reset(bp::object q_obj, bp::object v_obj) {
-    const pinocchio::Model &m = step_.model();
+    const ModelSizes m = sizes_of(step_.model());
     step_.reset(copy_array(q_obj, m.nq, "q"), copy_array(v_obj, m.nv, "v"));
   }
 
@@ -137,7 +140,7 @@ class NativeContactPlant : public TickPlant {
     const bp::object frames = run.attr("tool_frames");
     for (bp::ssize_t i = 0; i < bp::len(frames); ++i) {
       const int fid = bp::extract<int>(frames[i]);
-      if (fid < 0 || fid >= static_cast<int>(step_.model().nframes)) throw std::invalid_argument("tip frame index out of range");
+      if (fid < 0 || fid >= sizes_of(step_.model()).nframes) throw std::invalid_argument("tip frame index out of range");
       tips_.push_back(static_cast<pinocchio::FrameIndex>(fid));
     }
     rec_tips_.bind(run.attr("tips"), N_ * static_cast<Py_ssize_t>(tips_.size()) * 3, "tips", true);
@@ -261,11 +264,11 @@ class NativeContactPlant : public TickPlant {
     }
   }
 
-  static ContactConstants constants_from(const pinocchio::Model &model, const bp::object &p) {
+  static ContactConstants constants_from(const ModelSizes &model, const bp::object &p) {
     ContactConstants c;
     c.nq_robot = bp::extract<int>(p.attr("nq_robot"));
     c.nv_robot = bp::extract<int>(p.attr("nv_robot"));
-    const int nj = static_cast<int>(model.njoints), nf = static_cast<int>(model.nframes);
+    const int nj = model.njoints, nf = model.nframes;
     auto joint = [&](const bp::object &o) {
       const int j = bp::extract<int>(o);
       if (j <= 0 || j >= nj) throw std::invalid_argument("contact plant: joint index out of range");
@@ -335,7 +338,7 @@ const TickPlantRegistered contact_plant_registered(&contact_plant_of);
 
 DSC_NATIVE_EXPORTS(contact_plant) {
   bp::class_<NativeContactPlant, boost::noncopyable>("NativeContactPlant",
-                                                     bp::init<const pinocchio::Model &, bp::object>())
+                                                     bp::init<bp::object, bp::object>())
       .add_property("q", &NativeContactPlant::q)
       .add_property("v", &NativeContactPlant::v)
       .add_property("supported", &NativeContactPlant::supported)

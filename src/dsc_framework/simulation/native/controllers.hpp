@@ -13,7 +13,6 @@
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
 #include <pinocchio/algorithm/joint-configuration.hpp>
-#include <pinocchio/algorithm/regressor.hpp>
 
 #include <algorithm>
 #include <cmath>
@@ -23,6 +22,7 @@
 #include <vector>
 
 #include "laws.hpp"
+#include "torque_regressor.hpp"  // the library's compiled regressor, declared only
 
 namespace dsc {
 
@@ -324,7 +324,7 @@ class AdaptiveLaw : public ControllerLaw {
     // Y = [Y_rnea(q, v + v_r, 2 a_r) - Y_rnea(q, v - v_r, -2 a_r)] / 4 + Y_rnea(q, 0, 0)   (A2), by polarization
     x_ = v + vr_;
     a2_ = 2.0 * ar_;
-    qb_ = q;  // the regressor on plain vectors: the pin wheel's compiled one
+    qb_ = q;  // on plain vectors: the pin wheel's compiled regressor (torque_regressor.hpp)
     plus_ = pinocchio::computeJointTorqueRegressor(model_, data_, qb_, x_, a2_);
     x_ = v - vr_;
     a2_ = -2.0 * ar_;

@@ -33,6 +33,7 @@
 #include "bindings.hpp"
 #include "grasp_frames.hpp"
 #include "laws.hpp"
+#include "model_arg.hpp"
 #include "tick_plant.hpp"
 
 namespace {
@@ -400,6 +401,21 @@ bp::list twin_inverse_dynamics(const pinocchio::Model &model, bp::object params,
 }
 
 }  // namespace
+
+// model_arg.hpp: for the units that bind a class taking a model without its header.
+const pinocchio::Model &dsc::py::model_from(const bp::object &obj) {
+  bp::extract<const pinocchio::Model &> model(obj);
+  if (!model.check()) {
+    const std::string type = bp::extract<std::string>(obj.attr("__class__").attr("__name__"));
+    PyErr_SetString(PyExc_TypeError, ("expected a pinocchio.Model, got " + type).c_str());
+    bp::throw_error_already_set();
+  }
+  return model();
+}
+
+dsc::py::ModelSizes dsc::py::sizes_of(const pinocchio::Model &model) {
+  return {model.nq, model.nv, static_cast<int>(model.njoints), static_cast<int>(model.nframes)};
+}
 
 DSC_NATIVE_EXPORTS(plant) {
   bp::scope().attr("STATUS_OK") = static_cast<int>(STATUS_OK);

@@ -230,6 +230,29 @@ def test_unknown_executor_lists_the_available_ones(tmp_path: Path, monkeypatch: 
     assert err.value.path == str(path) and err.value.line == 4
 
 
+def test_a_script_from_standard_input_is_told_to_use_a_file(tmp_path: Path) -> None:
+    # The local pool's workers re-run the main script: "<stdin>" is none (multiprocessing's
+    # spawn would break the pool at the first run). The inline executor needs no script.
+    toml = write(tmp_path, SMALL)
+    script = (
+        "from dsc_framework import ConfigError\n"
+        "from dsc_framework.sweep import load_sweep, run_sweep\n"
+        f"sweep = load_sweep({str(toml)!r})\n"
+        "try:\n"
+        f"    run_sweep(sweep, {str(tmp_path / 'local')!r})\n"
+        "except ConfigError as e:\n"
+        "    print('refused:', e)\n"
+        f"report = run_sweep(sweep, {str(tmp_path / 'inline')!r}, executor='inline')\n"
+        "print('inline:', report.ok, 'of', report.total)\n"
+    )
+    proc = subprocess.run([sys.executable, "-"], input=script, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "refused: the 'local' executor's worker processes start by running the main script '<stdin>'" in proc.stdout
+    assert "executor = 'inline'" in proc.stdout
+    assert f"inline: {len(load_sweep(toml).runs)} of {len(load_sweep(toml).runs)}" in proc.stdout
+    assert "BrokenProcessPool" not in proc.stdout + proc.stderr
+
+
 # ---------------------------------------------------------------------- crash safety and resume
 def start_cli(toml: Path, out: Path) -> subprocess.Popen[bytes]:
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}

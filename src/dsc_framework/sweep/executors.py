@@ -126,6 +126,23 @@ def _worker_init() -> None:
     threading.Thread(target=watchdog, name="sweep-parent-watchdog", daemon=True).start()
 
 
+def _check_main_script() -> None:
+    """:class:`ConfigError` when the "spawn" workers could not start: each one first
+    runs the main script again (as ``__mp_main__``), and a script read from standard
+    input (``python - < run.py``: its ``__file__`` is ``"<stdin>"``) is no file; the
+    pool would break at its first run with a bare BrokenProcessPool."""
+    main = sys.modules.get("__main__")
+    path = getattr(main, "__file__", None)
+    if main is None or getattr(main, "__spec__", None) is not None or not isinstance(path, str):
+        return  # python -m, python -c, an interactive session: no script is re-run
+    if not os.path.isfile(path):
+        raise ConfigError(
+            f"the 'local' executor's worker processes start by running the main script {path!r} again, "
+            "and it is not a file (a script read from standard input?): save the script to a file and "
+            "run that, or use executor = 'inline' (the runs in this process)"
+        )
+
+
 class LocalExecutor:
     """Processes on this machine (``concurrent.futures.ProcessPoolExecutor``,
     "spawn" start method: our choice, the same on every platform)."""
@@ -135,6 +152,7 @@ class LocalExecutor:
             raise ConfigError("a scheduler address applies to the 'dask' executor only")
         import multiprocessing
 
+        _check_main_script()
         self.workers = workers or _cores()
         self._pool = ProcessPoolExecutor(
             self.workers, mp_context=multiprocessing.get_context("spawn"), initializer=_worker_init

@@ -19,6 +19,7 @@ import hashlib
 import io
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -128,7 +129,7 @@ def test_no_unit_includes_the_inline_regressor() -> None:
     for path in native.SOURCE_DIR.iterdir():
         if path.suffix in (".cpp", ".hpp"):
             includes = [line for line in path.read_text().splitlines() if line.lstrip().startswith("#include")]
-            assert not [line for line in includes if "algorithm/regressor.hpp" in line], path.name
+            assert not [line for line in includes if re.search(r"algorithm/regressor\.h", line)], path.name
 
 
 def _foreign_library() -> bytes:

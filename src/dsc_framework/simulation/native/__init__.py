@@ -137,8 +137,9 @@ ENGINES = ("auto", "native", "python")
 #: The folder of the C++ sources.
 SOURCE_DIR = Path(__file__).parent
 #: The module's translation units (``<name>.cpp`` in :data:`SOURCE_DIR`), compiled in
-#: parallel and linked into one module; listed longest first, so they start first
-#: (our choice: the build's wall time is then about its longest unit's, on 2 cores).
+#: parallel and linked into one module; listed about longest first (contact_step, plant
+#: and loop take 20-35 s each on 2 cores, the others less), so that the long ones start
+#: first (our choice: the build's wall time is then about half the units' total).
 UNITS: tuple[str, ...] = (
     "contact_step",  # contact.hpp's ContactStep, behind ContactStepHandle (contact_step.hpp)
     "plant",  # NativePlant (RK4, eq. 8), NativeInverseDynamics, the twin_* hooks, model_arg.hpp
@@ -164,11 +165,13 @@ _FLAGS = ["-O2", "-DNDEBUG", "-std=c++17", "-fPIC", "-w"]
 # GCC only: collect the compiler's garbage when its heap has grown by 20 % instead
 # of 100 %, in the units that would otherwise peak above 1.5 GB (our choice, measured
 # with GCC 12: loop and plant 1.57 and 1.58 GB without it, 1.38 and 1.40 GB with it;
-# it costs a unit about a fifth more time, so the others, at most 1.37 GB, go without).
+# it costs a unit about a fifth more time, so the others, at most 1.43 GB, go without).
 _GCC_MEMORY_FLAGS = ["--param=ggc-min-expand=20"]
 _MEMORY_BOUND_UNITS = ("loop", "plant")
-# -z now: every symbol is bound when the module is loaded, so one the installed library does
-# not export (torque_regressor.hpp declares one) fails the build's import check (our choice).
+# -z now: every symbol is bound when the module is loaded, also in a process that asks for
+# lazy binding (sys.setdlopenflags): a symbol the installed library does not export
+# (torque_regressor.hpp declares one) is then an ImportError, never an abort at the first
+# call (our choice; Python's default, RTLD_NOW, already fails the build's import check).
 _LINK_FLAGS = ["-Wl,-z,now"]
 # At most this many digests are kept per key in the record of compiled modules.
 _RECORDS_KEPT = 16

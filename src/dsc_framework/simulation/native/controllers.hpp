@@ -325,12 +325,12 @@ class AdaptiveLaw : public ControllerLaw {
     x_ = v + vr_;
     a2_ = 2.0 * ar_;
     qb_ = q;  // on plain vectors: the pin wheel's compiled regressor (torque_regressor.hpp)
-    plus_ = pinocchio::computeJointTorqueRegressor(model_, data_, qb_, x_, a2_);
+    plus_ = torque_regressor(model_, data_, qb_, x_, a2_);
     x_ = v - vr_;
     a2_ = -2.0 * ar_;
-    Y_ = pinocchio::computeJointTorqueRegressor(model_, data_, qb_, x_, a2_);  // minus
+    Y_ = torque_regressor(model_, data_, qb_, x_, a2_);  // minus
     Y_ = 0.25 * (plus_ - Y_);
-    Y_ += pinocchio::computeJointTorqueRegressor(model_, data_, qb_, zero_, zero_);  // still
+    Y_ += torque_regressor(model_, data_, qb_, zero_, zero_);  // still
   }
 
   Vec lam_, kd_;

@@ -691,7 +691,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     with folder_lock(out, "dsc-sim sweep"):  # held through the summaries, too
         if not args.no_summary:
             files.claim(*(out / name for name in SUMMARY_FILES))
-        # Built (if needed) once here, before the workers start; they inherit the choice.
+        # Built (if needed) once here, before the workers start; they inherit the choice
+        # (the caller's own setting is put back after the sweep: main() may run in a program).
+        caller_engine = os.environ.get("DSC_FRAMEWORK_ENGINE")
         os.environ["DSC_FRAMEWORK_ENGINE"] = _engine(args.engine, args.quiet)
         progress = SweepProgress(sys.stderr, enabled=not args.quiet)
         try:
@@ -709,6 +711,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             return 130
         finally:
             progress.close()
+            if caller_engine is None:
+                os.environ.pop("DSC_FRAMEWORK_ENGINE", None)
+            else:
+                os.environ["DSC_FRAMEWORK_ENGINE"] = caller_engine
         print(report.line(), file=sys.stderr)
         if report.interrupted:
             left = f"; {report.abandoned} unfinished runs abandoned" if report.abandoned else ""

@@ -245,12 +245,62 @@ def test_a_script_from_standard_input_is_told_to_use_a_file(tmp_path: Path) -> N
         f"report = run_sweep(sweep, {str(tmp_path / 'inline')!r}, executor='inline')\n"
         "print('inline:', report.ok, 'of', report.total)\n"
     )
+    dask = importlib.util.find_spec("distributed") is not None
+    if dask:  # dask's LocalCluster starts its workers the same way (refused before it starts one)
+        script += (
+            "try:\n"
+            f"    run_sweep(sweep, {str(tmp_path / 'dask')!r}, executor='dask')\n"
+            "except ConfigError as e:\n"
+            "    print('refused:', e)\n"
+        )
     proc = subprocess.run([sys.executable, "-"], input=script, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert "refused: the 'local' executor's worker processes start by running the main script '<stdin>'" in proc.stdout
     assert "executor = 'inline'" in proc.stdout
     assert f"inline: {len(load_sweep(toml).runs)} of {len(load_sweep(toml).runs)}" in proc.stdout
     assert "BrokenProcessPool" not in proc.stdout + proc.stderr
+    if dask:
+        assert "refused: the 'dask' executor's worker processes start by running the main script" in proc.stdout
+
+
+@pytest.mark.parametrize("caller", [None, "native"])
+def test_the_sweep_command_leaves_the_callers_engine_setting(tmp_path: Path, monkeypatch, caller) -> None:
+    # dsc-sim sweep sets $DSC_FRAMEWORK_ENGINE for its workers; run from a program, the
+    # program's own setting (or its absence) is back after the sweep.
+    if caller is None:
+        monkeypatch.delenv("DSC_FRAMEWORK_ENGINE", raising=False)
+    else:
+        monkeypatch.setenv("DSC_FRAMEWORK_ENGINE", caller)
+    toml = write(tmp_path, SMALL)
+    args = ["sweep", str(toml), "--out", str(tmp_path / "out"), "--executor", "inline", "--engine", "python"]
+    assert main([*args, "--quiet", "--no-summary"]) == 0
+    assert os.environ.get("DSC_FRAMEWORK_ENGINE") == caller
+
+
+def test_a_main_script_is_found_where_the_workers_look_for_it(tmp_path: Path, monkeypatch) -> None:
+    # A relative __file__ is relative to the directory the process started in (as
+    # multiprocessing's spawn reads it), not to the current one; a frozen app runs none.
+    import multiprocessing.process
+    import types
+
+    from dsc_framework.sweep import executors
+
+    start = Path(multiprocessing.process.ORIGINAL_DIR)
+    script = tmp_path / "study.py"
+    script.write_text("")
+    main = types.ModuleType("__main__")
+    main.__file__ = os.path.relpath(script, start)
+    main.__spec__ = None
+    monkeypatch.setitem(sys.modules, "__main__", main)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    executors._check_main_script("local")  # found from the start directory: no error
+    main.__file__ = "<stdin>"
+    with pytest.raises(ConfigError, match="the 'local' executor's worker processes .* '<stdin>'"):
+        executors._check_main_script("local")
+    monkeypatch.setattr(sys, "frozen", True, raising=False)
+    executors._check_main_script("local")
 
 
 # ---------------------------------------------------------------------- crash safety and resume

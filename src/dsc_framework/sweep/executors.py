@@ -126,18 +126,28 @@ def _worker_init() -> None:
     threading.Thread(target=watchdog, name="sweep-parent-watchdog", daemon=True).start()
 
 
-def _check_main_script() -> None:
-    """:class:`ConfigError` when the "spawn" workers could not start: each one first
-    runs the main script again (as ``__mp_main__``), and a script read from standard
-    input (``python - < run.py``: its ``__file__`` is ``"<stdin>"``) is no file; the
-    pool would break at its first run with a bare BrokenProcessPool."""
+def _check_main_script(executor: str) -> None:
+    """:class:`ConfigError` when "spawn" worker processes could not start: each one
+    first runs the main script again (as ``__mp_main__``; ``multiprocessing``'s
+    spawn, also under dask's LocalCluster), and a script read from standard input
+    (``python - < run.py``: its ``__file__`` is ``"<stdin>"``) is no file; the pool
+    would break at its first run with a bare BrokenProcessPool (local) or a nanny
+    that fails to start (dask). The path is the one the workers use (relative to
+    the directory the process started in); a frozen application does not run its
+    main script again."""
+    import multiprocessing.process
+
     main = sys.modules.get("__main__")
     path = getattr(main, "__file__", None)
     if main is None or getattr(main, "__spec__", None) is not None or not isinstance(path, str):
-        return  # python -m, python -c, an interactive session: no script is re-run
-    if not os.path.isfile(path):
+        return  # python -m, python -c, an interactive session: no script is run again
+    if getattr(sys, "frozen", False):
+        return
+    start = getattr(multiprocessing.process, "ORIGINAL_DIR", None)  # set when the module is imported
+    where = path if os.path.isabs(path) or start is None else os.path.join(start, path)
+    if not os.path.isfile(where):
         raise ConfigError(
-            f"the 'local' executor's worker processes start by running the main script {path!r} again, "
+            f"the {executor!r} executor's worker processes start by running the main script {path!r} again, "
             "and it is not a file (a script read from standard input?): save the script to a file and "
             "run that, or use executor = 'inline' (the runs in this process)"
         )
@@ -152,7 +162,7 @@ class LocalExecutor:
             raise ConfigError("a scheduler address applies to the 'dask' executor only")
         import multiprocessing
 
-        _check_main_script()
+        _check_main_script("local")
         self.workers = workers or _cores()
         self._pool = ProcessPoolExecutor(
             self.workers, mp_context=multiprocessing.get_context("spawn"), initializer=_worker_init
@@ -252,6 +262,7 @@ class DaskExecutor:
             self.workers = max(len(self._client.scheduler_info().get("workers", {})), 1)
             self._where = scheduler
         else:
+            _check_main_script("dask")
             self.workers = workers or _cores()
             # Our choice: no statistical profiler in the workers; it samples the
             # running thread every 10 ms, which cost ~9 % CPU per run here.

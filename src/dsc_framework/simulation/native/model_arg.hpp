@@ -1,7 +1,7 @@
 // A pinocchio.Model passed from Python, for a unit that binds a class taking
 // one but does not include Pinocchio's model header (contact_plant.cpp):
 // model_from and sizes_of are compiled in plant.cpp, which includes it (our
-// design choice: the header is a fifth of that unit's compile).
+// design choice: without the header that unit compiles in 7 s instead of 11-12 s).
 #pragma once
 
 #include <pinocchio/multibody/fwd.hpp>

@@ -27,8 +27,7 @@ class NativeContactPlant : public TickPlant {
  public:
   // params: a ContactParameters (dsc_framework.physics.contact).
   // model: the pinocchio.Model of the robot and the box (model_arg.hpp).
-  NativeContactPlant(bp::object model, bp::object params)
-      : step_(model_from(model), constants_from(sizes_of(model_from(model)), params)) {}
+  NativeContactPlant(bp::object model, bp::object params) : NativeContactPlant(model_from(model), params) {}
 
   // Put robot and box at (q, v) (the whole system's), the box on its support.
   void reset(bp::object q_obj, bp::object v_obj) {
@@ -263,6 +262,10 @@ class NativeContactPlant : public TickPlant {
       rec_use_.data[2 * r + i] = row.use[i];
     }
   }
+
+  // The model taken out of its Python object once (model_arg.hpp).
+  NativeContactPlant(const pinocchio::Model &model, const bp::object &params)
+      : step_(model, constants_from(sizes_of(model), params)) {}
 
   static ContactConstants constants_from(const ModelSizes &model, const bp::object &p) {
     ContactConstants c;
